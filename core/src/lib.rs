@@ -1,0 +1,27 @@
+//! # procgen3d-core
+//!
+//! The inference core of procgen3d: everything between an input image and a
+//! procedural graph, written for machines without an operating system.
+//!
+//! * `#![no_std]` and no `alloc`: every buffer is owned by the caller and every
+//!   capacity is a visible constant or const generic.
+//! * No panics on any input: failures are values of [`Error`].
+//! * Deterministic: the same input gives bit-identical output on every target.
+//!
+//! Modules, in the order data flows through them:
+//!
+//! * [`graph`] — procedural graphs: category schemas, 128-bin quantisation and a
+//!   fixed-capacity graph container.
+//! * [`tokens`] — the paper's edge tokens: vocabulary, DFS/BFS traversal,
+//!   the flat stream `S(G) = e1 <&> e2 … EOS`, detokenisation and the per-slot
+//!   grammar that keeps every sampled sequence decodable.
+
+#![no_std]
+#![forbid(unsafe_code)]
+#![warn(missing_docs)]
+
+pub mod error;
+pub mod graph;
+pub mod tokens;
+
+pub use error::{Capacity, Error, Result};
