@@ -17,7 +17,9 @@ use std::fmt;
 use std::path::Path;
 
 use anyhow::{Context, Result};
-use procgen3d_core::graph::{Category, CemType, Edge, EdgeType, ForceSign, Node, NodeType, ProcGraph, MAX_EDGES, MAX_NODES};
+use procgen3d_core::graph::{
+    Category, CemType, Edge, EdgeType, ForceSign, Node, NodeType, ProcGraph, MAX_EDGES, MAX_NODES,
+};
 use serde::{Deserialize, Serialize};
 use serde_json::{Map, Value};
 
@@ -33,7 +35,10 @@ pub struct GraphFile {
 impl GraphFile {
     /// A graph with empty `meta`.
     pub fn new(graph: Box<ProcGraph>) -> Self {
-        GraphFile { graph, meta: Map::new() }
+        GraphFile {
+            graph,
+            meta: Map::new(),
+        }
     }
 }
 
@@ -114,20 +119,36 @@ pub fn parse_graph_json(json: &str) -> std::result::Result<GraphFile, FieldError
 fn doc_to_graph(doc: GraphDoc) -> std::result::Result<GraphFile, FieldError> {
     let names: Vec<&str> = Category::ALL.iter().map(|c| c.name()).collect();
     let category = Category::from_name(&doc.category).ok_or_else(|| {
-        field_err("category", format!("unknown category `{}` (expected one of {})", doc.category, names.join(", ")))
+        field_err(
+            "category",
+            format!(
+                "unknown category `{}` (expected one of {})",
+                doc.category,
+                names.join(", ")
+            ),
+        )
     })?;
     let schema = category.schema();
     let mut graph = Box::new(ProcGraph::new(category));
     if doc.nodes.len() > MAX_NODES {
-        return Err(field_err("nodes", format!("{} vertices exceed the capacity of {MAX_NODES}", doc.nodes.len())));
+        return Err(field_err(
+            "nodes",
+            format!("{} vertices exceed the capacity of {MAX_NODES}", doc.nodes.len()),
+        ));
     }
     if doc.edges.len() > MAX_EDGES {
-        return Err(field_err("edges", format!("{} edges exceed the capacity of {MAX_EDGES}", doc.edges.len())));
+        return Err(field_err(
+            "edges",
+            format!("{} edges exceed the capacity of {MAX_EDGES}", doc.edges.len()),
+        ));
     }
     for (i, n) in doc.nodes.iter().enumerate() {
         let at = |f: &str| format!("nodes[{i}].{f}");
         if n.pos.iter().any(|v| !v.is_finite()) {
-            return Err(field_err(at("pos"), "coordinates must be finite numbers within f32 range"));
+            return Err(field_err(
+                at("pos"),
+                "coordinates must be finite numbers within f32 range",
+            ));
         }
         let radius = match n.radius {
             Some(r) if !r.is_finite() || r < 0.0 => {
@@ -135,20 +156,43 @@ fn doc_to_graph(doc: GraphDoc) -> std::result::Result<GraphFile, FieldError> {
             }
             Some(r) => r,
             None if schema.has_radius() => {
-                return Err(field_err(at("radius"), format!("missing: {} vertices need a radius", category.name())));
+                return Err(field_err(
+                    at("radius"),
+                    format!("missing: {} vertices need a radius", category.name()),
+                ));
             }
             None => 0.0,
         };
         let kind = match (&n.kind, schema.has_node_type()) {
             (Some(name), true) => NodeType::from_name(name).ok_or_else(|| {
-                field_err(at("type"), format!("unknown vertex type `{name}` (expected one of {})", list(NodeType::ALL.iter().map(|t| t.name()))))
+                field_err(
+                    at("type"),
+                    format!(
+                        "unknown vertex type `{name}` (expected one of {})",
+                        list(NodeType::ALL.iter().map(|t| t.name()))
+                    ),
+                )
             })? as u8,
-            (None, true) => return Err(field_err(at("type"), format!("missing: {} vertices need a type", category.name()))),
-            (Some(_), false) => return Err(field_err(at("type"), format!("{} vertices have no type", category.name()))),
+            (None, true) => {
+                return Err(field_err(
+                    at("type"),
+                    format!("missing: {} vertices need a type", category.name()),
+                ))
+            }
+            (Some(_), false) => {
+                return Err(field_err(
+                    at("type"),
+                    format!("{} vertices have no type", category.name()),
+                ))
+            }
             (None, false) => 0,
         };
         graph
-            .push_node(Node { pos: n.pos, radius, kind })
+            .push_node(Node {
+                pos: n.pos,
+                radius,
+                kind,
+            })
             .map_err(|e| field_err("nodes", e.to_string()))?;
     }
     let n_nodes = doc.nodes.len() as u32;
@@ -156,7 +200,10 @@ fn doc_to_graph(doc: GraphDoc) -> std::result::Result<GraphFile, FieldError> {
         let at = |f: &str| format!("edges[{i}].{f}");
         for (name, v) in [("a", e.a), ("b", e.b)] {
             if v >= n_nodes {
-                return Err(field_err(at(name), format!("vertex {v} does not exist (the graph has {n_nodes})")));
+                return Err(field_err(
+                    at(name),
+                    format!("vertex {v} does not exist (the graph has {n_nodes})"),
+                ));
             }
         }
         if e.a == e.b {
@@ -168,9 +215,24 @@ fn doc_to_graph(doc: GraphDoc) -> std::result::Result<GraphFile, FieldError> {
             ..Edge::default()
         };
         if category.schema().has_edge_attrs() {
-            edge.force = class(&at("force"), &e.force, ForceSign::from_name, ForceSign::ALL.iter().map(|t| t.name()))? as u8;
-            edge.kind = class(&at("type"), &e.kind, EdgeType::from_name, EdgeType::ALL.iter().map(|t| t.name()))? as u8;
-            edge.cem = class(&at("cem"), &e.cem, CemType::from_name, CemType::ALL.iter().map(|t| t.name()))? as u8;
+            edge.force = class(
+                &at("force"),
+                &e.force,
+                ForceSign::from_name,
+                ForceSign::ALL.iter().map(|t| t.name()),
+            )? as u8;
+            edge.kind = class(
+                &at("type"),
+                &e.kind,
+                EdgeType::from_name,
+                EdgeType::ALL.iter().map(|t| t.name()),
+            )? as u8;
+            edge.cem = class(
+                &at("cem"),
+                &e.cem,
+                CemType::from_name,
+                CemType::ALL.iter().map(|t| t.name()),
+            )? as u8;
         } else {
             for (name, v) in [("force", &e.force), ("type", &e.kind), ("cem", &e.cem)] {
                 if v.is_some() {
@@ -192,7 +254,12 @@ fn class<T>(
     let Some(name) = value else {
         return Err(field_err(field, "missing: bridge edges need it"));
     };
-    parse(name).ok_or_else(|| field_err(field, format!("unknown value `{name}` (expected one of {})", list(names))))
+    parse(name).ok_or_else(|| {
+        field_err(
+            field,
+            format!("unknown value `{name}` (expected one of {})", list(names)),
+        )
+    })
 }
 
 fn list(names: impl Iterator<Item = &'static str>) -> String {

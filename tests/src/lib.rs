@@ -1,1 +1,53 @@
-//! End-to-end and golden regression tests of procgen3d live in `tests/`.
+//! Shared helpers of the end-to-end and golden tests in `tests/`.
+//!
+//! Golden files live in `tests/golden/` (and, for the firmware, in
+//! `firmware-sim/assets/`). A test compares what the code produces with the
+//! committed file and fails on any difference; run the suite with
+//! `UPDATE_GOLDEN=1` to rewrite them after an intended change, then review
+//! the diff before committing.
+
+use std::path::{Path, PathBuf};
+
+use procgen3d_core::graph::Category;
+
+/// The workspace root.
+pub fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .parent()
+        .expect("tests/ has a parent")
+        .to_path_buf()
+}
+
+/// The bundled example graph of a category.
+pub fn example_graph(category: Category) -> PathBuf {
+    root().join("examples/graphs").join(format!("{}.json", category.name()))
+}
+
+/// Compares `actual` with the golden file at `path` (relative to the
+/// workspace root), or rewrites the file when `UPDATE_GOLDEN` is set.
+pub fn check_golden(path: &str, actual: &[u8]) {
+    let full = root().join(path);
+    if std::env::var_os("UPDATE_GOLDEN").is_some() {
+        std::fs::create_dir_all(full.parent().expect("golden files sit in a folder")).expect("create golden folder");
+        std::fs::write(&full, actual).expect("write golden file");
+        return;
+    }
+    let expected = std::fs::read(&full)
+        .unwrap_or_else(|e| panic!("cannot read golden file {path}: {e} (run with UPDATE_GOLDEN=1 to create it)"));
+    if expected != actual {
+        panic!(
+            "{path} differs from what the code produces ({} bytes expected, {} produced); \
+             if the change is intended, rerun with UPDATE_GOLDEN=1 and review the diff",
+            expected.len(),
+            actual.len()
+        );
+    }
+}
+
+/// The path of a built binary in the target folder of `profile`.
+pub fn target_binary(profile: &str, name: &str) -> PathBuf {
+    let target = std::env::var_os("CARGO_TARGET_DIR")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| root().join("target"));
+    target.join(profile).join(name)
+}

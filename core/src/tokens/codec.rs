@@ -210,7 +210,11 @@ impl<const N: usize, const M: usize> Codec<N, M> {
         let mut at = 0usize;
         loop {
             if at >= stream.len() {
-                return Err(if at == 0 { Error::MissingEos } else { Error::TruncatedEdge { at: at as u32 } });
+                return Err(if at == 0 {
+                    Error::MissingEos
+                } else {
+                    Error::TruncatedEdge { at: at as u32 }
+                });
             }
             if out.edges().is_empty() && stream[at] == vocab.eos() {
                 return Err(Error::EmptyGraph);
@@ -414,7 +418,10 @@ impl<const N: usize, const M: usize> Codec<N, M> {
         for i in 1..deg {
             let mut j = i;
             while j > 0 {
-                let (x, y) = (self.halves[(start + j - 1) / 2][(start + j - 1) % 2], self.halves[(start + j) / 2][(start + j) % 2]);
+                let (x, y) = (
+                    self.halves[(start + j - 1) / 2][(start + j - 1) % 2],
+                    self.halves[(start + j) / 2][(start + j) % 2],
+                );
                 if self.child_cmp(u, &x, &y) != Ordering::Greater {
                     break;
                 }

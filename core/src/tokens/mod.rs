@@ -29,6 +29,13 @@ pub type Token = u16;
 /// Most tokens one edge carries (bridges: 11).
 pub const MAX_TOKENS_PER_EDGE: usize = 11;
 
+/// Longest stream `S(G)` of a [`crate::graph::ProcGraph`]: every edge
+/// followed by `<&>` or, for the last, `<EOS>`.
+pub const MAX_STREAM_TOKENS: usize = crate::graph::MAX_EDGES * (MAX_TOKENS_PER_EDGE + 1);
+
+/// A [`Codec`] sized for [`crate::graph::ProcGraph`].
+pub type ProcCodec = Codec<{ crate::graph::MAX_NODES }, { crate::graph::MAX_EDGES }>;
+
 /// First id of the categorical range `[128, 128 + n)`.
 pub const CATEGORICAL_BASE: Token = BINS;
 

@@ -1,0 +1,196 @@
+//! The `procgen3d` binary as a user runs it: `tokenize` prints the golden
+//! streams, `detokenize` gives the example graphs back byte for byte, and bad
+//! input gets an error naming the file and the field, a non-zero exit and no
+//! output file.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap().to_path_buf()
+}
+
+fn procgen3d(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_procgen3d"))
+        .args(args)
+        .current_dir(root())
+        .output()
+        .expect("run procgen3d")
+}
+
+fn scratch(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("procgen3d-cli-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+const CATEGORIES: [&str; 5] = ["cactus", "tree", "leafy_tree", "pine", "bridge"];
+
+#[test]
+fn tokenize_prints_golden_streams_and_detokenize_inverts_it() {
+    let dir = scratch("roundtrip");
+    for cat in CATEGORIES {
+        let graph = format!("examples/graphs/{cat}.json");
+        for order in ["dfs", "bfs"] {
+            let out = procgen3d(&["tokenize", &graph, "--order", order]);
+            assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+            let golden = std::fs::read(root().join(format!("tests/golden/{cat}.{order}.tokens"))).unwrap();
+            assert_eq!(out.stdout, golden, "{cat} {order}");
+        }
+        let out = procgen3d(&["tokenize", &graph]);
+        let tokens = dir.join(format!("{cat}.tokens"));
+        std::fs::write(&tokens, &out.stdout).unwrap();
+        let back = dir.join(format!("{cat}.json"));
+        let run = procgen3d(&[
+            "detokenize",
+            tokens.to_str().unwrap(),
+            "--category",
+            cat,
+            "--out",
+            back.to_str().unwrap(),
+        ]);
+        assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
+        assert_eq!(
+            std::fs::read(&back).unwrap(),
+            std::fs::read(root().join(&graph)).unwrap(),
+            "{cat}"
+        );
+    }
+}
+
+#[test]
+fn tokenize_out_writes_a_file() {
+    let dir = scratch("out");
+    let out_file = dir.join("s.tokens");
+    let run = procgen3d(&[
+        "tokenize",
+        "examples/graphs/tree.json",
+        "--out",
+        out_file.to_str().unwrap(),
+    ]);
+    assert!(run.status.success());
+    assert!(run.stdout.is_empty());
+    assert_eq!(
+        std::fs::read(&out_file).unwrap(),
+        std::fs::read(root().join("tests/golden/tree.dfs.tokens")).unwrap()
+    );
+}
+
+/// Runs `tokenize` on `json` and returns stderr, asserting failure.
+fn tokenize_fails(name: &str, json: &str) -> String {
+    let dir = scratch(name);
+    let input = dir.join("graph.json");
+    std::fs::write(&input, json).unwrap();
+    let out_file = dir.join("s.tokens");
+    let run = procgen3d(&["tokenize", input.to_str().unwrap(), "--out", out_file.to_str().unwrap()]);
+    assert!(!run.status.success(), "tokenize accepted {json}");
+    assert!(!out_file.exists(), "a failed tokenize left an output file");
+    assert_eq!(
+        std::fs::read_dir(&dir).unwrap().count(),
+        1,
+        "a failed run left files behind"
+    );
+    let err = String::from_utf8(run.stderr).unwrap();
+    assert!(err.contains("graph.json"), "the error does not name the file: {err}");
+    err
+}
+
+#[test]
+fn bad_graph_json_names_file_and_field() {
+    let two = r#"{"pos":[0,0,0],"radius":0.1},{"pos":[0,0.5,0],"radius":0.1}"#;
+    let cases = [
+        ("syntax", "{\"category\": \"cactus\", \"nodes\": [", "line 1"),
+        (
+            "category",
+            r#"{"category":"teapot","nodes":[],"edges":[]}"#,
+            "field `category`: unknown category `teapot`",
+        ),
+        (
+            "pos",
+            r#"{"category":"tree","nodes":[{"pos":[0,0,0]},{"pos":[0,"x",0]}],"edges":[]}"#,
+            "nodes[1].pos",
+        ),
+        (
+            "radius",
+            r#"{"category":"cactus","nodes":[{"pos":[0,0,0]}],"edges":[]}"#,
+            "field `nodes[0].radius`: missing",
+        ),
+        (
+            "huge",
+            r#"{"category":"tree","nodes":[{"pos":[0,1e300,0]}],"edges":[]}"#,
+            "field `nodes[0].pos`",
+        ),
+        (
+            "edge",
+            &format!(r#"{{"category":"cactus","nodes":[{two}],"edges":[{{"a":0,"b":7}}]}}"#),
+            "field `edges[0].b`: vertex 7 does not exist",
+        ),
+        (
+            "unknown",
+            r#"{"category":"tree","nodes":[{"pos":[0,0,0],"colour":1}],"edges":[]}"#,
+            "nodes[0]",
+        ),
+        (
+            "bridge-type",
+            r#"{"category":"bridge","nodes":[{"pos":[0,0,0],"type":"tower"}],"edges":[]}"#,
+            "field `nodes[0].type`: unknown vertex type `tower`",
+        ),
+        (
+            "bridge-cem",
+            r#"{"category":"bridge","nodes":[{"pos":[0,0,0],"type":"deck"},{"pos":[1,0,0],"type":"deck"}],"edges":[{"a":0,"b":1,"force":"tension","type":"hanger"}]}"#,
+            "field `edges[0].cem`: missing",
+        ),
+        (
+            "tree-force",
+            r#"{"category":"tree","nodes":[{"pos":[0,0,0]},{"pos":[0,1,0]}],"edges":[{"a":0,"b":1,"force":"tension"}]}"#,
+            "field `edges[0].force`",
+        ),
+        (
+            "empty",
+            r#"{"category":"tree","nodes":[{"pos":[0,0,0]}],"edges":[]}"#,
+            "graph has no edge",
+        ),
+        (
+            "disconnected",
+            r#"{"category":"tree","nodes":[{"pos":[0,0,0]},{"pos":[0,0.5,0]},{"pos":[0.5,0,0]},{"pos":[0.5,0.5,0]}],"edges":[{"a":0,"b":1},{"a":2,"b":3}]}"#,
+            "disconnected",
+        ),
+    ];
+    for (name, json, want) in cases {
+        let err = tokenize_fails(name, json);
+        assert!(err.contains(want), "{name}: expected `{want}` in: {err}");
+    }
+}
+
+#[test]
+fn bad_token_stream_is_refused_without_output() {
+    let dir = scratch("badstream");
+    let out_file = dir.join("g.json");
+    for (name, text, want) in [
+        ("word", "64 0 64 64 9 banana <EOS>", "word 6 (`banana`)"),
+        ("truncated", "64 0 64 64 <EOS>", "truncated edge"),
+        ("no-eos", "64 0 64 64 9 66", "without <EOS>"),
+    ] {
+        let input = dir.join(format!("{name}.tokens"));
+        std::fs::write(&input, text).unwrap();
+        let run = procgen3d(&[
+            "detokenize",
+            input.to_str().unwrap(),
+            "--category",
+            "tree",
+            "--out",
+            out_file.to_str().unwrap(),
+        ]);
+        assert!(!run.status.success());
+        let err = String::from_utf8(run.stderr).unwrap();
+        assert!(
+            err.contains(&format!("{name}.tokens")) && err.contains(want),
+            "{name}: {err}"
+        );
+        assert!(!out_file.exists());
+    }
+    let missing = procgen3d(&["tokenize", "no/such/graph.json"]);
+    assert!(!missing.status.success());
+    assert!(String::from_utf8_lossy(&missing.stderr).contains("no/such/graph.json"));
+}
