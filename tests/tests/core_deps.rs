@@ -29,7 +29,15 @@ const ALLOWED: &[&str] = &[
 fn core_depends_only_on_no_std_crates() {
     let cargo = option_env!("CARGO").unwrap_or("cargo");
     let out = Command::new(cargo)
-        .args(["tree", "-p", "procgen3d-core", "-e", "features,normal", "--prefix", "none"])
+        .args([
+            "tree",
+            "-p",
+            "procgen3d-core",
+            "-e",
+            "features,normal",
+            "--prefix",
+            "none",
+        ])
         .current_dir(root())
         .output()
         .expect("run cargo tree");
@@ -38,7 +46,10 @@ fn core_depends_only_on_no_std_crates() {
     let mut crates = 0;
     for line in tree.lines() {
         let name = line.split_whitespace().next().unwrap_or_default();
-        assert!(ALLOWED.contains(&name), "the core depends on `{name}`, which is not known to be no_std: {line}");
+        assert!(
+            ALLOWED.contains(&name),
+            "the core depends on `{name}`, which is not known to be no_std: {line}"
+        );
         assert!(
             !line.contains("feature \"std\"") && !line.contains("feature \"alloc\""),
             "a core dependency has std or alloc enabled: {line}"

@@ -15,7 +15,16 @@ const NAME: &str = "procgen3d-firmware-sim";
 fn build_firmware() -> std::path::PathBuf {
     let cargo = option_env!("CARGO").unwrap_or("cargo");
     let status = Command::new(cargo)
-        .args(["build", "--quiet", "-p", NAME, "--features", "firmware", "--profile", "firmware"])
+        .args([
+            "build",
+            "--quiet",
+            "-p",
+            NAME,
+            "--features",
+            "firmware",
+            "--profile",
+            "firmware",
+        ])
         .current_dir(root())
         .status()
         .expect("run cargo to build the firmware");
