@@ -12,6 +12,8 @@
 //!
 //! * [`graph`] — procedural graphs: category schemas, 128-bin quantisation and a
 //!   fixed-capacity graph container.
+//! * [`camera`] — the canonical camera every image is taken with.
+//! * [`rng`] — a portable seeded PRNG.
 //! * [`tokens`] — the paper's edge tokens: vocabulary, DFS/BFS traversal,
 //!   the flat stream `S(G) = e1 <&> e2 … EOS`, detokenisation and the per-slot
 //!   grammar that keeps every sampled sequence decodable.
@@ -20,8 +22,10 @@
 #![forbid(unsafe_code)]
 #![warn(missing_docs)]
 
+pub mod camera;
 pub mod error;
 pub mod graph;
+pub mod rng;
 pub mod tokens;
 
 pub use error::{Capacity, Error, Result};

@@ -9,6 +9,8 @@ use clap::{Parser, Subcommand, ValueEnum};
 use procgen3d_core::graph::Category;
 use procgen3d_core::tokens::{Order, Vocab};
 
+use crate::commands;
+use crate::dataset::Split;
 use crate::graph_io::{self, GraphFile};
 use crate::token_io;
 
@@ -46,6 +48,94 @@ pub enum Command {
         #[arg(long)]
         out: PathBuf,
     },
+    /// Write dataset samples: image, mask, graph and tokens per seed.
+    Generate {
+        /// Category.
+        #[arg(long, value_enum)]
+        category: CategoryArg,
+        /// Number of samples.
+        #[arg(long)]
+        count: u64,
+        /// Offset of the first seed within the split.
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// Split whose seeds to use.
+        #[arg(long, value_enum, default_value = "train")]
+        split: SplitArg,
+        /// Image size in pixels.
+        #[arg(long, default_value_t = 128)]
+        size: u32,
+        /// Output folder.
+        #[arg(long)]
+        out: PathBuf,
+    },
+    /// Render a graph's asset under the canonical camera.
+    Render {
+        /// Graph JSON file.
+        graph: PathBuf,
+        /// Output PNG.
+        #[arg(long)]
+        out: PathBuf,
+        /// Also write the object mask.
+        #[arg(long)]
+        mask: Option<PathBuf>,
+        /// Add leaves (trees).
+        #[arg(long)]
+        leafy: bool,
+        /// Image size in pixels.
+        #[arg(long, default_value_t = 128)]
+        size: u32,
+        /// Random background and light from this seed (default: studio light).
+        #[arg(long)]
+        seed: Option<u64>,
+    },
+    /// Decode a graph into a mesh (GLB, OBJ or PLY by extension).
+    Mesh {
+        /// Graph JSON file.
+        graph: PathBuf,
+        /// Output mesh.
+        #[arg(long)]
+        out: PathBuf,
+        /// Add leaves (trees).
+        #[arg(long)]
+        leafy: bool,
+    },
+    /// Render the sample gallery: per category, samples as image, mask and a second view.
+    Gallery {
+        /// Output PNG.
+        #[arg(long, default_value = "docs/gallery.png")]
+        out: PathBuf,
+        /// Samples per category.
+        #[arg(long, default_value_t = 8)]
+        per_category: u64,
+    },
+    /// Throughput figures of the hot paths.
+    Bench {
+        /// Samples per category for the generate figure.
+        #[arg(long, default_value_t = 40)]
+        samples: u64,
+    },
+}
+
+/// `--split` values.
+#[derive(Debug, Clone, Copy, ValueEnum)]
+pub enum SplitArg {
+    /// Seeds 0–9499.
+    Train,
+    /// Seeds 9500–9599.
+    Val,
+    /// Seeds 9600–9999.
+    Test,
+}
+
+impl From<SplitArg> for Split {
+    fn from(s: SplitArg) -> Split {
+        match s {
+            SplitArg::Train => Split::Train,
+            SplitArg::Val => Split::Val,
+            SplitArg::Test => Split::Test,
+        }
+    }
 }
 
 /// `--order` values.
@@ -114,5 +204,24 @@ pub fn run(cli: Cli) -> Result<()> {
             let graph = token_io::detokenize(category, &stream).map_err(|e| anyhow!("{}: {e}", tokens.display()))?;
             graph_io::write_graph(&out, &GraphFile::new(graph)).context("detokenize")
         }
+        Command::Generate {
+            category,
+            count,
+            seed,
+            split,
+            size,
+            out,
+        } => commands::generate(category.into(), count, seed, split.into(), size, &out),
+        Command::Render {
+            graph,
+            out,
+            mask,
+            leafy,
+            size,
+            seed,
+        } => commands::render(&graph, &out, mask.as_deref(), leafy, size, seed),
+        Command::Mesh { graph, out, leafy } => commands::mesh(&graph, &out, leafy),
+        Command::Gallery { out, per_category } => commands::gallery(&out, per_category),
+        Command::Bench { samples } => commands::bench(samples),
     }
 }

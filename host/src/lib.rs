@@ -8,11 +8,23 @@
 //! * [`graph_io`] — graph JSON (DESIGN §11) and postcard blobs.
 //! * [`token_io`] — the text form of token streams, with file-level errors.
 //! * [`fsio`] — atomic file output (no partial files on failure).
+//! * [`generators`] — procedural cacti, trees and pines, normalised to the camera.
+//! * [`mesh`] — graphs decoded into closed meshes; GLB, OBJ, PLY export.
+//! * [`render`] — the software renderer and object masks.
+//! * [`dataset`] — samples by seed and split, written to disk.
+//! * [`imageio`], [`noise`] — PNG output and deterministic noise.
 //! * [`cli`] — the `procgen3d` command line.
 
 pub mod cli;
+pub mod commands;
+pub mod dataset;
 pub mod fsio;
+pub mod generators;
 pub mod graph_io;
+pub mod imageio;
+pub mod mesh;
+pub mod noise;
+pub mod render;
 pub mod token_io;
 
 pub use procgen3d_core as core;

@@ -15,6 +15,7 @@ const ALLOWED: &[&str] = &[
     "byteorder",
     "stable_deref_trait",
     "libm",
+    "glam",
     "serde",
     "serde_core",
     // proc-macro and its support crates

@@ -1,0 +1,87 @@
+//! The procedural generators: determinism (golden hashes of graph and
+//! picture), vertex-count ranges, normalised coordinates, and the snapped
+//! graph being exactly what its tokens describe.
+
+use procgen3d::dataset;
+use procgen3d::generators::{sample, vertex_range};
+use procgen3d::graph_io::{graph_to_json, GraphFile};
+use procgen3d::mesh::Fnv;
+use procgen3d::token_io::{detokenize, tokenize};
+use procgen3d_core::graph::Category;
+use procgen3d_tests::check_golden;
+
+const PLANTS: [Category; 4] = [Category::Cactus, Category::Tree, Category::LeafyTree, Category::Pine];
+
+fn fnv(bytes: &[u8]) -> u64 {
+    let mut h = Fnv::new();
+    h.write(bytes);
+    h.finish()
+}
+
+#[test]
+fn golden_hashes_of_graph_and_image() {
+    let mut table = String::from("# category seed graph-json-fnv image-rgb-fnv (128x128)\n");
+    for category in PLANTS {
+        for seed in [0, 1, 9600] {
+            let s = dataset::sample(category, seed, 128).unwrap();
+            let json = graph_to_json(&GraphFile::new(s.graph.clone()));
+            let rgb: Vec<u8> = s.image.rgb.iter().flatten().copied().collect();
+            table.push_str(&format!(
+                "{} {seed} {:016x} {:016x}\n",
+                category.name(),
+                fnv(json.as_bytes()),
+                fnv(&rgb)
+            ));
+        }
+    }
+    check_golden("tests/golden/samples.txt", table.as_bytes());
+}
+
+#[test]
+fn vertex_counts_and_coordinates_over_200_seeds() {
+    for category in [Category::Cactus, Category::Tree, Category::Pine] {
+        let (lo, hi) = vertex_range(category);
+        for seed in 0..200 {
+            let g = sample(category, seed).unwrap();
+            let n = g.nodes().len();
+            assert!((lo..=hi).contains(&n), "{} seed {seed}: {n} vertices", category.name());
+            for v in g.nodes() {
+                assert!(
+                    v.pos.iter().all(|c| c.abs() <= 1.05),
+                    "{} seed {seed}: {:?}",
+                    category.name(),
+                    v.pos
+                );
+            }
+            // The stored graph is the canonical quantised graph of its tokens.
+            let stream = tokenize(&g, category.default_order()).unwrap();
+            assert_eq!(
+                detokenize(category, &stream).unwrap(),
+                g,
+                "{} seed {seed}",
+                category.name()
+            );
+        }
+    }
+}
+
+#[test]
+fn leafy_trees_share_the_tree_graph() {
+    for seed in [3, 4, 9700] {
+        let tree = sample(Category::Tree, seed).unwrap();
+        let leafy = sample(Category::LeafyTree, seed).unwrap();
+        assert_eq!(tree.nodes(), leafy.nodes());
+        assert_eq!(tree.edges(), leafy.edges());
+        assert_eq!(leafy.category(), Category::LeafyTree);
+    }
+}
+
+#[test]
+fn same_seed_same_sample_and_seeds_differ() {
+    let a = dataset::sample(Category::Cactus, 42, 64).unwrap();
+    let b = dataset::sample(Category::Cactus, 42, 64).unwrap();
+    assert_eq!(a.graph, b.graph);
+    assert_eq!(a.image, b.image);
+    let c = dataset::sample(Category::Cactus, 43, 64).unwrap();
+    assert_ne!(a.graph, c.graph);
+}
