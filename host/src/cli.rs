@@ -109,6 +109,14 @@ pub enum Command {
         #[arg(long, default_value_t = 8)]
         per_category: u64,
     },
+    /// Solve a CEM topology (the `input` of a reference file, or a bare input object).
+    Cem {
+        /// Topology JSON.
+        topology: PathBuf,
+        /// Output form JSON (node_xyz, reaction_forces, edges, iterations_t).
+        #[arg(long)]
+        out: PathBuf,
+    },
     /// Throughput figures of the hot paths.
     Bench {
         /// Samples per category for the generate figure.
@@ -222,6 +230,7 @@ pub fn run(cli: Cli) -> Result<()> {
         } => commands::render(&graph, &out, mask.as_deref(), leafy, size, seed),
         Command::Mesh { graph, out, leafy } => commands::mesh(&graph, &out, leafy),
         Command::Gallery { out, per_category } => commands::gallery(&out, per_category),
+        Command::Cem { topology, out } => commands::cem(&topology, &out),
         Command::Bench { samples } => commands::bench(samples),
     }
 }

@@ -70,8 +70,14 @@ pub fn mesh(graph: &Path, out: &Path, leafy: bool) -> Result<()> {
     write_mesh(out, &decode(&file.graph, &decode_options(leafy)))
 }
 
-/// Categories in the gallery (bridges join when their generator lands).
-pub const GALLERY: [Category; 4] = [Category::Cactus, Category::Tree, Category::LeafyTree, Category::Pine];
+/// Categories in the gallery, one row each.
+pub const GALLERY: [Category; 5] = [
+    Category::Cactus,
+    Category::Tree,
+    Category::LeafyTree,
+    Category::Pine,
+    Category::Bridge,
+];
 
 /// `procgen3d gallery`: one row per category; each sample as its input
 /// image, its mask and its asset from a second view (yaw +90°, studio light).
@@ -138,4 +144,19 @@ pub fn bench(samples: u64) -> Result<()> {
         );
     }
     Ok(())
+}
+
+/// `procgen3d cem`.
+pub fn cem(topology: &Path, out: &Path) -> Result<()> {
+    let text = std::fs::read_to_string(topology).with_context(|| format!("cannot read {}", topology.display()))?;
+    let form = crate::cem::json::solve_json(&text).map_err(|e| anyhow::anyhow!("{}: {e:#}", topology.display()))?;
+    if let Some(zero) = form["zero_residual_nodes"].as_array().filter(|z| !z.is_empty()) {
+        eprintln!(
+            "warning: {}: zero residual at nodes {zero:?}: the form is degenerate there",
+            topology.display()
+        );
+    }
+    let mut text = serde_json::to_string_pretty(&form)?;
+    text.push('\n');
+    crate::fsio::write_atomic(out, text.as_bytes())
 }

@@ -15,6 +15,7 @@
 //! * [`imageio`], [`noise`] — PNG output and deterministic noise.
 //! * [`cli`] — the `procgen3d` command line.
 
+pub mod cem;
 pub mod cli;
 pub mod commands;
 pub mod dataset;

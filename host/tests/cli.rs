@@ -194,3 +194,24 @@ fn bad_token_stream_is_refused_without_output() {
     assert!(!missing.status.success());
     assert!(String::from_utf8_lossy(&missing.stderr).contains("no/such/graph.json"));
 }
+
+#[test]
+fn cem_solves_a_reference_file_and_refuses_bad_input() {
+    let dir = scratch("cem");
+    let out = dir.join("form.json");
+    let reference = root().join("../shared/reference/cem/upstream_02_braced_tower_2d.json");
+    let run = procgen3d(&["cem", reference.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
+    let form: serde_json::Value = serde_json::from_slice(&std::fs::read(&out).unwrap()).unwrap();
+    assert_eq!(form["iterations_t"], 6);
+    assert_eq!(form["edges"].as_array().unwrap().len(), 9);
+
+    let bad = dir.join("bad.json");
+    std::fs::write(&bad, r#"{"nodes": [{"key": 0, "xyz": [0, 0, 0], "is_support": true}], "trail_edges": [{"u": 0, "v": 9, "length": 1}]}"#).unwrap();
+    let out2 = dir.join("form2.json");
+    let run = procgen3d(&["cem", bad.to_str().unwrap(), "--out", out2.to_str().unwrap()]);
+    assert!(!run.status.success());
+    let err = String::from_utf8_lossy(&run.stderr);
+    assert!(err.contains("bad.json") && err.contains("does not exist"), "{err}");
+    assert!(!out2.exists());
+}

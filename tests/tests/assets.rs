@@ -9,7 +9,7 @@ use procgen3d::mesh::{decode, DecodeOptions, Material};
 use procgen3d::render::{render, Background, RenderOptions};
 use procgen3d_core::graph::Category;
 
-const PLANTS: [Category; 4] = [Category::Cactus, Category::Tree, Category::LeafyTree, Category::Pine];
+const PLANTS: [Category; 5] = Category::ALL;
 
 #[test]
 fn every_part_is_closed_and_outward() {
@@ -26,9 +26,14 @@ fn every_part_is_closed_and_outward() {
                 Category::Cactus => &[Material::CactusSkin, Material::Spine],
                 Category::Tree => &[Material::Bark],
                 Category::LeafyTree => &[Material::Bark, Material::Leaf],
-                _ => &[Material::Bark, Material::Needle],
+                Category::Pine => &[Material::Bark, Material::Needle],
+                Category::Bridge => &[],
             };
-            assert_eq!(materials, expected, "{} seed {seed}", category.name());
+            if category == Category::Bridge {
+                assert!(materials.contains(&Material::Concrete), "seed {seed}: {materials:?}");
+            } else {
+                assert_eq!(materials, expected, "{} seed {seed}", category.name());
+            }
         }
     }
 }

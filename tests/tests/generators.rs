@@ -10,7 +10,7 @@ use procgen3d::token_io::{detokenize, tokenize};
 use procgen3d_core::graph::Category;
 use procgen3d_tests::check_golden;
 
-const PLANTS: [Category; 4] = [Category::Cactus, Category::Tree, Category::LeafyTree, Category::Pine];
+const ALL: [Category; 5] = Category::ALL;
 
 fn fnv(bytes: &[u8]) -> u64 {
     let mut h = Fnv::new();
@@ -21,7 +21,7 @@ fn fnv(bytes: &[u8]) -> u64 {
 #[test]
 fn golden_hashes_of_graph_and_image() {
     let mut table = String::from("# category seed graph-json-fnv image-rgb-fnv (128x128)\n");
-    for category in PLANTS {
+    for category in ALL {
         for seed in [0, 1, 9600] {
             let s = dataset::sample(category, seed, 128).unwrap();
             let json = graph_to_json(&GraphFile::new(s.graph.clone()));
@@ -39,7 +39,7 @@ fn golden_hashes_of_graph_and_image() {
 
 #[test]
 fn vertex_counts_and_coordinates_over_200_seeds() {
-    for category in [Category::Cactus, Category::Tree, Category::Pine] {
+    for category in [Category::Cactus, Category::Tree, Category::Pine, Category::Bridge] {
         let (lo, hi) = vertex_range(category);
         for seed in 0..200 {
             let g = sample(category, seed).unwrap();
@@ -84,4 +84,39 @@ fn same_seed_same_sample_and_seeds_differ() {
     assert_eq!(a.image, b.image);
     let c = dataset::sample(Category::Cactus, 43, 64).unwrap();
     assert_ne!(a.graph, c.graph);
+}
+
+#[test]
+fn bridges_carry_types_forces_and_cem_roles() {
+    use procgen3d_core::graph::{CemType, EdgeType, NodeType};
+    let mut kinds = std::collections::BTreeSet::new();
+    for seed in 0..40 {
+        let g = sample(Category::Bridge, seed).unwrap();
+        let mut trails = 0;
+        for e in g.edges() {
+            assert!(EdgeType::from_index(e.kind).is_some());
+            trails += (e.cem == CemType::Trail as u8) as usize;
+            kinds.insert(e.kind);
+        }
+        assert!(
+            trails > 0 && trails < g.edges().len(),
+            "seed {seed}: trail and deviation edges expected"
+        );
+        assert!(g
+            .nodes()
+            .iter()
+            .any(|n| NodeType::from_index(n.kind).is_some_and(NodeType::is_support)));
+        // Bridges have cycles: more edges than a tree.
+        assert!(g.edges().len() >= g.nodes().len(), "seed {seed}");
+    }
+    // Over 40 seeds every family shows up: arch ribs, cables, stays, truss members.
+    for k in [
+        EdgeType::ArchRib,
+        EdgeType::MainCable,
+        EdgeType::Stay,
+        EdgeType::TrussDiagonal,
+        EdgeType::Hanger,
+    ] {
+        assert!(kinds.contains(&(k as u8)), "no {k:?} in 40 bridges");
+    }
 }

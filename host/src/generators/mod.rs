@@ -9,6 +9,7 @@
 //! whose normalised coordinates leave [-1.05, 1.05] is redrawn from the next
 //! sub-stream of the same seed.
 
+pub mod bridge;
 pub mod cactus;
 pub mod normalize;
 pub mod pine;
@@ -56,13 +57,34 @@ pub fn sample(category: Category, seed: u64) -> Result<Box<ProcGraph>> {
 /// [`sample`], also saying how many draws it took.
 pub fn sample_with_attempts(category: Category, seed: u64) -> Result<Sampled> {
     let (lo, hi) = vertex_range(category);
+    // A bridge seed keeps its family through redraws, so rejection does not
+    // bias the family mix.
+    let family = bridge::Family::ALL[Rng::derive(seed, u64::MAX).range(0, bridge::Family::ALL.len() as u32) as usize];
     for attempt in 0..MAX_ATTEMPTS {
         let mut rng = Rng::derive(seed, attempt);
+        if category == Category::Bridge {
+            let Some(b) = bridge::grow_family(&mut rng, family) else {
+                continue;
+            };
+            if b.pos.len() < lo || b.pos.len() > hi {
+                continue;
+            }
+            let yaw = rng.uniform(0.0, TAU);
+            let Some(graph) = bridge_graph(&b, yaw).and_then(normalize::normalize) else {
+                continue;
+            };
+            if (lo..=hi).contains(&graph.nodes().len()) {
+                return Ok(Sampled {
+                    graph,
+                    attempts: attempt + 1,
+                });
+            }
+            continue;
+        }
         let mut skeleton = match category {
             Category::Cactus => cactus::grow(&mut rng),
             Category::Tree | Category::LeafyTree => tree::grow(&mut rng),
-            Category::Pine => pine::grow(&mut rng),
-            Category::Bridge => bail!("bridge graphs come from the CEM generator, which is not built yet"),
+            _ => pine::grow(&mut rng),
         };
         if skeleton.len() < lo || skeleton.len() > hi * 2 {
             continue;
@@ -90,6 +112,31 @@ pub fn sample_with_attempts(category: Category, seed: u64) -> Result<Sampled> {
         "{}: seed {seed} gave no acceptable graph in {MAX_ATTEMPTS} draws",
         category.name()
     )
+}
+
+/// A solved bridge as a graph, turned by `yaw` and scaled so its largest
+/// extent is 2.
+fn bridge_graph(b: &bridge::Bridge, yaw: f64) -> Option<Box<ProcGraph>> {
+    let skeleton = Skeleton {
+        pos: b.pos.iter().map(|p| rotate(*p, DVec3::Y, yaw)).collect(),
+        radius: vec![0.0; b.pos.len()],
+        parent: vec![None; b.pos.len()],
+    };
+    let mut g = to_graph(Category::Bridge, &skeleton)?;
+    for (node, kind) in g.nodes_mut().iter_mut().zip(&b.kinds) {
+        node.kind = *kind as u8;
+    }
+    for &(u, v, force, kind, cem) in &b.edges {
+        g.push_edge(Edge {
+            a: u as u16,
+            b: v as u16,
+            force: force as u8,
+            kind: kind as u8,
+            cem: cem as u8,
+        })
+        .ok()?;
+    }
+    Some(g)
 }
 
 /// The skeleton as a graph, centred and scaled so its largest extent is 2

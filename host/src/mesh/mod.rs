@@ -6,8 +6,10 @@
 //! * [`chains`] — rooting a graph and splitting it into stems.
 //! * [`shapes`] — tube sweeps and small closed solids (spikes, leaves).
 //! * [`plants`] — the cactus, tree and pine decoders.
+//! * [`bridge`] — the bridge decoder.
 //! * [`export`] — GLB, OBJ and PLY writers.
 
+pub mod bridge;
 pub mod chains;
 pub mod check;
 pub mod export;
@@ -178,7 +180,7 @@ pub fn decode(graph: &ProcGraph, options: &DecodeOptions) -> Mesh {
         Category::Cactus => plants::cactus(graph, &mut rng),
         Category::Tree | Category::LeafyTree => plants::tree(graph, leaves, &mut rng),
         Category::Pine => plants::pine(graph, &mut rng),
-        Category::Bridge => plants::struts(graph),
+        Category::Bridge => bridge::bridge(graph),
     }
 }
 

@@ -1,5 +1,4 @@
-//! The plant decoders: cactus, tree (bare or leafy) and pine, plus a plain
-//! strut decoder for bridges until their own lands.
+//! The plant decoders: cactus, tree (bare or leafy) and pine.
 
 use std::f32::consts::TAU;
 
@@ -227,26 +226,6 @@ pub fn pine(graph: &ProcGraph, rng: &mut Rng) -> Mesh {
             let len = 0.045 + 0.025 * rng.f32();
             spike(part, base, base + dir * len, 0.0025);
         }
-    }
-    mesh
-}
-
-/// Every edge as a thin steel strut: a placeholder decoder for bridges until
-/// the bridge decoder exists.
-pub fn struts(graph: &ProcGraph) -> Mesh {
-    let pos = positions(graph);
-    let mut mesh = Mesh::default();
-    let part = mesh.part(Material::Steel);
-    let radial = |_: usize, _: usize| 1.0;
-    let tube = Tube {
-        sides: 6,
-        radial: &radial,
-        flatten: None,
-        cap_bulge: 0.0,
-    };
-    for e in graph.edges() {
-        let (a, b) = (pos[e.a as usize], pos[e.b as usize]);
-        sweep(part, &[a, b], &[0.01, 0.01], &tube);
     }
     mesh
 }

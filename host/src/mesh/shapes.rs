@@ -136,3 +136,55 @@ pub fn octahedron(part: &mut Part, c: Vec3, a: Vec3, w: Vec3, n: Vec3) {
         }
     }
 }
+
+/// A hexahedron from its bottom face `b` and top face `t` (same vertex
+/// order); faces are wound outward whichever way the faces are ordered.
+pub fn hexahedron(part: &mut Part, b: [Vec3; 4], t: [Vec3; 4]) {
+    let base = part.positions.len() as u32;
+    for p in b.iter().chain(t.iter()) {
+        part.vertex(*p);
+    }
+    let quads: [[u32; 4]; 6] = [
+        [0, 3, 2, 1],
+        [4, 5, 6, 7],
+        [0, 1, 5, 4],
+        [1, 2, 6, 5],
+        [2, 3, 7, 6],
+        [3, 0, 4, 7],
+    ];
+    let first = part.triangles.len();
+    for q in quads {
+        part.triangles.push([base + q[0], base + q[1], base + q[2]]);
+        part.triangles.push([base + q[0], base + q[2], base + q[3]]);
+    }
+    let volume: f32 = part.triangles[first..]
+        .iter()
+        .map(|t| {
+            let [a, b, c] = t.map(|i| part.positions[i as usize]);
+            a.dot(b.cross(c))
+        })
+        .sum();
+    if volume < 0.0 {
+        for t in &mut part.triangles[first..] {
+            t.swap(1, 2);
+        }
+    }
+}
+
+/// An axis-aligned box centred at `c` with half-sizes `h`.
+pub fn cuboid(part: &mut Part, c: Vec3, h: Vec3) {
+    let corner = |x: f32, z: f32, y: f32| c + Vec3::new(x * h.x, y * h.y, z * h.z);
+    let b = [
+        corner(-1.0, -1.0, -1.0),
+        corner(1.0, -1.0, -1.0),
+        corner(1.0, 1.0, -1.0),
+        corner(-1.0, 1.0, -1.0),
+    ];
+    let t = [
+        corner(-1.0, -1.0, 1.0),
+        corner(1.0, -1.0, 1.0),
+        corner(1.0, 1.0, 1.0),
+        corner(-1.0, 1.0, 1.0),
+    ];
+    hexahedron(part, b, t);
+}
