@@ -18,6 +18,8 @@ pub enum Capacity {
     Edges,
     /// Tokens of an output stream buffer.
     Tokens,
+    /// Words of a bitmask (or a size outside 1–4096).
+    Pixels,
 }
 
 impl Capacity {
@@ -26,6 +28,7 @@ impl Capacity {
             Capacity::Nodes => "nodes",
             Capacity::Edges => "edges",
             Capacity::Tokens => "tokens",
+            Capacity::Pixels => "bitmask words",
         }
     }
 }

@@ -14,6 +14,7 @@
 //!   fixed-capacity graph container.
 //! * [`camera`] — the canonical camera every image is taken with.
 //! * [`rng`] — a portable seeded PRNG.
+//! * [`raster`] — silhouettes into bitmasks and the overlap reward.
 //! * [`tokens`] — the paper's edge tokens: vocabulary, DFS/BFS traversal,
 //!   the flat stream `S(G) = e1 <&> e2 … EOS`, detokenisation and the per-slot
 //!   grammar that keeps every sampled sequence decodable.
@@ -25,6 +26,7 @@
 pub mod camera;
 pub mod error;
 pub mod graph;
+pub mod raster;
 pub mod rng;
 pub mod tokens;
 

@@ -109,6 +109,17 @@ pub enum Command {
         #[arg(long, default_value_t = 8)]
         per_category: u64,
     },
+    /// Draw a graph's silhouette with the core rasterizer.
+    Silhouette {
+        /// Graph JSON file.
+        graph: PathBuf,
+        /// Output mask PNG.
+        #[arg(long)]
+        out: PathBuf,
+        /// Side in pixels.
+        #[arg(long, default_value_t = 128)]
+        size: u32,
+    },
     /// Solve a CEM topology (the `input` of a reference file, or a bare input object).
     Cem {
         /// Topology JSON.
@@ -230,6 +241,7 @@ pub fn run(cli: Cli) -> Result<()> {
         } => commands::render(&graph, &out, mask.as_deref(), leafy, size, seed),
         Command::Mesh { graph, out, leafy } => commands::mesh(&graph, &out, leafy),
         Command::Gallery { out, per_category } => commands::gallery(&out, per_category),
+        Command::Silhouette { graph, out, size } => commands::silhouette(&graph, &out, size),
         Command::Cem { topology, out } => commands::cem(&topology, &out),
         Command::Bench { samples } => commands::bench(samples),
     }

@@ -160,3 +160,13 @@ pub fn cem(topology: &Path, out: &Path) -> Result<()> {
     text.push('\n');
     crate::fsio::write_atomic(out, text.as_bytes())
 }
+
+/// `procgen3d silhouette`.
+pub fn silhouette(graph: &Path, out: &Path, size: u32) -> Result<()> {
+    if size == 0 || size > procgen3d_core::raster::MAX_SIZE {
+        anyhow::bail!("--size {size}: must be 1 to {}", procgen3d_core::raster::MAX_SIZE);
+    }
+    let file = read_graph(graph)?;
+    let mask = crate::silhouette::silhouette(&file.graph, size)?;
+    imageio::write_mask(out, size, &mask)
+}

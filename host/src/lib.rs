@@ -26,6 +26,7 @@ pub mod imageio;
 pub mod mesh;
 pub mod noise;
 pub mod render;
+pub mod silhouette;
 pub mod token_io;
 
 pub use procgen3d_core as core;

@@ -215,3 +215,30 @@ fn cem_solves_a_reference_file_and_refuses_bad_input() {
     assert!(err.contains("bad.json") && err.contains("does not exist"), "{err}");
     assert!(!out2.exists());
 }
+
+#[test]
+fn silhouette_writes_a_mask() {
+    let dir = scratch("silhouette");
+    let out = dir.join("mask.png");
+    let run = procgen3d(&[
+        "silhouette",
+        "examples/graphs/cactus.json",
+        "--out",
+        out.to_str().unwrap(),
+        "--size",
+        "64",
+    ]);
+    assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
+    let png = std::fs::read(&out).unwrap();
+    assert_eq!(&png[1..4], b"PNG");
+    let bad = procgen3d(&[
+        "silhouette",
+        "examples/graphs/cactus.json",
+        "--out",
+        dir.join("x.png").to_str().unwrap(),
+        "--size",
+        "0",
+    ]);
+    assert!(!bad.status.success());
+    assert!(!dir.join("x.png").exists());
+}

@@ -16,6 +16,12 @@ const ALLOWED: &[&str] = &[
     "stable_deref_trait",
     "libm",
     "glam",
+    "embedded-graphics",
+    "embedded-graphics-core",
+    "az",
+    "float-cmp",
+    "micromath",
+    "num-traits",
     "serde",
     "serde_core",
     // proc-macro and its support crates

@@ -20,11 +20,9 @@ pub enum CactusKind {
     PricklyPear,
 }
 
-/// Marker convention shared with the decoder: a pad's plane is given by a
-/// leaf node beside one of its axis nodes, at most this many radii away...
-pub const PAD_MARKER_MAX_DIST: f64 = 1.2;
-/// ...and at most this fraction of that node's radius.
-pub const PAD_MARKER_MAX_RADIUS: f64 = 0.3;
+// Marker convention (shared with the decoder and the rasterizer, see
+// `procgen3d_core::raster::PAD_MARKER_*`): a pad's plane is given by a leaf
+// node beside its widest axis node, 0.9 radii away and 0.1 of its radius.
 
 /// Grows one cactus.
 pub fn grow(rng: &mut Rng) -> Skeleton {

@@ -7,25 +7,25 @@ use std::collections::HashSet;
 
 use glam::Vec3;
 use procgen3d_core::graph::{EdgeType, NodeType, ProcGraph};
+use procgen3d_core::raster::{bridge_radius, FOOTING_HALF, PIER_RADIUS};
 
 use super::shapes::{cuboid, hexahedron, sweep, Tube};
 use super::{Material, Mesh};
 
-/// Material, radius (normalised units) and sides of a member type.
+/// Material, radius (normalised units; the core rasterizer's table, so
+/// silhouettes and assets agree) and sides of a member type.
 pub fn member_style(kind: EdgeType) -> (Material, f32, usize) {
+    let r = bridge_radius(kind);
     match kind {
-        EdgeType::DeckGirder => (Material::Concrete, 0.013, 4),
-        EdgeType::Crossbeam => (Material::Concrete, 0.007, 4),
-        EdgeType::PierColumn => (Material::Concrete, 0.02, 8),
-        EdgeType::PylonLeg => (Material::Concrete, 0.018, 8),
-        EdgeType::PylonBeam => (Material::Concrete, 0.011, 6),
-        EdgeType::ArchRib => (Material::Steel, 0.015, 8),
-        EdgeType::MainCable => (Material::Cable, 0.006, 6),
-        EdgeType::Hanger | EdgeType::Stay => (Material::Cable, 0.003, 4),
-        EdgeType::Strut => (Material::Concrete, 0.008, 6),
-        EdgeType::TrussChord => (Material::Steel, 0.01, 4),
-        EdgeType::TrussDiagonal | EdgeType::TrussVertical => (Material::Steel, 0.006, 4),
-        EdgeType::Bracing => (Material::Steel, 0.005, 4),
+        EdgeType::DeckGirder | EdgeType::Crossbeam => (Material::Concrete, r, 4),
+        EdgeType::PierColumn | EdgeType::PylonLeg => (Material::Concrete, r, 8),
+        EdgeType::PylonBeam | EdgeType::Strut => (Material::Concrete, r, 6),
+        EdgeType::ArchRib => (Material::Steel, r, 8),
+        EdgeType::MainCable => (Material::Cable, r, 6),
+        EdgeType::Hanger | EdgeType::Stay => (Material::Cable, r, 4),
+        EdgeType::TrussChord | EdgeType::TrussDiagonal | EdgeType::TrussVertical | EdgeType::Bracing => {
+            (Material::Steel, r, 4)
+        }
     }
 }
 
@@ -95,9 +95,9 @@ pub fn bridge(graph: &ProcGraph) -> Mesh {
         }
         let foot = Vec3::new(p.x, ground, p.z);
         if p.y - ground > 0.03 {
-            sweep(part, &[foot, *p], &[0.016, 0.016], &pier);
+            sweep(part, &[foot, *p], &[PIER_RADIUS, PIER_RADIUS], &pier);
         }
-        cuboid(part, foot + Vec3::Y * 0.008, Vec3::new(0.03, 0.008, 0.03));
+        cuboid(part, foot + Vec3::Y * FOOTING_HALF[1], Vec3::from(FOOTING_HALF));
     }
     mesh
 }

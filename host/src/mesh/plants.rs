@@ -4,12 +4,14 @@ use std::f32::consts::TAU;
 
 use glam::Vec3;
 use procgen3d_core::graph::ProcGraph;
+use procgen3d_core::raster::{
+    PipeRule, PAD_MARKER_MAX_DIST, PAD_MARKER_MAX_RADIUS, PAD_THICKNESS, PINE_PIPE, TREE_PIPE,
+};
 use procgen3d_core::rng::Rng;
 
 use super::chains::{Continue, Rooted};
 use super::shapes::{octahedron, spike, sweep, Tube};
 use super::{Material, Mesh};
-use crate::generators::cactus::{PAD_MARKER_MAX_DIST, PAD_MARKER_MAX_RADIUS};
 use crate::noise;
 
 /// Smallest tube radius drawn (normalised units).
@@ -64,7 +66,7 @@ pub fn cactus(graph: &ProcGraph, rng: &mut Rng) -> Mesh {
             continue;
         }
         let (d, rc) = (pos[m].distance(pos[c]), radius[c]);
-        if d <= PAD_MARKER_MAX_DIST as f32 * rc + 1e-3 && radius[m] <= PAD_MARKER_MAX_RADIUS as f32 * rc + 4e-3 {
+        if d <= PAD_MARKER_MAX_DIST * rc + 1e-3 && radius[m] <= PAD_MARKER_MAX_RADIUS * rc + 4e-3 {
             let axis = (pos[c] - pos[pc]).normalize_or(Vec3::Y);
             if let Some(n) = axis.cross(pos[m] - pos[c]).try_normalize() {
                 pad_normal[c] = Some(n);
@@ -79,7 +81,7 @@ pub fn cactus(graph: &ProcGraph, rng: &mut Rng) -> Mesh {
         if chain.len() == 2 && marker[chain[1]] {
             continue;
         }
-        let flatten = chain.iter().find_map(|&v| pad_normal[v]).map(|n| (n, 0.28));
+        let flatten = chain.iter().find_map(|&v| pad_normal[v]).map(|n| (n, PAD_THICKNESS));
         let pts: Vec<Vec3> = chain.iter().map(|&v| pos[v]).collect();
         // A side chain starts inside its parent: use the child's radius there.
         let mut rad: Vec<f32> = chain.iter().map(|&v| radius[v]).collect();
@@ -120,9 +122,11 @@ pub fn cactus(graph: &ProcGraph, rng: &mut Rng) -> Mesh {
     mesh
 }
 
-/// Pipe-rule radii: tips get `tip`, a fork `(Σ r_child^γ)^(1/γ)`, so radius
-/// grows with reverse depth and the number of tips it carries; capped at `max`.
-fn pipe_radii(rooted: &Rooted, tip: f32, gamma: f32, max: f32) -> Vec<f32> {
+/// Pipe-rule radii ([`PipeRule`], shared with the core rasterizer): tips get
+/// `tip`, a fork `(Σ r_child^γ)^(1/γ)`, so radius grows with reverse depth and
+/// the number of tips it carries; capped at `max`.
+pub fn pipe_radii(rooted: &Rooted, pipe: PipeRule) -> Vec<f32> {
+    let PipeRule { tip, gamma, max } = pipe;
     let mut r = vec![tip; rooted.parent.len()];
     let mut acc = vec![0.0f32; rooted.parent.len()];
     for &u in rooted.order.iter().rev() {
@@ -138,10 +142,11 @@ fn pipe_radii(rooted: &Rooted, tip: f32, gamma: f32, max: f32) -> Vec<f32> {
 
 /// Bark tubes for a tree-like graph; returns the mesh, the rooted tree and
 /// the radii for the foliage pass.
-fn bark(graph: &ProcGraph, tip: f32, max: f32, seed: u32) -> (Mesh, Rooted, Vec<f32>) {
+fn bark(graph: &ProcGraph, pipe: PipeRule, seed: u32) -> (Mesh, Rooted, Vec<f32>) {
+    let tip = pipe.tip;
     let pos = positions(graph);
     let rooted = Rooted::new(graph);
-    let radius = pipe_radii(&rooted, tip, 2.3, max);
+    let radius = pipe_radii(&rooted, pipe);
     let mut mesh = Mesh::default();
     let part = mesh.part(Material::Bark);
     for (ci, chain) in rooted.chains(&pos, Continue::Deepest).iter().enumerate() {
@@ -150,7 +155,8 @@ fn bark(graph: &ProcGraph, tip: f32, max: f32, seed: u32) -> (Mesh, Rooted, Vec<
         if chain.len() > 1 && chain[0] != rooted.root {
             rad[0] = rad[1];
         }
-        let (pts, rad) = smooth(&pts, &rad, 2);
+        // No resampling: tubes follow the graph's edges exactly, as the core
+        // silhouette rasterizer draws them.
         let thick = rad.first().copied().unwrap_or(tip) > 0.012;
         let sides = if thick { 12 } else { 6 };
         let chain_seed = seed ^ (ci as u32).wrapping_mul(0x9E37_79B9);
@@ -173,7 +179,7 @@ fn bark(graph: &ProcGraph, tip: f32, max: f32, seed: u32) -> (Mesh, Rooted, Vec<
 /// Tree: bark tubes, and with `leaves` clusters of leaves on the tip chains
 /// (vertices within two hops of a tip).
 pub fn tree(graph: &ProcGraph, leaves: bool, rng: &mut Rng) -> Mesh {
-    let (mut mesh, rooted, _) = bark(graph, 0.005, 0.08, rng.next_u32());
+    let (mut mesh, rooted, _) = bark(graph, TREE_PIPE, rng.next_u32());
     if leaves {
         let pos = positions(graph);
         let part = mesh.part(Material::Leaf);
@@ -200,7 +206,7 @@ pub fn tree(graph: &ProcGraph, leaves: bool, rng: &mut Rng) -> Mesh {
 
 /// Pine: bark tubes and needle clusters on every branch vertex.
 pub fn pine(graph: &ProcGraph, rng: &mut Rng) -> Mesh {
-    let (mut mesh, rooted, _) = bark(graph, 0.004, 0.05, rng.next_u32());
+    let (mut mesh, rooted, _) = bark(graph, PINE_PIPE, rng.next_u32());
     let pos = positions(graph);
     // The trunk is the root's deepest chain; needles go on everything else.
     let mut on_trunk = vec![false; pos.len()];
@@ -213,18 +219,26 @@ pub fn pine(graph: &ProcGraph, rng: &mut Rng) -> Mesh {
         }
     }
     let part = mesh.part(Material::Needle);
+    // Bottle-brush twigs: at three points along every branch edge, a whorl of
+    // five needles around the edge, leaning 55–65° forward. The band they
+    // sweep is what the core rasterizer's needle band stands for.
     for v in 0..pos.len() {
         if on_trunk[v] {
             continue;
         }
         let parent = rooted.parent[v].map_or(pos[v], |p| pos[p]);
-        let out = (pos[v] - parent).normalize_or(Vec3::X);
-        for _ in 0..14 {
-            let jitter = Vec3::new(rng.f32() - 0.5, rng.f32() - 0.5, rng.f32() - 0.5) * 2.0;
-            let dir = (out * 0.6 + jitter - Vec3::Y * 0.3).normalize_or(out);
-            let base = parent.lerp(pos[v], rng.f32());
-            let len = 0.045 + 0.025 * rng.f32();
-            spike(part, base, base + dir * len, 0.0025);
+        let axis = (pos[v] - parent).normalize_or(Vec3::X);
+        let side = axis.any_orthonormal_vector();
+        for k in 0..3 {
+            let base = parent.lerp(pos[v], (k as f32 + 0.5 + 0.3 * (rng.f32() - 0.5)) / 3.0);
+            let phase = rng.f32() * TAU;
+            for j in 0..5 {
+                let around = rotate_about(side, axis, phase + TAU * j as f32 / 5.0);
+                let lean = (55.0 + 10.0 * rng.f32()).to_radians();
+                let dir = (axis * lean.cos() + around * lean.sin()).normalize_or(axis);
+                let len = 0.03 + 0.01 * rng.f32();
+                spike(part, base, base + dir * len, 0.008);
+            }
         }
     }
     mesh

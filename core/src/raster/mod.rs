@@ -1,0 +1,26 @@
+//! The silhouette rasterizer (DESIGN §7): the eyes of the search.
+//!
+//! * [`Bitmask`] — a square 1-bit image over caller-provided `u64` words.
+//! * [`fill`] — scanline fills of tapered capsules and convex polygons.
+//! * [`Silhouette`] — graphs drawn edge by edge under the canonical camera,
+//!   incrementally: draw the committed prefix once into a base mask, copy it,
+//!   draw only a simulation's new edges.
+//! * [`Overlap`] — the reward and IoU from popcounts.
+//! * an embedded-graphics `DrawTarget` for [`Bitmask`].
+//!
+//! Nothing here allocates or panics: degenerate edges (zero length, behind
+//! the camera, off screen, huge radius, NaN) draw nothing or are clipped.
+
+mod bitmask;
+pub mod fill;
+mod reward;
+mod silhouette;
+mod target;
+
+pub use bitmask::{Bitmask, MAX_SIZE};
+pub use fill::Point;
+pub use reward::Overlap;
+pub use silhouette::{
+    bridge_radius, PipeRule, RadiusRules, Silhouette, CACTUS_RIB_SCALE, FOOTING_HALF, LEAF_BAND, LEAF_REV_DEPTH,
+    PAD_MARKER_MAX_DIST, PAD_MARKER_MAX_RADIUS, PAD_THICKNESS, PIER_RADIUS, PINE_NEEDLE_BAND, PINE_PIPE, TREE_PIPE,
+};

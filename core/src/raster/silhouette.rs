@@ -1,0 +1,704 @@
+//! Graph silhouettes under the canonical camera: every edge a tapered
+//! capsule between its projected end discs, with a radius per category:
+//!
+//! * cacti — the vertex radius (×[`CACTUS_RIB_SCALE`] for the rib crests);
+//! * trees and pines — a rule of the vertex's depth (hops from the root),
+//!   which a partial graph knows as soon as the vertex appears: the asset
+//!   decoder's pipe rule needs whole subtrees, this one does not; its
+//!   constants were fitted to the decoder on training seeds
+//!   (`cargo run --release -p procgen3d --example fit_silhouette`);
+//! * bridges — by member type ([`bridge_radius`], shared with the decoder),
+//!   plus deck slabs where two girders and two crossbeams close a panel and
+//!   piers from supports down to the lowest vertex.
+
+use glam::Vec3;
+
+use super::bitmask::Bitmask;
+use super::fill::{fill_capsule, fill_convex, Point};
+use crate::camera::Camera;
+use crate::graph::{Category, EdgeType, Graph, NodeType};
+
+/// Radius multiplier of cactus silhouettes: the decoder's rib crests stand
+/// 13% proud of the vertex radius on every other profile vertex.
+pub const CACTUS_RIB_SCALE: f32 = 1.08;
+
+/// The pipe rule (da Vinci / Murray): a tip has radius `tip`, a fork
+/// `(Σ r_child^γ)^(1/γ)`, capped at `max`. The asset decoder skins trees and
+/// pines with it; the rasterizer applies it to whatever part of the graph
+/// exists, so on a complete graph the two agree and on a prefix the
+/// silhouette is that of the prefix's own tree.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PipeRule {
+    /// Radius of a tip.
+    pub tip: f32,
+    /// Exponent γ.
+    pub gamma: f32,
+    /// Largest radius.
+    pub max: f32,
+}
+
+/// The pipe rule of bare and leafy trees.
+pub const TREE_PIPE: PipeRule = PipeRule {
+    tip: 0.007,
+    gamma: 2.3,
+    max: 0.08,
+};
+/// The pipe rule of pines.
+pub const PINE_PIPE: PipeRule = PipeRule {
+    tip: 0.004,
+    gamma: 2.3,
+    max: 0.05,
+};
+
+/// Half-width of the band of needles around pine branches.
+pub const PINE_NEEDLE_BAND: f32 = 0.02;
+/// Half-width of the band of leaves around the tip chains of leafy trees.
+pub const LEAF_BAND: f32 = 0.06;
+
+/// Thickness of a prickly-pear pad relative to its width (the decoder
+/// flattens pad tubes by this ratio in the plane its marker gives).
+pub const PAD_THICKNESS: f32 = 0.28;
+/// A pad marker lies at most this many host radii from its host vertex...
+pub const PAD_MARKER_MAX_DIST: f32 = 1.2;
+/// ...and is at most this fraction of the host's radius.
+pub const PAD_MARKER_MAX_RADIUS: f32 = 0.3;
+/// Pad vertices on each side of the marker's host along the pad axis.
+const PAD_REACH: usize = 4;
+/// Tip chains: vertices at most this many hops above a tip carry leaves.
+pub const LEAF_REV_DEPTH: u8 = 3;
+
+/// (cos, sin) of the 12 section points of [`Silhouette::tube_segment`].
+#[allow(clippy::excessive_precision)]
+const RING: [(f32, f32); 12] = [
+    (1.000000000, 0.000000000),
+    (0.866025404, 0.500000000),
+    (0.500000000, 0.866025404),
+    (0.000000000, 1.000000000),
+    (-0.500000000, 0.866025404),
+    (-0.866025404, 0.500000000),
+    (-1.000000000, 0.000000000),
+    (-0.866025404, -0.500000000),
+    (-0.500000000, -0.866025404),
+    (-0.000000000, -1.000000000),
+    (0.500000000, -0.866025404),
+    (0.866025404, -0.500000000),
+];
+
+/// Unknown depth.
+const UNKNOWN: u8 = u8::MAX;
+
+/// The radius (normalised units) of a bridge member type, as the decoder
+/// draws it.
+pub const fn bridge_radius(kind: EdgeType) -> f32 {
+    match kind {
+        EdgeType::DeckGirder => 0.013,
+        EdgeType::Crossbeam => 0.007,
+        EdgeType::PierColumn => 0.02,
+        EdgeType::PylonLeg => 0.018,
+        EdgeType::PylonBeam => 0.011,
+        EdgeType::ArchRib => 0.015,
+        // Cables and light members stay about 1 px wide at 128²: thinner
+        // ones alias into dotted lines in any rasterizer.
+        EdgeType::MainCable => 0.009,
+        EdgeType::Hanger | EdgeType::Stay => 0.0075,
+        EdgeType::Strut => 0.009,
+        EdgeType::TrussChord => 0.011,
+        EdgeType::TrussDiagonal | EdgeType::TrussVertical => 0.008,
+        EdgeType::Bracing => 0.007,
+    }
+}
+
+/// Radius of the piers the decoder stands under bridge supports.
+pub const PIER_RADIUS: f32 = 0.016;
+/// Half-sizes of the footing box under every bridge support.
+pub const FOOTING_HALF: [f32; 3] = [0.03, 0.008, 0.03];
+
+/// The radius rules a [`Silhouette`] draws with; [`RadiusRules::default`]
+/// holds the constants above (the decoder's own, plus the foliage bands
+/// fitted on training seeds with `cargo run --release -p procgen3d --example
+/// fit_silhouette`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RadiusRules {
+    /// Cactus radius multiplier.
+    pub cactus_scale: f32,
+    /// Tree pipe rule.
+    pub tree: PipeRule,
+    /// Pine pipe rule.
+    pub pine: PipeRule,
+    /// Pine needle band (every vertex off the trunk is at least this wide).
+    pub needle_band: f32,
+    /// Leaf band of leafy trees (vertices near tips).
+    pub leaf_band: f32,
+}
+
+impl Default for RadiusRules {
+    fn default() -> Self {
+        RadiusRules {
+            cactus_scale: CACTUS_RIB_SCALE,
+            tree: TREE_PIPE,
+            pine: PINE_PIPE,
+            needle_band: PINE_NEEDLE_BAND,
+            leaf_band: LEAF_BAND,
+        }
+    }
+}
+
+/// Draws graph silhouettes into bitmasks; keeps the vertex depths of the
+/// graph it draws (for the tree and pine radius rule) in a fixed array.
+pub struct Silhouette<const N: usize> {
+    cam: Camera,
+    depth: [u8; N],
+    parent: [u16; N],
+    rev_depth: [u8; N],
+    radius: [f32; N],
+    /// Σ r^γ of the children (pipe rule), then the deepest child's index.
+    acc: [f32; N],
+    deep: [u16; N],
+    trunk: [bool; N],
+    /// Cactus pads: the plane normal of each pad vertex (zero elsewhere), and
+    /// which vertices are plane markers (not drawn).
+    pad: [[f32; 3]; N],
+    marker: [bool; N],
+    /// Radius rules in use.
+    pub rules: RadiusRules,
+}
+
+impl<const N: usize> Default for Silhouette<N> {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl<const N: usize> Silhouette<N> {
+    /// A drawer with every depth unknown.
+    pub fn new() -> Self {
+        Silhouette {
+            cam: Camera::canonical(),
+            depth: [UNKNOWN; N],
+            parent: [u16::MAX; N],
+            rev_depth: [0; N],
+            radius: [0.0; N],
+            acc: [0.0; N],
+            deep: [u16::MAX; N],
+            trunk: [false; N],
+            pad: [[0.0; 3]; N],
+            marker: [false; N],
+            rules: RadiusRules::default(),
+        }
+    }
+
+    /// Forgets what was derived for vertices `from..` (after a rollback).
+    pub fn forget_from(&mut self, from: usize) {
+        if from < N {
+            self.depth[from..].fill(UNKNOWN);
+        }
+    }
+
+    /// The radius the rules give vertex `v` of a plant (as last prepared).
+    pub fn plant_radius(&self, category: Category, v: usize) -> f32 {
+        let Some(&r) = self.radius.get(v) else { return 0.0 };
+        let pipe = if category == Category::Pine {
+            self.rules.pine
+        } else {
+            self.rules.tree
+        };
+        let r = if r > 0.0 { r } else { pipe.tip };
+        match category {
+            Category::Pine if !self.trunk[v] => r.max(self.rules.needle_band),
+            Category::LeafyTree if self.rev_depth[v] <= LEAF_REV_DEPTH && self.depth[v] != 0 => {
+                r.max(self.rules.leaf_band)
+            }
+            _ => r,
+        }
+    }
+
+    /// Projects a point with world radius `r` into `mask`'s pixels.
+    fn project(&self, p: [f32; 3], r: f32, size: u32) -> Option<(Point, f32)> {
+        let q = self.cam.project(Vec3::from(p))?;
+        let (x, y) = Camera::ndc_to_pixel(q.x, q.y, size);
+        let r_px = self.cam.ndc_radius(r, q.depth) * size as f32 * 0.5;
+        Some((Point::new(x, y), r_px))
+    }
+
+    fn capsule(&self, mask: &mut Bitmask<'_>, a: [f32; 3], ra: f32, b: [f32; 3], rb: f32) {
+        let size = mask.size();
+        if let (Some((pa, qa)), Some((pb, qb))) = (self.project(a, ra, size), self.project(b, rb, size)) {
+            fill_capsule(mask, pa, qa, pb, qb);
+        }
+    }
+
+    /// Draws every edge of `graph` (and, for bridges, slabs and piers) into
+    /// `mask`, after [`Silhouette::prepare`].
+    pub fn draw_graph<const M: usize>(&mut self, graph: &Graph<N, M>, mask: &mut Bitmask<'_>) {
+        self.prepare(graph);
+        for i in 0..graph.edges().len() {
+            self.draw_edge(graph, i, mask);
+        }
+    }
+
+    /// Derives, for the graph as it stands, each vertex's depth from the root
+    /// (the lowest vertex), parent, reverse depth and pipe-rule radius. Call
+    /// it when the committed prefix changes; simulations then draw their own
+    /// edges with [`Silhouette::draw_edge`] and new vertices take tip radii.
+    pub fn prepare<const M: usize>(&mut self, graph: &Graph<N, M>) {
+        self.compute_depths(graph);
+        let n = graph.nodes().len().min(N);
+        self.rev_depth[..n].fill(0);
+        self.radius[..n].fill(0.0);
+        self.trunk[..n].fill(false);
+        let category = graph.category();
+        if category == Category::Cactus {
+            self.find_pads(graph);
+            return;
+        }
+        if !category.is_plant() {
+            return;
+        }
+        let pipe = if category == Category::Pine {
+            self.rules.pine
+        } else {
+            self.rules.tree
+        };
+        let max_depth = self.depth[..n]
+            .iter()
+            .filter(|&&d| d != UNKNOWN)
+            .max()
+            .copied()
+            .unwrap_or(0);
+        // Accumulate Σ r^γ into parents, deepest vertices first.
+        self.acc[..n].fill(0.0);
+        for d in (0..=max_depth).rev() {
+            for v in 0..n {
+                if self.depth[v] != d {
+                    continue;
+                }
+                let acc = self.acc[v];
+                let r = if acc > 0.0 {
+                    libm::powf(acc, 1.0 / pipe.gamma).clamp(pipe.tip, pipe.max)
+                } else {
+                    pipe.tip
+                };
+                self.radius[v] = r;
+                let p = self.parent[v] as usize;
+                if p < n {
+                    self.acc[p] += libm::powf(r, pipe.gamma);
+                    self.rev_depth[p] = self.rev_depth[p].max(self.rev_depth[v].saturating_add(1));
+                }
+            }
+        }
+        // The trunk: from the root, always the first child with the largest
+        // reverse depth.
+        self.deep[..n].fill(u16::MAX);
+        for v in 0..n {
+            let p = self.parent[v] as usize;
+            if p < n && self.rev_depth[v].saturating_add(1) == self.rev_depth[p] && self.deep[p] == u16::MAX {
+                self.deep[p] = v as u16;
+            }
+        }
+        for d in 0..=max_depth {
+            for v in 0..n {
+                if self.depth[v] != d {
+                    continue;
+                }
+                let p = self.parent[v] as usize;
+                self.trunk[v] = if p < n {
+                    self.trunk[p] && self.deep[p] as usize == v
+                } else {
+                    d == 0
+                };
+            }
+        }
+    }
+
+    /// Finds prickly-pear pads: a marker is a tip beside an interior vertex
+    /// `c` with at least three neighbours, close to it and much thinner; the
+    /// pad's plane holds the axis at `c` and the direction to the marker, and
+    /// the pad runs [`PAD_REACH`] vertices up and down the axis from `c`.
+    fn find_pads<const M: usize>(&mut self, graph: &Graph<N, M>) {
+        let nodes = graph.nodes();
+        let n = nodes.len().min(N);
+        self.pad[..n].fill([0.0; 3]);
+        self.marker[..n].fill(false);
+        // Degrees, counted in `deep` (free for cacti).
+        self.deep[..n].fill(0);
+        for e in graph.edges() {
+            for v in [e.a as usize, e.b as usize] {
+                if v < n {
+                    self.deep[v] = self.deep[v].saturating_add(1);
+                }
+            }
+        }
+        for m in 0..n {
+            let c = self.parent[m] as usize;
+            if self.deep[m] != 1 || c >= n || self.deep[c] < 3 {
+                continue;
+            }
+            let pc = self.parent[c] as usize;
+            if pc >= n {
+                continue;
+            }
+            let (pm, pcv, ppc) = (
+                Vec3::from(nodes[m].pos),
+                Vec3::from(nodes[c].pos),
+                Vec3::from(nodes[pc].pos),
+            );
+            let rc = nodes[c].radius;
+            if pm.distance(pcv) > PAD_MARKER_MAX_DIST * rc + 1e-3 || nodes[m].radius > PAD_MARKER_MAX_RADIUS * rc + 4e-3
+            {
+                continue;
+            }
+            let axis = (pcv - ppc).normalize_or_zero();
+            let Some(normal) = axis.cross(pm - pcv).try_normalize() else {
+                continue;
+            };
+            self.marker[m] = true;
+            let nv = normal.to_array();
+            // Up the axis towards the pad's anchor...
+            let mut u = c;
+            for _ in 0..=PAD_REACH {
+                self.pad[u] = nv;
+                let p = self.parent[u] as usize;
+                if p >= n {
+                    break;
+                }
+                u = p;
+            }
+            // ...and down it, along the straightest child.
+            let mut u = c;
+            let mut dir = axis;
+            for _ in 0..PAD_REACH {
+                let here = Vec3::from(nodes[u].pos);
+                let mut best: Option<(usize, f32)> = None;
+                for e in graph.edges() {
+                    let (a, b) = (e.a as usize, e.b as usize);
+                    let w = if a == u {
+                        b
+                    } else if b == u {
+                        a
+                    } else {
+                        continue;
+                    };
+                    if w >= n || self.parent[w] as usize != u || w == m {
+                        continue;
+                    }
+                    let d = (Vec3::from(nodes[w].pos) - here).normalize_or_zero().dot(dir);
+                    if best.is_none_or(|(_, bd)| d > bd) {
+                        best = Some((w, d));
+                    }
+                }
+                let Some((w, _)) = best else { break };
+                dir = (Vec3::from(nodes[w].pos) - here).normalize_or(dir);
+                self.pad[w] = nv;
+                u = w;
+            }
+        }
+    }
+
+    /// The silhouette of one tube segment, as the decoder sweeps it: the
+    /// convex hull of its two projected cross-section ellipses (flattened by
+    /// `thickness` in the plane with `normal`, round when `normal` is zero),
+    /// plus the apex of the end cap where an end is a tip (`caps`: start and
+    /// end bulge in radii, 0 for none).
+    #[allow(clippy::too_many_arguments)]
+    fn tube_segment(
+        &self,
+        mask: &mut Bitmask<'_>,
+        (a, ra, ta): ([f32; 3], f32, Vec3),
+        (b, rb, tb): ([f32; 3], f32, Vec3),
+        normal: [f32; 3],
+        thickness: f32,
+        caps: (f32, f32),
+    ) {
+        const K: usize = 12;
+        let (pa, pb) = (Vec3::from(a), Vec3::from(b));
+        let t = (pb - pa).normalize_or(Vec3::Y);
+        let n = Vec3::from(normal);
+        let size = mask.size();
+        let mut pts = [Point::new(0.0, 0.0); 2 * K + 2];
+        for (end, (c, r, tc)) in [(pa, ra, ta), (pb, rb, tb)].into_iter().enumerate() {
+            // The cross-section at a vertex is perpendicular to the tube's
+            // tangent there, as the decoder's rings are.
+            let side = if n == Vec3::ZERO {
+                tc.any_orthonormal_vector()
+            } else {
+                n.cross(tc).normalize_or(tc.any_orthonormal_vector())
+            };
+            let thick = tc.cross(side);
+            for (k, &(co, s)) in RING.iter().enumerate() {
+                let p = c + (side * co + thick * (s * thickness)) * r;
+                match self.project(p.to_array(), 0.0, size) {
+                    Some((q, _)) => pts[end * K + k] = q,
+                    None => return,
+                }
+            }
+        }
+        let apexes = [pa - t * (ra * caps.0), pb + t * (rb * caps.1)];
+        for (i, apex) in apexes.into_iter().enumerate() {
+            match self.project(apex.to_array(), 0.0, size) {
+                Some((q, _)) => pts[2 * K + i] = q,
+                None => return,
+            }
+        }
+        let mut hull = [Point::new(0.0, 0.0); 2 * K + 3];
+        let h = convex_hull(&mut pts, &mut hull);
+        fill_convex(mask, &hull[..h]);
+    }
+
+    /// At a vertex `v` with exactly two neighbours, `other` and `w`, the
+    /// chain tangent from `w` through `v` towards `other`.
+    fn chain_tangent<const M: usize>(&self, graph: &Graph<N, M>, v: usize, other: usize) -> Option<Vec3> {
+        if self.deep.get(v).copied() != Some(2) {
+            return None;
+        }
+        let w = graph.edges().iter().find_map(|e| {
+            let (a, b) = (e.a as usize, e.b as usize);
+            if a == v && b != other {
+                Some(b)
+            } else if b == v && a != other {
+                Some(a)
+            } else {
+                None
+            }
+        })?;
+        let nodes = graph.nodes();
+        (Vec3::from(nodes.get(other)?.pos) - Vec3::from(nodes.get(w)?.pos)).try_normalize()
+    }
+
+    /// The decoder's footing box at `c`: the hull of its projected corners.
+    fn footing(&self, mask: &mut Bitmask<'_>, c: [f32; 3]) {
+        let size = mask.size();
+        let mut pts = [Point::new(0.0, 0.0); 8];
+        for (i, p) in pts.iter_mut().enumerate() {
+            let sx = if i & 1 == 0 { -1.0 } else { 1.0 };
+            let sy = if i & 2 == 0 { -1.0 } else { 1.0 };
+            let sz = if i & 4 == 0 { -1.0 } else { 1.0 };
+            let q = [
+                c[0] + sx * FOOTING_HALF[0],
+                c[1] + sy * FOOTING_HALF[1],
+                c[2] + sz * FOOTING_HALF[2],
+            ];
+            match self.project(q, 0.0, size) {
+                Some((pt, _)) => *p = pt,
+                None => return,
+            }
+        }
+        let mut hull = [Point::new(0.0, 0.0); 9];
+        let h = convex_hull(&mut pts, &mut hull);
+        fill_convex(mask, &hull[..h]);
+    }
+
+    /// Depths by relaxation from the root (no queue needed; at most 255
+    /// passes, deeper vertices saturate).
+    fn compute_depths<const M: usize>(&mut self, graph: &Graph<N, M>) {
+        self.depth.fill(UNKNOWN);
+        self.parent.fill(u16::MAX);
+        let nodes = graph.nodes();
+        let Some(root) = (0..nodes.len()).min_by(|&a, &b| nodes[a].pos[1].total_cmp(&nodes[b].pos[1]).then(a.cmp(&b)))
+        else {
+            return;
+        };
+        self.depth[root] = 0;
+        for _ in 0..u8::MAX {
+            let mut changed = false;
+            for e in graph.edges() {
+                let (a, b) = (e.a as usize, e.b as usize);
+                if a >= N || b >= N {
+                    continue;
+                }
+                let (da, db) = (self.depth[a], self.depth[b]);
+                if da != UNKNOWN && da.saturating_add(1) < db {
+                    self.depth[b] = da + 1;
+                    self.parent[b] = a as u16;
+                    changed = true;
+                } else if db != UNKNOWN && db.saturating_add(1) < da {
+                    self.depth[a] = db + 1;
+                    self.parent[a] = b as u16;
+                    changed = true;
+                }
+            }
+            if !changed {
+                break;
+            }
+        }
+    }
+
+    /// Draws edge `index` of `graph` into `mask`: the incremental step. The
+    /// edge's second vertex, if new, gets depth one more than the first's.
+    pub fn draw_edge<const M: usize>(&mut self, graph: &Graph<N, M>, index: usize, mask: &mut Bitmask<'_>) {
+        let Some(e) = graph.edges().get(index) else { return };
+        let nodes = graph.nodes();
+        let (a, b) = (e.a as usize, e.b as usize);
+        let (Some(na), Some(nb)) = (nodes.get(a), nodes.get(b)) else {
+            return;
+        };
+        match graph.category() {
+            Category::Cactus => {
+                if a < N && b < N && (self.marker[a] || self.marker[b]) {
+                    return; // plane markers are not part of the asset
+                }
+                let k = self.rules.cactus_scale;
+                let (ra, rb) = (na.radius * k, nb.radius * k);
+                let pad = |v: usize| self.pad.get(v).filter(|p| **p != [0.0; 3]).copied();
+                let (normal, thickness) = match (pad(a), pad(b)) {
+                    (Some(n), Some(_)) => (n, PAD_THICKNESS),
+                    _ => ([0.0; 3], 1.0),
+                };
+                // Tips get the decoder's domed cap. Where a chain passes
+                // through a vertex (two neighbours) the section follows the
+                // chain's tangent there, so neighbouring segments meet on the
+                // same ellipse and bends close.
+                let degree = |v: usize| self.deep.get(v).copied().unwrap_or(0);
+                let cap = |v: usize| if degree(v) <= 1 { 0.5 } else { 0.0 };
+                let dir = (Vec3::from(nb.pos) - Vec3::from(na.pos)).normalize_or(Vec3::Y);
+                let ta = self.chain_tangent(graph, a, b).unwrap_or(dir);
+                let tb = self.chain_tangent(graph, b, a).map_or(dir, |t| -t);
+                self.tube_segment(
+                    mask,
+                    (na.pos, ra, ta),
+                    (nb.pos, rb, tb),
+                    normal,
+                    thickness,
+                    (cap(a) * 0.4, cap(b)),
+                );
+            }
+            Category::Bridge => {
+                let r = EdgeType::from_index(e.kind).map_or(0.005, bridge_radius);
+                self.capsule(mask, na.pos, r, nb.pos, r);
+                self.bridge_extras(graph, index, mask);
+            }
+            category => {
+                if a < N && b < N {
+                    // A vertex new since `prepare` is a tip hanging off its parent.
+                    if self.depth[a] == UNKNOWN {
+                        self.depth[a] = if self.depth[b] == UNKNOWN {
+                            0
+                        } else {
+                            self.depth[b].saturating_add(1)
+                        };
+                        self.radius[a] = 0.0;
+                        self.rev_depth[a] = 0;
+                        self.trunk[a] = false;
+                        self.parent[a] = b as u16;
+                    }
+                    if self.depth[b] == UNKNOWN {
+                        self.depth[b] = self.depth[a].saturating_add(1);
+                        self.radius[b] = 0.0;
+                        self.rev_depth[b] = 0;
+                        self.trunk[b] = false;
+                        self.parent[b] = a as u16;
+                    }
+                }
+                let (ra, rb) = (self.plant_radius(category, a), self.plant_radius(category, b));
+                self.capsule(mask, na.pos, ra, nb.pos, rb);
+            }
+        }
+    }
+
+    /// Deck slabs completed by edge `index`, and piers under its supports.
+    fn bridge_extras<const M: usize>(&self, graph: &Graph<N, M>, index: usize, mask: &mut Bitmask<'_>) {
+        let edges = graph.edges();
+        let nodes = graph.nodes();
+        let e = edges[index];
+        let has = |kind: EdgeType, u: u16, v: u16| {
+            edges[..=index]
+                .iter()
+                .any(|x| x.kind == kind as u8 && ((x.a, x.b) == (u, v) || (x.a, x.b) == (v, u)))
+        };
+        let partners = |u: u16| {
+            edges[..=index].iter().filter_map(move |x| {
+                if x.kind != EdgeType::Crossbeam as u8 {
+                    None
+                } else if x.a == u {
+                    Some(x.b)
+                } else if x.b == u {
+                    Some(x.a)
+                } else {
+                    None
+                }
+            })
+        };
+        let mut quad = |p: [u16; 4]| {
+            let size = mask.size();
+            let mut pts = [Point::new(0.0, 0.0); 4];
+            for (k, &v) in p.iter().enumerate() {
+                match nodes.get(v as usize).and_then(|n| self.project(n.pos, 0.0, size)) {
+                    Some((pt, _)) => pts[k] = pt,
+                    None => return,
+                }
+            }
+            fill_convex(mask, &pts);
+        };
+        if e.kind == EdgeType::DeckGirder as u8 {
+            for a2 in partners(e.a) {
+                for b2 in partners(e.b) {
+                    if has(EdgeType::DeckGirder, a2, b2) {
+                        quad([e.a, e.b, b2, a2]);
+                    }
+                }
+            }
+        } else if e.kind == EdgeType::Crossbeam as u8 {
+            for x in edges[..=index].iter().filter(|x| x.kind == EdgeType::DeckGirder as u8) {
+                let (p, q) = if x.a == e.a || x.b == e.a {
+                    (e.a, e.b)
+                } else if x.a == e.b || x.b == e.b {
+                    (e.b, e.a)
+                } else {
+                    continue;
+                };
+                let far = if x.a == p { x.b } else { x.a };
+                for far2 in partners(far) {
+                    if far2 != p && has(EdgeType::DeckGirder, q, far2) {
+                        quad([p, far, far2, q]);
+                    }
+                }
+            }
+        }
+        // Piers: from each support endpoint down to the lowest vertex.
+        let ground = nodes.iter().map(|n| n.pos[1]).fold(f32::INFINITY, f32::min) - 0.01;
+        for v in [e.a, e.b] {
+            let Some(n) = nodes.get(v as usize) else { continue };
+            let support = NodeType::from_index(n.kind).is_some_and(|k| k.is_support() || k == NodeType::Pier);
+            if !support {
+                continue;
+            }
+            if n.pos[1] - ground > 0.03 {
+                let foot = [n.pos[0], ground, n.pos[2]];
+                self.capsule(mask, n.pos, PIER_RADIUS, foot, PIER_RADIUS);
+            }
+            self.footing(mask, [n.pos[0], ground + FOOTING_HALF[1], n.pos[2]]);
+        }
+    }
+}
+
+/// Convex hull of `pts` (sorted in place) into `out` (Andrew's monotone
+/// chain); returns the hull's vertex count. `out` needs `pts.len() + 1` slots.
+fn convex_hull(pts: &mut [Point], out: &mut [Point]) -> usize {
+    // Insertion sort by (x, y): small fixed inputs, no allocation, no panic.
+    for i in 1..pts.len() {
+        let mut j = i;
+        while j > 0 && (pts[j - 1].x, pts[j - 1].y) > (pts[j].x, pts[j].y) {
+            pts.swap(j - 1, j);
+            j -= 1;
+        }
+    }
+    let cross = |o: Point, a: Point, b: Point| (a.x - o.x) * (b.y - o.y) - (a.y - o.y) * (b.x - o.x);
+    let mut k = 0usize;
+    for &p in pts.iter() {
+        while k >= 2 && cross(out[k - 2], out[k - 1], p) <= 0.0 {
+            k -= 1;
+        }
+        out[k] = p;
+        k += 1;
+    }
+    let lower = k + 1;
+    for &p in pts.iter().rev().skip(1) {
+        while k >= lower && cross(out[k - 2], out[k - 1], p) <= 0.0 {
+            k -= 1;
+        }
+        if k < out.len() {
+            out[k] = p;
+            k += 1;
+        }
+    }
+    k.saturating_sub(1)
+}
