@@ -14,20 +14,30 @@
 //!   fixed-capacity graph container.
 //! * [`camera`] — the canonical camera every image is taken with.
 //! * [`rng`] — a portable seeded PRNG.
+//! * [`model`] — the int8 transformer prior: model file, decoder, KV cache.
+//! * [`crc`] — CRC-32 of model files.
+//! * [`quant`] — int8 matrix–vector kernels (scalar, AVX2, VNNI).
+//! * [`sample`] — greedy / top-k / top-p choice and edge sampling under the grammar.
 //! * [`raster`] — silhouettes into bitmasks and the overlap reward.
 //! * [`tokens`] — the paper's edge tokens: vocabulary, DFS/BFS traversal,
 //!   the flat stream `S(G) = e1 <&> e2 … EOS`, detokenisation and the per-slot
 //!   grammar that keeps every sampled sequence decodable.
 
 #![no_std]
-#![forbid(unsafe_code)]
+// `unsafe` is allowed only inside the SIMD kernels and CPU detection of
+// `quant` (each block documents why it is sound); everywhere else it is an error.
+#![deny(unsafe_code)]
 #![warn(missing_docs)]
 
 pub mod camera;
+pub mod crc;
 pub mod error;
 pub mod graph;
+pub mod model;
+pub mod quant;
 pub mod raster;
 pub mod rng;
+pub mod sample;
 pub mod tokens;
 
 pub use error::{Capacity, Error, Result};

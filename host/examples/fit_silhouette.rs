@@ -27,7 +27,13 @@ fn mean_iou(samples: &[dataset::Sample], rules: RadiusRules) -> f32 {
 fn main() -> anyhow::Result<()> {
     let n: u64 = std::env::args().nth(1).and_then(|a| a.parse().ok()).unwrap_or(60);
     let base = RadiusRules::default();
-    for category in [Category::Cactus, Category::Tree, Category::LeafyTree, Category::Pine] {
+    for category in [
+        Category::Cactus,
+        Category::Tree,
+        Category::LeafyTree,
+        Category::Pine,
+        Category::Bridge,
+    ] {
         let samples: Vec<_> = (0..n)
             .map(|seed| dataset::sample(category, seed, 128))
             .collect::<Result<_, _>>()?;
@@ -51,6 +57,14 @@ fn main() -> anyhow::Result<()> {
             Category::LeafyTree => {
                 for b in [0.02, 0.03, 0.035, 0.04, 0.045, 0.05, 0.06] {
                     candidates.push(RadiusRules { leaf_band: b, ..base });
+                }
+            }
+            Category::Bridge => {
+                for k in [0.9, 1.0, 1.1, 1.2, 1.3, 1.45] {
+                    candidates.push(RadiusRules {
+                        bridge_scale: k,
+                        ..base
+                    });
                 }
             }
             _ => {}

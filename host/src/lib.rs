@@ -24,6 +24,7 @@ pub mod generators;
 pub mod graph_io;
 pub mod imageio;
 pub mod mesh;
+pub mod nn;
 pub mod noise;
 pub mod render;
 pub mod silhouette;

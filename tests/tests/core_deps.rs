@@ -22,6 +22,10 @@ const ALLOWED: &[&str] = &[
     "float-cmp",
     "micromath",
     "num-traits",
+    "postcard",
+    "cobs",
+    "thiserror",
+    "thiserror-impl",
     "serde",
     "serde_core",
     // proc-macro and its support crates

@@ -15,15 +15,14 @@ use procgen3d_core::rng::Rng;
 
 /// Mean IoU of the core silhouette against the renderer's mask over 100 test
 /// seeds. Targets of the design: ≥ 0.90 for cacti and bridges, ≥ 0.85 for
-/// bare trees and pines. Bridges reach 0.89 (see BENCHMARKS.md); the bound
-/// below guards that level.
+/// bare trees and pines.
 #[test]
 fn silhouette_agrees_with_the_renderer() {
     for (category, bound) in [
         (Category::Cactus, 0.90),
         (Category::Tree, 0.85),
         (Category::Pine, 0.85),
-        (Category::Bridge, 0.87),
+        (Category::Bridge, 0.90),
     ] {
         let mut sum = 0.0;
         let mut worst = 1.0f32;

@@ -21,6 +21,7 @@ pub use bitmask::{Bitmask, MAX_SIZE};
 pub use fill::Point;
 pub use reward::Overlap;
 pub use silhouette::{
-    bridge_radius, PipeRule, RadiusRules, Silhouette, CACTUS_RIB_SCALE, FOOTING_HALF, LEAF_BAND, LEAF_REV_DEPTH,
-    PAD_MARKER_MAX_DIST, PAD_MARKER_MAX_RADIUS, PAD_THICKNESS, PIER_RADIUS, PINE_NEEDLE_BAND, PINE_PIPE, TREE_PIPE,
+    bridge_radius, PipeRule, RadiusRules, Silhouette, BRIDGE_SCALE, CACTUS_RIB_SCALE, FOOTING_HALF, LEAF_BAND,
+    LEAF_REV_DEPTH, PAD_MARKER_MAX_DIST, PAD_MARKER_MAX_RADIUS, PAD_THICKNESS, PIER_RADIUS, PINE_NEEDLE_BAND,
+    PINE_PIPE, TREE_PIPE,
 };

@@ -19,8 +19,9 @@ use crate::camera::Camera;
 use crate::graph::{Category, EdgeType, Graph, NodeType};
 
 /// Radius multiplier of cactus silhouettes: the decoder's rib crests stand
-/// 13% proud of the vertex radius on every other profile vertex.
-pub const CACTUS_RIB_SCALE: f32 = 1.08;
+/// 13% proud of the vertex radius, and spines beyond them (fitted on
+/// training seeds).
+pub const CACTUS_RIB_SCALE: f32 = 1.16;
 
 /// The pipe rule (da Vinci / Murray): a tip has radius `tip`, a fork
 /// `(Σ r_child^γ)^(1/γ)`, capped at `max`. The asset decoder skins trees and
@@ -54,6 +55,11 @@ pub const PINE_PIPE: PipeRule = PipeRule {
 pub const PINE_NEEDLE_BAND: f32 = 0.02;
 /// Half-width of the band of leaves around the tip chains of leafy trees.
 pub const LEAF_BAND: f32 = 0.06;
+
+/// Bridge member radius multiplier of the silhouette (fitted on training
+/// seeds: thin members cover more of the renderer's supersampled pixels than
+/// their centre-sampled width).
+pub const BRIDGE_SCALE: f32 = 1.2;
 
 /// Thickness of a prickly-pear pad relative to its width (the decoder
 /// flattens pad tubes by this ratio in the plane its marker gives).
@@ -129,6 +135,8 @@ pub struct RadiusRules {
     pub needle_band: f32,
     /// Leaf band of leafy trees (vertices near tips).
     pub leaf_band: f32,
+    /// Bridge member radius multiplier.
+    pub bridge_scale: f32,
 }
 
 impl Default for RadiusRules {
@@ -139,6 +147,7 @@ impl Default for RadiusRules {
             pine: PINE_PIPE,
             needle_band: PINE_NEEDLE_BAND,
             leaf_band: LEAF_BAND,
+            bridge_scale: BRIDGE_SCALE,
         }
     }
 }
@@ -562,7 +571,7 @@ impl<const N: usize> Silhouette<N> {
                 );
             }
             Category::Bridge => {
-                let r = EdgeType::from_index(e.kind).map_or(0.005, bridge_radius);
+                let r = EdgeType::from_index(e.kind).map_or(0.005, bridge_radius) * self.rules.bridge_scale;
                 self.capsule(mask, na.pos, r, nb.pos, r);
                 self.bridge_extras(graph, index, mask);
             }

@@ -11,8 +11,10 @@
 //! * [`Codec`] — graph → stream (traversal) and stream → graph
 //!   (detokenisation), over scratch it owns.
 //! * [`grammar`] — which tokens each slot may hold.
+//! * [`builder`] — growing a graph from sampled edges under the full grammar.
 //! * [`text`] — the human-readable interchange form of a stream.
 
+pub mod builder;
 mod codec;
 pub mod grammar;
 pub mod text;

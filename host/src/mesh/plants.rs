@@ -90,7 +90,13 @@ pub fn cactus(graph: &ProcGraph, rng: &mut Rng) -> Mesh {
         }
         let (pts, rad) = smooth(&pts, &rad, 3);
         let depth = if flatten.is_some() { 0.03 } else { 0.13 };
-        let radial = move |_: usize, k: usize| if k % 2 == 0 { 1.0 + depth } else { 1.0 - depth * 0.4 };
+        let radial = move |_: usize, k: usize| {
+            if k.is_multiple_of(2) {
+                1.0 + depth
+            } else {
+                1.0 - depth * 0.4
+            }
+        };
         let tube = Tube {
             sides: ribs * 2,
             radial: &radial,

@@ -1,0 +1,570 @@
+//! The int8 decoder: image prefix, one causal position per edge, pre-LN
+//! blocks, and the within-edge head (DESIGN §5).
+//!
+//! * The image (128×128, 4 channels) is cut into `patch`² patches, each
+//!   projected to d and given a 2D position (row + column embeddings); the
+//!   prefix attends to itself fully and is computed once.
+//! * Position `P` (after the prefix) is BOS; edge `t` sits at `P + 1 + t`,
+//!   embedded as the projection of its p concatenated slot embeddings plus
+//!   its position embedding. Edge positions attend causally.
+//! * The KV cache is int8 with one scale per (position, head), head-major:
+//!   `[layer][k|v][head][position][head_dim]`. [`Decoder::mark`] records the
+//!   committed length and [`Decoder::rollback`] returns to it, so a search
+//!   can use the positions after it as scratch.
+//! * The within-edge head predicts slot j from `LN(h) + Σ_{i<j} E'_i[tok_i]
+//!   + P_j` through a GELU MLP, with logits over slot j's range (slot 0 also
+//!   has `<EOS>`).
+//!
+//! Matrix products are int8 ([`crate::quant`]); LayerNorm, softmax, GELU and
+//! residuals are f32 in a fixed order. Nothing allocates.
+
+use super::config::{slot_outputs, slot_size, Config, Role, IMAGE_SIDE};
+use super::file::{ModelError, ModelFile};
+use super::weights::Weights;
+use crate::graph::Category;
+use crate::quant::{gemv, quantize, Kernel, Le32};
+use crate::tokens::grammar::slot_range;
+use crate::tokens::Token;
+
+/// Buffer sizes a [`Workspace`] needs for a configuration.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct WorkspaceSizes {
+    /// f32 scratch.
+    pub f32s: usize,
+    /// int8 activation scratch.
+    pub i8s: usize,
+    /// int8 KV cache.
+    pub kv: usize,
+    /// f32 KV scales.
+    pub kv_scales: usize,
+}
+
+impl WorkspaceSizes {
+    /// Sizes for `config` and `category`.
+    pub fn of(config: &Config, category: Category) -> WorkspaceSizes {
+        let (d, ffn, hh) = (config.d as usize, config.ffn as usize, config.head_hidden as usize);
+        let p = category.schema().tokens_per_edge();
+        let positions = config.max_positions();
+        let prefix = config.prefix_len();
+        let widest = d
+            .max(ffn)
+            .max(hh)
+            .max(config.patch_inputs())
+            .max(p * config.slot_dim as usize);
+        WorkspaceSizes {
+            // prefix hidden and queries; x, xn, qkv (3d), att, tmp; ffn; scores; head x, head u; input; last hidden
+            f32s: 2 * prefix * d + 7 * d + ffn + positions + d + hh + widest + d,
+            i8s: widest,
+            kv: config.layers as usize * 2 * positions * d,
+            kv_scales: config.layers as usize * 2 * config.heads as usize * positions,
+        }
+    }
+
+    /// Total bytes.
+    pub fn bytes(&self) -> usize {
+        4 * self.f32s + self.i8s + self.kv + 4 * self.kv_scales
+    }
+}
+
+/// Caller-provided buffers of a decoder.
+pub struct Workspace<'a> {
+    /// f32 scratch ([`WorkspaceSizes::f32s`] or more).
+    pub f32s: &'a mut [f32],
+    /// int8 scratch.
+    pub i8s: &'a mut [i8],
+    /// KV cache.
+    pub kv: &'a mut [i8],
+    /// KV scales.
+    pub kv_scales: &'a mut [f32],
+}
+
+/// A loaded model: the file's header and its tensors by role.
+pub struct Model<'a> {
+    /// The parsed file.
+    pub file: ModelFile<'a>,
+    weights: Weights<'a>,
+}
+
+impl<'a> Model<'a> {
+    /// Parses and checks `bytes` (see [`super::file::parse`]).
+    pub fn load(bytes: &'a [u8], expected: Option<Category>) -> Result<Model<'a>, ModelError> {
+        let file = super::file::parse(bytes, expected)?;
+        let weights = Weights::new(&file);
+        Ok(Model { file, weights })
+    }
+
+    /// Configuration.
+    pub fn config(&self) -> &Config {
+        &self.file.config
+    }
+
+    /// Category.
+    pub fn category(&self) -> Category {
+        self.file.category
+    }
+
+    /// Bytes of all weights (int8 data, scales, row sums, f32 tensors).
+    pub fn weight_bytes(&self) -> usize {
+        self.file
+            .tensors
+            .iter()
+            .map(|t| t.data.len() + t.scales.len() + t.rowsum.len())
+            .sum()
+    }
+}
+
+/// Offsets of the f32 scratch regions.
+#[derive(Clone, Copy)]
+struct Layout {
+    prefix_x: usize,
+    prefix_q: usize,
+    x: usize,
+    xn: usize,
+    qkv: usize,
+    att: usize,
+    tmp: usize,
+    ffn: usize,
+    scores: usize,
+    head_x: usize,
+    head_u: usize,
+    input: usize,
+    last: usize,
+}
+
+impl Layout {
+    fn of(c: &Config, category: Category) -> Layout {
+        let (d, ffn, hh) = (c.d as usize, c.ffn as usize, c.head_hidden as usize);
+        let p = category.schema().tokens_per_edge();
+        let prefix = c.prefix_len();
+        let widest = d.max(ffn).max(hh).max(c.patch_inputs()).max(p * c.slot_dim as usize);
+        let mut at = 0;
+        let mut take = |n: usize| {
+            let o = at;
+            at += n;
+            o
+        };
+        Layout {
+            prefix_x: take(prefix * d),
+            prefix_q: take(prefix * d),
+            x: take(d),
+            xn: take(d),
+            qkv: take(3 * d),
+            att: take(d),
+            tmp: take(d),
+            ffn: take(ffn),
+            scores: take(c.max_positions()),
+            head_x: take(d),
+            head_u: take(hh),
+            input: take(widest),
+            last: take(d),
+        }
+    }
+}
+
+/// Autoregressive int8 decoder over a [`Model`] and a [`Workspace`].
+pub struct Decoder<'m, 'w> {
+    model: &'w Model<'m>,
+    ws: Workspace<'w>,
+    kernel: Kernel,
+    layout: Layout,
+    /// Positions filled (prefix + BOS + edges).
+    len: usize,
+    committed: usize,
+}
+
+fn layer_norm(x: &[f32], g: Le32<'_>, b: Le32<'_>, out: &mut [f32]) {
+    let n = x.len() as f32;
+    let mean = x.iter().sum::<f32>() / n;
+    let var = x.iter().map(|v| (v - mean) * (v - mean)).sum::<f32>() / n;
+    let inv = 1.0 / libm::sqrtf(var + 1e-5);
+    for (i, (o, v)) in out.iter_mut().zip(x).enumerate() {
+        *o = (v - mean) * inv * g.f32(i) + b.f32(i);
+    }
+}
+
+/// `Σ a_i · b_i` in eight independent lanes summed in a fixed order: the
+/// compiler vectorises it, and the result is the same on every target.
+fn dot_f32_i8(a: &[f32], b: &[i8]) -> f32 {
+    let mut lanes = [0.0f32; 8];
+    let n = a.len().min(b.len());
+    let whole = n / 8 * 8;
+    for (ca, cb) in a[..whole].chunks_exact(8).zip(b[..whole].chunks_exact(8)) {
+        for i in 0..8 {
+            lanes[i] += ca[i] * cb[i] as f32;
+        }
+    }
+    for i in whole..n {
+        lanes[i - whole] += a[i] * b[i] as f32;
+    }
+    ((lanes[0] + lanes[1]) + (lanes[2] + lanes[3])) + ((lanes[4] + lanes[5]) + (lanes[6] + lanes[7]))
+}
+
+/// GELU, tanh form.
+pub fn gelu(x: f32) -> f32 {
+    0.5 * x * (1.0 + libm::tanhf(0.797_884_6 * (x + 0.044_715 * x * x * x)))
+}
+
+impl<'m, 'w> Decoder<'m, 'w> {
+    /// A decoder for `model` over `ws`; fails if a buffer is too small.
+    pub fn new(model: &'w Model<'m>, ws: Workspace<'w>, kernel: Kernel) -> Result<Self, ModelError> {
+        let need = WorkspaceSizes::of(model.config(), model.category());
+        if ws.f32s.len() < need.f32s
+            || ws.i8s.len() < need.i8s
+            || ws.kv.len() < need.kv
+            || ws.kv_scales.len() < need.kv_scales
+        {
+            return Err(ModelError::WorkspaceTooSmall);
+        }
+        let kernel = if kernel.available() { kernel } else { Kernel::Scalar };
+        Ok(Decoder {
+            model,
+            layout: Layout::of(model.config(), model.category()),
+            ws,
+            kernel,
+            len: 0,
+            committed: 0,
+        })
+    }
+
+    /// Positions filled.
+    pub fn len(&self) -> usize {
+        self.len
+    }
+
+    /// Whether nothing has been encoded yet.
+    pub fn is_empty(&self) -> bool {
+        self.len == 0
+    }
+
+    /// Edges pushed after BOS.
+    pub fn edges(&self) -> usize {
+        self.len.saturating_sub(self.model.config().prefix_len() + 1)
+    }
+
+    /// Records the current length as committed.
+    pub fn mark(&mut self) {
+        self.committed = self.len;
+    }
+
+    /// Returns to the committed length (later positions become scratch).
+    pub fn rollback(&mut self) {
+        self.len = self.committed;
+    }
+
+    /// The kernel in use.
+    pub fn kernel(&self) -> Kernel {
+        self.kernel
+    }
+
+    /// `LN_f` of the last position's hidden state.
+    pub fn hidden(&self) -> &[f32] {
+        let d = self.model.config().d as usize;
+        &self.ws.f32s[self.layout.last..self.layout.last + d]
+    }
+
+    fn w(&self) -> &Weights<'m> {
+        &self.model.weights
+    }
+
+    /// Encodes the image (128×128 pixels × 4 channels, row-major, u8) as the
+    /// prefix, then the BOS position; resets the sequence.
+    pub fn encode_image(&mut self, image: &[u8]) -> Result<(), ModelError> {
+        let c = *self.model.config();
+        if image.len() != IMAGE_SIDE * IMAGE_SIDE * 4 {
+            return Err(ModelError::BadToken);
+        }
+        let (d, grid, patch) = (c.d as usize, c.grid(), c.patch as usize);
+        let prefix = c.prefix_len();
+        let lay = self.layout;
+        let (patch_w, patch_b) = (self.w().q(Role::PatchW), self.w().f(Role::PatchB));
+        let (row_emb, col_emb) = (self.w().f(Role::RowEmb), self.w().f(Role::ColEmb));
+        for gy in 0..grid {
+            for gx in 0..grid {
+                let pi = gy * grid + gx;
+                {
+                    let input = &mut self.ws.f32s[lay.input..lay.input + c.patch_inputs()];
+                    for py in 0..patch {
+                        for px in 0..patch {
+                            let (y, x) = (gy * patch + py, gx * patch + px);
+                            for ch in 0..4 {
+                                input[(py * patch + px) * 4 + ch] =
+                                    image[(y * IMAGE_SIDE + x) * 4 + ch] as f32 * (1.0 / 255.0);
+                            }
+                        }
+                    }
+                }
+                let (f, q) = (&mut *self.ws.f32s, &mut *self.ws.i8s);
+                let (head, tail) = f.split_at_mut(lay.input);
+                let qv = quantize(&tail[..c.patch_inputs()], &mut q[..c.patch_inputs()]);
+                let out = &mut head[lay.prefix_x + pi * d..lay.prefix_x + (pi + 1) * d];
+                gemv(self.kernel, &patch_w, &qv, Some(patch_b), out);
+                for (k, o) in out.iter_mut().enumerate() {
+                    *o += row_emb.f32(gy * d + k) + col_emb.f32(gx * d + k);
+                }
+            }
+        }
+        for l in 0..c.layers as usize {
+            // Keys and values of every prefix position first, then full attention.
+            for i in 0..prefix {
+                self.project_qkv(l, lay.prefix_x + i * d, i, Some(lay.prefix_q + i * d));
+            }
+            for i in 0..prefix {
+                self.attend(l, lay.prefix_q + i * d, prefix);
+                self.finish_block(l, lay.prefix_x + i * d);
+            }
+        }
+        self.len = prefix;
+        // BOS.
+        let bos = self.w().f(Role::Bos);
+        let pos = self.w().f(Role::PosEmb);
+        let x = lay.x;
+        for k in 0..d {
+            self.ws.f32s[x + k] = bos.f32(k) + pos.f32(k);
+        }
+        self.run_position(x)?;
+        self.committed = self.len;
+        Ok(())
+    }
+
+    /// Appends edge `tokens` (p tokens, each in its slot's range).
+    pub fn push_edge(&mut self, tokens: &[Token]) -> Result<(), ModelError> {
+        let c = *self.model.config();
+        let category = self.model.category();
+        let schema = category.schema();
+        let p = schema.tokens_per_edge();
+        if tokens.len() != p {
+            return Err(ModelError::BadToken);
+        }
+        let t = self.edges();
+        if t >= c.max_edges as usize || self.len == 0 {
+            return Err(ModelError::SequenceFull);
+        }
+        let (d, sd) = (c.d as usize, c.slot_dim as usize);
+        let lay = self.layout;
+        for (j, &tok) in tokens.iter().enumerate() {
+            let range = slot_range(schema, j).ok_or(ModelError::BadToken)?;
+            if !range.contains(&tok) {
+                return Err(ModelError::BadToken);
+            }
+            let idx = (tok - range.start) as usize;
+            let emb = self.w().f(Role::TokEmb(j as u8));
+            let input = &mut self.ws.f32s[lay.input + j * sd..lay.input + (j + 1) * sd];
+            emb.copy_f32(idx * sd, input);
+        }
+        let (edge_w, edge_b, pos) = (
+            self.w().q(Role::EdgeW),
+            self.w().f(Role::EdgeB),
+            self.w().f(Role::PosEmb),
+        );
+        {
+            let (f, q) = (&mut *self.ws.f32s, &mut *self.ws.i8s);
+            let (head, tail) = f.split_at_mut(lay.input);
+            let qv = quantize(&tail[..p * sd], &mut q[..p * sd]);
+            gemv(self.kernel, &edge_w, &qv, Some(edge_b), &mut head[lay.x..lay.x + d]);
+        }
+        for k in 0..d {
+            self.ws.f32s[lay.x + k] += pos.f32((t + 1) * d + k);
+        }
+        self.run_position(lay.x)
+    }
+
+    /// Runs the blocks for the new position whose input is at `x`, stores
+    /// its K/V, and keeps `LN_f` of the result as [`Decoder::hidden`].
+    fn run_position(&mut self, x: usize) -> Result<(), ModelError> {
+        let c = *self.model.config();
+        if self.len >= c.max_positions() {
+            return Err(ModelError::SequenceFull);
+        }
+        let pos = self.len;
+        let d = c.d as usize;
+        let qbuf = self.layout.tmp;
+        for l in 0..c.layers as usize {
+            self.project_qkv(l, x, pos, Some(qbuf));
+            self.attend(l, qbuf, pos + 1);
+            self.finish_block(l, x);
+        }
+        self.len = pos + 1;
+        let (g, b) = (self.w().f(Role::LnfG), self.w().f(Role::LnfB));
+        let (head, tail) = self.ws.f32s.split_at_mut(self.layout.last);
+        layer_norm(&head[x..x + d], g, b, &mut tail[..d]);
+        Ok(())
+    }
+
+    /// LN1, fused QKV for the hidden at `x`; K and V go to the cache at
+    /// `pos`, Q (scaled by 1/√head_dim) to `q_out`.
+    fn project_qkv(&mut self, l: usize, x: usize, pos: usize, q_out: Option<usize>) {
+        let c = *self.model.config();
+        let (d, heads, hd) = (c.d as usize, c.heads as usize, c.head_dim());
+        let positions = c.max_positions();
+        let lay = self.layout;
+        let l8 = l as u8;
+        let (g, b) = (self.w().f(Role::Ln1G(l8)), self.w().f(Role::Ln1B(l8)));
+        let (wqkv, bqkv) = (self.w().q(Role::Wqkv(l8)), self.w().f(Role::Bqkv(l8)));
+        {
+            let f = &mut *self.ws.f32s;
+            let (lo, hi) = f.split_at_mut(lay.xn);
+            layer_norm(&lo[x..x + d], g, b, &mut hi[..d]);
+            let (xn, rest) = hi.split_at_mut(d);
+            let qv = quantize(xn, &mut self.ws.i8s[..d]);
+            let qkv_off = lay.qkv - lay.xn - d;
+            gemv(self.kernel, &wqkv, &qv, Some(bqkv), &mut rest[qkv_off..qkv_off + 3 * d]);
+        }
+        let inv = 1.0 / libm::sqrtf(hd as f32);
+        for h in 0..heads {
+            for (kv, base) in [(0usize, d), (1, 2 * d)] {
+                let src = &self.ws.f32s[lay.qkv + base + h * hd..lay.qkv + base + (h + 1) * hd];
+                let amax = src.iter().fold(0.0f32, |m, v| m.max(v.abs()));
+                let scale = if amax > 0.0 && amax.is_finite() {
+                    amax / 127.0
+                } else {
+                    0.0
+                };
+                let slot = ((l * 2 + kv) * heads + h) * positions + pos;
+                self.ws.kv_scales[slot] = scale;
+                let dst = &mut self.ws.kv[slot * hd..(slot + 1) * hd];
+                for (o, v) in dst.iter_mut().zip(src) {
+                    *o = if scale > 0.0 {
+                        libm::roundf(v / scale).clamp(-127.0, 127.0) as i8
+                    } else {
+                        0
+                    };
+                }
+            }
+        }
+        if let Some(q) = q_out {
+            for k in 0..d {
+                self.ws.f32s[q + k] = self.ws.f32s[lay.qkv + k] * inv;
+            }
+        }
+    }
+
+    /// Attention of the query at `q` over cache positions `0..upto`, per
+    /// head, into `att`.
+    fn attend(&mut self, l: usize, q: usize, upto: usize) {
+        let c = *self.model.config();
+        let (heads, hd) = (c.heads as usize, c.head_dim());
+        let positions = c.max_positions();
+        let lay = self.layout;
+        for h in 0..heads {
+            let kslot = (l * 2 * heads + h) * positions;
+            let vslot = ((l * 2 + 1) * heads + h) * positions;
+            let mut max = f32::NEG_INFINITY;
+            for t in 0..upto {
+                let k = &self.ws.kv[(kslot + t) * hd..(kslot + t + 1) * hd];
+                let qh = &self.ws.f32s[q + h * hd..q + (h + 1) * hd];
+                let s = dot_f32_i8(qh, k) * self.ws.kv_scales[kslot + t];
+                self.ws.f32s[lay.scores + t] = s;
+                max = max.max(s);
+            }
+            let mut sum = 0.0f32;
+            for t in 0..upto {
+                let e = libm::expf(self.ws.f32s[lay.scores + t] - max);
+                self.ws.f32s[lay.scores + t] = e;
+                sum += e;
+            }
+            let inv = if sum > 0.0 { 1.0 / sum } else { 0.0 };
+            let out = lay.att + h * hd;
+            self.ws.f32s[out..out + hd].fill(0.0);
+            // The attention output lies before the scores in the scratch.
+            let (lo, hi) = self.ws.f32s.split_at_mut(lay.scores);
+            let acc = &mut lo[out..out + hd];
+            for (t, score) in hi[..upto].iter().enumerate() {
+                let wgt = score * inv * self.ws.kv_scales[vslot + t];
+                let v = &self.ws.kv[(vslot + t) * hd..(vslot + t + 1) * hd];
+                for (o, x) in acc.iter_mut().zip(v) {
+                    *o += wgt * *x as f32;
+                }
+            }
+        }
+    }
+
+    /// Output projection and residual, then LN2, MLP and residual, for the
+    /// hidden at `x` (attention result in `att`).
+    fn finish_block(&mut self, l: usize, x: usize) {
+        let c = *self.model.config();
+        let (d, ffn) = (c.d as usize, c.ffn as usize);
+        let lay = self.layout;
+        let l8 = l as u8;
+        let (wo, bo) = (self.w().q(Role::Wo(l8)), self.w().f(Role::Bo(l8)));
+        let (g, b) = (self.w().f(Role::Ln2G(l8)), self.w().f(Role::Ln2B(l8)));
+        let (w1, b1, w2, b2) = (
+            self.w().q(Role::W1(l8)),
+            self.w().f(Role::B1(l8)),
+            self.w().q(Role::W2(l8)),
+            self.w().f(Role::B2(l8)),
+        );
+        let f = &mut *self.ws.f32s;
+        {
+            let qv = quantize(&f[lay.att..lay.att + d], &mut self.ws.i8s[..d]);
+            let (lo, hi) = f.split_at_mut(lay.tmp);
+            gemv(self.kernel, &wo, &qv, Some(bo), &mut hi[..d]);
+            for k in 0..d {
+                lo[x + k] += hi[k];
+            }
+        }
+        {
+            let (lo, hi) = f.split_at_mut(lay.xn);
+            layer_norm(&lo[x..x + d], g, b, &mut hi[..d]);
+            let qv = quantize(&hi[..d], &mut self.ws.i8s[..d]);
+            let off = lay.ffn - lay.xn;
+            gemv(self.kernel, &w1, &qv, Some(b1), &mut hi[off..off + ffn]);
+            for v in &mut hi[off..off + ffn] {
+                *v = gelu(*v);
+            }
+        }
+        {
+            let qv = quantize(&f[lay.ffn..lay.ffn + ffn], &mut self.ws.i8s[..ffn]);
+            let (lo, hi) = f.split_at_mut(lay.tmp);
+            gemv(self.kernel, &w2, &qv, Some(b2), &mut hi[..d]);
+            for k in 0..d {
+                lo[x + k] += hi[k];
+            }
+        }
+    }
+
+    /// Logits of slot `j` given the edge's earlier slots `prev` (j tokens):
+    /// `slot_outputs(j)` values into `out` (slot 0's last is `<EOS>`).
+    /// Returns the count.
+    pub fn slot_logits(&mut self, j: usize, prev: &[Token], out: &mut [f32]) -> Result<usize, ModelError> {
+        let c = *self.model.config();
+        let category = self.model.category();
+        let schema = category.schema();
+        let p = schema.tokens_per_edge();
+        if j >= p || prev.len() != j {
+            return Err(ModelError::BadToken);
+        }
+        let (d, hh) = (c.d as usize, c.head_hidden as usize);
+        let n = slot_outputs(category, j);
+        if out.len() < n {
+            return Err(ModelError::WorkspaceTooSmall);
+        }
+        let lay = self.layout;
+        let pos = self.w().f(Role::HeadPos);
+        for k in 0..d {
+            self.ws.f32s[lay.head_x + k] = self.ws.f32s[lay.last + k] + pos.f32(j * d + k);
+        }
+        for (i, &tok) in prev.iter().enumerate() {
+            let range = slot_range(schema, i).ok_or(ModelError::BadToken)?;
+            if !range.contains(&tok) || slot_size(category, i) == 0 {
+                return Err(ModelError::BadToken);
+            }
+            let emb = self.w().f(Role::HeadEmb(i as u8));
+            let idx = (tok - range.start) as usize;
+            for k in 0..d {
+                self.ws.f32s[lay.head_x + k] += emb.f32(idx * d + k);
+            }
+        }
+        let (hw, hb) = (self.w().q(Role::HeadW), self.w().f(Role::HeadB));
+        let (ow, ob) = (self.w().q(Role::OutW(j as u8)), self.w().f(Role::OutB(j as u8)));
+        let f = &mut *self.ws.f32s;
+        let (lo, hi) = f.split_at_mut(lay.head_u);
+        let qv = quantize(&lo[lay.head_x..lay.head_x + d], &mut self.ws.i8s[..d]);
+        gemv(self.kernel, &hw, &qv, Some(hb), &mut hi[..hh]);
+        for v in &mut hi[..hh] {
+            *v = gelu(*v);
+        }
+        let qv = quantize(&hi[..hh], &mut self.ws.i8s[..hh]);
+        gemv(self.kernel, &ow, &qv, Some(ob), &mut out[..n]);
+        Ok(n)
+    }
+}

@@ -1,0 +1,224 @@
+//! The model file (postcard): a header — magic, format version, category,
+//! configuration, quantisation, training provenance — and the tensors as
+//! byte slices borrowed zero-copy from the input, protected by a CRC-32.
+//!
+//! Loading checks, in order: the postcard structure, magic, version, the
+//! configuration, the category (when one is expected), every tensor's id,
+//! shape and byte lengths against the layout, and the CRC. Each failure is a
+//! [`ModelError`]; nothing panics on any input.
+
+use heapless::Vec;
+use serde::{Deserialize, Serialize};
+
+use super::config::{for_each_tensor, tensor_count, Config, Spec, TensorKind};
+use crate::crc::Crc32;
+use crate::graph::Category;
+
+/// First bytes of every model file.
+pub const MAGIC: [u8; 4] = *b"PG3D";
+/// Format version this build reads and writes.
+pub const VERSION: u16 = 1;
+/// Most tensors a file may hold.
+pub const MAX_TENSORS: usize = 192;
+
+/// How weights are quantised.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Quantization {
+    /// Symmetric int8, one f32 scale per output row, activations per token.
+    Int8PerRow,
+}
+
+/// Where a model came from.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Provenance<'a> {
+    /// First training seed.
+    pub seed_lo: u64,
+    /// One past the last training seed.
+    pub seed_hi: u64,
+    /// Optimiser steps.
+    pub steps: u64,
+    /// Git commit of the trainer (or "unknown").
+    #[serde(borrow)]
+    pub commit: &'a str,
+}
+
+/// One stored tensor.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Tensor<'a> {
+    /// Layout id.
+    pub id: u16,
+    /// Rows.
+    pub rows: u32,
+    /// Columns.
+    pub cols: u32,
+    /// Kind.
+    pub kind: TensorKind,
+    /// int8 weights (Int8) or f32 LE values (F32).
+    #[serde(borrow)]
+    pub data: &'a [u8],
+    /// f32 LE scale per row (Int8; empty for F32).
+    #[serde(borrow)]
+    pub scales: &'a [u8],
+    /// i32 LE row sums (Int8; empty for F32).
+    #[serde(borrow)]
+    pub rowsum: &'a [u8],
+}
+
+/// The whole file.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ModelFile<'a> {
+    /// [`MAGIC`].
+    pub magic: [u8; 4],
+    /// [`VERSION`].
+    pub version: u16,
+    /// Category the model generates.
+    pub category: Category,
+    /// Sizes.
+    pub config: Config,
+    /// Quantisation scheme.
+    pub quant: Quantization,
+    /// Training provenance.
+    #[serde(borrow)]
+    pub provenance: Provenance<'a>,
+    /// Tensors in layout order.
+    #[serde(borrow)]
+    pub tensors: Vec<Tensor<'a>, MAX_TENSORS>,
+    /// CRC-32 of every tensor's data, scales and row sums, in order.
+    pub crc: u32,
+}
+
+/// Why a model cannot be used.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ModelError {
+    /// The bytes are not a postcard model file (truncated or garbled).
+    Malformed,
+    /// The magic is not `PG3D`.
+    BadMagic,
+    /// A format version this build does not read.
+    BadVersion(u16),
+    /// The configuration is inconsistent.
+    BadConfig,
+    /// The model is for another category.
+    WrongCategory {
+        /// Category wanted.
+        expected: Category,
+        /// Category in the file.
+        found: Category,
+    },
+    /// A tensor is missing, extra, or has the wrong shape or byte length.
+    BadShape(u16),
+    /// The checksum does not match.
+    BadCrc {
+        /// Stored.
+        stored: u32,
+        /// Computed.
+        computed: u32,
+    },
+    /// A workspace buffer is too small for this model.
+    WorkspaceTooSmall,
+    /// The sequence is full (`max_edges`).
+    SequenceFull,
+    /// A token is outside its slot's range.
+    BadToken,
+}
+
+impl core::fmt::Display for ModelError {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match self {
+            ModelError::Malformed => write!(f, "not a procgen3d model file (truncated or corrupt)"),
+            ModelError::BadMagic => write!(f, "not a procgen3d model file (bad magic)"),
+            ModelError::BadVersion(v) => write!(
+                f,
+                "model format version {v} is not supported (this build reads {VERSION})"
+            ),
+            ModelError::BadConfig => write!(f, "the model's configuration is inconsistent"),
+            ModelError::WrongCategory { expected, found } => {
+                write!(f, "the model is for {}, not {}", found.name(), expected.name())
+            }
+            ModelError::BadShape(id) => write!(f, "tensor {id} is missing or has the wrong shape"),
+            ModelError::BadCrc { stored, computed } => {
+                write!(
+                    f,
+                    "checksum mismatch (stored {stored:08x}, computed {computed:08x}): the file is corrupt"
+                )
+            }
+            ModelError::WorkspaceTooSmall => write!(f, "workspace too small for this model"),
+            ModelError::SequenceFull => write!(f, "the sequence is full"),
+            ModelError::BadToken => write!(f, "token outside its slot's range"),
+        }
+    }
+}
+
+impl core::error::Error for ModelError {}
+
+/// The CRC of a tensor list.
+pub fn tensors_crc(tensors: &[Tensor<'_>]) -> u32 {
+    let mut c = Crc32::new();
+    for t in tensors {
+        c.update(t.data);
+        c.update(t.scales);
+        c.update(t.rowsum);
+    }
+    c.finish()
+}
+
+/// Parses and checks a model file; `expected` refuses other categories.
+pub fn parse(bytes: &[u8], expected: Option<Category>) -> Result<ModelFile<'_>, ModelError> {
+    if bytes.len() >= 4 && bytes[..4] != MAGIC {
+        return Err(ModelError::BadMagic);
+    }
+    let file: ModelFile<'_> = postcard::from_bytes(bytes).map_err(|_| ModelError::Malformed)?;
+    if file.magic != MAGIC {
+        return Err(ModelError::BadMagic);
+    }
+    if file.version != VERSION {
+        return Err(ModelError::BadVersion(file.version));
+    }
+    file.config.validate().map_err(|_| ModelError::BadConfig)?;
+    if let Some(expected) = expected {
+        if expected.schema() != file.category.schema() {
+            return Err(ModelError::WrongCategory {
+                expected,
+                found: file.category,
+            });
+        }
+    }
+    if file.tensors.len() != tensor_count(&file.config, file.category) {
+        return Err(ModelError::BadShape(file.tensors.len() as u16));
+    }
+    let mut bad = None;
+    for_each_tensor(&file.config, file.category, |_, spec: Spec| {
+        if bad.is_some() {
+            return;
+        }
+        let Some(t) = file.tensors.get(spec.id as usize) else {
+            bad = Some(spec.id);
+            return;
+        };
+        let (rows, cols) = (spec.rows, spec.cols);
+        let ok = t.id == spec.id
+            && t.rows as usize == rows
+            && t.cols as usize == cols
+            && t.kind == spec.kind
+            && match spec.kind {
+                TensorKind::Int8 => {
+                    t.data.len() == rows * cols && t.scales.len() == 4 * rows && t.rowsum.len() == 4 * rows
+                }
+                TensorKind::F32 => t.data.len() == 4 * rows * cols && t.scales.is_empty() && t.rowsum.is_empty(),
+            };
+        if !ok {
+            bad = Some(spec.id);
+        }
+    });
+    if let Some(id) = bad {
+        return Err(ModelError::BadShape(id));
+    }
+    let computed = tensors_crc(&file.tensors);
+    if computed != file.crc {
+        return Err(ModelError::BadCrc {
+            stored: file.crc,
+            computed,
+        });
+    }
+    Ok(file)
+}

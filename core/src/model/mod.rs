@@ -1,0 +1,15 @@
+//! The image-conditioned edge-level transformer in int8 (DESIGN §5).
+//!
+//! * [`config`] — sizes and the tensor layout shared by every producer and
+//!   consumer of a model.
+//! * [`file`] — the postcard model file, zero-copy, CRC-checked.
+//! * [`decoder`] — the int8 forward pass with its KV cache.
+
+pub mod config;
+pub mod decoder;
+pub mod file;
+pub mod weights;
+
+pub use config::Config;
+pub use decoder::{Decoder, Model, Workspace, WorkspaceSizes};
+pub use file::{ModelError, ModelFile};

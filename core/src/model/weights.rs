@@ -1,0 +1,119 @@
+//! Tensors of a parsed model file by role (ids are positions in the layout
+//! of [`super::config::for_each_tensor`]).
+
+use heapless::Vec;
+
+use super::config::Role;
+use super::file::{ModelFile, Tensor, MAX_TENSORS};
+use crate::quant::{Le32, QMatrix};
+
+/// The tensors of one model.
+pub struct Weights<'a> {
+    tensors: Vec<Tensor<'a>, MAX_TENSORS>,
+    p: usize,
+    layers: usize,
+}
+
+/// The layout id of `role` for `p` tokens per edge and `layers` blocks.
+pub fn role_id(role: Role, p: usize, layers: usize) -> usize {
+    let layer = |l: u8, k: usize| 8 + p + 12 * l as usize + k;
+    let after = 8 + p + 12 * layers;
+    match role {
+        Role::PatchW => 0,
+        Role::PatchB => 1,
+        Role::RowEmb => 2,
+        Role::ColEmb => 3,
+        Role::TokEmb(j) => 4 + j as usize,
+        Role::EdgeW => 4 + p,
+        Role::EdgeB => 5 + p,
+        Role::PosEmb => 6 + p,
+        Role::Bos => 7 + p,
+        Role::Ln1G(l) => layer(l, 0),
+        Role::Ln1B(l) => layer(l, 1),
+        Role::Wqkv(l) => layer(l, 2),
+        Role::Bqkv(l) => layer(l, 3),
+        Role::Wo(l) => layer(l, 4),
+        Role::Bo(l) => layer(l, 5),
+        Role::Ln2G(l) => layer(l, 6),
+        Role::Ln2B(l) => layer(l, 7),
+        Role::W1(l) => layer(l, 8),
+        Role::B1(l) => layer(l, 9),
+        Role::W2(l) => layer(l, 10),
+        Role::B2(l) => layer(l, 11),
+        Role::LnfG => after,
+        Role::LnfB => after + 1,
+        Role::HeadEmb(j) => after + 2 + j as usize,
+        Role::HeadPos => after + 2 + p,
+        Role::HeadW => after + 3 + p,
+        Role::HeadB => after + 4 + p,
+        Role::OutW(j) => after + 5 + p + 2 * j as usize,
+        Role::OutB(j) => after + 6 + p + 2 * j as usize,
+    }
+}
+
+impl<'a> Weights<'a> {
+    /// Indexes a checked file.
+    pub fn new(file: &ModelFile<'a>) -> Weights<'a> {
+        Weights {
+            tensors: file.tensors.clone(),
+            p: file.category.schema().tokens_per_edge(),
+            layers: file.config.layers as usize,
+        }
+    }
+
+    fn get(&self, role: Role) -> Option<&Tensor<'a>> {
+        self.tensors.get(role_id(role, self.p, self.layers))
+    }
+
+    /// An int8 matrix (empty if the role is not one; the loader checked the layout).
+    pub fn q(&self, role: Role) -> QMatrix<'a> {
+        match self.get(role) {
+            Some(t) => QMatrix {
+                rows: t.rows as usize,
+                cols: t.cols as usize,
+                data: t.data,
+                scales: Le32(t.scales),
+                rowsum: Le32(t.rowsum),
+            },
+            None => QMatrix {
+                rows: 0,
+                cols: 0,
+                data: &[],
+                scales: Le32(&[]),
+                rowsum: Le32(&[]),
+            },
+        }
+    }
+
+    /// An f32 tensor.
+    pub fn f(&self, role: Role) -> Le32<'a> {
+        Le32(self.get(role).map_or(&[][..], |t| t.data))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::graph::Category;
+    use crate::model::config::{for_each_tensor, Config};
+
+    #[test]
+    fn role_ids_follow_the_layout() {
+        let c = Config {
+            d: 32,
+            layers: 3,
+            heads: 2,
+            ffn: 64,
+            slot_dim: 8,
+            head_hidden: 16,
+            max_edges: 10,
+            patch: 16,
+        };
+        for category in Category::ALL {
+            let p = category.schema().tokens_per_edge();
+            for_each_tensor(&c, category, |role, spec| {
+                assert_eq!(role_id(role, p, 3), spec.id as usize, "{role:?}")
+            });
+        }
+    }
+}

@@ -1,0 +1,151 @@
+//! Choosing a token from a slot's logits: greedy, or temperature with top-k
+//! and top-p (nucleus), over the legal tokens only, with the core's seeded
+//! PRNG — deterministic for a seed.
+//!
+//! [`sample_edge`] draws a whole edge slot by slot from a [`Decoder`] under
+//! the grammar of [`crate::tokens::builder`], so every sampled sequence
+//! detokenises.
+
+use crate::graph::Graph;
+use crate::model::config::slot_outputs;
+use crate::model::{Decoder, ModelError};
+use crate::rng::Rng;
+use crate::tokens::builder::{eos_legal, fill_mask};
+use crate::tokens::grammar::slot_range;
+use crate::tokens::{Token, MAX_TOKENS_PER_EDGE};
+
+/// Most outputs of one slot (bins plus `<EOS>`).
+pub const MAX_OUTPUTS: usize = 160;
+
+/// How to choose.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SamplerConfig {
+    /// Softmax temperature; 0 means greedy.
+    pub temperature: f32,
+    /// Keep only the k most likely (0 = all).
+    pub top_k: usize,
+    /// Keep the smallest set with cumulative probability ≥ p (1 = all).
+    pub top_p: f32,
+}
+
+impl SamplerConfig {
+    /// Greedy decoding.
+    pub const GREEDY: SamplerConfig = SamplerConfig {
+        temperature: 0.0,
+        top_k: 0,
+        top_p: 1.0,
+    };
+    /// The search's expansion setting (top-k 50, top-p 0.95, temperature 1).
+    pub const SEARCH: SamplerConfig = SamplerConfig {
+        temperature: 1.0,
+        top_k: 50,
+        top_p: 0.95,
+    };
+}
+
+/// Picks an index of `logits` among those with `legal[i]`; `None` if none is
+/// legal. Ties go to the lower index; NaN logits are never chosen.
+pub fn pick(logits: &[f32], legal: &[bool], cfg: &SamplerConfig, rng: &mut Rng) -> Option<usize> {
+    let mut cand = [(0.0f32, 0u16); MAX_OUTPUTS];
+    let mut n = 0;
+    for (i, (&l, &ok)) in logits.iter().zip(legal).enumerate().take(MAX_OUTPUTS) {
+        if ok && !l.is_nan() {
+            cand[n] = (l, i as u16);
+            n += 1;
+        }
+    }
+    if n == 0 {
+        return None;
+    }
+    // Descending by logit, ascending index on ties (insertion sort: small,
+    // allocation-free, total order).
+    for i in 1..n {
+        let mut j = i;
+        while j > 0 && (cand[j].0 > cand[j - 1].0 || (cand[j].0 == cand[j - 1].0 && cand[j].1 < cand[j - 1].1)) {
+            cand.swap(j, j - 1);
+            j -= 1;
+        }
+    }
+    // Greedy for zero, negative or NaN temperatures.
+    if cfg.temperature.is_nan() || cfg.temperature <= 0.0 {
+        return Some(cand[0].1 as usize);
+    }
+    let k = if cfg.top_k == 0 { n } else { cfg.top_k.min(n) };
+    let mut probs = [0.0f32; MAX_OUTPUTS];
+    let max = cand[0].0;
+    let mut total = 0.0;
+    for i in 0..k {
+        let p = libm::expf((cand[i].0 - max) / cfg.temperature);
+        probs[i] = if p.is_finite() { p } else { 0.0 };
+        total += probs[i];
+    }
+    let mut keep = k;
+    if cfg.top_p < 1.0 && total > 0.0 {
+        let mut acc = 0.0;
+        for (i, p) in probs.iter().enumerate().take(k) {
+            acc += p;
+            if acc >= cfg.top_p * total {
+                keep = i + 1;
+                break;
+            }
+        }
+    }
+    let mass: f32 = probs[..keep].iter().sum();
+    if mass.is_nan() || mass <= 0.0 {
+        return Some(cand[0].1 as usize);
+    }
+    let mut u = rng.f32() * mass;
+    for i in 0..keep {
+        if u < probs[i] {
+            return Some(cand[i].1 as usize);
+        }
+        u -= probs[i];
+    }
+    Some(cand[keep - 1].1 as usize)
+}
+
+/// The outcome of drawing one edge.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Drawn {
+    /// An edge's p tokens.
+    Edge([Token; MAX_TOKENS_PER_EDGE]),
+    /// `<EOS>`, or no legal continuation (the stream ends).
+    End,
+}
+
+/// Draws the next edge from `decoder` for the partial `graph`, slot by slot
+/// under the grammar. Does not push it: the caller appends it to the graph
+/// and the decoder (or discards it).
+pub fn sample_edge<const N: usize, const M: usize>(
+    decoder: &mut Decoder<'_, '_>,
+    graph: &Graph<N, M>,
+    cfg: &SamplerConfig,
+    rng: &mut Rng,
+) -> Result<Drawn, ModelError> {
+    let category = graph.category();
+    let schema = category.schema();
+    let p = schema.tokens_per_edge();
+    let mut tokens = [0 as Token; MAX_TOKENS_PER_EDGE];
+    let mut logits = [0.0f32; MAX_OUTPUTS];
+    let mut legal = [false; MAX_OUTPUTS];
+    let can_continue = graph.edges().len() < M;
+    for j in 0..p {
+        let outputs = decoder.slot_logits(j, &tokens[..j], &mut logits)?;
+        let range = slot_range(schema, j).ok_or(ModelError::BadToken)?;
+        let size = (range.end - range.start) as usize;
+        legal[..outputs].fill(false);
+        if can_continue {
+            fill_mask(graph, &tokens[..j], j, &mut legal[..size]);
+        }
+        if j == 0 {
+            legal[size] = eos_legal(graph) || !can_continue;
+            debug_assert_eq!(outputs, slot_outputs(category, 0));
+        }
+        match pick(&logits[..outputs], &legal[..outputs], cfg, rng) {
+            Some(i) if j == 0 && i == size => return Ok(Drawn::End),
+            Some(i) => tokens[j] = range.start + i as Token,
+            None => return Ok(Drawn::End),
+        }
+    }
+    Ok(Drawn::Edge(tokens))
+}

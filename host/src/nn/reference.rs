@@ -1,0 +1,251 @@
+//! The f32 reference decoder: the core's architecture and operation order,
+//! without quantisation. It checks the int8 decoder and is the forward pass
+//! the trainer differentiates.
+
+use procgen3d_core::model::config::{slot_outputs, Config, Role, IMAGE_SIDE};
+use procgen3d_core::model::decoder::gelu;
+use procgen3d_core::tokens::grammar::slot_range;
+use procgen3d_core::tokens::Token;
+
+use super::FloatModel;
+
+/// `out = W x + b` for row-major `W` of `x.len()` columns.
+pub fn linear(w: &[f32], b: &[f32], x: &[f32], out: &mut [f32]) {
+    let cols = x.len();
+    for (r, o) in out.iter_mut().enumerate() {
+        let row = &w[r * cols..(r + 1) * cols];
+        let mut s = 0.0f32;
+        for (a, v) in row.iter().zip(x) {
+            s += a * v;
+        }
+        *o = s + b.get(r).copied().unwrap_or(0.0);
+    }
+}
+
+/// LayerNorm with gain and bias (eps 1e-5).
+pub fn layer_norm(x: &[f32], g: &[f32], b: &[f32], out: &mut [f32]) {
+    let n = x.len() as f32;
+    let mean = x.iter().sum::<f32>() / n;
+    let var = x.iter().map(|v| (v - mean) * (v - mean)).sum::<f32>() / n;
+    let inv = 1.0 / (var + 1e-5).sqrt();
+    for (i, (o, v)) in out.iter_mut().zip(x).enumerate() {
+        *o = (v - mean) * inv * g[i] + b[i];
+    }
+}
+
+/// The float decoder state.
+pub struct FloatDecoder<'m> {
+    model: &'m FloatModel,
+    /// K and V per layer, `[position][d]`.
+    keys: Vec<Vec<f32>>,
+    values: Vec<Vec<f32>>,
+    last: Vec<f32>,
+    len: usize,
+}
+
+impl<'m> FloatDecoder<'m> {
+    /// A decoder for `model`.
+    pub fn new(model: &'m FloatModel) -> FloatDecoder<'m> {
+        let c = model.config;
+        let cap = c.max_positions() * c.d as usize;
+        FloatDecoder {
+            model,
+            keys: vec![vec![0.0; cap]; c.layers as usize],
+            values: vec![vec![0.0; cap]; c.layers as usize],
+            last: vec![0.0; c.d as usize],
+            len: 0,
+        }
+    }
+
+    fn c(&self) -> Config {
+        self.model.config
+    }
+
+    /// `LN_f` of the last position.
+    pub fn hidden(&self) -> &[f32] {
+        &self.last
+    }
+
+    /// Encodes the image prefix and BOS (see the core decoder).
+    pub fn encode_image(&mut self, image: &[u8]) {
+        let c = self.c();
+        let (d, grid, patch) = (c.d as usize, c.grid(), c.patch as usize);
+        let prefix = c.prefix_len();
+        let mut xs = vec![vec![0.0f32; d]; prefix];
+        let mut input = vec![0.0f32; c.patch_inputs()];
+        for gy in 0..grid {
+            for gx in 0..grid {
+                for py in 0..patch {
+                    for px in 0..patch {
+                        let (y, x) = (gy * patch + py, gx * patch + px);
+                        for ch in 0..4 {
+                            input[(py * patch + px) * 4 + ch] = image[(y * IMAGE_SIDE + x) * 4 + ch] as f32 / 255.0;
+                        }
+                    }
+                }
+                let out = &mut xs[gy * grid + gx];
+                linear(self.model.get(Role::PatchW), self.model.get(Role::PatchB), &input, out);
+                let (re, ce) = (self.model.get(Role::RowEmb), self.model.get(Role::ColEmb));
+                for k in 0..d {
+                    out[k] += re[gy * d + k] + ce[gx * d + k];
+                }
+            }
+        }
+        for l in 0..c.layers as usize {
+            let mut qs = vec![vec![0.0f32; d]; prefix];
+            for (i, x) in xs.iter().enumerate() {
+                qs[i] = self.project(l, x, i);
+            }
+            for (i, x) in xs.iter_mut().enumerate() {
+                let att = self.attend(l, &qs[i], prefix);
+                self.finish(l, x, &att);
+            }
+        }
+        self.len = prefix;
+        let (bos, pos) = (self.model.get(Role::Bos), self.model.get(Role::PosEmb));
+        let mut x: Vec<f32> = (0..d).map(|k| bos[k] + pos[k]).collect();
+        self.run(&mut x);
+    }
+
+    /// Appends an edge.
+    pub fn push_edge(&mut self, tokens: &[Token]) {
+        let c = self.c();
+        let schema = self.model.category.schema();
+        let (d, sd) = (c.d as usize, c.slot_dim as usize);
+        let t = self.len - c.prefix_len() - 1;
+        let mut input = vec![0.0f32; tokens.len() * sd];
+        for (j, &tok) in tokens.iter().enumerate() {
+            let start = slot_range(schema, j).map_or(0, |r| r.start);
+            let idx = (tok - start) as usize;
+            input[j * sd..(j + 1) * sd]
+                .copy_from_slice(&self.model.get(Role::TokEmb(j as u8))[idx * sd..(idx + 1) * sd]);
+        }
+        let mut x = vec![0.0f32; d];
+        linear(self.model.get(Role::EdgeW), self.model.get(Role::EdgeB), &input, &mut x);
+        let pos = self.model.get(Role::PosEmb);
+        for k in 0..d {
+            x[k] += pos[(t + 1) * d + k];
+        }
+        self.run(&mut x);
+    }
+
+    fn run(&mut self, x: &mut [f32]) {
+        let c = self.c();
+        let pos = self.len;
+        for l in 0..c.layers as usize {
+            let q = self.project(l, x, pos);
+            let att = self.attend(l, &q, pos + 1);
+            self.finish(l, x, &att);
+        }
+        self.len = pos + 1;
+        let mut out = vec![0.0; c.d as usize];
+        layer_norm(x, self.model.get(Role::LnfG), self.model.get(Role::LnfB), &mut out);
+        self.last = out;
+    }
+
+    fn project(&mut self, l: usize, x: &[f32], pos: usize) -> Vec<f32> {
+        let c = self.c();
+        let d = c.d as usize;
+        let l8 = l as u8;
+        let mut xn = vec![0.0; d];
+        layer_norm(
+            x,
+            self.model.get(Role::Ln1G(l8)),
+            self.model.get(Role::Ln1B(l8)),
+            &mut xn,
+        );
+        let mut qkv = vec![0.0; 3 * d];
+        linear(
+            self.model.get(Role::Wqkv(l8)),
+            self.model.get(Role::Bqkv(l8)),
+            &xn,
+            &mut qkv,
+        );
+        self.keys[l][pos * d..(pos + 1) * d].copy_from_slice(&qkv[d..2 * d]);
+        self.values[l][pos * d..(pos + 1) * d].copy_from_slice(&qkv[2 * d..]);
+        let inv = 1.0 / (c.head_dim() as f32).sqrt();
+        qkv[..d].iter().map(|v| v * inv).collect()
+    }
+
+    fn attend(&self, l: usize, q: &[f32], upto: usize) -> Vec<f32> {
+        let c = self.c();
+        let (d, hd) = (c.d as usize, c.head_dim());
+        let mut out = vec![0.0f32; d];
+        for h in 0..c.heads as usize {
+            let scores: Vec<f32> = (0..upto)
+                .map(|t| {
+                    let k = &self.keys[l][t * d + h * hd..t * d + (h + 1) * hd];
+                    q[h * hd..(h + 1) * hd].iter().zip(k).map(|(a, b)| a * b).sum()
+                })
+                .collect();
+            let max = scores.iter().cloned().fold(f32::NEG_INFINITY, f32::max);
+            let e: Vec<f32> = scores.iter().map(|s| (s - max).exp()).collect();
+            let sum: f32 = e.iter().sum();
+            for (t, w) in e.iter().enumerate() {
+                let v = &self.values[l][t * d + h * hd..t * d + (h + 1) * hd];
+                for k in 0..hd {
+                    out[h * hd + k] += w / sum * v[k];
+                }
+            }
+        }
+        out
+    }
+
+    fn finish(&self, l: usize, x: &mut [f32], att: &[f32]) {
+        let c = self.c();
+        let (d, ffn) = (c.d as usize, c.ffn as usize);
+        let l8 = l as u8;
+        let mut o = vec![0.0; d];
+        linear(self.model.get(Role::Wo(l8)), self.model.get(Role::Bo(l8)), att, &mut o);
+        for k in 0..d {
+            x[k] += o[k];
+        }
+        let mut xn = vec![0.0; d];
+        layer_norm(
+            x,
+            self.model.get(Role::Ln2G(l8)),
+            self.model.get(Role::Ln2B(l8)),
+            &mut xn,
+        );
+        let mut h = vec![0.0; ffn];
+        linear(self.model.get(Role::W1(l8)), self.model.get(Role::B1(l8)), &xn, &mut h);
+        for v in &mut h {
+            *v = gelu(*v);
+        }
+        linear(self.model.get(Role::W2(l8)), self.model.get(Role::B2(l8)), &h, &mut o);
+        for k in 0..d {
+            x[k] += o[k];
+        }
+    }
+
+    /// Logits of slot `j` after earlier slots `prev`.
+    pub fn slot_logits(&self, j: usize, prev: &[Token]) -> Vec<f32> {
+        let c = self.c();
+        let category = self.model.category;
+        let schema = category.schema();
+        let (d, hh) = (c.d as usize, c.head_hidden as usize);
+        let pos = self.model.get(Role::HeadPos);
+        let mut x: Vec<f32> = (0..d).map(|k| self.last[k] + pos[j * d + k]).collect();
+        for (i, &tok) in prev.iter().enumerate() {
+            let start = slot_range(schema, i).map_or(0, |r| r.start);
+            let idx = (tok - start) as usize;
+            let emb = self.model.get(Role::HeadEmb(i as u8));
+            for k in 0..d {
+                x[k] += emb[idx * d + k];
+            }
+        }
+        let mut u = vec![0.0; hh];
+        linear(self.model.get(Role::HeadW), self.model.get(Role::HeadB), &x, &mut u);
+        for v in &mut u {
+            *v = gelu(*v);
+        }
+        let mut out = vec![0.0; slot_outputs(category, j)];
+        linear(
+            self.model.get(Role::OutW(j as u8)),
+            self.model.get(Role::OutB(j as u8)),
+            &u,
+            &mut out,
+        );
+        out
+    }
+}

@@ -1,0 +1,92 @@
+//! The hot path never allocates: a counting global allocator watches the
+//! decoder encode an image, push edges, compute slot logits and sample, and
+//! the silhouette rasterizer draw and score.
+
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+use procgen3d::nn::export::export;
+use procgen3d::nn::{FloatModel, OwnedWorkspace};
+use procgen3d_core::graph::{Category, ProcGraph, MAX_NODES};
+use procgen3d_core::model::config::Config;
+use procgen3d_core::model::file::Provenance;
+use procgen3d_core::model::{Decoder, Model};
+use procgen3d_core::quant::Kernel;
+use procgen3d_core::raster::{Bitmask, Overlap, Silhouette};
+use procgen3d_core::rng::Rng;
+use procgen3d_core::sample::{sample_edge, Drawn, SamplerConfig};
+use procgen3d_core::tokens::builder::append_edge;
+
+struct Counting;
+static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
+
+// SAFETY: forwards to the system allocator unchanged, only counting calls.
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        ALLOCATIONS.fetch_add(1, Ordering::SeqCst);
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        unsafe { System.dealloc(ptr, layout) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+#[test]
+fn decoding_and_rasterizing_allocate_nothing() {
+    let config = Config {
+        d: 64,
+        layers: 2,
+        heads: 4,
+        ffn: 128,
+        slot_dim: 16,
+        head_hidden: 64,
+        max_edges: 64,
+        patch: 16,
+    };
+    let fm = FloatModel::random(Category::Cactus, config, 3);
+    let bytes = export(
+        &fm,
+        Provenance {
+            seed_lo: 0,
+            seed_hi: 0,
+            steps: 0,
+            commit: "test",
+        },
+    )
+    .unwrap();
+    let image = vec![100u8; 128 * 128 * 4];
+    let mut ws = OwnedWorkspace::new(&config, Category::Cactus);
+    let mut graph = Box::new(ProcGraph::new(Category::Cactus));
+    let mut drawer = Box::new(Silhouette::<MAX_NODES>::new());
+    let (mut wt, mut wd) = (vec![0u64; Bitmask::words_for(128)], vec![0u64; Bitmask::words_for(128)]);
+    let mut rng = Rng::new(1);
+
+    let before = ALLOCATIONS.load(Ordering::SeqCst);
+    let model = Model::load(&bytes, Some(Category::Cactus)).unwrap();
+    let mut dec = Decoder::new(&model, ws.view(), Kernel::detect()).unwrap();
+    dec.encode_image(&image).unwrap();
+    let mut target = Bitmask::new(&mut wt, 128).unwrap();
+    target.fill_span(64, 10, 100);
+    let mut drawn = Bitmask::new(&mut wd, 128).unwrap();
+    let mut reward = 0.0;
+    for _ in 0..20 {
+        match sample_edge(&mut dec, &graph, &SamplerConfig::SEARCH, &mut rng).unwrap() {
+            Drawn::Edge(t) => {
+                append_edge(&mut graph, &t[..8]).unwrap();
+                dec.push_edge(&t[..8]).unwrap();
+                drawer.draw_edge(&graph, graph.edges().len() - 1, &mut drawn);
+                reward = Overlap::of(&target, &drawn).reward(0.5);
+            }
+            Drawn::End => break,
+        }
+    }
+    dec.mark();
+    dec.rollback();
+    let after = ALLOCATIONS.load(Ordering::SeqCst);
+    assert_eq!(after - before, 0, "the hot path allocated {} times", after - before);
+    assert!(reward.is_finite());
+    assert!(!graph.edges().is_empty());
+}
