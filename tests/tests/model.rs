@@ -123,15 +123,7 @@ fn model_file_errors_are_typed() {
 #[test]
 fn int8_agrees_with_float_on_next_slot_argmax() {
     let (mut agree, mut total, mut max_err) = (0usize, 0usize, 0.0f32);
-    let cfg = match std::env::var("AGREE_D") {
-        Ok(d) => Config {
-            d: d.parse().unwrap(),
-            head_hidden: d.parse().unwrap(),
-            ffn: 2 * d.parse::<u16>().unwrap(),
-            ..small()
-        },
-        Err(_) => small(),
-    };
+    let cfg = small();
     for (k, category) in [Category::Cactus, Category::Tree, Category::Bridge]
         .into_iter()
         .enumerate()
@@ -157,16 +149,7 @@ fn int8_agrees_with_float_on_next_slot_argmax() {
                     let n = dec.slot_logits(j, &e[..j], &mut logits).unwrap();
                     let reference = fdec.slot_logits(j, &e[..j]);
                     let argmax = |v: &[f32]| v.iter().enumerate().fold(0, |b, (i, x)| if *x > v[b] { i } else { b });
-                    let same = argmax(&logits[..n]) == argmax(&reference);
-                    if !same && std::env::var_os("AGREE_DEBUG").is_some() {
-                        eprintln!(
-                            "{} slot {j} n {n} int8 {} float {}",
-                            category.name(),
-                            argmax(&logits[..n]),
-                            argmax(&reference)
-                        );
-                    }
-                    agree += same as usize;
+                    agree += (argmax(&logits[..n]) == argmax(&reference)) as usize;
                     total += 1;
                     for (a, b) in logits[..n].iter().zip(&reference) {
                         max_err = max_err.max((a - b).abs());
