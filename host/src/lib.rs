@@ -29,5 +29,6 @@ pub mod noise;
 pub mod render;
 pub mod silhouette;
 pub mod token_io;
+pub mod train;
 
 pub use procgen3d_core as core;

@@ -1,0 +1,376 @@
+//! The trainer's layers, llm.c-style: each a forward that keeps what its
+//! backward needs, and a hand-written backward. Row-major f32 throughout;
+//! `n` rows (positions) of width `d`. Matches the float reference
+//! (`crate::nn::reference`) operation for operation.
+
+/// `y[n×out] = x[n×in] · wᵀ + b` (w is `[out×in]`, as in the model file).
+pub fn linear_fwd(x: &[f32], w: &[f32], b: &[f32], n: usize, inp: usize, out: usize, y: &mut [f32]) {
+    for i in 0..n {
+        let xi = &x[i * inp..(i + 1) * inp];
+        for o in 0..out {
+            let wo = &w[o * inp..(o + 1) * inp];
+            let mut s = 0.0f32;
+            for (a, c) in wo.iter().zip(xi) {
+                s += a * c;
+            }
+            y[i * out + o] = s + b.get(o).copied().unwrap_or(0.0);
+        }
+    }
+}
+
+/// Backward of [`linear_fwd`]: accumulates `dx += dy·w`, `dw += dyᵀ·x`,
+/// `db += Σ dy`.
+#[allow(clippy::too_many_arguments)]
+pub fn linear_bwd(
+    x: &[f32],
+    w: &[f32],
+    dy: &[f32],
+    n: usize,
+    inp: usize,
+    out: usize,
+    dx: &mut [f32],
+    dw: &mut [f32],
+    db: &mut [f32],
+) {
+    for i in 0..n {
+        let dyi = &dy[i * out..(i + 1) * out];
+        let xi = &x[i * inp..(i + 1) * inp];
+        for (o, &g) in dyi.iter().enumerate() {
+            if g == 0.0 {
+                continue;
+            }
+            let wo = &w[o * inp..(o + 1) * inp];
+            let dxi = &mut dx[i * inp..(i + 1) * inp];
+            for (d, a) in dxi.iter_mut().zip(wo) {
+                *d += g * a;
+            }
+            let dwo = &mut dw[o * inp..(o + 1) * inp];
+            for (d, a) in dwo.iter_mut().zip(xi) {
+                *d += g * a;
+            }
+            if let Some(b) = db.get_mut(o) {
+                *b += g;
+            }
+        }
+    }
+}
+
+/// LayerNorm forward (eps 1e-5); returns per-row `(mean, 1/std)` for the backward.
+pub fn layernorm_fwd(x: &[f32], g: &[f32], b: &[f32], n: usize, d: usize, y: &mut [f32]) -> Vec<(f32, f32)> {
+    let mut stats = Vec::with_capacity(n);
+    for i in 0..n {
+        let xi = &x[i * d..(i + 1) * d];
+        let mean = xi.iter().sum::<f32>() / d as f32;
+        let var = xi.iter().map(|v| (v - mean) * (v - mean)).sum::<f32>() / d as f32;
+        let rstd = 1.0 / (var + 1e-5).sqrt();
+        for k in 0..d {
+            y[i * d + k] = (xi[k] - mean) * rstd * g[k] + b[k];
+        }
+        stats.push((mean, rstd));
+    }
+    stats
+}
+
+/// Backward of [`layernorm_fwd`]: accumulates into `dx`, `dg`, `db`.
+#[allow(clippy::too_many_arguments)]
+pub fn layernorm_bwd(
+    x: &[f32],
+    g: &[f32],
+    stats: &[(f32, f32)],
+    dy: &[f32],
+    n: usize,
+    d: usize,
+    dx: &mut [f32],
+    dg: &mut [f32],
+    db: &mut [f32],
+) {
+    for i in 0..n {
+        let (mean, rstd) = stats[i];
+        let xi = &x[i * d..(i + 1) * d];
+        let dyi = &dy[i * d..(i + 1) * d];
+        let (mut sum_dn, mut sum_dn_xhat) = (0.0f32, 0.0f32);
+        for k in 0..d {
+            let xhat = (xi[k] - mean) * rstd;
+            let dn = dyi[k] * g[k];
+            sum_dn += dn;
+            sum_dn_xhat += dn * xhat;
+            dg[k] += dyi[k] * xhat;
+            db[k] += dyi[k];
+        }
+        let (m1, m2) = (sum_dn / d as f32, sum_dn_xhat / d as f32);
+        for k in 0..d {
+            let xhat = (xi[k] - mean) * rstd;
+            dx[i * d + k] += (dyi[k] * g[k] - m1 - xhat * m2) * rstd;
+        }
+    }
+}
+
+const GELU_C: f32 = 0.797_884_6;
+
+/// GELU (tanh form), elementwise.
+pub fn gelu_fwd(x: &[f32], y: &mut [f32]) {
+    for (o, v) in y.iter_mut().zip(x) {
+        *o = procgen3d_core::model::decoder::gelu(*v);
+    }
+}
+
+/// Backward of [`gelu_fwd`]: accumulates `dx += gelu'(x)·dy`.
+pub fn gelu_bwd(x: &[f32], dy: &[f32], dx: &mut [f32]) {
+    for ((d, &v), &g) in dx.iter_mut().zip(x).zip(dy) {
+        let u = GELU_C * (v + 0.044_715 * v * v * v);
+        let t = u.tanh();
+        let du = GELU_C * (1.0 + 3.0 * 0.044_715 * v * v);
+        *d += g * (0.5 * (1.0 + t) + 0.5 * v * (1.0 - t * t) * du);
+    }
+}
+
+/// Which keys position `i` may attend to: the prefix attends within itself,
+/// later positions causally (prefix included).
+pub fn visible(i: usize, j: usize, prefix: usize) -> bool {
+    if i < prefix {
+        j < prefix
+    } else {
+        j <= i
+    }
+}
+
+/// Multi-head attention over `qkv[n×3d]` (Q, K, V blocks per row) with the
+/// prefix mask; returns the softmax probabilities `[heads × n × n]`.
+pub fn attention_fwd(qkv: &[f32], n: usize, d: usize, heads: usize, prefix: usize, out: &mut [f32]) -> Vec<f32> {
+    let hd = d / heads;
+    let scale = 1.0 / (hd as f32).sqrt();
+    let mut probs = vec![0.0f32; heads * n * n];
+    out[..n * d].fill(0.0);
+    for h in 0..heads {
+        for i in 0..n {
+            let q = &qkv[i * 3 * d + h * hd..i * 3 * d + (h + 1) * hd];
+            let row = &mut probs[(h * n + i) * n..(h * n + i + 1) * n];
+            let mut max = f32::NEG_INFINITY;
+            for j in 0..n {
+                if visible(i, j, prefix) {
+                    let k = &qkv[j * 3 * d + d + h * hd..j * 3 * d + d + (h + 1) * hd];
+                    let s: f32 = q.iter().zip(k).map(|(a, b)| a * b).sum::<f32>() * scale;
+                    row[j] = s;
+                    max = max.max(s);
+                }
+            }
+            let mut sum = 0.0;
+            for (j, p) in row.iter_mut().enumerate() {
+                *p = if visible(i, j, prefix) { (*p - max).exp() } else { 0.0 };
+                sum += *p;
+            }
+            for p in row.iter_mut() {
+                *p /= sum;
+            }
+            let o = &mut out[i * d + h * hd..i * d + (h + 1) * hd];
+            for j in 0..n {
+                let p = row[j];
+                if p != 0.0 {
+                    let v = &qkv[j * 3 * d + 2 * d + h * hd..j * 3 * d + 2 * d + (h + 1) * hd];
+                    for (a, b) in o.iter_mut().zip(v) {
+                        *a += p * b;
+                    }
+                }
+            }
+        }
+    }
+    probs
+}
+
+/// Backward of [`attention_fwd`]: accumulates into `dqkv`.
+pub fn attention_bwd(qkv: &[f32], probs: &[f32], dout: &[f32], n: usize, d: usize, heads: usize, dqkv: &mut [f32]) {
+    let hd = d / heads;
+    let scale = 1.0 / (hd as f32).sqrt();
+    let mut dp = vec![0.0f32; n];
+    for h in 0..heads {
+        for i in 0..n {
+            let row = &probs[(h * n + i) * n..(h * n + i + 1) * n];
+            let dyo = &dout[i * d + h * hd..i * d + (h + 1) * hd];
+            // dP_ij = dO_i · V_j ; dV_j += P_ij dO_i
+            for j in 0..n {
+                if row[j] == 0.0 {
+                    dp[j] = 0.0;
+                    continue;
+                }
+                let v = &qkv[j * 3 * d + 2 * d + h * hd..j * 3 * d + 2 * d + (h + 1) * hd];
+                dp[j] = dyo.iter().zip(v).map(|(a, b)| a * b).sum();
+                let dv = &mut dqkv[j * 3 * d + 2 * d + h * hd..j * 3 * d + 2 * d + (h + 1) * hd];
+                for (a, b) in dv.iter_mut().zip(dyo) {
+                    *a += row[j] * b;
+                }
+            }
+            // Softmax backward: dS_ij = P_ij (dP_ij − Σ_k P_ik dP_ik)
+            let dot: f32 = row.iter().zip(&dp).map(|(p, g)| p * g).sum();
+            for j in 0..n {
+                if row[j] == 0.0 {
+                    continue;
+                }
+                let ds = row[j] * (dp[j] - dot) * scale;
+                let (qi, kj) = (i * 3 * d + h * hd, j * 3 * d + d + h * hd);
+                for k in 0..hd {
+                    let (q, kk) = (qkv[qi + k], qkv[kj + k]);
+                    dqkv[qi + k] += ds * kk;
+                    dqkv[kj + k] += ds * q;
+                }
+            }
+        }
+    }
+}
+
+/// Mean cross-entropy of `logits[n×v]` against `targets` (`None` rows are
+/// skipped); returns the loss and writes `dlogits` (already divided by the
+/// number of counted rows).
+pub fn cross_entropy(logits: &[f32], targets: &[Option<usize>], v: usize, dlogits: &mut [f32]) -> f32 {
+    let counted = targets.iter().filter(|t| t.is_some()).count().max(1) as f32;
+    let mut loss = 0.0;
+    dlogits.fill(0.0);
+    for (i, t) in targets.iter().enumerate() {
+        let Some(t) = *t else { continue };
+        let row = &logits[i * v..(i + 1) * v];
+        let max = row.iter().cloned().fold(f32::NEG_INFINITY, f32::max);
+        let sum: f32 = row.iter().map(|x| (x - max).exp()).sum();
+        loss += -(row[t] - max - sum.ln());
+        for k in 0..v {
+            let p = (row[k] - max).exp() / sum;
+            dlogits[i * v + k] = (p - if k == t { 1.0 } else { 0.0 }) / counted;
+        }
+    }
+    loss / counted
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use procgen3d_core::rng::Rng;
+
+    fn randv(rng: &mut Rng, n: usize, s: f32) -> Vec<f32> {
+        (0..n).map(|_| (rng.f32() * 2.0 - 1.0) * s).collect()
+    }
+
+    /// Central differences of `f` at `x` against `grad`, on a few coordinates.
+    fn check(name: &str, x: &mut [f32], grad: &[f32], f: &dyn Fn(&[f32]) -> f64) {
+        let eps = 1e-2f32;
+        let mut worst = 0.0f64;
+        for i in (0..x.len()).step_by((x.len() / 17).max(1)) {
+            let old = x[i];
+            x[i] = old + eps;
+            let up = f(x);
+            x[i] = old - eps;
+            let down = f(x);
+            x[i] = old;
+            let numeric = (up - down) / (2.0 * eps as f64);
+            let analytic = grad[i] as f64;
+            let rel = (numeric - analytic).abs() / (numeric.abs() + analytic.abs()).max(1e-2);
+            worst = worst.max(rel);
+        }
+        assert!(worst <= 1e-2, "{name}: relative gradient error {worst:e}");
+    }
+
+    fn dot(a: &[f32], b: &[f32]) -> f64 {
+        a.iter().zip(b).map(|(x, y)| *x as f64 * *y as f64).sum()
+    }
+
+    #[test]
+    #[should_panic(expected = "relative gradient error")]
+    fn the_check_catches_a_wrong_gradient() {
+        let mut rng = Rng::new(9);
+        let mut x = randv(&mut rng, 8, 1.0);
+        let r = randv(&mut rng, 8, 1.0);
+        let mut wrong = vec![0.0; 8];
+        gelu_bwd(&x, &r, &mut wrong);
+        for g in &mut wrong {
+            *g *= -1.0;
+        }
+        check("negated gelu", &mut x, &wrong, &|x| {
+            let mut y = vec![0.0; x.len()];
+            gelu_fwd(x, &mut y);
+            dot(&y, &r)
+        });
+    }
+
+    #[test]
+    fn linear_gradients() {
+        let mut rng = Rng::new(1);
+        let (n, i, o) = (3, 5, 4);
+        let (mut x, mut w, mut b) = (
+            randv(&mut rng, n * i, 1.0),
+            randv(&mut rng, o * i, 1.0),
+            randv(&mut rng, o, 1.0),
+        );
+        let r = randv(&mut rng, n * o, 1.0);
+        let (mut dx, mut dw, mut db) = (vec![0.0; n * i], vec![0.0; o * i], vec![0.0; o]);
+        linear_bwd(&x, &w, &r, n, i, o, &mut dx, &mut dw, &mut db);
+        let loss = |x: &[f32], w: &[f32], b: &[f32]| {
+            let mut y = vec![0.0; n * o];
+            linear_fwd(x, w, b, n, i, o, &mut y);
+            dot(&y, &r)
+        };
+        let (w0, b0) = (w.clone(), b.clone());
+        check("linear dx", &mut x, &dx, &|x| loss(x, &w0, &b0));
+        let x0 = x.clone();
+        check("linear dw", &mut w, &dw, &|w| loss(&x0, w, &b0));
+        let w1 = w.clone();
+        check("linear db", &mut b, &db, &|b| loss(&x0, &w1, b));
+    }
+
+    #[test]
+    fn layernorm_and_gelu_gradients() {
+        let mut rng = Rng::new(2);
+        let (n, d) = (3, 8);
+        let (mut x, mut g, b) = (
+            randv(&mut rng, n * d, 2.0),
+            randv(&mut rng, d, 1.0),
+            randv(&mut rng, d, 1.0),
+        );
+        let r = randv(&mut rng, n * d, 1.0);
+        let mut y = vec![0.0; n * d];
+        let stats = layernorm_fwd(&x, &g, &b, n, d, &mut y);
+        let (mut dx, mut dg, mut db) = (vec![0.0; n * d], vec![0.0; d], vec![0.0; d]);
+        layernorm_bwd(&x, &g, &stats, &r, n, d, &mut dx, &mut dg, &mut db);
+        let loss = |x: &[f32], g: &[f32]| {
+            let mut y = vec![0.0; n * d];
+            layernorm_fwd(x, g, &b, n, d, &mut y);
+            dot(&y, &r)
+        };
+        let g0 = g.clone();
+        check("layernorm dx", &mut x, &dx, &|x| loss(x, &g0));
+        let x0 = x.clone();
+        check("layernorm dg", &mut g, &dg, &|g| loss(&x0, g));
+        let mut dgx = vec![0.0; n * d];
+        gelu_bwd(&x, &r, &mut dgx);
+        check("gelu", &mut x, &dgx, &|x| {
+            let mut y = vec![0.0; x.len()];
+            gelu_fwd(x, &mut y);
+            dot(&y, &r)
+        });
+    }
+
+    #[test]
+    fn attention_and_cross_entropy_gradients() {
+        let mut rng = Rng::new(3);
+        let (n, d, heads, prefix) = (6, 8, 2, 3);
+        let mut qkv = randv(&mut rng, n * 3 * d, 1.0);
+        let r = randv(&mut rng, n * d, 1.0);
+        let mut out = vec![0.0; n * d];
+        let probs = attention_fwd(&qkv, n, d, heads, prefix, &mut out);
+        // The prefix never sees later positions.
+        // Head 0, query 0 (prefix) never sees key 4 (an edge position).
+        assert_eq!(probs[4], 0.0);
+        let mut dqkv = vec![0.0; n * 3 * d];
+        attention_bwd(&qkv, &probs, &r, n, d, heads, &mut dqkv);
+        check("attention", &mut qkv, &dqkv, &|q| {
+            let mut o = vec![0.0; n * d];
+            attention_fwd(q, n, d, heads, prefix, &mut o);
+            dot(&o, &r)
+        });
+        let v = 7;
+        let mut logits = randv(&mut rng, 4 * v, 2.0);
+        let targets = [Some(1), None, Some(6), Some(0)];
+        let mut dl = vec![0.0; 4 * v];
+        cross_entropy(&logits, &targets, v, &mut dl);
+        check("cross entropy", &mut logits, &dl, &|l| {
+            let mut tmp = vec![0.0; 4 * v];
+            cross_entropy(l, &targets, v, &mut tmp) as f64
+        });
+    }
+}
