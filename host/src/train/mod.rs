@@ -3,4 +3,5 @@
 //! differences. The optimiser, data pipeline, checkpoints and the `train`
 //! command build on these.
 
+pub mod model;
 pub mod ops;

@@ -3,17 +3,60 @@
 //! `n` rows (positions) of width `d`. Matches the float reference
 //! (`crate::nn::reference`) operation for operation.
 
+/// `c[m×n] = a·b + beta·c` with explicit row/column strides, through
+/// `matrixmultiply` (small and well kept; a measured comparison with `gemm`
+/// is still to be made).
+#[allow(clippy::too_many_arguments)]
+fn sgemm(
+    m: usize,
+    k: usize,
+    n: usize,
+    a: &[f32],
+    (rsa, csa): (usize, usize),
+    b: &[f32],
+    (rsb, csb): (usize, usize),
+    beta: f32,
+    c: &mut [f32],
+) {
+    if m == 0 || n == 0 {
+        return;
+    }
+    let last = |rows: usize, cols: usize, rs: usize, cs: usize| (rows - 1) * rs + (cols - 1) * cs;
+    assert!(
+        k == 0 || (a.len() > last(m, k, rsa, csa) && b.len() > last(k, n, rsb, csb)),
+        "sgemm operand too short"
+    );
+    assert!(c.len() >= m * n, "sgemm output too short");
+    // SAFETY: the assertions above keep every element the strides address
+    // inside `a`, `b` and `c`; `c` does not alias `a` or `b` (distinct borrows).
+    unsafe {
+        matrixmultiply::sgemm(
+            m,
+            k,
+            n,
+            1.0,
+            a.as_ptr(),
+            rsa as isize,
+            csa as isize,
+            b.as_ptr(),
+            rsb as isize,
+            csb as isize,
+            beta,
+            c.as_mut_ptr(),
+            n as isize,
+            1,
+        );
+    }
+}
+
 /// `y[n×out] = x[n×in] · wᵀ + b` (w is `[out×in]`, as in the model file).
 pub fn linear_fwd(x: &[f32], w: &[f32], b: &[f32], n: usize, inp: usize, out: usize, y: &mut [f32]) {
-    for i in 0..n {
-        let xi = &x[i * inp..(i + 1) * inp];
-        for o in 0..out {
-            let wo = &w[o * inp..(o + 1) * inp];
-            let mut s = 0.0f32;
-            for (a, c) in wo.iter().zip(xi) {
-                s += a * c;
+    sgemm(n, inp, out, x, (inp, 1), w, (1, inp), 0.0, y);
+    if !b.is_empty() {
+        for row in y[..n * out].chunks_mut(out) {
+            for (v, bias) in row.iter_mut().zip(b) {
+                *v += bias;
             }
-            y[i * out + o] = s + b.get(o).copied().unwrap_or(0.0);
         }
     }
 }
@@ -32,24 +75,12 @@ pub fn linear_bwd(
     dw: &mut [f32],
     db: &mut [f32],
 ) {
-    for i in 0..n {
-        let dyi = &dy[i * out..(i + 1) * out];
-        let xi = &x[i * inp..(i + 1) * inp];
-        for (o, &g) in dyi.iter().enumerate() {
-            if g == 0.0 {
-                continue;
-            }
-            let wo = &w[o * inp..(o + 1) * inp];
-            let dxi = &mut dx[i * inp..(i + 1) * inp];
-            for (d, a) in dxi.iter_mut().zip(wo) {
-                *d += g * a;
-            }
-            let dwo = &mut dw[o * inp..(o + 1) * inp];
-            for (d, a) in dwo.iter_mut().zip(xi) {
-                *d += g * a;
-            }
-            if let Some(b) = db.get_mut(o) {
-                *b += g;
+    sgemm(n, out, inp, dy, (out, 1), w, (inp, 1), 1.0, dx);
+    sgemm(out, n, inp, dy, (1, out), x, (inp, 1), 1.0, dw);
+    if !db.is_empty() {
+        for row in dy[..n * out].chunks(out) {
+            for (d, g) in db.iter_mut().zip(row) {
+                *d += g;
             }
         }
     }

@@ -1,0 +1,474 @@
+//! The whole model's loss and gradients for one teacher-forced sequence:
+//! the float reference's forward (prefix, BOS, edges, blocks with the prefix
+//! mask, final LayerNorm, within-edge head) with every activation kept, and
+//! the backward through it. The loss is the mean cross-entropy over every
+//! predicted slot: at decision position t (BOS, then each edge) the p slots
+//! of edge t, and at the last position `<EOS>` on slot 0.
+
+// Index loops mirror the maths (llm.c style); iterator chains would hide it.
+#![allow(clippy::needless_range_loop)]
+
+use procgen3d_core::model::config::{slot_outputs, Role, IMAGE_SIDE};
+use procgen3d_core::model::weights::role_id;
+use procgen3d_core::tokens::grammar::slot_range;
+use procgen3d_core::tokens::Token;
+
+use super::ops::*;
+use crate::nn::FloatModel;
+
+/// One training sequence.
+#[derive(Clone, Debug)]
+pub struct Sequence {
+    /// The model input image, 128×128×4 bytes.
+    pub image: Vec<u8>,
+    /// Edges, p tokens each.
+    pub edges: Vec<Vec<Token>>,
+}
+
+/// Gradients shaped like a model's tensors.
+pub type Grads = Vec<Vec<f32>>;
+
+/// Zero gradients for `model`.
+pub fn zero_grads(model: &FloatModel) -> Grads {
+    model.tensors.iter().map(|t| vec![0.0; t.len()]).collect()
+}
+
+struct LayerCache {
+    x: Vec<f32>,
+    ln1: Vec<f32>,
+    ln1s: Vec<(f32, f32)>,
+    qkv: Vec<f32>,
+    probs: Vec<f32>,
+    att: Vec<f32>,
+    mid: Vec<f32>,
+    ln2: Vec<f32>,
+    ln2s: Vec<(f32, f32)>,
+    pre: Vec<f32>,
+    act: Vec<f32>,
+}
+
+/// Index of a token within its slot's range.
+fn slot_index(model: &FloatModel, j: usize, t: Token) -> usize {
+    let start = slot_range(model.category.schema(), j).map_or(0, |r| r.start);
+    t.saturating_sub(start) as usize
+}
+
+/// Mean loss over the sequence's predicted slots, and its count; gradients
+/// (of the mean) are added into `grads`.
+pub fn loss_and_grads(model: &FloatModel, seq: &Sequence, grads: &mut Grads) -> (f32, usize) {
+    let c = model.config;
+    let (d, ffn, hh, heads) = (c.d as usize, c.ffn as usize, c.head_hidden as usize, c.heads as usize);
+    let (grid, patch, pin) = (c.grid(), c.patch as usize, c.patch_inputs());
+    let prefix = c.prefix_len();
+    let schema = model.category.schema();
+    let p = schema.tokens_per_edge();
+    let sd = c.slot_dim as usize;
+    let e = seq.edges.len().min(c.max_edges as usize);
+    let t_len = prefix + 1 + e;
+    let layers = c.layers as usize;
+    let id = |r: Role| role_id(r, p, layers);
+    let w = |r: Role| model.get(r);
+
+    // Embeddings.
+    let mut patches = vec![0.0f32; prefix * pin];
+    for gy in 0..grid {
+        for gx in 0..grid {
+            let row = &mut patches[(gy * grid + gx) * pin..(gy * grid + gx + 1) * pin];
+            for py in 0..patch {
+                for px in 0..patch {
+                    let (y, x) = (gy * patch + py, gx * patch + px);
+                    for ch in 0..4 {
+                        row[(py * patch + px) * 4 + ch] = seq.image[(y * IMAGE_SIDE + x) * 4 + ch] as f32 / 255.0;
+                    }
+                }
+            }
+        }
+    }
+    let mut h = vec![0.0f32; t_len * d];
+    linear_fwd(
+        &patches,
+        w(Role::PatchW),
+        w(Role::PatchB),
+        prefix,
+        pin,
+        d,
+        &mut h[..prefix * d],
+    );
+    for gy in 0..grid {
+        for gx in 0..grid {
+            for k in 0..d {
+                h[(gy * grid + gx) * d + k] += w(Role::RowEmb)[gy * d + k] + w(Role::ColEmb)[gx * d + k];
+            }
+        }
+    }
+    for k in 0..d {
+        h[prefix * d + k] = w(Role::Bos)[k] + w(Role::PosEmb)[k];
+    }
+    let mut edge_in = vec![0.0f32; e * p * sd];
+    for t in 0..e {
+        for j in 0..p {
+            let idx = slot_index(model, j, seq.edges[t][j]);
+            edge_in[(t * p + j) * sd..(t * p + j + 1) * sd]
+                .copy_from_slice(&w(Role::TokEmb(j as u8))[idx * sd..(idx + 1) * sd]);
+        }
+    }
+    if e > 0 {
+        linear_fwd(
+            &edge_in,
+            w(Role::EdgeW),
+            w(Role::EdgeB),
+            e,
+            p * sd,
+            d,
+            &mut h[(prefix + 1) * d..],
+        );
+        for t in 0..e {
+            for k in 0..d {
+                h[(prefix + 1 + t) * d + k] += w(Role::PosEmb)[(t + 1) * d + k];
+            }
+        }
+    }
+
+    // Blocks.
+    let mut caches = Vec::with_capacity(layers);
+    for l in 0..layers {
+        let l8 = l as u8;
+        let x = h.clone();
+        let mut ln1 = vec![0.0; t_len * d];
+        let ln1s = layernorm_fwd(&x, w(Role::Ln1G(l8)), w(Role::Ln1B(l8)), t_len, d, &mut ln1);
+        let mut qkv = vec![0.0; t_len * 3 * d];
+        linear_fwd(&ln1, w(Role::Wqkv(l8)), w(Role::Bqkv(l8)), t_len, d, 3 * d, &mut qkv);
+        let mut att = vec![0.0; t_len * d];
+        let probs = attention_fwd(&qkv, t_len, d, heads, prefix, &mut att);
+        let mut o = vec![0.0; t_len * d];
+        linear_fwd(&att, w(Role::Wo(l8)), w(Role::Bo(l8)), t_len, d, d, &mut o);
+        let mid: Vec<f32> = x.iter().zip(&o).map(|(a, b)| a + b).collect();
+        let mut ln2 = vec![0.0; t_len * d];
+        let ln2s = layernorm_fwd(&mid, w(Role::Ln2G(l8)), w(Role::Ln2B(l8)), t_len, d, &mut ln2);
+        let mut pre = vec![0.0; t_len * ffn];
+        linear_fwd(&ln2, w(Role::W1(l8)), w(Role::B1(l8)), t_len, d, ffn, &mut pre);
+        let mut act = vec![0.0; t_len * ffn];
+        gelu_fwd(&pre, &mut act);
+        linear_fwd(&act, w(Role::W2(l8)), w(Role::B2(l8)), t_len, ffn, d, &mut o);
+        h = mid.iter().zip(&o).map(|(a, b)| a + b).collect();
+        caches.push(LayerCache {
+            x,
+            ln1,
+            ln1s,
+            qkv,
+            probs,
+            att,
+            mid,
+            ln2,
+            ln2s,
+            pre,
+            act,
+        });
+    }
+
+    // Final LayerNorm on the decision positions (BOS and the edges).
+    let dec = e + 1;
+    let hdec = &h[prefix * d..];
+    let mut hf = vec![0.0; dec * d];
+    let hfs = layernorm_fwd(hdec, w(Role::LnfG), w(Role::LnfB), dec, d, &mut hf);
+
+    // Head rows: (decision position, slot, target index).
+    let mut rows: Vec<(usize, usize, usize)> = Vec::new();
+    for i in 0..dec {
+        if i < e {
+            for j in 0..p {
+                rows.push((i, j, slot_index(model, j, seq.edges[i][j])));
+            }
+        } else {
+            rows.push((i, 0, slot_outputs(model.category, 0) - 1)); // <EOS>
+        }
+    }
+    let r = rows.len();
+    let mut xh = vec![0.0f32; r * d];
+    for (n, &(i, j, _)) in rows.iter().enumerate() {
+        let row = &mut xh[n * d..(n + 1) * d];
+        for k in 0..d {
+            row[k] = hf[i * d + k] + w(Role::HeadPos)[j * d + k];
+        }
+        for kk in 0..j {
+            let idx = slot_index(model, kk, seq.edges[i][kk]);
+            let emb = &w(Role::HeadEmb(kk as u8))[idx * d..(idx + 1) * d];
+            for k in 0..d {
+                row[k] += emb[k];
+            }
+        }
+    }
+    let mut upre = vec![0.0; r * hh];
+    linear_fwd(&xh, w(Role::HeadW), w(Role::HeadB), r, d, hh, &mut upre);
+    let mut u = vec![0.0; r * hh];
+    gelu_fwd(&upre, &mut u);
+    let count = r;
+    let mut loss = 0.0f32;
+    let mut du = vec![0.0; r * hh];
+    for j in 0..p {
+        let members: Vec<usize> = (0..r).filter(|&n| rows[n].1 == j).collect();
+        if members.is_empty() {
+            continue;
+        }
+        let v = slot_outputs(model.category, j);
+        let m = members.len();
+        let mut uj = vec![0.0; m * hh];
+        for (q, &n) in members.iter().enumerate() {
+            uj[q * hh..(q + 1) * hh].copy_from_slice(&u[n * hh..(n + 1) * hh]);
+        }
+        let mut logits = vec![0.0; m * v];
+        linear_fwd(
+            &uj,
+            w(Role::OutW(j as u8)),
+            w(Role::OutB(j as u8)),
+            m,
+            hh,
+            v,
+            &mut logits,
+        );
+        let targets: Vec<Option<usize>> = members.iter().map(|&n| Some(rows[n].2)).collect();
+        let mut dl = vec![0.0; m * v];
+        // cross_entropy averages over its m rows; rescale to the mean over all rows.
+        loss += cross_entropy(&logits, &targets, v, &mut dl) * m as f32;
+        for g in &mut dl {
+            *g *= m as f32 / count as f32;
+        }
+        let mut duj = vec![0.0; m * hh];
+        let (ow, ob) = (id(Role::OutW(j as u8)), id(Role::OutB(j as u8)));
+        let (gw, gb) = two_mut(grads, ow, ob);
+        linear_bwd(&uj, w(Role::OutW(j as u8)), &dl, m, hh, v, &mut duj, gw, gb);
+        for (q, &n) in members.iter().enumerate() {
+            for k in 0..hh {
+                du[n * hh + k] += duj[q * hh + k];
+            }
+        }
+    }
+    let loss = loss / count as f32;
+
+    // Head backward.
+    let mut dupre = vec![0.0; r * hh];
+    gelu_bwd(&upre, &du, &mut dupre);
+    let mut dxh = vec![0.0; r * d];
+    {
+        let (gw, gb) = two_mut(grads, id(Role::HeadW), id(Role::HeadB));
+        linear_bwd(&xh, w(Role::HeadW), &dupre, r, d, hh, &mut dxh, gw, gb);
+    }
+    let mut dhf = vec![0.0; dec * d];
+    for (n, &(i, j, _)) in rows.iter().enumerate() {
+        let g = &dxh[n * d..(n + 1) * d];
+        for k in 0..d {
+            dhf[i * d + k] += g[k];
+            grads[id(Role::HeadPos)][j * d + k] += g[k];
+        }
+        for kk in 0..j {
+            let idx = slot_index(model, kk, seq.edges[i][kk]);
+            let ge = &mut grads[id(Role::HeadEmb(kk as u8))][idx * d..(idx + 1) * d];
+            for k in 0..d {
+                ge[k] += g[k];
+            }
+        }
+    }
+    let mut dh = vec![0.0; t_len * d];
+    {
+        let (gg, gb) = two_mut(grads, id(Role::LnfG), id(Role::LnfB));
+        layernorm_bwd(hdec, w(Role::LnfG), &hfs, &dhf, dec, d, &mut dh[prefix * d..], gg, gb);
+    }
+
+    // Blocks backward.
+    for l in (0..layers).rev() {
+        let l8 = l as u8;
+        let cch = &caches[l];
+        // h = mid + W2·gelu(W1·LN2(mid))
+        let mut dact = vec![0.0; t_len * ffn];
+        {
+            let (gw, gb) = two_mut(grads, id(Role::W2(l8)), id(Role::B2(l8)));
+            linear_bwd(&cch.act, w(Role::W2(l8)), &dh, t_len, ffn, d, &mut dact, gw, gb);
+        }
+        let mut dpre = vec![0.0; t_len * ffn];
+        gelu_bwd(&cch.pre, &dact, &mut dpre);
+        let mut dln2 = vec![0.0; t_len * d];
+        {
+            let (gw, gb) = two_mut(grads, id(Role::W1(l8)), id(Role::B1(l8)));
+            linear_bwd(&cch.ln2, w(Role::W1(l8)), &dpre, t_len, d, ffn, &mut dln2, gw, gb);
+        }
+        let mut dmid = dh.clone();
+        {
+            let (gg, gb) = two_mut(grads, id(Role::Ln2G(l8)), id(Role::Ln2B(l8)));
+            layernorm_bwd(
+                &cch.mid,
+                w(Role::Ln2G(l8)),
+                &cch.ln2s,
+                &dln2,
+                t_len,
+                d,
+                &mut dmid,
+                gg,
+                gb,
+            );
+        }
+        // mid = x + Wo·att
+        let mut datt = vec![0.0; t_len * d];
+        {
+            let (gw, gb) = two_mut(grads, id(Role::Wo(l8)), id(Role::Bo(l8)));
+            linear_bwd(&cch.att, w(Role::Wo(l8)), &dmid, t_len, d, d, &mut datt, gw, gb);
+        }
+        let mut dqkv = vec![0.0; t_len * 3 * d];
+        attention_bwd(&cch.qkv, &cch.probs, &datt, t_len, d, heads, &mut dqkv);
+        let mut dln1 = vec![0.0; t_len * d];
+        {
+            let (gw, gb) = two_mut(grads, id(Role::Wqkv(l8)), id(Role::Bqkv(l8)));
+            linear_bwd(&cch.ln1, w(Role::Wqkv(l8)), &dqkv, t_len, d, 3 * d, &mut dln1, gw, gb);
+        }
+        let mut dx = dmid;
+        {
+            let (gg, gb) = two_mut(grads, id(Role::Ln1G(l8)), id(Role::Ln1B(l8)));
+            layernorm_bwd(&cch.x, w(Role::Ln1G(l8)), &cch.ln1s, &dln1, t_len, d, &mut dx, gg, gb);
+        }
+        dh = dx;
+    }
+
+    // Embeddings backward.
+    {
+        let mut dpatches = vec![0.0; prefix * pin];
+        let (gw, gb) = two_mut(grads, id(Role::PatchW), id(Role::PatchB));
+        linear_bwd(
+            &patches,
+            w(Role::PatchW),
+            &dh[..prefix * d],
+            prefix,
+            pin,
+            d,
+            &mut dpatches,
+            gw,
+            gb,
+        );
+    }
+    for gy in 0..grid {
+        for gx in 0..grid {
+            for k in 0..d {
+                let g = dh[(gy * grid + gx) * d + k];
+                grads[id(Role::RowEmb)][gy * d + k] += g;
+                grads[id(Role::ColEmb)][gx * d + k] += g;
+            }
+        }
+    }
+    for k in 0..d {
+        grads[id(Role::Bos)][k] += dh[prefix * d + k];
+        grads[id(Role::PosEmb)][k] += dh[prefix * d + k];
+    }
+    if e > 0 {
+        for t in 0..e {
+            for k in 0..d {
+                grads[id(Role::PosEmb)][(t + 1) * d + k] += dh[(prefix + 1 + t) * d + k];
+            }
+        }
+        let mut dedge = vec![0.0; e * p * sd];
+        {
+            let (gw, gb) = two_mut(grads, id(Role::EdgeW), id(Role::EdgeB));
+            linear_bwd(
+                &edge_in,
+                w(Role::EdgeW),
+                &dh[(prefix + 1) * d..],
+                e,
+                p * sd,
+                d,
+                &mut dedge,
+                gw,
+                gb,
+            );
+        }
+        for t in 0..e {
+            for j in 0..p {
+                let idx = slot_index(model, j, seq.edges[t][j]);
+                let g = &mut grads[id(Role::TokEmb(j as u8))][idx * sd..(idx + 1) * sd];
+                for k in 0..sd {
+                    g[k] += dedge[(t * p + j) * sd + k];
+                }
+            }
+        }
+    }
+    (loss, count)
+}
+
+/// Two distinct tensors' gradients at once.
+fn two_mut(g: &mut Grads, a: usize, b: usize) -> (&mut [f32], &mut [f32]) {
+    assert!(a < b, "tensor ids in layout order");
+    let (lo, hi) = g.split_at_mut(b);
+    (&mut lo[a], &mut hi[0])
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use procgen3d_core::graph::Category;
+    use procgen3d_core::model::config::Config;
+    use procgen3d_core::rng::Rng;
+
+    /// Finite differences on a few entries of every tensor of a tiny model.
+    #[test]
+    fn whole_model_gradients_match_finite_differences() {
+        let config = Config {
+            d: 16,
+            layers: 2,
+            heads: 2,
+            ffn: 24,
+            slot_dim: 4,
+            head_hidden: 12,
+            max_edges: 8,
+            patch: 32,
+        };
+        for category in [Category::Cactus, Category::Bridge] {
+            let mut model = FloatModel::random(category, config, 4);
+            let mut rng = Rng::new(5);
+            let image: Vec<u8> = (0..128 * 128 * 4).map(|_| rng.next_u32() as u8).collect();
+            let g = crate::generators::sample(category, 3).unwrap();
+            let stream = crate::token_io::tokenize(&g, category.default_order()).unwrap();
+            let p = category.schema().tokens_per_edge();
+            let edges: Vec<Vec<Token>> = stream.chunks(p + 1).take(3).map(|c| c[..p].to_vec()).collect();
+            let seq = Sequence { image, edges };
+            let mut grads = zero_grads(&model);
+            loss_and_grads(&model, &seq, &mut grads);
+            let mut worst = (0.0f64, String::new());
+            for t in 0..model.tensors.len() {
+                let n = model.tensors[t].len();
+                for &i in &[0, n / 3, n - 1] {
+                    let old = model.tensors[t][i];
+                    let eps = 1e-2f32;
+                    model.tensors[t][i] = old + eps;
+                    let mut tmp = zero_grads(&model);
+                    let up = loss_and_grads(&model, &seq, &mut tmp).0 as f64;
+                    model.tensors[t][i] = old - eps;
+                    let down = loss_and_grads(&model, &seq, &mut tmp).0 as f64;
+                    model.tensors[t][i] = old;
+                    let numeric = (up - down) / (2.0 * eps as f64);
+                    let analytic = grads[t][i] as f64;
+                    // f32 central differences of a loss near 5 carry ~5e-5 of
+                    // rounding noise: below 1e-2 in magnitude, compare absolutely.
+                    let rel = (numeric - analytic).abs() / (numeric.abs() + analytic.abs()).max(1e-2);
+                    if rel > worst.0 {
+                        worst = (
+                            rel,
+                            format!(
+                                "{:?} [{i}]: numeric {numeric:e} analytic {analytic:e}",
+                                model.specs[t].0
+                            ),
+                        );
+                    }
+                }
+            }
+            println!(
+                "{}: worst gradient error {:.2e} at {}",
+                category.name(),
+                worst.0,
+                worst.1
+            );
+            assert!(
+                worst.0 <= 1e-2,
+                "{}: worst relative error {:e} at {}",
+                category.name(),
+                worst.0,
+                worst.1
+            );
+        }
+    }
+}
