@@ -128,6 +128,41 @@ pub enum Command {
         #[arg(long)]
         out: PathBuf,
     },
+    /// Train a category's model (resumable).
+    Train {
+        /// Category.
+        #[arg(long, value_enum)]
+        category: CategoryArg,
+        /// Output folder (checkpoint.safetensors, train.csv, model.pg3d).
+        #[arg(long)]
+        out: PathBuf,
+        /// Total optimiser steps.
+        #[arg(long, default_value_t = 2000)]
+        steps: u64,
+        /// Sequences per step.
+        #[arg(long, default_value_t = 16)]
+        batch: usize,
+        /// Peak learning rate.
+        #[arg(long, default_value_t = 1e-3)]
+        lr: f32,
+        /// Continue from the folder's checkpoint.
+        #[arg(long)]
+        resume: bool,
+        /// Steps between checkpoints and validations.
+        #[arg(long, default_value_t = 50)]
+        every: u64,
+        /// Stop after this many steps (checkpointed; continue with --resume).
+        #[arg(long)]
+        stop_after: Option<u64>,
+    },
+    /// Export a float checkpoint to an int8 model file.
+    Export {
+        /// checkpoint.safetensors.
+        checkpoint: PathBuf,
+        /// Output model file.
+        #[arg(long)]
+        out: PathBuf,
+    },
     /// Throughput figures of the hot paths.
     Bench {
         /// Samples per category for the generate figure.
@@ -243,6 +278,30 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Gallery { out, per_category } => commands::gallery(&out, per_category),
         Command::Silhouette { graph, out, size } => commands::silhouette(&graph, &out, size),
         Command::Cem { topology, out } => commands::cem(&topology, &out),
+        Command::Train {
+            category,
+            out,
+            steps,
+            batch,
+            lr,
+            resume,
+            every,
+            stop_after,
+        } => {
+            let category = Category::from(category);
+            crate::train::run::train(&crate::train::run::TrainOptions {
+                category,
+                out,
+                steps,
+                batch,
+                lr,
+                resume,
+                config: crate::train::run::default_config(category),
+                every: every.max(1),
+                stop_after,
+            })
+        }
+        Command::Export { checkpoint, out } => crate::train::run::export_checkpoint(&checkpoint, &out),
         Command::Bench { samples } => commands::bench(samples),
     }
 }

@@ -1,7 +1,13 @@
-//! The trainer (work in progress): hand-written forward and backward for
-//! exactly the model's layers ([`ops`]), each checked against finite
-//! differences. The optimiser, data pipeline, checkpoints and the `train`
-//! command build on these.
+//! The trainer: hand-written forward and backward for exactly the model's
+//! layers ([`ops`], [`model`]), each checked against finite differences;
+//! AdamW with warmup and cosine decay ([`optim`]); data on the fly from the
+//! generators ([`data`]); safetensors checkpoints with exact resume
+//! ([`checkpoint`]); the training loop ([`run`]); the loss curve ([`plot`]).
 
+pub mod checkpoint;
+pub mod data;
 pub mod model;
 pub mod ops;
+pub mod optim;
+pub mod plot;
+pub mod run;

@@ -12,11 +12,28 @@ fn sgemm(
     k: usize,
     n: usize,
     a: &[f32],
+    sa: (usize, usize),
+    b: &[f32],
+    sb: (usize, usize),
+    beta: f32,
+    c: &mut [f32],
+) {
+    sgemm_strided(m, k, n, a, sa, b, sb, beta, c, n);
+}
+
+/// [`sgemm`] writing rows of `c` `rsc` apart.
+#[allow(clippy::too_many_arguments)]
+fn sgemm_strided(
+    m: usize,
+    k: usize,
+    n: usize,
+    a: &[f32],
     (rsa, csa): (usize, usize),
     b: &[f32],
     (rsb, csb): (usize, usize),
     beta: f32,
     c: &mut [f32],
+    rsc: usize,
 ) {
     if m == 0 || n == 0 {
         return;
@@ -26,7 +43,7 @@ fn sgemm(
         k == 0 || (a.len() > last(m, k, rsa, csa) && b.len() > last(k, n, rsb, csb)),
         "sgemm operand too short"
     );
-    assert!(c.len() >= m * n, "sgemm output too short");
+    assert!(c.len() > last(m, n, rsc, 1), "sgemm output too short");
     // SAFETY: the assertions above keep every element the strides address
     // inside `a`, `b` and `c`; `c` does not alias `a` or `b` (distinct borrows).
     unsafe {
@@ -43,7 +60,7 @@ fn sgemm(
             csb as isize,
             beta,
             c.as_mut_ptr(),
-            n as isize,
+            rsc as isize,
             1,
         );
     }
@@ -149,7 +166,7 @@ pub fn gelu_fwd(x: &[f32], y: &mut [f32]) {
 pub fn gelu_bwd(x: &[f32], dy: &[f32], dx: &mut [f32]) {
     for ((d, &v), &g) in dx.iter_mut().zip(x).zip(dy) {
         let u = GELU_C * (v + 0.044_715 * v * v * v);
-        let t = u.tanh();
+        let t = procgen3d_core::model::decoder::tanh(u);
         let du = GELU_C * (1.0 + 3.0 * 0.044_715 * v * v);
         *d += g * (0.5 * (1.0 + t) + 0.5 * v * (1.0 - t * t) * du);
     }
@@ -166,44 +183,56 @@ pub fn visible(i: usize, j: usize, prefix: usize) -> bool {
 }
 
 /// Multi-head attention over `qkv[n×3d]` (Q, K, V blocks per row) with the
-/// prefix mask; returns the softmax probabilities `[heads × n × n]`.
+/// prefix mask; returns the softmax probabilities `[heads × n × n]`. The
+/// products run through [`sgemm`] on strided views of `qkv`.
 pub fn attention_fwd(qkv: &[f32], n: usize, d: usize, heads: usize, prefix: usize, out: &mut [f32]) -> Vec<f32> {
     let hd = d / heads;
     let scale = 1.0 / (hd as f32).sqrt();
     let mut probs = vec![0.0f32; heads * n * n];
-    out[..n * d].fill(0.0);
     for h in 0..heads {
-        for i in 0..n {
-            let q = &qkv[i * 3 * d + h * hd..i * 3 * d + (h + 1) * hd];
-            let row = &mut probs[(h * n + i) * n..(h * n + i + 1) * n];
+        let p = &mut probs[h * n * n..(h + 1) * n * n];
+        // S = Q Kᵀ
+        sgemm(
+            n,
+            hd,
+            n,
+            &qkv[h * hd..],
+            (3 * d, 1),
+            &qkv[d + h * hd..],
+            (1, 3 * d),
+            0.0,
+            p,
+        );
+        for (i, row) in p.chunks_mut(n).enumerate() {
             let mut max = f32::NEG_INFINITY;
-            for j in 0..n {
+            for (j, v) in row.iter_mut().enumerate() {
                 if visible(i, j, prefix) {
-                    let k = &qkv[j * 3 * d + d + h * hd..j * 3 * d + d + (h + 1) * hd];
-                    let s: f32 = q.iter().zip(k).map(|(a, b)| a * b).sum::<f32>() * scale;
-                    row[j] = s;
-                    max = max.max(s);
+                    *v *= scale;
+                    max = max.max(*v);
                 }
             }
             let mut sum = 0.0;
-            for (j, p) in row.iter_mut().enumerate() {
-                *p = if visible(i, j, prefix) { (*p - max).exp() } else { 0.0 };
-                sum += *p;
+            for (j, v) in row.iter_mut().enumerate() {
+                *v = if visible(i, j, prefix) { (*v - max).exp() } else { 0.0 };
+                sum += *v;
             }
-            for p in row.iter_mut() {
-                *p /= sum;
-            }
-            let o = &mut out[i * d + h * hd..i * d + (h + 1) * hd];
-            for j in 0..n {
-                let p = row[j];
-                if p != 0.0 {
-                    let v = &qkv[j * 3 * d + 2 * d + h * hd..j * 3 * d + 2 * d + (h + 1) * hd];
-                    for (a, b) in o.iter_mut().zip(v) {
-                        *a += p * b;
-                    }
-                }
+            for v in row.iter_mut() {
+                *v /= sum;
             }
         }
+        // O = P V, written into the head's columns of `out`.
+        sgemm_strided(
+            n,
+            n,
+            hd,
+            p,
+            (n, 1),
+            &qkv[2 * d + h * hd..],
+            (3 * d, 1),
+            0.0,
+            &mut out[h * hd..],
+            d,
+        );
     }
     probs
 }
@@ -212,39 +241,67 @@ pub fn attention_fwd(qkv: &[f32], n: usize, d: usize, heads: usize, prefix: usiz
 pub fn attention_bwd(qkv: &[f32], probs: &[f32], dout: &[f32], n: usize, d: usize, heads: usize, dqkv: &mut [f32]) {
     let hd = d / heads;
     let scale = 1.0 / (hd as f32).sqrt();
-    let mut dp = vec![0.0f32; n];
+    let mut ds = vec![0.0f32; n * n];
     for h in 0..heads {
-        for i in 0..n {
-            let row = &probs[(h * n + i) * n..(h * n + i + 1) * n];
-            let dyo = &dout[i * d + h * hd..i * d + (h + 1) * hd];
-            // dP_ij = dO_i · V_j ; dV_j += P_ij dO_i
-            for j in 0..n {
-                if row[j] == 0.0 {
-                    dp[j] = 0.0;
-                    continue;
-                }
-                let v = &qkv[j * 3 * d + 2 * d + h * hd..j * 3 * d + 2 * d + (h + 1) * hd];
-                dp[j] = dyo.iter().zip(v).map(|(a, b)| a * b).sum();
-                let dv = &mut dqkv[j * 3 * d + 2 * d + h * hd..j * 3 * d + 2 * d + (h + 1) * hd];
-                for (a, b) in dv.iter_mut().zip(dyo) {
-                    *a += row[j] * b;
-                }
-            }
-            // Softmax backward: dS_ij = P_ij (dP_ij − Σ_k P_ik dP_ik)
-            let dot: f32 = row.iter().zip(&dp).map(|(p, g)| p * g).sum();
-            for j in 0..n {
-                if row[j] == 0.0 {
-                    continue;
-                }
-                let ds = row[j] * (dp[j] - dot) * scale;
-                let (qi, kj) = (i * 3 * d + h * hd, j * 3 * d + d + h * hd);
-                for k in 0..hd {
-                    let (q, kk) = (qkv[qi + k], qkv[kj + k]);
-                    dqkv[qi + k] += ds * kk;
-                    dqkv[kj + k] += ds * q;
-                }
+        let p = &probs[h * n * n..(h + 1) * n * n];
+        let dout_h = &dout[h * hd..];
+        // dV += Pᵀ dO
+        sgemm_strided(
+            n,
+            n,
+            hd,
+            p,
+            (1, n),
+            dout_h,
+            (d, 1),
+            1.0,
+            &mut dqkv[2 * d + h * hd..],
+            3 * d,
+        );
+        // dP = dO Vᵀ
+        sgemm(
+            n,
+            hd,
+            n,
+            dout_h,
+            (d, 1),
+            &qkv[2 * d + h * hd..],
+            (1, 3 * d),
+            0.0,
+            &mut ds,
+        );
+        // dS = P ⊙ (dP − rowsum(P ⊙ dP)) · scale
+        for (row_p, row_d) in p.chunks(n).zip(ds.chunks_mut(n)) {
+            let dot: f32 = row_p.iter().zip(row_d.iter()).map(|(a, b)| a * b).sum();
+            for (g, &pv) in row_d.iter_mut().zip(row_p) {
+                *g = pv * (*g - dot) * scale;
             }
         }
+        // dQ += dS K ; dK += dSᵀ Q
+        sgemm_strided(
+            n,
+            n,
+            hd,
+            &ds,
+            (n, 1),
+            &qkv[d + h * hd..],
+            (3 * d, 1),
+            1.0,
+            &mut dqkv[h * hd..],
+            3 * d,
+        );
+        sgemm_strided(
+            n,
+            n,
+            hd,
+            &ds,
+            (1, n),
+            &qkv[h * hd..],
+            (3 * d, 1),
+            1.0,
+            &mut dqkv[d + h * hd..],
+            3 * d,
+        );
     }
 }
 

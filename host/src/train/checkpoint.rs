@@ -1,0 +1,100 @@
+//! Float checkpoints in safetensors: every model tensor under its role's
+//! name, the AdamW moments under `adam.m.*` / `adam.v.*`, and the category,
+//! configuration, step and schedule in the metadata — everything an exact
+//! resume needs.
+
+use std::collections::HashMap;
+use std::path::Path;
+
+use anyhow::{anyhow, bail, Context, Result};
+use procgen3d_core::graph::Category;
+use procgen3d_core::model::config::Config;
+use safetensors::tensor::TensorView;
+use safetensors::{Dtype, SafeTensors};
+
+use super::optim::AdamW;
+use crate::nn::FloatModel;
+
+fn name(model: &FloatModel, i: usize) -> String {
+    format!("{:?}", model.specs[i].0)
+        .replace(['(', ')'], "_")
+        .trim_end_matches('_')
+        .to_string()
+}
+
+fn bytes(v: &[f32]) -> Vec<u8> {
+    v.iter().flat_map(|x| x.to_le_bytes()).collect()
+}
+
+/// Writes model and optimiser state atomically.
+pub fn save(path: &Path, model: &FloatModel, opt: &AdamW) -> Result<()> {
+    let mut blobs: Vec<(String, Vec<u8>, usize)> = Vec::new();
+    for i in 0..model.tensors.len() {
+        let n = model.tensors[i].len();
+        blobs.push((name(model, i), bytes(&model.tensors[i]), n));
+        blobs.push((format!("adam.m.{}", name(model, i)), bytes(&opt.m[i]), n));
+        blobs.push((format!("adam.v.{}", name(model, i)), bytes(&opt.v[i]), n));
+    }
+    let views: Vec<(String, TensorView<'_>)> = blobs
+        .iter()
+        .map(|(k, b, n)| Ok((k.clone(), TensorView::new(Dtype::F32, vec![*n], b)?)))
+        .collect::<Result<_, safetensors::SafeTensorError>>()?;
+    let mut meta = HashMap::new();
+    meta.insert("category".to_string(), model.category.name().to_string());
+    meta.insert("config".to_string(), serde_json::to_string(&model.config)?);
+    meta.insert("step".to_string(), opt.step.to_string());
+    meta.insert("lr".to_string(), opt.lr.to_string());
+    meta.insert("warmup".to_string(), opt.warmup.to_string());
+    meta.insert("total".to_string(), opt.total.to_string());
+    let data = safetensors::serialize(views, &Some(meta))?;
+    crate::fsio::write_atomic(path, &data)
+}
+
+/// Reads a checkpoint back.
+pub fn load(path: &Path) -> Result<(FloatModel, AdamW)> {
+    let data = std::fs::read(path).with_context(|| format!("cannot read {}", path.display()))?;
+    let (_, header) = SafeTensors::read_metadata(&data)
+        .map_err(|e| anyhow!("{}: not a safetensors checkpoint: {e}", path.display()))?;
+    let meta = header
+        .metadata()
+        .clone()
+        .ok_or_else(|| anyhow!("{}: checkpoint has no metadata", path.display()))?;
+    let get = |k: &str| {
+        meta.get(k)
+            .cloned()
+            .ok_or_else(|| anyhow!("{}: checkpoint metadata lacks `{k}`", path.display()))
+    };
+    let category =
+        Category::from_name(&get("category")?).ok_or_else(|| anyhow!("{}: unknown category", path.display()))?;
+    let config: Config = serde_json::from_str(&get("config")?)?;
+    let st = SafeTensors::deserialize(&data).map_err(|e| anyhow!("{}: {e}", path.display()))?;
+    let mut model = FloatModel::random(category, config, 0);
+    let mut opt = AdamW::new(
+        &model,
+        get("lr")?.parse()?,
+        get("warmup")?.parse()?,
+        get("total")?.parse()?,
+    );
+    opt.step = get("step")?.parse()?;
+    let read = |key: &str, out: &mut Vec<f32>| -> Result<()> {
+        let t = st
+            .tensor(key)
+            .map_err(|e| anyhow!("{}: tensor `{key}`: {e}", path.display()))?;
+        if t.dtype() != Dtype::F32 || t.data().len() != 4 * out.len() {
+            bail!("{}: tensor `{key}` has the wrong type or size", path.display());
+        }
+        for (o, c) in out.iter_mut().zip(t.data().chunks_exact(4)) {
+            *o = f32::from_le_bytes([c[0], c[1], c[2], c[3]]);
+        }
+        Ok(())
+    };
+    for i in 0..model.tensors.len() {
+        let n = name(&model, i);
+        let mut v = std::mem::take(&mut model.tensors[i]);
+        read(&n, &mut v)?;
+        model.tensors[i] = v;
+        read(&format!("adam.m.{n}"), &mut opt.m[i])?;
+        read(&format!("adam.v.{n}"), &mut opt.v[i])?;
+    }
+    Ok((model, opt))
+}

@@ -1,0 +1,221 @@
+//! The training loop: batches drawn deterministically from the step number
+//! (so a resumed run sees the same data), gradients over both cores with
+//! rayon, AdamW, a CSV log, periodic validation and checkpoints, and the
+//! int8 export at the end.
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use anyhow::{Context, Result};
+use indicatif::{ProgressBar, ProgressStyle};
+use procgen3d_core::graph::Category;
+use procgen3d_core::model::config::Config;
+use procgen3d_core::model::file::Provenance;
+use procgen3d_core::rng::Rng;
+use rayon::prelude::*;
+
+use super::checkpoint;
+use super::data::sequence;
+use super::model::{loss_and_grads, zero_grads, Grads, Sequence};
+use super::optim::AdamW;
+use crate::dataset::Split;
+use crate::nn::FloatModel;
+
+/// What to train.
+#[derive(Clone, Debug)]
+pub struct TrainOptions {
+    /// Category.
+    pub category: Category,
+    /// Output folder (checkpoint, log, model).
+    pub out: PathBuf,
+    /// Total optimiser steps of the schedule.
+    pub steps: u64,
+    /// Sequences per step.
+    pub batch: usize,
+    /// Peak learning rate.
+    pub lr: f32,
+    /// Continue from `out/checkpoint.safetensors`.
+    pub resume: bool,
+    /// Model sizes (ignored when resuming).
+    pub config: Config,
+    /// Steps between checkpoints and validations.
+    pub every: u64,
+    /// Stop (with a checkpoint) once this many steps are done, to continue
+    /// later with `resume` (a session-sized slice of a longer schedule).
+    pub stop_after: Option<u64>,
+}
+
+/// The default size of a category's model (DESIGN §5's starting points,
+/// scaled to what two CPU cores train in a session).
+pub fn default_config(category: Category) -> Config {
+    match category {
+        Category::Cactus => Config {
+            d: 128,
+            layers: 4,
+            heads: 4,
+            ffn: 512,
+            slot_dim: 32,
+            head_hidden: 128,
+            max_edges: 128,
+            patch: 16,
+        },
+        Category::Bridge => Config {
+            d: 128,
+            layers: 4,
+            heads: 4,
+            ffn: 512,
+            slot_dim: 32,
+            head_hidden: 128,
+            max_edges: 384,
+            patch: 16,
+        },
+        _ => Config {
+            d: 128,
+            layers: 4,
+            heads: 4,
+            ffn: 512,
+            slot_dim: 32,
+            head_hidden: 128,
+            max_edges: 640,
+            patch: 16,
+        },
+    }
+}
+
+/// Training seeds of the batch at `step`.
+fn batch_seeds(step: u64, batch: usize) -> Vec<(u64, u64)> {
+    let mut rng = Rng::derive(0x7EA1_5EED, step);
+    let train = Split::Train.seeds();
+    (0..batch)
+        .map(|_| {
+            (
+                rng.range(train.start as u32, train.end as u32) as u64,
+                rng.range(0, 8) as u64,
+            )
+        })
+        .collect()
+}
+
+/// Mean loss and gradients of a batch: sequences in parallel over all
+/// cores, summed in batch order so the result does not depend on how the
+/// work was split (exact resume needs bit-identical steps).
+fn batch_grads(model: &FloatModel, seqs: &[Sequence]) -> (f32, Grads) {
+    let parts: Vec<(f32, Grads)> = seqs
+        .par_iter()
+        .map(|s| {
+            let mut g = zero_grads(model);
+            let (loss, _) = loss_and_grads(model, s, &mut g);
+            (loss, g)
+        })
+        .collect();
+    let n = seqs.len().max(1) as f32;
+    let mut grads = zero_grads(model);
+    let mut loss = 0.0;
+    for (l, g) in parts {
+        loss += l;
+        for (a, b) in grads.iter_mut().zip(g) {
+            for (x, y) in a.iter_mut().zip(b) {
+                *x += y;
+            }
+        }
+    }
+    for g in grads.iter_mut().flatten() {
+        *g /= n;
+    }
+    (loss / n, grads)
+}
+
+/// Validation loss on the first `n` validation seeds (their own pictures).
+pub fn validation_loss(model: &FloatModel, n: u64) -> Result<f32> {
+    let seqs: Vec<Sequence> = Split::Val
+        .seeds()
+        .take(n as usize)
+        .collect::<Vec<_>>()
+        .par_iter()
+        .map(|&s| sequence(model.category, s, 0))
+        .collect::<Result<_>>()?;
+    let losses: Vec<f32> = seqs
+        .par_iter()
+        .map(|s| loss_and_grads(model, s, &mut zero_grads(model)).0)
+        .collect();
+    Ok(losses.iter().sum::<f32>() / losses.len().max(1) as f32)
+}
+
+/// Runs (or resumes) training.
+pub fn train(o: &TrainOptions) -> Result<()> {
+    std::fs::create_dir_all(&o.out).with_context(|| format!("cannot create {}", o.out.display()))?;
+    let ckpt = o.out.join("checkpoint.safetensors");
+    let (mut model, mut opt) = if o.resume && ckpt.exists() {
+        checkpoint::load(&ckpt)?
+    } else {
+        let m = FloatModel::random(o.category, o.config, 0);
+        let opt = AdamW::new(&m, o.lr, (o.steps / 20).clamp(1, 300), o.steps);
+        (m, opt)
+    };
+    let log_path = o.out.join("train.csv");
+    let new_log = !log_path.exists() || !o.resume;
+    let mut log = std::fs::OpenOptions::new()
+        .create(true)
+        .append(o.resume)
+        .write(true)
+        .truncate(!o.resume)
+        .open(&log_path)?;
+    if new_log {
+        writeln!(log, "step,loss,val_loss,lr,grad_norm,seq_per_s,elapsed_s")?;
+    }
+    let bar = ProgressBar::new(o.steps);
+    bar.set_style(
+        ProgressStyle::with_template("{msg} [{bar:30}] {pos}/{len} eta {eta}")
+            .unwrap_or_else(|_| ProgressStyle::default_bar())
+            .progress_chars("=> "),
+    );
+    bar.set_position(opt.step);
+    let start = Instant::now();
+    let stop = o.stop_after.unwrap_or(o.steps).min(o.steps);
+    while opt.step < stop {
+        let t0 = Instant::now();
+        let seeds = batch_seeds(opt.step, o.batch);
+        let seqs: Vec<Sequence> = seeds
+            .par_iter()
+            .map(|&(s, v)| sequence(o.category, s, v))
+            .collect::<Result<_>>()?;
+        let (loss, grads) = batch_grads(&model, &seqs);
+        let (lr, norm) = opt.update(&mut model, &grads);
+        let rate = o.batch as f64 / t0.elapsed().as_secs_f64();
+        let done = opt.step == stop || opt.step.is_multiple_of(o.every);
+        let val = if done { validation_loss(&model, 16)? } else { f32::NAN };
+        writeln!(
+            log,
+            "{},{loss:.5},{val:.5},{lr:.6},{norm:.4},{rate:.2},{:.1}",
+            opt.step,
+            start.elapsed().as_secs_f64()
+        )?;
+        bar.set_message(format!("loss {loss:.3} val {val:.3} {rate:.1} seq/s"));
+        bar.set_position(opt.step);
+        if done {
+            checkpoint::save(&ckpt, &model, &opt)?;
+            log.flush()?;
+            super::plot::loss_curve(&log_path, &o.out.join("loss.png"))?;
+        }
+    }
+    bar.finish();
+    export_checkpoint(&ckpt, &o.out.join("model.pg3d"))
+}
+
+/// Exports a checkpoint to an int8 model file.
+pub fn export_checkpoint(checkpoint_path: &Path, out: &Path) -> Result<()> {
+    let (model, opt) = checkpoint::load(checkpoint_path)?;
+    let commit = option_env!("PROCGEN3D_GIT_COMMIT").unwrap_or("unknown");
+    let train = Split::Train.seeds();
+    let bytes = crate::nn::export::export(
+        &model,
+        Provenance {
+            seed_lo: train.start,
+            seed_hi: train.end,
+            steps: opt.step,
+            commit,
+        },
+    )?;
+    crate::fsio::write_atomic(out, &bytes)
+}

@@ -1,0 +1,69 @@
+//! The trainer end to end on a tiny model: loss falls, a checkpoint resumes
+//! exactly (bit-identical to an uninterrupted run), and the export loads as
+//! an int8 model.
+
+use std::path::Path;
+
+use procgen3d::train::checkpoint;
+use procgen3d::train::run::{train, TrainOptions};
+use procgen3d_core::graph::Category;
+use procgen3d_core::model::config::Config;
+use procgen3d_core::model::Model;
+
+fn options(out: &Path, steps: u64, resume: bool) -> TrainOptions {
+    TrainOptions {
+        category: Category::Cactus,
+        out: out.to_path_buf(),
+        steps,
+        batch: 4,
+        lr: 3e-3,
+        resume,
+        config: Config {
+            d: 32,
+            layers: 1,
+            heads: 2,
+            ffn: 64,
+            slot_dim: 8,
+            head_hidden: 32,
+            max_edges: 128,
+            patch: 32,
+        },
+        every: 3,
+        stop_after: None,
+    }
+}
+
+#[test]
+fn training_resumes_exactly_and_exports() {
+    let base = std::env::temp_dir().join(format!("procgen3d-train-{}", std::process::id()));
+    let (a, b) = (base.join("a"), base.join("b"));
+    let _ = std::fs::remove_dir_all(&base);
+    train(&options(&a, 6, false)).unwrap();
+    // The same 6-step schedule, stopped after 3 steps and resumed.
+    let mut first = options(&b, 6, false);
+    first.stop_after = Some(3);
+    train(&first).unwrap();
+    train(&options(&b, 6, true)).unwrap();
+    let (ma, oa) = checkpoint::load(&a.join("checkpoint.safetensors")).unwrap();
+    let (mb, ob) = checkpoint::load(&b.join("checkpoint.safetensors")).unwrap();
+    assert_eq!(oa.step, 6);
+    assert_eq!(ob.step, 6);
+    assert!(
+        ma.tensors == mb.tensors,
+        "a resumed run must equal an uninterrupted one"
+    );
+    assert!(oa.m == ob.m && oa.v == ob.v, "optimiser state must match too");
+    // The loss fell and the export is a valid model.
+    let log = std::fs::read_to_string(a.join("train.csv")).unwrap();
+    let losses: Vec<f32> = log
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').nth(1).unwrap().parse().unwrap())
+        .collect();
+    assert_eq!(losses.len(), 6);
+    assert!(losses[5] < losses[0], "loss did not fall: {losses:?}");
+    let bytes = std::fs::read(a.join("model.pg3d")).unwrap();
+    let model = Model::load(&bytes, Some(Category::Cactus)).unwrap();
+    assert_eq!(model.file.provenance.steps, 6);
+    let _ = std::fs::remove_dir_all(&base);
+}
