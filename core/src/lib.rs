@@ -18,6 +18,7 @@
 //! * [`crc`] — CRC-32 of model files.
 //! * [`quant`] — int8 matrix–vector kernels (scalar, AVX2, VNNI).
 //! * [`sample`] — greedy / top-k / top-p choice and edge sampling under the grammar.
+//! * [`reconstruct`] — image in, graph out (the search-free path).
 //! * [`raster`] — silhouettes into bitmasks and the overlap reward.
 //! * [`tokens`] — the paper's edge tokens: vocabulary, DFS/BFS traversal,
 //!   the flat stream `S(G) = e1 <&> e2 … EOS`, detokenisation and the per-slot
@@ -36,6 +37,7 @@ pub mod graph;
 pub mod model;
 pub mod quant;
 pub mod raster;
+pub mod reconstruct;
 pub mod rng;
 pub mod sample;
 pub mod tokens;

@@ -128,6 +128,32 @@ pub enum Command {
         #[arg(long)]
         out: PathBuf,
     },
+    /// Reconstruct a procedural graph and its asset from a picture (no search yet).
+    Reconstruct {
+        /// Input image (PNG or JPEG; the alpha channel is the mask unless --mask).
+        image: PathBuf,
+        /// Object mask (white = object).
+        #[arg(long)]
+        mask: Option<PathBuf>,
+        /// Category.
+        #[arg(long, value_enum, default_value = "cactus")]
+        category: CategoryArg,
+        /// Model file (default: models/<category>/model.pg3d).
+        #[arg(long)]
+        model: Option<PathBuf>,
+        /// Sample with this seed (top-k 50, top-p 0.95) instead of greedy decoding.
+        #[arg(long)]
+        seed: Option<u64>,
+        /// Output mesh (GLB, OBJ or PLY).
+        #[arg(long)]
+        out_mesh: Option<PathBuf>,
+        /// Output graph JSON.
+        #[arg(long)]
+        out_graph: Option<PathBuf>,
+        /// Output preview PNG (input | silhouette over input | asset).
+        #[arg(long)]
+        preview: Option<PathBuf>,
+    },
     /// Train a category's model (resumable).
     Train {
         /// Category.
@@ -300,6 +326,32 @@ pub fn run(cli: Cli) -> Result<()> {
                 every: every.max(1),
                 stop_after,
             })
+        }
+        Command::Reconstruct {
+            image,
+            mask,
+            category,
+            model,
+            seed,
+            out_mesh,
+            out_graph,
+            preview,
+        } => {
+            let category = Category::from(category);
+            let model = model.unwrap_or_else(|| crate::reconstruct::default_model(category));
+            let outputs = crate::reconstruct::Outputs {
+                graph: out_graph.as_deref(),
+                mesh: out_mesh.as_deref(),
+                preview: preview.as_deref(),
+            };
+            let g = crate::reconstruct::reconstruct(&image, mask.as_deref(), category, &model, seed, &outputs)?;
+            println!(
+                "{}: {} vertices, {} edges",
+                image.display(),
+                g.nodes().len(),
+                g.edges().len()
+            );
+            Ok(())
         }
         Command::Export { checkpoint, out } => crate::train::run::export_checkpoint(&checkpoint, &out),
         Command::Bench { samples } => commands::bench(samples),

@@ -31,3 +31,13 @@ pub fn write_mask(path: &Path, size: u32, mask: &[bool]) -> Result<()> {
     img.write_to(&mut out, ImageFormat::Png)?;
     write_atomic(path, &out.into_inner())
 }
+
+/// Writes an RGBA PNG.
+pub fn write_rgba(path: &Path, width: u32, height: u32, pixels: &[[u8; 4]]) -> Result<()> {
+    let flat: Vec<u8> = pixels.iter().flatten().copied().collect();
+    let img: ImageBuffer<image::Rgba<u8>, _> =
+        ImageBuffer::from_raw(width, height, flat).context("image size does not match its pixels")?;
+    let mut out = std::io::Cursor::new(Vec::new());
+    img.write_to(&mut out, ImageFormat::Png)?;
+    write_atomic(path, &out.into_inner())
+}

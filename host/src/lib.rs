@@ -26,6 +26,7 @@ pub mod imageio;
 pub mod mesh;
 pub mod nn;
 pub mod noise;
+pub mod reconstruct;
 pub mod render;
 pub mod silhouette;
 pub mod token_io;

@@ -242,3 +242,99 @@ fn silhouette_writes_a_mask() {
     assert!(!bad.status.success());
     assert!(!dir.join("x.png").exists());
 }
+
+#[test]
+fn reconstruct_runs_and_refuses_bad_input() {
+    use procgen3d::nn::{export::export, FloatModel};
+    use procgen3d_core::graph::Category;
+    use procgen3d_core::model::config::Config;
+    use procgen3d_core::model::file::Provenance;
+    let dir = scratch("reconstruct");
+    let config = Config {
+        d: 16,
+        layers: 1,
+        heads: 2,
+        ffn: 32,
+        slot_dim: 4,
+        head_hidden: 16,
+        max_edges: 12,
+        patch: 32,
+    };
+    let prov = Provenance {
+        seed_lo: 0,
+        seed_hi: 0,
+        steps: 0,
+        commit: "test",
+    };
+    let model = dir.join("cactus.pg3d");
+    std::fs::write(
+        &model,
+        export(&FloatModel::random(Category::Cactus, config, 1), prov).unwrap(),
+    )
+    .unwrap();
+    let pine_model = dir.join("pine.pg3d");
+    std::fs::write(
+        &pine_model,
+        export(&FloatModel::random(Category::Pine, config, 1), prov).unwrap(),
+    )
+    .unwrap();
+    let (mesh, graph, preview) = (dir.join("out.glb"), dir.join("out.json"), dir.join("out.png"));
+    let run = |args: &[&str]| procgen3d(&[&["reconstruct"], args].concat());
+    let ok = run(&[
+        "examples/images/cactus.png",
+        "--model",
+        model.to_str().unwrap(),
+        "--out-mesh",
+        mesh.to_str().unwrap(),
+        "--out-graph",
+        graph.to_str().unwrap(),
+        "--preview",
+        preview.to_str().unwrap(),
+    ]);
+    assert!(ok.status.success(), "{}", String::from_utf8_lossy(&ok.stderr));
+    assert!(mesh.exists() && graph.exists() && preview.exists());
+    // Bad inputs: each a clear error, non-zero, and no output file.
+    let garbage = dir.join("garbage.png");
+    std::fs::write(&garbage, b"not a png at all").unwrap();
+    let empty = dir.join("empty.png");
+    image::RgbaImage::new(32, 32).save(&empty).unwrap();
+    let opaque = dir.join("opaque.png");
+    image::RgbImage::new(32, 32).save(&opaque).unwrap();
+    let corrupt = dir.join("corrupt.pg3d");
+    std::fs::write(&corrupt, b"PG3D\x01garbage").unwrap();
+    let out = dir.join("never.glb");
+    for (args, want) in [
+        (
+            vec![garbage.to_str().unwrap(), "--model", model.to_str().unwrap()],
+            "cannot read the image",
+        ),
+        (
+            vec![empty.to_str().unwrap(), "--model", model.to_str().unwrap()],
+            "mask is empty",
+        ),
+        (
+            vec![opaque.to_str().unwrap(), "--model", model.to_str().unwrap()],
+            "--mask",
+        ),
+        (
+            vec!["examples/images/cactus.png", "--model", pine_model.to_str().unwrap()],
+            "is for pine, not cactus",
+        ),
+        (
+            vec!["examples/images/cactus.png", "--model", corrupt.to_str().unwrap()],
+            "corrupt.pg3d",
+        ),
+        (
+            vec!["examples/images/cactus.png", "--model", "no/such/model.pg3d"],
+            "cannot read the model",
+        ),
+    ] {
+        let mut a = args.clone();
+        a.extend(["--out-mesh", out.to_str().unwrap()]);
+        let r = run(&a);
+        assert!(!r.status.success(), "accepted {a:?}");
+        let err = String::from_utf8_lossy(&r.stderr);
+        assert!(err.contains(want), "expected `{want}` in: {err}");
+        assert!(!out.exists(), "a failed run left {}", out.display());
+    }
+}

@@ -1,0 +1,104 @@
+//! Figures for a model card: validation loss and teacher-forced slot
+//! accuracy of the float checkpoint on validation seeds, int8-vs-float
+//! next-slot argmax agreement, and the share of greedy int8 decodes that end
+//! in `<EOS>` and detokenise, with their silhouette IoU.
+//!
+//! `cargo run --release -p procgen3d --example model_card -- models/cactus [seeds]`
+
+use std::path::Path;
+
+use procgen3d::nn::reference::FloatDecoder;
+use procgen3d::nn::OwnedWorkspace;
+use procgen3d::silhouette::{iou, silhouette};
+use procgen3d::train::checkpoint;
+use procgen3d::train::data::sequence;
+use procgen3d::train::model::{loss_and_grads, zero_grads};
+use procgen3d_core::graph::ProcGraph;
+use procgen3d_core::model::{Decoder, Model};
+use procgen3d_core::quant::Kernel;
+use procgen3d_core::rng::Rng;
+use procgen3d_core::sample::{sample_edge, Drawn, SamplerConfig};
+use procgen3d_core::tokens::builder::append_edge;
+
+fn main() -> anyhow::Result<()> {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let dir = Path::new(args.first().map_or("models/cactus", String::as_str));
+    let n: u64 = args.get(1).and_then(|s| s.parse().ok()).unwrap_or(50);
+    let (fm, opt) = checkpoint::load(&dir.join("checkpoint.safetensors"))?;
+    let bytes = std::fs::read(dir.join("model.pg3d"))?;
+    let model = Model::load(&bytes, Some(fm.category)).map_err(|e| anyhow::anyhow!("{e}"))?;
+    let category = fm.category;
+    let p = category.schema().tokens_per_edge();
+    let (mut loss, mut slots, mut correct, mut agree) = (0.0f64, 0usize, 0usize, 0usize);
+    let (mut ended, mut iou_sum) = (0usize, 0.0f64);
+    for seed in 9500..9500 + n {
+        let seq = sequence(category, seed, 0)?;
+        loss += loss_and_grads(&fm, &seq, &mut zero_grads(&fm)).0 as f64;
+        let mut fdec = FloatDecoder::new(&fm);
+        fdec.encode_image(&seq.image);
+        let mut ws = OwnedWorkspace::new(model.config(), category);
+        let mut dec = Decoder::new(&model, ws.view(), Kernel::detect()).map_err(|e| anyhow::anyhow!("{e}"))?;
+        dec.encode_image(&seq.image).map_err(|e| anyhow::anyhow!("{e}"))?;
+        let argmax = |v: &[f32]| v.iter().enumerate().fold(0, |b, (i, x)| if *x > v[b] { i } else { b });
+        let mut logits = [0.0f32; 160];
+        for e in seq.edges.iter().take(model.config().max_edges as usize) {
+            for j in 0..p {
+                let f = fdec.slot_logits(j, &e[..j]);
+                let k = dec
+                    .slot_logits(j, &e[..j], &mut logits)
+                    .map_err(|e| anyhow::anyhow!("{e}"))?;
+                let start = procgen3d_core::tokens::grammar::slot_range(category.schema(), j).map_or(0, |r| r.start);
+                correct += (argmax(&f) == (e[j] - start) as usize) as usize;
+                agree += (argmax(&f) == argmax(&logits[..k])) as usize;
+                slots += 1;
+            }
+            fdec.push_edge(e);
+            dec.push_edge(e).map_err(|e| anyhow::anyhow!("{e}"))?;
+        }
+        // Greedy int8 decode from the image alone.
+        dec.encode_image(&seq.image).map_err(|e| anyhow::anyhow!("{e}"))?;
+        let mut g = Box::new(ProcGraph::new(category));
+        let mut rng = Rng::new(seed);
+        let mut eos = false;
+        while dec.edges() < model.config().max_edges as usize {
+            match sample_edge(&mut dec, &g, &SamplerConfig::GREEDY, &mut rng).map_err(|e| anyhow::anyhow!("{e}"))? {
+                Drawn::Edge(t) => {
+                    if append_edge(&mut g, &t[..p]).is_err() {
+                        break;
+                    }
+                    dec.push_edge(&t[..p]).map_err(|e| anyhow::anyhow!("{e}"))?;
+                }
+                Drawn::End => {
+                    eos = !g.edges().is_empty();
+                    break;
+                }
+            }
+        }
+        if eos {
+            ended += 1;
+            let target: Vec<bool> = seq.image.chunks(4).map(|px| px[3] > 0).collect();
+            iou_sum += iou(&silhouette(&g, 128)?, &target) as f64;
+        }
+    }
+    println!(
+        "category {} steps {} params {} weights {} bytes",
+        category.name(),
+        opt.step,
+        fm.parameter_count(),
+        model.weight_bytes()
+    );
+    println!("val loss {:.4} over {n} seeds", loss / n as f64);
+    println!(
+        "teacher-forced slot accuracy {:.4} ({correct}/{slots})",
+        correct as f64 / slots as f64
+    );
+    println!(
+        "int8 vs float next-slot argmax agreement {:.4}",
+        agree as f64 / slots as f64
+    );
+    println!(
+        "greedy int8 decodes ending in EOS and detokenising {ended}/{n}; mean silhouette IoU of those {:.3}",
+        if ended > 0 { iou_sum / ended as f64 } else { 0.0 }
+    );
+    Ok(())
+}

@@ -1,0 +1,201 @@
+//! `procgen3d reconstruct`: a photo (PNG or JPEG) and its object mask in,
+//! a procedural graph, its asset and a preview out.
+//!
+//! The mask comes from the image's alpha channel, or from `--mask`; without
+//! either the command says how to give one. The image is cropped to the
+//! mask's bounding square with a 5% margin (the framing image-aligned
+//! normalisation trains the model on), resized to 128×128, its background
+//! zeroed, and decoded by the core with the category's model.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::{anyhow, bail, Context, Result};
+use image::{imageops::FilterType, DynamicImage, GenericImageView, GrayImage, RgbImage};
+use procgen3d_core::graph::{Category, ProcGraph};
+use procgen3d_core::model::{Decoder, Model};
+use procgen3d_core::quant::Kernel;
+use procgen3d_core::sample::SamplerConfig;
+
+use crate::graph_io::{write_graph, GraphFile};
+use crate::mesh::{decode, export::write_mesh, DecodeOptions};
+use crate::nn::OwnedWorkspace;
+use crate::render::{render, RenderOptions};
+
+/// A prepared model input: 128×128 RGB with the background zeroed, and the mask.
+pub struct Input {
+    /// 128×128×4 bytes (RGB, mask as 0/255).
+    pub rgba: Vec<u8>,
+    /// The cropped, resized RGB (for the preview).
+    pub rgb: Vec<[u8; 3]>,
+    /// The mask.
+    pub mask: Vec<bool>,
+}
+
+/// Loads an image and its mask and frames them for the model.
+pub fn prepare(image_path: &Path, mask_path: Option<&Path>) -> Result<Input> {
+    let img = image::open(image_path)
+        .with_context(|| format!("{}: cannot read the image (PNG or JPEG expected)", image_path.display()))?;
+    let (w, h) = img.dimensions();
+    if w == 0 || h == 0 || w > 16384 || h > 16384 {
+        bail!(
+            "{}: image size {w}×{h} is not supported (1 to 16384 pixels a side)",
+            image_path.display()
+        );
+    }
+    let mask: GrayImage = match mask_path {
+        Some(m) => {
+            let mi = image::open(m).with_context(|| format!("{}: cannot read the mask", m.display()))?;
+            if mi.dimensions() != (w, h) {
+                bail!(
+                    "{}: mask is {}×{}, the image is {w}×{h}",
+                    m.display(),
+                    mi.width(),
+                    mi.height()
+                );
+            }
+            mi.to_luma8()
+        }
+        None => {
+            if !img.color().has_alpha() {
+                bail!(
+                    "{}: no mask: give the object's mask as the image's alpha channel, or as a separate image with --mask MASK.png (white = object)",
+                    image_path.display()
+                );
+            }
+            let rgba = img.to_rgba8();
+            GrayImage::from_fn(w, h, |x, y| image::Luma([rgba.get_pixel(x, y)[3]]))
+        }
+    };
+    let (mut x0, mut y0, mut x1, mut y1) = (u32::MAX, u32::MAX, 0u32, 0u32);
+    for (x, y, p) in mask.enumerate_pixels() {
+        if p[0] >= 128 {
+            (x0, y0, x1, y1) = (x0.min(x), y0.min(y), x1.max(x), y1.max(y));
+        }
+    }
+    if x0 == u32::MAX {
+        bail!(
+            "{}: the mask is empty (no pixel ≥ 128): nothing to reconstruct",
+            mask_path.unwrap_or(image_path).display()
+        );
+    }
+    // Bounding square of the mask with a 5% margin, centred on the mask.
+    let side = ((x1 - x0 + 1).max(y1 - y0 + 1) as f32 / 0.9).ceil() as i64;
+    let (cx, cy) = ((x0 + x1) as i64 / 2, (y0 + y1) as i64 / 2);
+    let (sx, sy) = (cx - side / 2, cy - side / 2);
+    let rgb = img.to_rgb8();
+    let crop_rgb = RgbImage::from_fn(side as u32, side as u32, |x, y| {
+        let (ix, iy) = (sx + x as i64, sy + y as i64);
+        if ix >= 0 && iy >= 0 && (ix as u32) < w && (iy as u32) < h {
+            *rgb.get_pixel(ix as u32, iy as u32)
+        } else {
+            image::Rgb([0, 0, 0])
+        }
+    });
+    let crop_mask = GrayImage::from_fn(side as u32, side as u32, |x, y| {
+        let (ix, iy) = (sx + x as i64, sy + y as i64);
+        if ix >= 0 && iy >= 0 && (ix as u32) < w && (iy as u32) < h {
+            *mask.get_pixel(ix as u32, iy as u32)
+        } else {
+            image::Luma([0])
+        }
+    });
+    let small_rgb = DynamicImage::ImageRgb8(crop_rgb)
+        .resize_exact(128, 128, FilterType::Triangle)
+        .to_rgb8();
+    let small_mask = DynamicImage::ImageLuma8(crop_mask)
+        .resize_exact(128, 128, FilterType::Triangle)
+        .to_luma8();
+    let mut rgba = Vec::with_capacity(128 * 128 * 4);
+    let mut out_rgb = Vec::with_capacity(128 * 128);
+    let mut out_mask = Vec::with_capacity(128 * 128);
+    for (c, m) in small_rgb.pixels().zip(small_mask.pixels()) {
+        let on = m[0] >= 128;
+        out_rgb.push(c.0);
+        out_mask.push(on);
+        if on {
+            rgba.extend_from_slice(&[c[0], c[1], c[2], 255]);
+        } else {
+            rgba.extend_from_slice(&[0, 0, 0, 0]);
+        }
+    }
+    Ok(Input {
+        rgba,
+        rgb: out_rgb,
+        mask: out_mask,
+    })
+}
+
+/// The default model of a category.
+pub fn default_model(category: Category) -> PathBuf {
+    let family = if category == Category::LeafyTree {
+        Category::Tree
+    } else {
+        category
+    };
+    PathBuf::from("models").join(family.name()).join("model.pg3d")
+}
+
+/// What `reconstruct` writes.
+pub struct Outputs<'a> {
+    /// Graph JSON.
+    pub graph: Option<&'a Path>,
+    /// Mesh (GLB / OBJ / PLY).
+    pub mesh: Option<&'a Path>,
+    /// Preview PNG.
+    pub preview: Option<&'a Path>,
+}
+
+/// Runs the whole reconstruction.
+pub fn reconstruct(
+    image: &Path,
+    mask: Option<&Path>,
+    category: Category,
+    model_path: &Path,
+    seed: Option<u64>,
+    out: &Outputs<'_>,
+) -> Result<Box<ProcGraph>> {
+    let input = prepare(image, mask)?;
+    let bytes =
+        std::fs::read(model_path).with_context(|| format!("{}: cannot read the model", model_path.display()))?;
+    let model = Model::load(&bytes, Some(category)).map_err(|e| anyhow!("{}: {e}", model_path.display()))?;
+    let mut ws = OwnedWorkspace::new(model.config(), category);
+    let mut dec =
+        Decoder::new(&model, ws.view(), Kernel::detect()).map_err(|e| anyhow!("{}: {e}", model_path.display()))?;
+    let mut graph = Box::new(ProcGraph::new(category));
+    let cfg = if seed.is_some() {
+        SamplerConfig::SEARCH
+    } else {
+        SamplerConfig::GREEDY
+    };
+    procgen3d_core::reconstruct::decode_graph(&mut dec, &input.rgba, &mut graph, &cfg, seed.unwrap_or(0))
+        .map_err(|e| anyhow!("{}: {e}", model_path.display()))?;
+    if graph.edges().is_empty() {
+        bail!("{}: the model produced no edge for this image", image.display());
+    }
+    if let Some(p) = out.graph {
+        write_graph(p, &GraphFile::new(graph.clone()))?;
+    }
+    if let Some(p) = out.mesh {
+        write_mesh(p, &decode(&graph, &DecodeOptions::auto()))?;
+    }
+    if let Some(p) = out.preview {
+        let sil = crate::silhouette::silhouette(&graph, 128)?;
+        let asset = render(&decode(&graph, &DecodeOptions::auto()), &RenderOptions::studio(128));
+        let mut canvas = vec![[255u8; 3]; 384 * 128];
+        for y in 0..128 {
+            for x in 0..128 {
+                let i = y * 128 + x;
+                canvas[y * 384 + x] = input.rgb[i];
+                let c = input.rgb[i];
+                canvas[y * 384 + 128 + x] = if sil[i] {
+                    [255, (c[1] as u16 / 2) as u8, 0]
+                } else {
+                    [c[0] / 2, c[1] / 2, c[2] / 2]
+                };
+                canvas[y * 384 + 256 + x] = asset.rgb[i];
+            }
+        }
+        crate::imageio::write_rgb(p, 384, 128, &canvas)?;
+    }
+    Ok(graph)
+}
