@@ -25,17 +25,9 @@ pub fn decode_graph<const N: usize, const M: usize>(
     decoder.encode_image(image)?;
     let p = category.schema().tokens_per_edge();
     let mut rng = Rng::new(seed);
-    loop {
-        match sample_edge(decoder, graph, cfg, &mut rng)? {
-            Drawn::Edge(tokens) => {
-                if append_edge(graph, &tokens[..p]).is_err() {
-                    break;
-                }
-                if decoder.push_edge(&tokens[..p]).is_err() {
-                    break;
-                }
-            }
-            Drawn::End => break,
+    while let Drawn::Edge(tokens) = sample_edge(decoder, graph, cfg, &mut rng)? {
+        if append_edge(graph, &tokens[..p]).is_err() || decoder.push_edge(&tokens[..p]).is_err() {
+            break;
         }
     }
     Ok(graph.edges().len())
