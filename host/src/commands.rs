@@ -296,16 +296,7 @@ fn model_bench() -> Result<()> {
         (
             "cactus (d128 L4)",
             Category::Cactus,
-            Config {
-                d: 128,
-                layers: 4,
-                heads: 4,
-                ffn: 512,
-                slot_dim: 32,
-                head_hidden: 128,
-                max_edges: 128,
-                patch: 16,
-            },
+            crate::train::run::default_config(Category::Cactus),
         ),
         (
             "pine (d192 L6)",

@@ -49,38 +49,23 @@ pub struct TrainOptions {
 /// The default size of a category's model (DESIGN §5's starting points,
 /// scaled to what two CPU cores train in a session).
 pub fn default_config(category: Category) -> Config {
-    match category {
-        Category::Cactus => Config {
-            d: 128,
-            layers: 4,
-            heads: 4,
-            ffn: 512,
-            slot_dim: 32,
-            head_hidden: 128,
-            max_edges: 128,
-            patch: 16,
-        },
-        Category::Bridge => Config {
-            d: 128,
-            layers: 4,
-            heads: 4,
-            ffn: 512,
-            slot_dim: 32,
-            head_hidden: 128,
-            max_edges: 384,
-            patch: 16,
-        },
-        _ => Config {
-            d: 128,
-            layers: 4,
-            heads: 4,
-            ffn: 512,
-            slot_dim: 32,
-            head_hidden: 128,
-            max_edges: 640,
-            patch: 16,
-        },
-    }
+    let base = Config {
+        d: 128,
+        layers: 4,
+        heads: 4,
+        ffn: 512,
+        slot_dim: 32,
+        head_hidden: 128,
+        max_edges: 128,
+        patch: 16,
+    };
+    // Room for every edge of the category's largest graphs.
+    let max_edges = match category {
+        Category::Cactus => 128,
+        Category::Bridge => 384,
+        _ => 640,
+    };
+    Config { max_edges, ..base }
 }
 
 /// Training seeds of the batch at `step`.
