@@ -155,10 +155,17 @@ pub fn layernorm_bwd(
 
 const GELU_C: f32 = 0.797_884_6;
 
+/// tanh through the platform's fast `exp` (training needs speed, not the
+/// core's cross-platform bit-exactness; the two agree to a few ulps).
+fn tanh_fast(x: f32) -> f32 {
+    let x = x.clamp(-15.0, 15.0);
+    1.0 - 2.0 / ((2.0 * x).exp() + 1.0)
+}
+
 /// GELU (tanh form), elementwise.
 pub fn gelu_fwd(x: &[f32], y: &mut [f32]) {
-    for (o, v) in y.iter_mut().zip(x) {
-        *o = procgen3d_core::model::decoder::gelu(*v);
+    for (o, &v) in y.iter_mut().zip(x) {
+        *o = 0.5 * v * (1.0 + tanh_fast(GELU_C * (v + 0.044_715 * v * v * v)));
     }
 }
 
@@ -166,7 +173,7 @@ pub fn gelu_fwd(x: &[f32], y: &mut [f32]) {
 pub fn gelu_bwd(x: &[f32], dy: &[f32], dx: &mut [f32]) {
     for ((d, &v), &g) in dx.iter_mut().zip(x).zip(dy) {
         let u = GELU_C * (v + 0.044_715 * v * v * v);
-        let t = procgen3d_core::model::decoder::tanh(u);
+        let t = tanh_fast(u);
         let du = GELU_C * (1.0 + 3.0 * 0.044_715 * v * v);
         *d += g * (0.5 * (1.0 + t) + 0.5 * v * (1.0 - t * t) * du);
     }
