@@ -102,26 +102,17 @@ pub fn fill_capsule(mask: &mut Bitmask<'_>, a: Point, ra: f32, b: Point, rb: f32
     } else {
         None
     };
-    let size = mask.size() as f32;
-    let top = (a.y - ra).min(b.y - rb).max(0.0);
-    let bottom = (a.y + ra).max(b.y + rb).min(size);
-    // Also rejects NaN bounds.
-    if top.partial_cmp(&bottom) != Some(core::cmp::Ordering::Less) {
-        return;
-    }
-    let (y0, y1) = (libm::floorf(top) as i32, libm::ceilf(bottom) as i32);
-    for y in y0..y1 {
-        let yc = y as f32 + 0.5;
-        let mut span = Span::EMPTY;
-        disc_span(&mut span, a, ra, yc);
-        disc_span(&mut span, b, rb, yc);
+    let top = (a.y - ra).min(b.y - rb);
+    let bottom = (a.y + ra).max(b.y + rb);
+    scan(mask, top, bottom, |span, yc| {
+        disc_span(span, a, ra, yc);
+        disc_span(span, b, rb, yc);
         if let Some(q) = &quad {
             for i in 0..4 {
-                edge_span(&mut span, q[i], q[(i + 1) % 4], yc);
+                edge_span(span, q[i], q[(i + 1) % 4], yc);
             }
         }
-        fill_row(mask, y, span);
-    }
+    });
 }
 
 /// Fills a convex polygon (any winding; up to any number of vertices).
@@ -133,20 +124,29 @@ pub fn fill_convex(mask: &mut Bitmask<'_>, pts: &[Point]) {
     {
         return;
     }
-    let size = mask.size() as f32;
-    let top = pts.iter().map(|p| p.y).fold(f32::INFINITY, f32::min).max(0.0);
-    let bottom = pts.iter().map(|p| p.y).fold(f32::NEG_INFINITY, f32::max).min(size);
+    let top = pts.iter().map(|p| p.y).fold(f32::INFINITY, f32::min);
+    let bottom = pts.iter().map(|p| p.y).fold(f32::NEG_INFINITY, f32::max);
+    scan(mask, top, bottom, |span, yc| {
+        for i in 0..pts.len() {
+            edge_span(span, pts[i], pts[(i + 1) % pts.len()], yc);
+        }
+    });
+}
+
+/// Visits the rows whose centres lie in `[top, bottom]` (clipped to the
+/// mask): `row` adds the shape's crossings at the row centre to a span,
+/// which is then filled.
+fn scan(mask: &mut Bitmask<'_>, top: f32, bottom: f32, mut row: impl FnMut(&mut Span, f32)) {
+    let top = top.max(0.0);
+    let bottom = bottom.min(mask.size() as f32);
     // Also rejects NaN bounds.
     if top.partial_cmp(&bottom) != Some(core::cmp::Ordering::Less) {
         return;
     }
     let (y0, y1) = (libm::floorf(top) as i32, libm::ceilf(bottom) as i32);
     for y in y0..y1 {
-        let yc = y as f32 + 0.5;
         let mut span = Span::EMPTY;
-        for i in 0..pts.len() {
-            edge_span(&mut span, pts[i], pts[(i + 1) % pts.len()], yc);
-        }
+        row(&mut span, y as f32 + 0.5);
         fill_row(mask, y, span);
     }
 }
