@@ -42,20 +42,14 @@ pub struct WorkspaceSizes {
 impl WorkspaceSizes {
     /// Sizes for `config` and `category`.
     pub fn of(config: &Config, category: Category) -> WorkspaceSizes {
-        let (d, ffn, hh) = (config.d as usize, config.ffn as usize, config.head_hidden as usize);
-        let p = category.schema().tokens_per_edge();
         let positions = config.max_positions();
-        let prefix = config.prefix_len();
-        let widest = d
-            .max(ffn)
-            .max(hh)
-            .max(config.patch_inputs())
-            .max(p * config.slot_dim as usize);
+        let layout = Layout::of(config, category);
         WorkspaceSizes {
-            // prefix hidden and queries; x, xn, qkv (3d), att, tmp; ffn; scores; head x, head u; input; last hidden
-            f32s: 2 * prefix * d + 7 * d + ffn + positions + d + hh + widest + d,
-            i8s: widest,
-            kv: config.layers as usize * 2 * positions * d,
+            // The f32 regions are laid out by `Layout`; the int8 scratch holds
+            // the widest quantised activation.
+            f32s: layout.total,
+            i8s: layout.widest,
+            kv: config.layers as usize * 2 * positions * config.d as usize,
             kv_scales: config.layers as usize * 2 * config.heads as usize * positions,
         }
     }
@@ -129,6 +123,10 @@ struct Layout {
     head_u: usize,
     input: usize,
     last: usize,
+    /// f32s used in all.
+    total: usize,
+    /// Widest activation (patch, edge input, d, ffn, head hidden).
+    widest: usize,
 }
 
 impl Layout {
@@ -143,7 +141,7 @@ impl Layout {
             at += n;
             o
         };
-        Layout {
+        let mut layout = Layout {
             prefix_x: take(prefix * d),
             prefix_q: take(prefix * d),
             x: take(d),
@@ -157,7 +155,11 @@ impl Layout {
             head_u: take(hh),
             input: take(widest),
             last: take(d),
-        }
+            total: 0,
+            widest,
+        };
+        layout.total = at;
+        layout
     }
 }
 
