@@ -7,11 +7,11 @@
 use std::time::Instant;
 
 use procgen3d::nn::FloatModel;
-use procgen3d::train::model::{loss_and_grads, zero_grads, Sequence};
+use procgen3d::train::model::Sequence;
 use procgen3d::train::optim::AdamW;
+use procgen3d::train::run::batch_grads;
 use procgen3d_core::graph::Category;
 use procgen3d_core::model::config::Config;
-use rayon::prelude::*;
 
 fn main() {
     let config = Config {
@@ -36,22 +36,7 @@ fn main() {
     let steps = 5;
     let start = Instant::now();
     for _ in 0..steps {
-        let parts: Vec<_> = batch
-            .par_iter()
-            .map(|s| {
-                let mut g = zero_grads(&model);
-                loss_and_grads(&model, s, &mut g);
-                g
-            })
-            .collect();
-        let mut grads = zero_grads(&model);
-        for g in parts {
-            for (a, b) in grads.iter_mut().zip(g) {
-                for (x, y) in a.iter_mut().zip(b) {
-                    *x += y / 16.0;
-                }
-            }
-        }
+        let (_, grads) = batch_grads(&model, &batch);
         opt.update(&mut model, &grads);
     }
     let per_step = start.elapsed().as_secs_f64() / steps as f64;

@@ -85,7 +85,7 @@ fn batch_seeds(step: u64, batch: usize) -> Vec<(u64, u64)> {
 /// Mean loss and gradients of a batch: sequences in parallel over all
 /// cores, summed in batch order so the result does not depend on how the
 /// work was split (exact resume needs bit-identical steps).
-fn batch_grads(model: &FloatModel, seqs: &[Sequence]) -> (f32, Grads) {
+pub fn batch_grads(model: &FloatModel, seqs: &[Sequence]) -> (f32, Grads) {
     let parts: Vec<(f32, Grads)> = seqs
         .par_iter()
         .map(|s| {
