@@ -18,8 +18,9 @@
 //! * [`crc`] — CRC-32 of model files.
 //! * [`quant`] — int8 matrix–vector kernels (scalar, AVX2, VNNI).
 //! * [`sample`] — greedy / top-k / top-p choice and edge sampling under the grammar.
-//! * [`reconstruct`] — image in, graph out (the search-free path).
 //! * [`raster`] — silhouettes into bitmasks and the overlap reward.
+//! * [`mcts`] — Monte Carlo Tree Search over the prior, rewarded by overlap.
+//! * [`reconstruct`] — image in, graph out, with or without search.
 //! * [`tokens`] — the paper's edge tokens: vocabulary, DFS/BFS traversal,
 //!   the flat stream `S(G) = e1 <&> e2 … EOS`, detokenisation and the per-slot
 //!   grammar that keeps every sampled sequence decodable.
@@ -34,6 +35,7 @@ pub mod camera;
 pub mod crc;
 pub mod error;
 pub mod graph;
+pub mod mcts;
 pub mod model;
 pub mod quant;
 pub mod raster;

@@ -1,18 +1,75 @@
-//! Image in, graph out: the entry point that binds a model, its workspace
-//! and a graph buffer and decodes a procedural graph for one input picture.
-//! This is the search-free path (greedy or sampled prior); MCTS builds on it.
-//! Nothing allocates; every failure is a [`ModelError`] or a graph error.
+//! Image in, graph out: the one entry point that binds a model's decoder,
+//! a graph buffer and the search's buffers, and turns a model input
+//! (128×128 RGB with the background zeroed, plus the mask as channel 3)
+//! into a procedural graph — from the prior alone or with MCTS.
+//! Nothing allocates; every failure is a [`ModelError`].
 
 use crate::graph::Graph;
+use crate::mcts::{self, Buffers, MctsConfig, MctsStats};
 use crate::model::{Decoder, ModelError};
 use crate::rng::Rng;
 use crate::sample::{sample_edge, Drawn, SamplerConfig};
 use crate::tokens::builder::append_edge;
 
-/// Decodes a graph for `image` (128×128×4, see
-/// [`Decoder::encode_image`]) into `graph` (cleared first), drawing each
-/// edge with `cfg`. Stops at `<EOS>`, at the model's edge limit, or when the
-/// graph's capacity is reached. Returns the number of edges.
+/// How the graph is drawn from the prior.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Method {
+    /// Edge by edge from the prior (greedy or sampled): no search.
+    Prior(SamplerConfig),
+    /// MCTS over the prior, rewarded by silhouette overlap.
+    Mcts(MctsConfig),
+}
+
+/// What a reconstruction produced, beside the graph.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Outcome {
+    /// Edges of the graph.
+    pub edges: usize,
+    /// The overlap reward of the whole graph against the input mask (with
+    /// the search's λ, or 0.5 without search).
+    pub reward: f32,
+    /// Silhouette IoU against the input mask.
+    pub iou: f32,
+    /// The search's statistics (MCTS only).
+    pub search: Option<MctsStats>,
+}
+
+/// Reconstructs a graph for `image` (see [`Decoder::encode_image`]; channel 3
+/// is the mask) into `graph` (cleared first, its category kept) with
+/// `method`; `seed` seeds the sampler or the search (it replaces
+/// [`MctsConfig::seed`]). `buffers` holds the search arena and masks; the
+/// prior path uses only its masks (for the report).
+pub fn reconstruct<const N: usize, const M: usize>(
+    decoder: &mut Decoder<'_, '_>,
+    image: &[u8],
+    graph: &mut Graph<N, M>,
+    method: &Method,
+    seed: u64,
+    buffers: &mut Buffers<'_, N>,
+) -> Result<Outcome, ModelError> {
+    let (lambda, search) = match method {
+        Method::Prior(cfg) => {
+            decode_graph(decoder, image, graph, cfg, seed)?;
+            (0.5, None)
+        }
+        Method::Mcts(cfg) => {
+            let cfg = cfg.with_seed(seed);
+            (cfg.lambda, Some(mcts::search(decoder, image, graph, &cfg, buffers)?))
+        }
+    };
+    let overlap = mcts::overlap(image, graph, buffers)?;
+    Ok(Outcome {
+        edges: graph.edges().len(),
+        reward: overlap.reward(lambda),
+        iou: overlap.iou(),
+        search,
+    })
+}
+
+/// Decodes a graph for `image` from the prior alone into `graph` (cleared
+/// first), drawing each edge with `cfg`. Stops at `<EOS>`, at the model's
+/// edge limit, or when the graph's capacity is reached. Returns the number
+/// of edges.
 pub fn decode_graph<const N: usize, const M: usize>(
     decoder: &mut Decoder<'_, '_>,
     image: &[u8],
@@ -26,7 +83,9 @@ pub fn decode_graph<const N: usize, const M: usize>(
     let p = category.schema().tokens_per_edge();
     let mut rng = Rng::new(seed);
     while let Drawn::Edge(tokens) = sample_edge(decoder, graph, cfg, &mut rng)? {
+        let (nodes, edges) = (graph.nodes().len(), graph.edges().len());
         if append_edge(graph, &tokens[..p]).is_err() || decoder.push_edge(&tokens[..p]).is_err() {
+            graph.truncate(nodes, edges);
             break;
         }
     }

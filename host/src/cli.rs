@@ -128,7 +128,7 @@ pub enum Command {
         #[arg(long)]
         out: PathBuf,
     },
-    /// Reconstruct a procedural graph and its asset from a picture (no search yet).
+    /// Reconstruct a procedural graph and its asset from a picture.
     Reconstruct {
         /// Input image (PNG or JPEG; the alpha channel is the mask unless --mask).
         image: PathBuf,
@@ -141,7 +141,11 @@ pub enum Command {
         /// Model file (default: models/<category>/model.pg3d).
         #[arg(long)]
         model: Option<PathBuf>,
-        /// Sample with this seed (top-k 50, top-p 0.95) instead of greedy decoding.
+        /// Steer the prior with MCTS towards the mask (silhouette overlap).
+        #[arg(long)]
+        mcts: bool,
+        /// Seed of the search, or, without --mcts, sample with it (top-k 50,
+        /// top-p 0.95) instead of decoding greedily.
         #[arg(long)]
         seed: Option<u64>,
         /// Output mesh (GLB, OBJ or PLY).
@@ -332,6 +336,7 @@ pub fn run(cli: Cli) -> Result<()> {
             mask,
             category,
             model,
+            mcts,
             seed,
             out_mesh,
             out_graph,
@@ -344,13 +349,24 @@ pub fn run(cli: Cli) -> Result<()> {
                 mesh: out_mesh.as_deref(),
                 preview: preview.as_deref(),
             };
-            let g = crate::reconstruct::reconstruct(&image, mask.as_deref(), category, &model, seed, &outputs)?;
+            let options = crate::reconstruct::Options { mcts, seed };
+            let start = std::time::Instant::now();
+            let (g, outcome) =
+                crate::reconstruct::reconstruct(&image, mask.as_deref(), category, &model, &options, &outputs)?;
             println!(
-                "{}: {} vertices, {} edges",
+                "{}: {} vertices, {} edges, silhouette IoU {:.3}, {:.2} s",
                 image.display(),
                 g.nodes().len(),
-                g.edges().len()
+                g.edges().len(),
+                outcome.iou,
+                start.elapsed().as_secs_f64()
             );
+            if let Some(s) = outcome.search {
+                println!(
+                    "search: {} commits ({} direct, {} early), {} simulations, {} edge pushes",
+                    s.commits, s.direct, s.early, s.simulations, s.pushes
+                );
+            }
             Ok(())
         }
         Command::Export { checkpoint, out } => crate::train::run::export_checkpoint(&checkpoint, &out),

@@ -11,9 +11,12 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{anyhow, bail, Context, Result};
 use image::{imageops::FilterType, DynamicImage, GenericImageView, GrayImage, RgbImage};
-use procgen3d_core::graph::{Category, ProcGraph};
+use procgen3d_core::graph::{Category, ProcGraph, MAX_NODES};
+use procgen3d_core::mcts::{Buffers, MctsConfig, Node, MASK_WORDS};
 use procgen3d_core::model::{Decoder, Model};
 use procgen3d_core::quant::Kernel;
+use procgen3d_core::raster::Silhouette;
+use procgen3d_core::reconstruct::{Method, Outcome};
 use procgen3d_core::sample::SamplerConfig;
 
 use crate::graph_io::{write_graph, GraphFile};
@@ -30,6 +33,10 @@ pub struct Input {
     /// The mask.
     pub mask: Vec<bool>,
 }
+
+/// Fewest mask pixels taken as an object: below this the crop would blow a
+/// few stray pixels up to the whole frame.
+pub const MIN_MASK_PIXELS: u64 = 16;
 
 /// Loads an image and its mask and frames them for the model.
 pub fn prepare(image_path: &Path, mask_path: Option<&Path>) -> Result<Input> {
@@ -67,14 +74,22 @@ pub fn prepare(image_path: &Path, mask_path: Option<&Path>) -> Result<Input> {
         }
     };
     let (mut x0, mut y0, mut x1, mut y1) = (u32::MAX, u32::MAX, 0u32, 0u32);
+    let mut area = 0u64;
     for (x, y, p) in mask.enumerate_pixels() {
         if p[0] >= 128 {
             (x0, y0, x1, y1) = (x0.min(x), y0.min(y), x1.max(x), y1.max(y));
+            area += 1;
         }
     }
     if x0 == u32::MAX {
         bail!(
             "{}: the mask is empty (no pixel ≥ 128): nothing to reconstruct",
+            mask_path.unwrap_or(image_path).display()
+        );
+    }
+    if area < MIN_MASK_PIXELS {
+        bail!(
+            "{}: the mask covers only {area} pixel(s), too little of an object to reconstruct (at least {MIN_MASK_PIXELS})",
             mask_path.unwrap_or(image_path).display()
         );
     }
@@ -135,6 +150,94 @@ pub fn default_model(category: Category) -> PathBuf {
     PathBuf::from("models").join(family.name()).join("model.pg3d")
 }
 
+/// Heap buffers of a search (allocated once per reconstruction; the core's
+/// search itself never allocates).
+pub struct OwnedSearch {
+    nodes: Vec<Node>,
+    target: Vec<u64>,
+    base: Vec<u64>,
+    scratch: Vec<u64>,
+    silhouette: Box<Silhouette<MAX_NODES>>,
+}
+
+impl OwnedSearch {
+    /// Buffers with an arena of `nodes` search states.
+    pub fn new(nodes: usize) -> OwnedSearch {
+        OwnedSearch {
+            nodes: vec![Node::EMPTY; nodes.max(2)],
+            target: vec![0; MASK_WORDS],
+            base: vec![0; MASK_WORDS],
+            scratch: vec![0; MASK_WORDS],
+            silhouette: Box::new(Silhouette::new()),
+        }
+    }
+
+    /// The borrowed view the core takes.
+    pub fn view(&mut self) -> Buffers<'_, MAX_NODES> {
+        Buffers {
+            nodes: &mut self.nodes,
+            target: &mut self.target,
+            base: &mut self.base,
+            scratch: &mut self.scratch,
+            silhouette: &mut self.silhouette,
+        }
+    }
+}
+
+/// The search settings `reconstruct` uses for a category: the documented
+/// defaults of [`MctsConfig::DEFAULT`].
+pub fn mcts_config(_category: Category) -> MctsConfig {
+    MctsConfig::DEFAULT
+}
+
+/// Runs the core on a prepared input with the model in `bytes`: the graph
+/// and what the core reports. `model_name` names the model in errors.
+pub fn run_core(
+    input: &[u8],
+    category: Category,
+    bytes: &[u8],
+    model_name: &str,
+    method: &Method,
+    seed: u64,
+) -> Result<(Box<ProcGraph>, Outcome)> {
+    let model = Model::load(bytes, Some(category)).map_err(|e| anyhow!("{model_name}: {e}"))?;
+    let mut ws = OwnedWorkspace::new(model.config(), category);
+    let mut dec = Decoder::new(&model, ws.view(), Kernel::detect()).map_err(|e| anyhow!("{model_name}: {e}"))?;
+    let nodes = match method {
+        Method::Mcts(c) => c.nodes as usize,
+        Method::Prior(_) => 2,
+    };
+    let mut search = OwnedSearch::new(nodes);
+    let mut graph = Box::new(ProcGraph::new(category));
+    let outcome =
+        procgen3d_core::reconstruct::reconstruct(&mut dec, input, &mut graph, method, seed, &mut search.view())
+            .map_err(|e| anyhow!("{model_name}: {e}"))?;
+    Ok((graph, outcome))
+}
+
+/// How to reconstruct.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Options {
+    /// Search with MCTS.
+    pub mcts: bool,
+    /// Seed (search, or sampling without search; greedy without search
+    /// when absent).
+    pub seed: Option<u64>,
+}
+
+impl Options {
+    /// The core method these options ask for.
+    pub fn method(&self, category: Category) -> Method {
+        if self.mcts {
+            Method::Mcts(mcts_config(category))
+        } else if self.seed.is_some() {
+            Method::Prior(SamplerConfig::SEARCH)
+        } else {
+            Method::Prior(SamplerConfig::GREEDY)
+        }
+    }
+}
+
 /// What `reconstruct` writes.
 pub struct Outputs<'a> {
     /// Graph JSON.
@@ -145,57 +248,68 @@ pub struct Outputs<'a> {
     pub preview: Option<&'a Path>,
 }
 
-/// Runs the whole reconstruction.
+/// Runs the whole reconstruction: nothing is written unless every step
+/// before the writes succeeded.
 pub fn reconstruct(
     image: &Path,
     mask: Option<&Path>,
     category: Category,
     model_path: &Path,
-    seed: Option<u64>,
+    options: &Options,
     out: &Outputs<'_>,
-) -> Result<Box<ProcGraph>> {
+) -> Result<(Box<ProcGraph>, Outcome)> {
+    if let Some(p) = out.mesh {
+        crate::mesh::export::check_extension(p)?;
+    }
     let input = prepare(image, mask)?;
     let bytes =
         std::fs::read(model_path).with_context(|| format!("{}: cannot read the model", model_path.display()))?;
-    let model = Model::load(&bytes, Some(category)).map_err(|e| anyhow!("{}: {e}", model_path.display()))?;
-    let mut ws = OwnedWorkspace::new(model.config(), category);
-    let mut dec =
-        Decoder::new(&model, ws.view(), Kernel::detect()).map_err(|e| anyhow!("{}: {e}", model_path.display()))?;
-    let mut graph = Box::new(ProcGraph::new(category));
-    let cfg = if seed.is_some() {
-        SamplerConfig::SEARCH
-    } else {
-        SamplerConfig::GREEDY
-    };
-    procgen3d_core::reconstruct::decode_graph(&mut dec, &input.rgba, &mut graph, &cfg, seed.unwrap_or(0))
-        .map_err(|e| anyhow!("{}: {e}", model_path.display()))?;
+    let name = model_path.display().to_string();
+    let (graph, outcome) = run_core(
+        &input.rgba,
+        category,
+        &bytes,
+        &name,
+        &options.method(category),
+        options.seed.unwrap_or(0),
+    )?;
     if graph.edges().is_empty() {
         bail!("{}: the model produced no edge for this image", image.display());
     }
+    let mesh = decode(&graph, &DecodeOptions::auto());
+    let preview = match out.preview {
+        Some(_) => Some(preview(&input, &graph, &mesh)?),
+        None => None,
+    };
     if let Some(p) = out.graph {
         write_graph(p, &GraphFile::new(graph.clone()))?;
     }
     if let Some(p) = out.mesh {
-        write_mesh(p, &decode(&graph, &DecodeOptions::auto()))?;
+        write_mesh(p, &mesh)?;
     }
-    if let Some(p) = out.preview {
-        let sil = crate::silhouette::silhouette(&graph, 128)?;
-        let asset = render(&decode(&graph, &DecodeOptions::auto()), &RenderOptions::studio(128));
-        let mut canvas = vec![[255u8; 3]; 384 * 128];
-        for y in 0..128 {
-            for x in 0..128 {
-                let i = y * 128 + x;
-                canvas[y * 384 + x] = input.rgb[i];
-                let c = input.rgb[i];
-                canvas[y * 384 + 128 + x] = if sil[i] {
-                    [255, (c[1] as u16 / 2) as u8, 0]
-                } else {
-                    [c[0] / 2, c[1] / 2, c[2] / 2]
-                };
-                canvas[y * 384 + 256 + x] = asset.rgb[i];
-            }
-        }
+    if let (Some(p), Some(canvas)) = (out.preview, preview) {
         crate::imageio::write_rgb(p, 384, 128, &canvas)?;
     }
-    Ok(graph)
+    Ok((graph, outcome))
+}
+
+/// The preview: input | silhouette over the input | asset render.
+fn preview(input: &Input, graph: &ProcGraph, mesh: &crate::mesh::Mesh) -> Result<Vec<[u8; 3]>> {
+    let sil = crate::silhouette::silhouette(graph, 128)?;
+    let asset = render(mesh, &RenderOptions::studio(128));
+    let mut canvas = vec![[255u8; 3]; 384 * 128];
+    for y in 0..128 {
+        for x in 0..128 {
+            let i = y * 128 + x;
+            canvas[y * 384 + x] = input.rgb[i];
+            let c = input.rgb[i];
+            canvas[y * 384 + 128 + x] = if sil[i] {
+                [255, (c[1] as u16 / 2) as u8, 0]
+            } else {
+                [c[0] / 2, c[1] / 2, c[2] / 2]
+            };
+            canvas[y * 384 + 256 + x] = asset.rgb[i];
+        }
+    }
+    Ok(canvas)
 }

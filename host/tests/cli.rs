@@ -293,6 +293,39 @@ fn reconstruct_runs_and_refuses_bad_input() {
     ]);
     assert!(ok.status.success(), "{}", String::from_utf8_lossy(&ok.stderr));
     assert!(mesh.exists() && graph.exists() && preview.exists());
+    // With the search, as PLY, from a separate mask file.
+    let rgb = dir.join("rgb.png");
+    let mask = dir.join("mask.png");
+    let src = image::open(root().join("examples/images/cactus.png"))
+        .unwrap()
+        .to_rgba8();
+    image::DynamicImage::ImageRgba8(src.clone())
+        .to_rgb8()
+        .save(&rgb)
+        .unwrap();
+    image::GrayImage::from_fn(src.width(), src.height(), |x, y| image::Luma([src.get_pixel(x, y)[3]]))
+        .save(&mask)
+        .unwrap();
+    let ply = dir.join("out.ply");
+    let searched = run(&[
+        rgb.to_str().unwrap(),
+        "--mask",
+        mask.to_str().unwrap(),
+        "--model",
+        model.to_str().unwrap(),
+        "--mcts",
+        "--seed",
+        "3",
+        "--out-mesh",
+        ply.to_str().unwrap(),
+    ]);
+    assert!(
+        searched.status.success(),
+        "{}",
+        String::from_utf8_lossy(&searched.stderr)
+    );
+    assert!(String::from_utf8_lossy(&searched.stdout).contains("simulations"));
+    assert!(ply.exists());
     // Bad inputs: each a clear error, non-zero, and no output file.
     let garbage = dir.join("garbage.png");
     std::fs::write(&garbage, b"not a png at all").unwrap();
@@ -300,6 +333,10 @@ fn reconstruct_runs_and_refuses_bad_input() {
     image::RgbaImage::new(32, 32).save(&empty).unwrap();
     let opaque = dir.join("opaque.png");
     image::RgbImage::new(32, 32).save(&opaque).unwrap();
+    let speck = dir.join("speck.png");
+    let mut img = image::RgbaImage::new(32, 32);
+    img.put_pixel(5, 5, image::Rgba([0, 255, 0, 255]));
+    img.save(&speck).unwrap();
     let corrupt = dir.join("corrupt.pg3d");
     std::fs::write(&corrupt, b"PG3D\x01garbage").unwrap();
     let out = dir.join("never.glb");
@@ -315,6 +352,20 @@ fn reconstruct_runs_and_refuses_bad_input() {
         (
             vec![opaque.to_str().unwrap(), "--model", model.to_str().unwrap()],
             "--mask",
+        ),
+        (
+            vec![speck.to_str().unwrap(), "--model", model.to_str().unwrap()],
+            "covers only 1 pixel",
+        ),
+        (
+            vec![
+                "examples/images/cactus.png",
+                "--mask",
+                empty.to_str().unwrap(),
+                "--model",
+                model.to_str().unwrap(),
+            ],
+            "is 32×32",
         ),
         (
             vec!["examples/images/cactus.png", "--model", pine_model.to_str().unwrap()],

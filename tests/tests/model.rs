@@ -202,12 +202,21 @@ fn rollback_reuses_the_scratch_positions() {
     dec.encode_image(&img).unwrap();
     dec.push_edge(edges[0]).unwrap();
     dec.mark();
+    let h0 = dec.hidden().to_vec();
+    let mut l0 = [0.0f32; 160];
+    let n = dec.slot_logits(0, &[], &mut l0).unwrap();
     dec.push_edge(edges[1]).unwrap();
     let h1 = dec.hidden().to_vec();
     dec.push_edge(edges[2]).unwrap();
     dec.push_edge(edges[3]).unwrap();
     dec.rollback();
     assert_eq!(dec.edges(), 1);
+    assert_eq!(dec.committed_edges(), 1);
+    // The committed position's state is back, so the search can expand it.
+    assert_eq!(dec.hidden(), &h0[..]);
+    let mut again = [0.0f32; 160];
+    dec.slot_logits(0, &[], &mut again).unwrap();
+    assert_eq!(l0[..n], again[..n]);
     dec.push_edge(edges[1]).unwrap();
     assert_eq!(dec.hidden(), &h1[..]);
 }

@@ -1,29 +1,51 @@
 //! The hot path never allocates: a counting global allocator watches the
-//! decoder encode an image, push edges, compute slot logits and sample, and
-//! the silhouette rasterizer draw and score.
+//! decoder encode an image, push edges, compute slot logits and sample, the
+//! silhouette rasterizer draw and score, and a whole reconstruction with
+//! and without MCTS. Allocations are counted per thread, so tests running
+//! side by side do not see each other's.
 
 use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicUsize, Ordering};
+use std::cell::Cell;
 
 use procgen3d::nn::export::export;
 use procgen3d::nn::{FloatModel, OwnedWorkspace};
+use procgen3d::reconstruct::OwnedSearch;
 use procgen3d_core::graph::{Category, ProcGraph, MAX_NODES};
+use procgen3d_core::mcts::MctsConfig;
 use procgen3d_core::model::config::Config;
 use procgen3d_core::model::file::Provenance;
 use procgen3d_core::model::{Decoder, Model};
 use procgen3d_core::quant::Kernel;
 use procgen3d_core::raster::{Bitmask, Overlap, Silhouette};
+use procgen3d_core::reconstruct::{reconstruct, Method};
 use procgen3d_core::rng::Rng;
 use procgen3d_core::sample::{sample_edge, Drawn, SamplerConfig};
 use procgen3d_core::tokens::builder::append_edge;
 
 struct Counting;
-static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
+
+thread_local! {
+    // `const` initialisation: reading it never allocates.
+    static ALLOCATIONS: Cell<usize> = const { Cell::new(0) };
+}
+
+fn allocations() -> usize {
+    ALLOCATIONS.with(Cell::get)
+}
+
+#[test]
+fn the_counter_sees_allocations() {
+    let before = allocations();
+    let v = std::hint::black_box(vec![1u8; 64]);
+    assert_eq!(allocations() - before, 1);
+    drop(v);
+}
 
 // SAFETY: forwards to the system allocator unchanged, only counting calls.
 unsafe impl GlobalAlloc for Counting {
     unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::SeqCst);
+        // `try_with`: the slot may be gone while a thread shuts down.
+        let _ = ALLOCATIONS.try_with(|c| c.set(c.get() + 1));
         unsafe { System.alloc(layout) }
     }
     unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
@@ -64,7 +86,7 @@ fn decoding_and_rasterizing_allocate_nothing() {
     let (mut wt, mut wd) = (vec![0u64; Bitmask::words_for(128)], vec![0u64; Bitmask::words_for(128)]);
     let mut rng = Rng::new(1);
 
-    let before = ALLOCATIONS.load(Ordering::SeqCst);
+    let before = allocations();
     let model = Model::load(&bytes, Some(Category::Cactus)).unwrap();
     let mut dec = Decoder::new(&model, ws.view(), Kernel::detect()).unwrap();
     dec.encode_image(&image).unwrap();
@@ -85,8 +107,64 @@ fn decoding_and_rasterizing_allocate_nothing() {
     }
     dec.mark();
     dec.rollback();
-    let after = ALLOCATIONS.load(Ordering::SeqCst);
+    let after = allocations();
     assert_eq!(after - before, 0, "the hot path allocated {} times", after - before);
     assert!(reward.is_finite());
     assert!(!graph.edges().is_empty());
+}
+
+#[test]
+fn reconstruction_with_and_without_search_allocates_nothing() {
+    let config = Config {
+        d: 64,
+        layers: 2,
+        heads: 4,
+        ffn: 128,
+        slot_dim: 16,
+        head_hidden: 64,
+        max_edges: 40,
+        patch: 16,
+    };
+    for category in [Category::Cactus, Category::Tree, Category::Bridge] {
+        let fm = FloatModel::random(category, config, 4);
+        let bytes = export(
+            &fm,
+            Provenance {
+                seed_lo: 0,
+                seed_hi: 0,
+                steps: 0,
+                commit: "test",
+            },
+        )
+        .unwrap();
+        let mut image = vec![0u8; 128 * 128 * 4];
+        for (i, px) in image.chunks_exact_mut(4).enumerate() {
+            let (x, y) = (i % 128, i / 128);
+            if (50..78).contains(&x) && y > 10 {
+                px.copy_from_slice(&[40, 160, 60, 255]);
+            }
+        }
+        let mut ws = OwnedWorkspace::new(&config, category);
+        let mut graph = Box::new(ProcGraph::new(category));
+        let mut search = OwnedSearch::new(MctsConfig::DEFAULT.nodes as usize);
+        let methods = [
+            Method::Prior(SamplerConfig::GREEDY),
+            Method::Prior(SamplerConfig::SEARCH),
+            Method::Mcts(MctsConfig::DEFAULT),
+        ];
+        let model = Model::load(&bytes, Some(category)).unwrap();
+        let mut dec = Decoder::new(&model, ws.view(), Kernel::detect()).unwrap();
+        for method in &methods {
+            let before = allocations();
+            let outcome = reconstruct(&mut dec, &image, &mut graph, method, 3, &mut search.view()).unwrap();
+            let after = allocations();
+            assert_eq!(
+                after - before,
+                0,
+                "{category:?} {method:?} allocated {} times",
+                after - before
+            );
+            assert!(outcome.edges > 0 && outcome.reward.is_finite());
+        }
+    }
 }

@@ -156,6 +156,14 @@ impl<const N: usize, const M: usize> Graph<N, M> {
         self.edges.clear();
     }
 
+    /// Shortens the graph to its first `nodes` vertices and `edges` edges
+    /// (no-op where it is already shorter): how a search undoes a rollout,
+    /// since vertices and edges are only ever appended.
+    pub fn truncate(&mut self, nodes: usize, edges: usize) {
+        self.nodes.truncate(nodes);
+        self.edges.truncate(edges);
+    }
+
     /// Empties the graph and sets its category.
     pub fn reset(&mut self, category: Category) {
         self.clear();

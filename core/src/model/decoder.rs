@@ -123,6 +123,8 @@ struct Layout {
     head_u: usize,
     input: usize,
     last: usize,
+    /// `last` as it was at the committed length (restored by rollback).
+    marked: usize,
     /// f32s used in all.
     total: usize,
     /// Widest activation (patch, edge input, d, ffn, head hidden).
@@ -155,6 +157,7 @@ impl Layout {
             head_u: take(hh),
             input: take(widest),
             last: take(d),
+            marked: take(d),
             total: 0,
             widest,
         };
@@ -250,14 +253,30 @@ impl<'m, 'w> Decoder<'m, 'w> {
         self.len.saturating_sub(self.model.config().prefix_len() + 1)
     }
 
-    /// Records the current length as committed.
+    /// Records the current length as committed, with the last position's
+    /// hidden state, so [`Decoder::slot_logits`] is valid after a rollback.
     pub fn mark(&mut self) {
         self.committed = self.len;
+        let (d, lay) = (self.model.config().d as usize, self.layout);
+        self.ws.f32s.copy_within(lay.last..lay.last + d, lay.marked);
     }
 
-    /// Returns to the committed length (later positions become scratch).
+    /// Returns to the committed length (later positions become scratch) and
+    /// restores the committed position's hidden state.
     pub fn rollback(&mut self) {
         self.len = self.committed;
+        let (d, lay) = (self.model.config().d as usize, self.layout);
+        self.ws.f32s.copy_within(lay.marked..lay.marked + d, lay.last);
+    }
+
+    /// Edges that can still be pushed before the sequence is full.
+    pub fn room(&self) -> usize {
+        (self.model.config().max_edges as usize).saturating_sub(self.edges())
+    }
+
+    /// Edges at the committed length.
+    pub fn committed_edges(&self) -> usize {
+        self.committed.saturating_sub(self.model.config().prefix_len() + 1)
     }
 
     /// The kernel in use.
@@ -331,7 +350,7 @@ impl<'m, 'w> Decoder<'m, 'w> {
             self.ws.f32s[x + k] = bos.f32(k) + pos.f32(k);
         }
         self.run_position(x)?;
-        self.committed = self.len;
+        self.mark();
         Ok(())
     }
 

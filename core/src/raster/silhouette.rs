@@ -196,11 +196,21 @@ impl<const N: usize> Silhouette<N> {
         }
     }
 
-    /// Forgets what was derived for vertices `from..` (after a rollback).
+    /// Forgets what was derived for vertices `from..` (after a rollback), so
+    /// they are drawn exactly as a fresh drawer would draw them.
     pub fn forget_from(&mut self, from: usize) {
         if from < N {
             self.depth[from..].fill(UNKNOWN);
+            self.parent[from..].fill(u16::MAX);
+            self.deep[from..].fill(u16::MAX);
+            self.pad[from..].fill([0.0; 3]);
+            self.marker[from..].fill(false);
         }
+    }
+
+    /// Forgets everything derived from earlier graphs (keeps the rules).
+    pub fn reset(&mut self) {
+        self.forget_from(0);
     }
 
     /// The radius the rules give vertex `v` of a plant (as last prepared).

@@ -10,13 +10,28 @@ use serde_json::json;
 use super::Mesh;
 use crate::fsio::write_atomic;
 
-/// Writes `mesh` to `path` as GLB, OBJ or PLY by extension.
-pub fn write_mesh(path: &Path, mesh: &Mesh) -> Result<()> {
-    let ext = path
-        .extension()
+/// Checks that `path` names a mesh format (before any work is done).
+pub fn check_extension(path: &Path) -> Result<()> {
+    let ext = extension(path);
+    if !matches!(ext.as_str(), "glb" | "obj" | "ply") {
+        bail!(
+            "{}: unknown mesh format `.{ext}` (use .glb, .obj or .ply)",
+            path.display()
+        );
+    }
+    Ok(())
+}
+
+fn extension(path: &Path) -> String {
+    path.extension()
         .and_then(|e| e.to_str())
         .unwrap_or("")
-        .to_ascii_lowercase();
+        .to_ascii_lowercase()
+}
+
+/// Writes `mesh` to `path` as GLB, OBJ or PLY by extension.
+pub fn write_mesh(path: &Path, mesh: &Mesh) -> Result<()> {
+    let ext = extension(path);
     match ext.as_str() {
         "glb" => write_atomic(path, &glb(mesh)),
         "obj" => {

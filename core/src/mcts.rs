@@ -1,0 +1,479 @@
+//! Monte Carlo Tree Search over the learned prior (DESIGN §8, the paper's
+//! §3.3): the search steers edge sampling towards graphs whose silhouette
+//! overlaps the input mask.
+//!
+//! A *state* is a partial edge sequence; the *root* is the committed prefix.
+//! For every committed edge the search runs the paper's four stages:
+//!
+//! 1. **selection** — from the root, descend by UCB
+//!    `Q + c·sqrt(ln N(s) / (1 + N(s, s')))` (children never visited first);
+//! 2. **expansion** — at a leaf visited before, draw `candidates` edges from
+//!    the prior slot by slot (top-k / top-p) and keep the distinct ones
+//!    (`<EOS>` is a candidate like any edge);
+//! 3. **simulation** — roll the prior out for up to `rollout` edges, draw the
+//!    graph's silhouette and score it against the mask with the overlap
+//!    reward;
+//! 4. **reward propagation** — add the reward to every state on the path.
+//!
+//! *Dynamic expansion*: the root's candidate count n sets the budget — n = 1
+//! commits without simulating, otherwise n × `ratio` simulations. Then the
+//! root child with the best mean reward is committed and the search starts
+//! again from it.
+//!
+//! Memory: the tree lives in a caller-provided arena of [`Node`]s, reset for
+//! every committed edge; when it is full the search commits early (with what
+//! it has) instead of failing. Simulations use the decoder's positions after
+//! the committed mark as scratch ([`Decoder::mark`] / [`Decoder::rollback`]),
+//! truncate the graph back with [`Graph::truncate`], and draw into a scratch
+//! copy of the committed prefix's silhouette. Nothing allocates; everything
+//! is deterministic for a seed.
+
+use crate::graph::{Category, Graph};
+use crate::model::{Decoder, ModelError};
+use crate::raster::{Bitmask, Overlap, Silhouette};
+use crate::rng::Rng;
+use crate::sample::{sample_edge, Drawn, SamplerConfig};
+use crate::tokens::builder::{append_edge, edge_legal};
+use crate::tokens::{Token, MAX_TOKENS_PER_EDGE};
+
+/// Every knob of the search, with the defaults of [`MctsConfig::DEFAULT`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct MctsConfig {
+    /// UCB exploration constant `c` (rewards lie in [0, 1]). Default 0.5.
+    pub exploration: f32,
+    /// Precision weight λ of the overlap reward. Default 0.5 (precision and
+    /// recall weigh the same).
+    pub lambda: f32,
+    /// Rollout length L in edges. Default 10 (the paper's example).
+    pub rollout: u16,
+    /// Top-k of expansion and rollouts. Default 50.
+    pub top_k: u16,
+    /// Top-p of expansion and rollouts. Default 0.95.
+    pub top_p: f32,
+    /// Simulations per distinct root candidate. Default 2.
+    pub ratio: u16,
+    /// Draws per expansion, and so the most children a state can get.
+    /// Default 8.
+    pub candidates: u8,
+    /// Most arena nodes used per committed edge (also bounded by the arena
+    /// the caller gives). Default 256.
+    pub nodes: u32,
+    /// Seed of every draw of the search.
+    pub seed: u64,
+}
+
+impl MctsConfig {
+    /// The documented defaults.
+    pub const DEFAULT: MctsConfig = MctsConfig {
+        exploration: 0.5,
+        lambda: 0.5,
+        rollout: 10,
+        top_k: 50,
+        top_p: 0.95,
+        ratio: 2,
+        candidates: 8,
+        nodes: 256,
+        seed: 0,
+    };
+
+    /// The defaults with another seed.
+    pub const fn with_seed(self, seed: u64) -> MctsConfig {
+        MctsConfig { seed, ..self }
+    }
+
+    /// The sampler of expansion and rollouts.
+    pub fn sampler(&self) -> SamplerConfig {
+        SamplerConfig {
+            temperature: 1.0,
+            top_k: self.top_k as usize,
+            top_p: self.top_p,
+        }
+    }
+}
+
+impl Default for MctsConfig {
+    fn default() -> Self {
+        Self::DEFAULT
+    }
+}
+
+const NONE: u32 = u32::MAX;
+
+/// One search state: the edge that leads to it from its parent (or
+/// `<EOS>`), its children (contiguous in the arena) and its statistics.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Node {
+    edge: [Token; MAX_TOKENS_PER_EDGE],
+    end: bool,
+    expanded: bool,
+    children: u8,
+    parent: u32,
+    first: u32,
+    visits: u32,
+    total: f32,
+}
+
+impl Node {
+    /// An unused arena slot (for initialising static arenas).
+    pub const EMPTY: Node = Node {
+        edge: [0; MAX_TOKENS_PER_EDGE],
+        end: false,
+        expanded: false,
+        children: 0,
+        parent: NONE,
+        first: NONE,
+        visits: 0,
+        total: 0.0,
+    };
+
+    fn mean(&self) -> f32 {
+        if self.visits == 0 {
+            0.0
+        } else {
+            self.total / self.visits as f32
+        }
+    }
+}
+
+impl Default for Node {
+    fn default() -> Self {
+        Node::EMPTY
+    }
+}
+
+/// What a search did.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct MctsStats {
+    /// Edges committed.
+    pub commits: u32,
+    /// Commits made without simulating (a single candidate).
+    pub direct: u32,
+    /// Commits made early because the arena was full.
+    pub early: u32,
+    /// Simulations run.
+    pub simulations: u32,
+    /// Edges pushed through the decoder (path replays and rollouts).
+    pub pushes: u32,
+}
+
+/// Caller-provided memory of a search: the arena and three 128×128 masks
+/// (the target, the committed prefix's silhouette, a simulation's scratch).
+pub struct Buffers<'a, const N: usize> {
+    /// The tree arena (its length bounds [`MctsConfig::nodes`]).
+    pub nodes: &'a mut [Node],
+    /// Target mask words ([`Bitmask::words_for`] of the mask side).
+    pub target: &'a mut [u64],
+    /// Committed silhouette words.
+    pub base: &'a mut [u64],
+    /// Scratch silhouette words.
+    pub scratch: &'a mut [u64],
+    /// The silhouette drawer.
+    pub silhouette: &'a mut Silhouette<N>,
+}
+
+/// Side of the reward masks: the model's input side.
+pub const MASK_SIDE: u32 = crate::model::config::IMAGE_SIDE as u32;
+
+/// Words of one reward mask.
+pub const MASK_WORDS: usize = Bitmask::words_for(MASK_SIDE);
+
+/// A search in progress: the masks, the drawer and the arena.
+struct Search<'a, const N: usize> {
+    cfg: MctsConfig,
+    sampler: SamplerConfig,
+    nodes: &'a mut [Node],
+    cap: usize,
+    used: usize,
+    target: Bitmask<'a>,
+    target_count: u32,
+    base: Bitmask<'a>,
+    scratch: Bitmask<'a>,
+    sil: &'a mut Silhouette<N>,
+    rng: Rng,
+    stats: MctsStats,
+    /// Graph size at the committed prefix.
+    committed: (usize, usize),
+}
+
+/// Sets `target` from channel 3 (the mask) of a 128×128×4 model input.
+pub fn mask_from_image(image: &[u8], target: &mut Bitmask<'_>) {
+    target.clear();
+    let side = target.size() as usize;
+    for (i, px) in image.chunks_exact(4).enumerate().take(side * side) {
+        if px[3] >= 128 {
+            target.set((i % side) as u32, (i / side) as u32);
+        }
+    }
+}
+
+/// The overlap of `graph`'s whole silhouette with the mask of `image`,
+/// drawn with the buffers' drawer (for reports: reward and IoU).
+pub fn overlap<const N: usize, const M: usize>(
+    image: &[u8],
+    graph: &Graph<N, M>,
+    buffers: &mut Buffers<'_, N>,
+) -> Result<Overlap, ModelError> {
+    let bad = |_| ModelError::WorkspaceTooSmall;
+    let mut target = Bitmask::new(&mut *buffers.target, MASK_SIDE).map_err(bad)?;
+    mask_from_image(image, &mut target);
+    let mut drawn = Bitmask::new(&mut *buffers.base, MASK_SIDE).map_err(bad)?;
+    buffers.silhouette.reset();
+    buffers.silhouette.draw_graph(graph, &mut drawn);
+    Ok(Overlap::of(&target, &drawn))
+}
+
+/// Reconstructs a graph for `image` (128×128×4; channel 3 is the mask the
+/// reward compares against) by MCTS over `decoder`'s prior, into `graph`
+/// (cleared first). Stops at `<EOS>`, at the model's edge limit, or when the
+/// graph's capacity is reached.
+pub fn search<const N: usize, const M: usize>(
+    decoder: &mut Decoder<'_, '_>,
+    image: &[u8],
+    graph: &mut Graph<N, M>,
+    cfg: &MctsConfig,
+    buffers: &mut Buffers<'_, N>,
+) -> Result<MctsStats, ModelError> {
+    let cap = buffers.nodes.len().min(cfg.nodes as usize);
+    if cap < 2 {
+        return Err(ModelError::WorkspaceTooSmall);
+    }
+    let category: Category = graph.category();
+    graph.reset(category);
+    decoder.encode_image(image)?;
+    let bad = |_| ModelError::WorkspaceTooSmall;
+    let mut target = Bitmask::new(&mut *buffers.target, MASK_SIDE).map_err(bad)?;
+    mask_from_image(image, &mut target);
+    let target_count = target.count();
+    let mut s = Search {
+        cfg: *cfg,
+        sampler: cfg.sampler(),
+        nodes: &mut *buffers.nodes,
+        cap,
+        used: 0,
+        target,
+        target_count,
+        base: Bitmask::new(&mut *buffers.base, MASK_SIDE).map_err(bad)?,
+        scratch: Bitmask::new(&mut *buffers.scratch, MASK_SIDE).map_err(bad)?,
+        sil: &mut *buffers.silhouette,
+        rng: Rng::new(cfg.seed),
+        stats: MctsStats::default(),
+        committed: (0, 0),
+    };
+    s.sil.reset();
+    let p = category.schema().tokens_per_edge();
+    while let Some(edge) = s.choose(decoder, graph)? {
+        let (nodes, edges) = (graph.nodes().len(), graph.edges().len());
+        if append_edge(graph, &edge[..p]).is_err() || decoder.push_edge(&edge[..p]).is_err() {
+            graph.truncate(nodes, edges);
+            break;
+        }
+        decoder.mark();
+        s.stats.commits += 1;
+        s.committed = (graph.nodes().len(), graph.edges().len());
+        s.sil.reset();
+        s.base.clear();
+        s.sil.draw_graph(graph, &mut s.base);
+    }
+    Ok(s.stats)
+}
+
+impl<const N: usize> Search<'_, N> {
+    /// Runs one search from the committed prefix; the edge to commit, or
+    /// `None` for `<EOS>`.
+    fn choose<const M: usize>(
+        &mut self,
+        decoder: &mut Decoder<'_, '_>,
+        graph: &mut Graph<N, M>,
+    ) -> Result<Option<[Token; MAX_TOKENS_PER_EDGE]>, ModelError> {
+        self.nodes[0] = Node::EMPTY;
+        self.used = 1;
+        self.expand(0, decoder, graph)?;
+        let root = self.nodes[0];
+        let n = root.children as u32;
+        if n == 0 {
+            return Ok(None);
+        }
+        if n > 1 {
+            let budget = n * self.cfg.ratio as u32;
+            for _ in 0..budget {
+                if self.used >= self.cap {
+                    self.stats.early += 1;
+                    break;
+                }
+                self.simulate(decoder, graph)?;
+            }
+        } else {
+            self.stats.direct += 1;
+        }
+        // The child with the best mean (ties and the unvisited: the first
+        // drawn, i.e. the prior's own choice).
+        let first = root.first as usize;
+        let mut best = first;
+        for i in first..first + n as usize {
+            let (c, b) = (&self.nodes[i], &self.nodes[best]);
+            if c.visits > 0 && (b.visits == 0 || c.mean() > b.mean()) {
+                best = i;
+            }
+        }
+        let chosen = self.nodes[best];
+        Ok(if chosen.end { None } else { Some(chosen.edge) })
+    }
+
+    /// Draws up to `candidates` edges at the decoder's current state and adds
+    /// the distinct ones as children of `at`.
+    fn expand<const M: usize>(
+        &mut self,
+        at: usize,
+        decoder: &mut Decoder<'_, '_>,
+        graph: &Graph<N, M>,
+    ) -> Result<(), ModelError> {
+        let first = self.used;
+        let mut count = 0u8;
+        let full = decoder.room() == 0 || !edge_legal(graph);
+        for _ in 0..self.cfg.candidates.max(1) {
+            if self.used >= self.cap {
+                break;
+            }
+            let drawn = if full {
+                Drawn::End
+            } else {
+                sample_edge(decoder, graph, &self.sampler, &mut self.rng)?
+            };
+            let (edge, end) = match drawn {
+                Drawn::Edge(t) => (t, false),
+                Drawn::End => ([0; MAX_TOKENS_PER_EDGE], true),
+            };
+            let seen = self.nodes[first..first + count as usize]
+                .iter()
+                .any(|c| c.end == end && c.edge == edge);
+            if !seen {
+                self.nodes[self.used] = Node {
+                    edge,
+                    end,
+                    parent: at as u32,
+                    ..Node::EMPTY
+                };
+                self.used += 1;
+                count += 1;
+            }
+            if full {
+                break;
+            }
+        }
+        let node = &mut self.nodes[at];
+        node.expanded = true;
+        node.first = first as u32;
+        node.children = count;
+        Ok(())
+    }
+
+    /// The child of `at` that UCB selects (an unvisited one first).
+    fn select(&self, at: usize) -> usize {
+        let node = &self.nodes[at];
+        let first = node.first as usize;
+        let ln_n = libm::logf(node.visits.max(1) as f32);
+        let mut best = first;
+        let mut best_score = f32::NEG_INFINITY;
+        for i in first..first + node.children as usize {
+            let c = &self.nodes[i];
+            if c.visits == 0 {
+                return i;
+            }
+            let score = c.mean() + self.cfg.exploration * libm::sqrtf(ln_n / (1.0 + c.visits as f32));
+            if score > best_score {
+                best_score = score;
+                best = i;
+            }
+        }
+        best
+    }
+
+    /// Follows `edge` in the graph and the decoder; false if either is full.
+    fn apply<const M: usize>(
+        &mut self,
+        edge: &[Token],
+        decoder: &mut Decoder<'_, '_>,
+        graph: &mut Graph<N, M>,
+    ) -> bool {
+        let ok = append_edge(graph, edge).is_ok() && decoder.push_edge(edge).is_ok();
+        self.stats.pushes += 1;
+        ok
+    }
+
+    /// One selection–expansion–simulation–propagation round.
+    fn simulate<const M: usize>(
+        &mut self,
+        decoder: &mut Decoder<'_, '_>,
+        graph: &mut Graph<N, M>,
+    ) -> Result<(), ModelError> {
+        let p = graph.schema().tokens_per_edge();
+        let mut at = 0;
+        let mut live = true;
+        // Selection.
+        while self.nodes[at].expanded && self.nodes[at].children > 0 {
+            at = self.select(at);
+            let node = self.nodes[at];
+            if node.end {
+                live = false;
+                break;
+            }
+            if !self.apply(&node.edge[..p], decoder, graph) {
+                live = false;
+                break;
+            }
+        }
+        // Expansion of a leaf seen before; the simulation starts from its
+        // first child.
+        if live && self.nodes[at].visits > 0 && !self.nodes[at].expanded {
+            self.expand(at, decoder, graph)?;
+            if self.nodes[at].children > 0 {
+                at = self.nodes[at].first as usize;
+                let node = self.nodes[at];
+                live = !node.end && self.apply(&node.edge[..p], decoder, graph);
+            }
+        }
+        // Simulation.
+        if live {
+            for _ in 0..self.cfg.rollout {
+                if decoder.room() == 0 {
+                    break;
+                }
+                match sample_edge(decoder, graph, &self.sampler, &mut self.rng)? {
+                    Drawn::End => break,
+                    Drawn::Edge(t) => {
+                        if !self.apply(&t[..p], decoder, graph) {
+                            break;
+                        }
+                    }
+                }
+            }
+        }
+        let reward = self.reward(graph);
+        self.stats.simulations += 1;
+        // Reward propagation.
+        let mut i = at as u32;
+        while i != NONE {
+            let node = &mut self.nodes[i as usize];
+            node.visits += 1;
+            node.total += reward;
+            i = node.parent;
+        }
+        // Back to the committed prefix.
+        decoder.rollback();
+        graph.truncate(self.committed.0, self.committed.1);
+        self.sil.forget_from(self.committed.0);
+        Ok(())
+    }
+
+    /// The overlap reward of the graph as it stands (committed prefix drawn
+    /// in `base`, the rest drawn now).
+    fn reward<const M: usize>(&mut self, graph: &Graph<N, M>) -> f32 {
+        if self.scratch.copy_from(&self.base).is_err() {
+            return 0.0;
+        }
+        for i in self.committed.1..graph.edges().len() {
+            self.sil.draw_edge(graph, i, &mut self.scratch);
+        }
+        Overlap::with_target_count(&self.target, self.target_count, &self.scratch).reward(self.cfg.lambda)
+    }
+}

@@ -1,0 +1,167 @@
+//! MCTS: the search beats the prior on reward, is deterministic for a seed
+//! and across kernels, commits early when its arena is full, and ends.
+
+use procgen3d::dataset;
+use procgen3d::nn::export::export;
+use procgen3d::nn::{FloatModel, OwnedWorkspace};
+use procgen3d::reconstruct::OwnedSearch;
+use procgen3d_core::graph::{Category, ProcGraph};
+use procgen3d_core::mcts::MctsConfig;
+use procgen3d_core::model::config::Config;
+use procgen3d_core::model::file::Provenance;
+use procgen3d_core::model::{Decoder, Model};
+use procgen3d_core::quant::Kernel;
+use procgen3d_core::reconstruct::{reconstruct, Method, Outcome};
+use procgen3d_core::sample::SamplerConfig;
+
+fn small() -> Config {
+    Config {
+        d: 64,
+        layers: 2,
+        heads: 4,
+        ffn: 128,
+        slot_dim: 16,
+        head_hidden: 64,
+        max_edges: 48,
+        patch: 16,
+    }
+}
+
+const PROVENANCE: Provenance<'static> = Provenance {
+    seed_lo: 0,
+    seed_hi: 0,
+    steps: 0,
+    commit: "test",
+};
+
+/// The model input of a test sample: its picture and mask.
+fn image(category: Category, seed: u64) -> Vec<u8> {
+    dataset::sample(category, seed, 128)
+        .unwrap()
+        .image
+        .model_input()
+        .into_iter()
+        .flatten()
+        .collect()
+}
+
+fn run(model: &Model<'_>, img: &[u8], method: &Method, seed: u64, kernel: Kernel) -> (Box<ProcGraph>, Outcome) {
+    let mut ws = OwnedWorkspace::new(model.config(), model.category());
+    let mut dec = Decoder::new(model, ws.view(), kernel).unwrap();
+    let nodes = match method {
+        Method::Mcts(c) => c.nodes as usize,
+        Method::Prior(_) => 2,
+    };
+    let mut search = OwnedSearch::new(nodes);
+    let mut graph = Box::new(ProcGraph::new(model.category()));
+    let outcome = reconstruct(&mut dec, img, &mut graph, method, seed, &mut search.view()).unwrap();
+    (graph, outcome)
+}
+
+/// The shipped cactus model (1.3 M parameters): the smallest prior that
+/// draws plausible cacti (a random one draws blobs that cover everything).
+fn cactus_model() -> Vec<u8> {
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../models/cactus/model.pg3d");
+    std::fs::read(path).unwrap_or_else(|e| panic!("{path}: {e}"))
+}
+
+/// The target is the silhouette of a graph the prior *samples* at
+/// temperature one for another picture: reachable, but not what the prior
+/// ranks first. Greedy decoding follows the prior's ranking and misses it;
+/// the search, sampling the same prior but scoring silhouettes, must reach
+/// a clearly higher reward — on every one of a few targets.
+#[test]
+fn search_beats_greedy_decoding_on_reward() {
+    let bytes = cactus_model();
+    let model = Model::load(&bytes, Some(Category::Cactus)).unwrap();
+    let cfg = MctsConfig {
+        ratio: 4,
+        ..MctsConfig::DEFAULT
+    };
+    for seed in [1, 2, 3] {
+        let mut img = image(Category::Cactus, 9600 + seed);
+        let other = image(Category::Cactus, 9700 + seed);
+        let (hidden, _) = run(
+            &model,
+            &other,
+            &Method::Prior(SamplerConfig::SEARCH),
+            seed,
+            Kernel::detect(),
+        );
+        let mask = procgen3d::silhouette::silhouette(&hidden, 128).unwrap();
+        for (px, &on) in img.chunks_exact_mut(4).zip(&mask) {
+            px[3] = if on { 255 } else { 0 };
+        }
+        let (_, greedy) = run(&model, &img, &Method::Prior(SamplerConfig::GREEDY), 0, Kernel::detect());
+        let (graph, found) = run(&model, &img, &Method::Mcts(cfg), seed, Kernel::detect());
+        let stats = found.search.unwrap();
+        assert!(stats.simulations > 0 && stats.commits as usize == graph.edges().len());
+        assert!(
+            found.reward > greedy.reward + 0.05 && found.iou > greedy.iou,
+            "target {seed}: search reward {} IoU {} vs greedy reward {} IoU {}",
+            found.reward,
+            found.iou,
+            greedy.reward,
+            greedy.iou
+        );
+        // Every searched graph is a valid stream: it tokenises again.
+        procgen3d::token_io::tokenize(&graph, Category::Cactus.default_order()).unwrap();
+    }
+}
+
+#[test]
+fn search_is_deterministic_across_runs_and_kernels() {
+    let fm = FloatModel::random(Category::Tree, small(), 12);
+    let bytes = export(&fm, PROVENANCE).unwrap();
+    let model = Model::load(&bytes, Some(Category::Tree)).unwrap();
+    let img = image(Category::Tree, 9600);
+    let method = Method::Mcts(MctsConfig::DEFAULT);
+    let (a, oa) = run(&model, &img, &method, 5, Kernel::detect());
+    let (b, ob) = run(&model, &img, &method, 5, Kernel::detect());
+    let (c, oc) = run(&model, &img, &method, 5, Kernel::Scalar);
+    assert_eq!(a, b);
+    assert_eq!(a, c, "scalar and {} kernels disagree", Kernel::detect().name());
+    assert_eq!(oa, ob);
+    assert_eq!(oa, oc);
+    let (d, _) = run(&model, &img, &method, 6, Kernel::detect());
+    assert_ne!(a, d, "another seed should search differently");
+}
+
+#[test]
+fn a_full_arena_commits_early_instead_of_failing() {
+    let fm = FloatModel::random(Category::Bridge, small(), 13);
+    let bytes = export(&fm, PROVENANCE).unwrap();
+    let model = Model::load(&bytes, Some(Category::Bridge)).unwrap();
+    let img = image(Category::Bridge, 9600);
+    let cfg = MctsConfig {
+        nodes: 6,
+        ..MctsConfig::DEFAULT
+    };
+    let (graph, outcome) = run(&model, &img, &Method::Mcts(cfg), 2, Kernel::detect());
+    let stats = outcome.search.unwrap();
+    assert!(stats.early > 0, "{stats:?}");
+    assert!(!graph.edges().is_empty());
+    assert!(graph.edges().len() <= small().max_edges as usize);
+    procgen3d::token_io::tokenize(&graph, Category::Bridge.default_order()).unwrap();
+}
+
+#[test]
+fn an_arena_too_small_or_an_empty_mask_is_not_a_panic() {
+    let fm = FloatModel::random(Category::Cactus, small(), 14);
+    let bytes = export(&fm, PROVENANCE).unwrap();
+    let model = Model::load(&bytes, Some(Category::Cactus)).unwrap();
+    let img = vec![0u8; 128 * 128 * 4];
+    let mut ws = OwnedWorkspace::new(model.config(), Category::Cactus);
+    let mut dec = Decoder::new(&model, ws.view(), Kernel::detect()).unwrap();
+    let mut graph = Box::new(ProcGraph::new(Category::Cactus));
+    let tiny = MctsConfig {
+        nodes: 1,
+        ..MctsConfig::DEFAULT
+    };
+    let mut search = OwnedSearch::new(1);
+    assert!(reconstruct(&mut dec, &img, &mut graph, &Method::Mcts(tiny), 0, &mut search.view()).is_err());
+    // Nothing to overlap: every reward is 0, the search still ends.
+    let (graph, outcome) = run(&model, &img, &Method::Mcts(MctsConfig::DEFAULT), 0, Kernel::detect());
+    assert_eq!(outcome.iou, 0.0);
+    assert!(graph.edges().len() <= small().max_edges as usize);
+}
