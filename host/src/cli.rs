@@ -193,12 +193,49 @@ pub enum Command {
         #[arg(long)]
         out: PathBuf,
     },
+    /// Score reconstructions of held-out samples against their ground truth
+    /// (always without MCTS; with --mcts and baselines as asked).
+    Eval {
+        /// Category.
+        #[arg(long, value_enum)]
+        category: CategoryArg,
+        /// Split to evaluate on.
+        #[arg(long, value_enum, default_value = "test")]
+        split: SplitArg,
+        /// Samples from the start of the split.
+        #[arg(long, default_value_t = 100)]
+        limit: usize,
+        /// Also evaluate with MCTS.
+        #[arg(long)]
+        mcts: bool,
+        /// Baselines to run on the same seeds (repeatable).
+        #[arg(long, value_enum)]
+        baseline: Vec<BaselineArg>,
+        /// Model file (default: models/<category>/model.pg3d).
+        #[arg(long)]
+        model: Option<PathBuf>,
+        /// Training samples in the retrieval bank.
+        #[arg(long, default_value_t = 2000)]
+        bank: usize,
+        /// Output folder: report.md, results.csv, grid.png.
+        #[arg(long)]
+        report: PathBuf,
+    },
     /// Throughput figures of the hot paths.
     Bench {
         /// Samples per category for the generate figure.
         #[arg(long, default_value_t = 40)]
         samples: u64,
     },
+}
+
+/// `--baseline` values.
+#[derive(Debug, Clone, Copy, ValueEnum, PartialEq, Eq)]
+pub enum BaselineArg {
+    /// The prior sampled without the picture.
+    Prior,
+    /// The training sample with the most similar mask.
+    Retrieval,
 }
 
 /// `--split` values.
@@ -370,6 +407,44 @@ pub fn run(cli: Cli) -> Result<()> {
             Ok(())
         }
         Command::Export { checkpoint, out } => crate::train::run::export_checkpoint(&checkpoint, &out),
+        Command::Eval {
+            category,
+            split,
+            limit,
+            mcts,
+            baseline,
+            model,
+            bank,
+            report,
+        } => {
+            use crate::eval::Method;
+            let category = Category::from(category);
+            let mut methods = Vec::new();
+            if baseline.contains(&BaselineArg::Retrieval) {
+                methods.push(Method::Retrieval);
+            }
+            if baseline.contains(&BaselineArg::Prior) {
+                methods.push(Method::Prior);
+            }
+            methods.push(Method::WithoutMcts);
+            if mcts {
+                methods.push(Method::WithMcts);
+            }
+            let options = crate::eval::EvalOptions {
+                category,
+                split: split.into(),
+                limit,
+                methods,
+                model: model.unwrap_or_else(|| crate::reconstruct::default_model(category)),
+                report: report.clone(),
+                bank,
+                grid_rows: 8,
+            };
+            let means = crate::eval::run(&options)?;
+            print!("{}", crate::eval::table(&means));
+            println!("report: {}", report.join("report.md").display());
+            Ok(())
+        }
         Command::Bench { samples } => commands::bench(samples),
     }
 }

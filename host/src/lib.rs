@@ -12,6 +12,8 @@
 //! * [`mesh`] — graphs decoded into closed meshes; GLB, OBJ, PLY export.
 //! * [`render`] — the software renderer and object masks.
 //! * [`dataset`] — samples by seed and split, written to disk.
+//! * [`reconstruct`] — pictures framed for the model, the core run, outputs.
+//! * [`eval`] — reconstructions scored against ground truth, with baselines.
 //! * [`imageio`], [`noise`] — PNG output and deterministic noise.
 //! * [`cli`] — the `procgen3d` command line.
 
@@ -19,6 +21,7 @@ pub mod cem;
 pub mod cli;
 pub mod commands;
 pub mod dataset;
+pub mod eval;
 pub mod fsio;
 pub mod generators;
 pub mod graph_io;

@@ -142,12 +142,9 @@ pub fn prepare(image_path: &Path, mask_path: Option<&Path>) -> Result<Input> {
 
 /// The default model of a category.
 pub fn default_model(category: Category) -> PathBuf {
-    let family = if category == Category::LeafyTree {
-        Category::Tree
-    } else {
-        category
-    };
-    PathBuf::from("models").join(family.name()).join("model.pg3d")
+    PathBuf::from("models")
+        .join(category.model_family().name())
+        .join("model.pg3d")
 }
 
 /// Heap buffers of a search (allocated once per reconstruction; the core's
@@ -201,8 +198,20 @@ pub fn run_core(
     seed: u64,
 ) -> Result<(Box<ProcGraph>, Outcome)> {
     let model = Model::load(bytes, Some(category)).map_err(|e| anyhow!("{model_name}: {e}"))?;
+    run_model(&model, input, category, method, seed).map_err(|e| anyhow!("{model_name}: {e}"))
+}
+
+/// Runs the core with a loaded model (allocating its workspace and search
+/// buffers once, up front).
+pub fn run_model(
+    model: &Model<'_>,
+    input: &[u8],
+    category: Category,
+    method: &Method,
+    seed: u64,
+) -> Result<(Box<ProcGraph>, Outcome)> {
     let mut ws = OwnedWorkspace::new(model.config(), category);
-    let mut dec = Decoder::new(&model, ws.view(), Kernel::detect()).map_err(|e| anyhow!("{model_name}: {e}"))?;
+    let mut dec = Decoder::new(model, ws.view(), Kernel::detect())?;
     let nodes = match method {
         Method::Mcts(c) => c.nodes as usize,
         Method::Prior(_) => 2,
@@ -210,8 +219,7 @@ pub fn run_core(
     let mut search = OwnedSearch::new(nodes);
     let mut graph = Box::new(ProcGraph::new(category));
     let outcome =
-        procgen3d_core::reconstruct::reconstruct(&mut dec, input, &mut graph, method, seed, &mut search.view())
-            .map_err(|e| anyhow!("{model_name}: {e}"))?;
+        procgen3d_core::reconstruct::reconstruct(&mut dec, input, &mut graph, method, seed, &mut search.view())?;
     Ok((graph, outcome))
 }
 

@@ -87,6 +87,18 @@ fn model_file_errors_are_typed() {
             found: Category::Cactus
         }
     );
+    // Plants share a schema but not a model: a pine model is no tree model,
+    // while the tree model serves leafy trees.
+    let pine = export(&FloatModel::random(Category::Pine, small(), 1), PROVENANCE).unwrap();
+    assert_eq!(
+        err(&pine, Some(Category::Tree)),
+        ModelError::WrongCategory {
+            expected: Category::Tree,
+            found: Category::Pine
+        }
+    );
+    let tree = export(&FloatModel::random(Category::Tree, small(), 1), PROVENANCE).unwrap();
+    assert!(Model::load(&tree, Some(Category::LeafyTree)).is_ok());
     assert_eq!(err(b"GIF89a", None), ModelError::BadMagic);
     assert_eq!(err(&bytes[..bytes.len() / 2], None), ModelError::Malformed);
     assert_eq!(err(&[], None), ModelError::Malformed);

@@ -60,6 +60,15 @@ impl Category {
         }
     }
 
+    /// The category whose model serves this one: bare and leafy trees share
+    /// one model (the same graphs, pictured with or without foliage).
+    pub const fn model_family(self) -> Category {
+        match self {
+            Category::LeafyTree => Category::Tree,
+            c => c,
+        }
+    }
+
     /// The attribute schema of this category.
     pub const fn schema(self) -> &'static Schema {
         match self {

@@ -162,7 +162,8 @@ pub fn tensors_crc(tensors: &[Tensor<'_>]) -> u32 {
     c.finish()
 }
 
-/// Parses and checks a model file; `expected` refuses other categories.
+/// Parses and checks a model file; `expected` refuses models of another
+/// [`Category::model_family`] (a tree model serves leafy trees too).
 pub fn parse(bytes: &[u8], expected: Option<Category>) -> Result<ModelFile<'_>, ModelError> {
     if bytes.len() >= 4 && bytes[..4] != MAGIC {
         return Err(ModelError::BadMagic);
@@ -176,7 +177,7 @@ pub fn parse(bytes: &[u8], expected: Option<Category>) -> Result<ModelFile<'_>, 
     }
     file.config.validate().map_err(|_| ModelError::BadConfig)?;
     if let Some(expected) = expected {
-        if expected.schema() != file.category.schema() {
+        if expected.model_family() != file.category.model_family() {
             return Err(ModelError::WrongCategory {
                 expected,
                 found: file.category,

@@ -1,0 +1,462 @@
+//! `procgen3d eval`: reconstructions of held-out samples scored against
+//! their ground truth (DESIGN §10), for our method with and without MCTS
+//! and for two baselines on the same seeds.
+//!
+//! * [`chamfer`] — surface samples, unit-cube normalisation, k-d tree, CD.
+//! * [`topo`] — Topo-Sim from the Zhang–Shasha tree edit distance (plants)
+//!   or a graph edit distance bound (bridges).
+//! * [`ssim`] — structural similarity of renders.
+//!
+//! Methods: **w/o MCTS** (greedy decoding of the prior), **w/ MCTS** (the
+//! search of [`procgen3d_core::mcts`]), **prior** (the model sampled with
+//! no picture at all: an all-zero input, top-k 50 / top-p 0.95) and
+//! **retrieval** (the training sample whose mask has the highest IoU with
+//! the input's, from a bank of the first `bank` training seeds).
+//! Every method's time is its own single-threaded work per sample (samples
+//! run in parallel, one per core); the retrieval bank is built once and not
+//! counted.
+
+pub mod chamfer;
+pub mod ssim;
+pub mod topo;
+
+use std::fmt::Write as _;
+use std::path::PathBuf;
+use std::time::Instant;
+
+use anyhow::{bail, Context, Result};
+use glam::Vec3;
+use indicatif::{ProgressBar, ProgressStyle};
+use procgen3d_core::graph::{Category, ProcGraph};
+use procgen3d_core::model::Model;
+use procgen3d_core::reconstruct::Method as CoreMethod;
+use procgen3d_core::sample::SamplerConfig;
+use rayon::prelude::*;
+
+use crate::dataset::{self, Split};
+use crate::mesh::{decode, DecodeOptions, Mesh};
+use crate::reconstruct::{mcts_config, run_model};
+use crate::render::{render, RenderOptions};
+
+/// Surface samples per asset for the Chamfer distance.
+pub const SURFACE_SAMPLES: usize = 10_000;
+
+/// Side of the renders compared (masks, SSIM).
+pub const RENDER_SIDE: u32 = 128;
+
+/// A way of producing a graph for an input.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash)]
+pub enum Method {
+    /// Nearest training sample by mask IoU.
+    Retrieval,
+    /// The prior sampled without the picture.
+    Prior,
+    /// Greedy decoding conditioned on the picture.
+    WithoutMcts,
+    /// MCTS over the conditioned prior.
+    WithMcts,
+}
+
+impl Method {
+    /// Name in tables.
+    pub fn name(self) -> &'static str {
+        match self {
+            Method::Retrieval => "retrieval",
+            Method::Prior => "prior",
+            Method::WithoutMcts => "w/o MCTS",
+            Method::WithMcts => "w/ MCTS",
+        }
+    }
+}
+
+/// What to evaluate.
+#[derive(Clone, Debug)]
+pub struct EvalOptions {
+    /// Category.
+    pub category: Category,
+    /// Split (test by default).
+    pub split: Split,
+    /// Samples, from the start of the split.
+    pub limit: usize,
+    /// Methods, in table order.
+    pub methods: Vec<Method>,
+    /// Model file.
+    pub model: PathBuf,
+    /// Output folder (report.md, results.csv, grid.png).
+    pub report: PathBuf,
+    /// Training seeds in the retrieval bank.
+    pub bank: usize,
+    /// Rows of the picture grid.
+    pub grid_rows: usize,
+}
+
+/// Scores of one reconstruction against its ground truth.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Metrics {
+    /// Chamfer distance, mean of squared distances (unit cube).
+    pub cd_sq: f64,
+    /// Chamfer distance, mean of distances (unit cube).
+    pub cd: f64,
+    /// Chamfer distance over graph vertices (mean of distances, scene units).
+    pub graph_cd: f64,
+    /// Topological similarity.
+    pub topo: f64,
+    /// Silhouette IoU of the renders.
+    pub iou: f64,
+    /// Silhouette precision.
+    pub precision: f64,
+    /// Silhouette recall.
+    pub recall: f64,
+    /// SSIM of the renders.
+    pub ssim: f64,
+    /// Seconds of work for this sample.
+    pub seconds: f64,
+    /// Edges produced.
+    pub edges: usize,
+}
+
+/// The ground truth of one seed, prepared once for every method.
+struct Truth {
+    graph: Box<ProcGraph>,
+    input: Vec<u8>,
+    rgb: Vec<[u8; 3]>,
+    surface: Vec<Vec3>,
+    mask: Vec<bool>,
+    luma: Vec<f64>,
+    render: Vec<[u8; 3]>,
+}
+
+/// A predicted asset's render and surface.
+struct Asset {
+    surface: Vec<Vec3>,
+    mask: Vec<bool>,
+    luma: Vec<f64>,
+    render: Vec<[u8; 3]>,
+}
+
+fn asset(mesh: &Mesh, seed: u64) -> Asset {
+    let mut surface = chamfer::surface_samples(mesh, SURFACE_SAMPLES, seed);
+    chamfer::normalise_unit_cube(&mut surface);
+    let r = render(mesh, &RenderOptions::studio(RENDER_SIDE));
+    Asset {
+        surface,
+        mask: r.mask(),
+        luma: ssim::luma(&r.rgb),
+        render: r.rgb,
+    }
+}
+
+fn truth(category: Category, seed: u64) -> Result<Truth> {
+    let s = dataset::sample(category, seed, RENDER_SIDE)?;
+    let a = asset(&decode(&s.graph, &DecodeOptions::auto()), seed);
+    Ok(Truth {
+        input: s.image.model_input().into_iter().flatten().collect(),
+        rgb: s.image.rgb.clone(),
+        graph: s.graph,
+        surface: a.surface,
+        mask: a.mask,
+        luma: a.luma,
+        render: a.render,
+    })
+}
+
+/// Scores `pred` against `gt` (everything but the time).
+fn score(pred: &ProcGraph, pred_asset: &Asset, gt: &Truth) -> Metrics {
+    let (cd_sq, cd) = chamfer::chamfer(&pred_asset.surface, &gt.surface).unwrap_or((f64::NAN, f64::NAN));
+    let verts = |g: &ProcGraph| -> Vec<Vec3> { g.nodes().iter().map(|n| Vec3::from(n.pos)).collect() };
+    let graph_cd = chamfer::chamfer(&verts(pred), &verts(&gt.graph)).map_or(f64::NAN, |c| c.1);
+    let (mut both, mut drawn, mut target) = (0u64, 0u64, 0u64);
+    for (&p, &t) in pred_asset.mask.iter().zip(&gt.mask) {
+        both += (p && t) as u64;
+        drawn += p as u64;
+        target += t as u64;
+    }
+    let ratio = |a: u64, b: u64| if b == 0 { 0.0 } else { a as f64 / b as f64 };
+    Metrics {
+        cd_sq,
+        cd,
+        graph_cd,
+        topo: topo::topo_sim(pred, &gt.graph),
+        iou: ratio(both, drawn + target - both),
+        precision: ratio(both, drawn),
+        recall: ratio(both, target),
+        ssim: ssim::ssim(&pred_asset.luma, &gt.luma, RENDER_SIDE as usize).unwrap_or(f64::NAN),
+        seconds: 0.0,
+        edges: pred.edges().len(),
+    }
+}
+
+/// Masks of the first `n` training samples, as bit words, for retrieval.
+struct Bank {
+    seeds: Vec<u64>,
+    masks: Vec<Vec<u64>>,
+}
+
+fn words(mask: &[bool]) -> Vec<u64> {
+    let mut w = vec![0u64; mask.len().div_ceil(64)];
+    for (i, &m) in mask.iter().enumerate() {
+        if m {
+            w[i / 64] |= 1 << (i % 64);
+        }
+    }
+    w
+}
+
+impl Bank {
+    fn build(category: Category, n: usize) -> Result<Bank> {
+        let seeds: Vec<u64> = Split::Train.seeds().take(n).collect();
+        let masks = seeds
+            .par_iter()
+            .map(|&s| Ok(words(&dataset::sample(category, s, RENDER_SIDE)?.image.mask())))
+            .collect::<Result<Vec<_>>>()?;
+        Ok(Bank { seeds, masks })
+    }
+
+    /// The seed whose mask has the highest IoU with `mask` (first on ties).
+    fn nearest(&self, mask: &[bool]) -> Option<u64> {
+        let q = words(mask);
+        let mut best = (f64::NEG_INFINITY, None);
+        for (seed, m) in self.seeds.iter().zip(&self.masks) {
+            let (mut i, mut u) = (0u32, 0u32);
+            for (a, b) in q.iter().zip(m) {
+                i += (a & b).count_ones();
+                u += (a | b).count_ones();
+            }
+            let iou = if u == 0 { 0.0 } else { i as f64 / u as f64 };
+            if iou > best.0 {
+                best = (iou, Some(*seed));
+            }
+        }
+        best.1
+    }
+}
+
+/// One seed's results: per method, the graph's render and its scores.
+struct SeedResult {
+    seed: u64,
+    truth_rgb: Vec<[u8; 3]>,
+    truth_render: Vec<[u8; 3]>,
+    rows: Vec<(Method, Vec<[u8; 3]>, Metrics)>,
+}
+
+/// Runs `method` on one seed: the graph and the seconds it took.
+fn reconstruct_one(
+    method: Method,
+    category: Category,
+    model: &Model<'_>,
+    bank: Option<&Bank>,
+    gt: &Truth,
+    seed: u64,
+) -> Result<(Box<ProcGraph>, f64)> {
+    let start = Instant::now();
+    let graph = match method {
+        Method::WithoutMcts => run_model(model, &gt.input, category, &CoreMethod::Prior(SamplerConfig::GREEDY), 0)?.0,
+        Method::WithMcts => {
+            run_model(
+                model,
+                &gt.input,
+                category,
+                &CoreMethod::Mcts(mcts_config(category)),
+                seed,
+            )?
+            .0
+        }
+        Method::Prior => {
+            let blank = vec![0u8; gt.input.len()];
+            run_model(model, &blank, category, &CoreMethod::Prior(SamplerConfig::SEARCH), seed)?.0
+        }
+        Method::Retrieval => {
+            let bank = bank.context("retrieval needs its bank")?;
+            let nearest = bank
+                .nearest(&gt.mask_of_input())
+                .context("the retrieval bank is empty")?;
+            crate::generators::sample(category, nearest)?
+        }
+    };
+    Ok((graph, start.elapsed().as_secs_f64()))
+}
+
+impl Truth {
+    /// The mask the model sees (channel 3 of its input).
+    fn mask_of_input(&self) -> Vec<bool> {
+        self.input.chunks_exact(4).map(|p| p[3] >= 128).collect()
+    }
+}
+
+/// Runs the evaluation and writes the report; returns the mean metrics per
+/// method.
+pub fn run(o: &EvalOptions) -> Result<Vec<(Method, Metrics, usize)>> {
+    if o.limit == 0 {
+        bail!("--limit must be at least 1");
+    }
+    let bytes = std::fs::read(&o.model).with_context(|| format!("{}: cannot read the model", o.model.display()))?;
+    let model = Model::load(&bytes, Some(o.category)).map_err(|e| anyhow::anyhow!("{}: {e}", o.model.display()))?;
+    let seeds: Vec<u64> = o.split.seeds().take(o.limit).collect();
+    let bank = if o.methods.contains(&Method::Retrieval) {
+        eprintln!("building the retrieval bank: {} training samples", o.bank);
+        Some(Bank::build(o.category, o.bank)?)
+    } else {
+        None
+    };
+    let bar = ProgressBar::new(seeds.len() as u64);
+    bar.set_style(
+        ProgressStyle::with_template("{msg} [{bar:30}] {pos}/{len} eta {eta}")
+            .unwrap_or_else(|_| ProgressStyle::default_bar())
+            .progress_chars("=> "),
+    );
+    bar.set_message(format!("eval {}", o.category.name()));
+    let results: Vec<SeedResult> = seeds
+        .par_iter()
+        .map(|&seed| -> Result<SeedResult> {
+            let gt = truth(o.category, seed)?;
+            let mut rows = Vec::new();
+            for &m in &o.methods {
+                let (graph, seconds) = reconstruct_one(m, o.category, &model, bank.as_ref(), &gt, seed)?;
+                let a = asset(&decode(&graph, &DecodeOptions::auto()), seed);
+                let mut metrics = score(&graph, &a, &gt);
+                metrics.seconds = seconds;
+                rows.push((m, a.render, metrics));
+            }
+            bar.inc(1);
+            Ok(SeedResult {
+                seed,
+                truth_rgb: gt.rgb,
+                truth_render: gt.render,
+                rows,
+            })
+        })
+        .collect::<Result<_>>()?;
+    bar.finish();
+    let means = summarise(&o.methods, &results);
+    write_report(o, &results, &means)?;
+    Ok(means)
+}
+
+/// Means per method over the samples where the metric is defined, and how
+/// many samples produced no asset.
+fn summarise(methods: &[Method], results: &[SeedResult]) -> Vec<(Method, Metrics, usize)> {
+    methods
+        .iter()
+        .map(|&m| {
+            let rows: Vec<&Metrics> = results
+                .iter()
+                .flat_map(|r| r.rows.iter().filter(|x| x.0 == m).map(|x| &x.2))
+                .collect();
+            let mean = |f: &dyn Fn(&Metrics) -> f64| {
+                let v: Vec<f64> = rows.iter().map(|r| f(r)).filter(|x| x.is_finite()).collect();
+                if v.is_empty() {
+                    f64::NAN
+                } else {
+                    v.iter().sum::<f64>() / v.len() as f64
+                }
+            };
+            let failed = rows.iter().filter(|r| !r.cd.is_finite()).count();
+            let metrics = Metrics {
+                cd_sq: mean(&|r| r.cd_sq),
+                cd: mean(&|r| r.cd),
+                graph_cd: mean(&|r| r.graph_cd),
+                topo: mean(&|r| r.topo),
+                iou: mean(&|r| r.iou),
+                precision: mean(&|r| r.precision),
+                recall: mean(&|r| r.recall),
+                ssim: mean(&|r| r.ssim),
+                seconds: mean(&|r| r.seconds),
+                edges: mean(&|r| r.edges as f64).round() as usize,
+            };
+            (m, metrics, failed)
+        })
+        .collect()
+}
+
+/// The Markdown table of `means` (one row per method).
+pub fn table(means: &[(Method, Metrics, usize)]) -> String {
+    let mut s = String::from(
+        "| method | CD² ×10³ ↓ | CD ↓ | graph CD ↓ | Topo-Sim ↑ | IoU ↑ | precision | recall | SSIM ↑ | s / sample | edges | failed |\n\
+         |---|---|---|---|---|---|---|---|---|---|---|---|\n",
+    );
+    for (m, r, failed) in means {
+        let _ = writeln!(
+            s,
+            "| {} | {:.3} | {:.4} | {:.4} | {:.3} | {:.3} | {:.3} | {:.3} | {:.3} | {:.3} | {} | {} |",
+            m.name(),
+            r.cd_sq * 1e3,
+            r.cd,
+            r.graph_cd,
+            r.topo,
+            r.iou,
+            r.precision,
+            r.recall,
+            r.ssim,
+            r.seconds,
+            r.edges,
+            failed
+        );
+    }
+    s
+}
+
+fn write_report(o: &EvalOptions, results: &[SeedResult], means: &[(Method, Metrics, usize)]) -> Result<()> {
+    let split = match o.split {
+        Split::Train => "train",
+        Split::Val => "val",
+        Split::Test => "test",
+    };
+    let seeds = o.split.seeds();
+    let mut md = format!(
+        "# Evaluation: {} ({} split, seeds {}–{})\n\nModel `{}`; {} surface samples per asset; renders {}²; retrieval bank {} training seeds.\n\n",
+        o.category.name(),
+        split,
+        seeds.start,
+        seeds.start + results.len() as u64 - 1,
+        o.model.display(),
+        SURFACE_SAMPLES,
+        RENDER_SIDE,
+        o.bank
+    );
+    md.push_str(&table(means));
+    md.push_str("\n`grid.png`: input | ground truth | ");
+    md.push_str(&o.methods.iter().map(|m| m.name()).collect::<Vec<_>>().join(" | "));
+    md.push_str("; per-seed figures in `results.csv`.\n");
+    let mut csv = String::from("seed,method,cd_sq,cd,graph_cd,topo_sim,iou,precision,recall,ssim,seconds,edges\n");
+    for r in results {
+        for (m, _, x) in &r.rows {
+            let _ = writeln!(
+                csv,
+                "{},{},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.4},{}",
+                r.seed,
+                m.name(),
+                x.cd_sq,
+                x.cd,
+                x.graph_cd,
+                x.topo,
+                x.iou,
+                x.precision,
+                x.recall,
+                x.ssim,
+                x.seconds,
+                x.edges
+            );
+        }
+    }
+    // Grid: input | ground truth | each method.
+    let side = RENDER_SIDE as usize;
+    let cols = 2 + o.methods.len();
+    let rows = results.len().min(o.grid_rows.max(1));
+    let (w, h) = (cols * side, rows * side);
+    let mut grid = vec![[255u8; 3]; w * h];
+    for (row, r) in results.iter().take(rows).enumerate() {
+        let mut panels: Vec<&[[u8; 3]]> = vec![&r.truth_rgb, &r.truth_render];
+        panels.extend(r.rows.iter().map(|x| x.1.as_slice()));
+        for (col, p) in panels.into_iter().enumerate() {
+            for y in 0..side {
+                for x in 0..side {
+                    grid[(row * side + y) * w + col * side + x] = p[y * side + x];
+                }
+            }
+        }
+    }
+    std::fs::create_dir_all(&o.report).with_context(|| format!("cannot create {}", o.report.display()))?;
+    crate::imageio::write_rgb(&o.report.join("grid.png"), w as u32, h as u32, &grid)?;
+    crate::fsio::write_atomic(&o.report.join("results.csv"), csv.as_bytes())?;
+    crate::fsio::write_atomic(&o.report.join("report.md"), md.as_bytes())
+}
