@@ -76,6 +76,12 @@ impl MctsConfig {
         seed: 0,
     };
 
+    /// The settings for a category's search (the defaults for every
+    /// category today; one place to tune them, shared by host and firmware).
+    pub const fn for_category(_category: Category) -> MctsConfig {
+        MctsConfig::DEFAULT
+    }
+
     /// The defaults with another seed.
     pub const fn with_seed(self, seed: u64) -> MctsConfig {
         MctsConfig { seed, ..self }

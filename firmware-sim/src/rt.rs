@@ -9,18 +9,55 @@
 
 use core::arch::{asm, global_asm};
 
-// Entry point. The kernel starts us with the stack pointer at `argc`, 16-byte
-// aligned; clear the frame pointer (end of backtraces), keep the alignment
-// the SysV ABI wants at a call, and never return.
+/// Bytes of the firmware's own stack (in `.bss`, as a board's linker script
+/// would reserve it).
+pub const STACK_SIZE: usize = 1 << 20;
+
+/// The byte the stack is painted with before `main`, to measure its peak.
+const PAINT: u8 = 0xA5;
+
+/// The stack. Only `_start` (which paints it and points `rsp` at its end)
+/// and [`stack_peak`] (which reads it) touch it directly.
+#[no_mangle]
+static mut FIRMWARE_STACK: [u8; STACK_SIZE] = [0; STACK_SIZE];
+
+// Entry point. Paint the static stack with `PAINT` (`rep stosb` leaves rdi
+// at its end), switch to it, keep the 16-byte alignment the SysV ABI wants
+// at a call, clear the frame pointer (end of backtraces), never return.
 global_asm!(
     ".globl _start",
     "_start:",
-    "xor ebp, ebp",
+    "lea rdi, [rip + {stack}]",
+    "mov rcx, {size}",
+    "mov al, {paint}",
+    "rep stosb",
+    "mov rsp, rdi",
     "and rsp, -16",
+    "xor ebp, ebp",
     "call {main}",
     "ud2",
+    stack = sym FIRMWARE_STACK,
+    size = const STACK_SIZE,
+    paint = const PAINT,
     main = sym crate::firmware_main,
 );
+
+/// Peak stack use so far: the bytes below the top no longer painted.
+pub fn stack_peak() -> usize {
+    let base = (&raw const FIRMWARE_STACK).cast::<u8>();
+    let mut untouched = 0;
+    while untouched < STACK_SIZE {
+        // SAFETY: `untouched < STACK_SIZE`, inside the static; a volatile
+        // read of plain bytes (the live frames are far above the painted
+        // region being scanned, and bytes are never torn).
+        let byte = unsafe { base.add(untouched).read_volatile() };
+        if byte != PAINT {
+            break;
+        }
+        untouched += 1;
+    }
+    STACK_SIZE - untouched
+}
 
 const SYS_WRITE: usize = 1;
 const SYS_EXIT_GROUP: usize = 231;

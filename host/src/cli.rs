@@ -221,6 +221,17 @@ pub enum Command {
         #[arg(long)]
         report: PathBuf,
     },
+    /// Turn the firmware simulator's output into a graph JSON and a PNG.
+    FirmwareOut {
+        /// The firmware's standard output, saved to a file.
+        input: PathBuf,
+        /// Output graph JSON.
+        #[arg(long)]
+        graph: Option<PathBuf>,
+        /// Output PNG of its framebuffer.
+        #[arg(long)]
+        png: Option<PathBuf>,
+    },
     /// Throughput figures of the hot paths.
     Bench {
         /// Samples per category for the generate figure.
@@ -443,6 +454,19 @@ pub fn run(cli: Cli) -> Result<()> {
             let means = crate::eval::run(&options)?;
             print!("{}", crate::eval::table(&means));
             println!("report: {}", report.join("report.md").display());
+            Ok(())
+        }
+        Command::FirmwareOut { input, graph, png } => {
+            let parsed = crate::firmware::convert(&input, graph.as_deref(), png.as_deref())?;
+            println!(
+                "{}: {} streams, graph of {} edges",
+                input.display(),
+                parsed.streams.len(),
+                parsed.graph.edges().len()
+            );
+            for (k, v) in &parsed.stats {
+                println!("{k}: {v}");
+            }
             Ok(())
         }
         Command::Bench { samples } => commands::bench(samples),

@@ -14,6 +14,7 @@
 //! * [`dataset`] — samples by seed and split, written to disk.
 //! * [`reconstruct`] — pictures framed for the model, the core run, outputs.
 //! * [`eval`] — reconstructions scored against ground truth, with baselines.
+//! * [`firmware`] — reading the firmware simulator's output.
 //! * [`imageio`], [`noise`] — PNG output and deterministic noise.
 //! * [`cli`] — the `procgen3d` command line.
 
@@ -22,6 +23,7 @@ pub mod cli;
 pub mod commands;
 pub mod dataset;
 pub mod eval;
+pub mod firmware;
 pub mod fsio;
 pub mod generators;
 pub mod graph_io;

@@ -181,10 +181,10 @@ impl OwnedSearch {
     }
 }
 
-/// The search settings `reconstruct` uses for a category: the documented
-/// defaults of [`MctsConfig::DEFAULT`].
-pub fn mcts_config(_category: Category) -> MctsConfig {
-    MctsConfig::DEFAULT
+/// The search settings `reconstruct` uses for a category
+/// ([`MctsConfig::for_category`], shared with the firmware).
+pub fn mcts_config(category: Category) -> MctsConfig {
+    MctsConfig::for_category(category)
 }
 
 /// Runs the core on a prepared input with the model in `bytes`: the graph

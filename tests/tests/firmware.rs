@@ -1,6 +1,7 @@
 //! The firmware simulator: built with the `firmware` profile, it must link
-//! without any allocator or libc, and print the same token streams as the
-//! host's `tokenize` for the graphs it embeds.
+//! without any allocator or libc, emit the same token streams as the host's
+//! `tokenize` for the graphs it embeds, and reconstruct its embedded test
+//! image with MCTS into exactly the graph host `reconstruct` gives.
 
 use std::process::Command;
 
@@ -8,7 +9,7 @@ use procgen3d::graph_io::read_graph;
 use procgen3d::token_io::{stream_to_text, tokenize};
 use procgen3d_core::graph::Category;
 use procgen3d_core::tokens::Vocab;
-use procgen3d_tests::{example_graph, root, target_binary};
+use procgen3d_tests::{check_golden, example_graph, root, target_binary};
 
 const NAME: &str = "procgen3d-firmware-sim";
 
@@ -78,8 +79,8 @@ fn firmware_links_no_allocator_and_no_libc() {
     );
 }
 
-#[test]
-fn firmware_tokens_equal_host_tokens() {
+/// The firmware's standard output, parsed.
+fn run_firmware() -> procgen3d::firmware::FirmwareOutput {
     let bin = build_firmware();
     let out = Command::new(&bin).output().expect("run the firmware");
     assert!(
@@ -87,13 +88,65 @@ fn firmware_tokens_equal_host_tokens() {
         "firmware failed: {}",
         String::from_utf8_lossy(&out.stderr)
     );
-    let firmware = String::from_utf8(out.stdout).expect("firmware prints text");
-    let mut host = String::new();
+    procgen3d::firmware::parse(&out.stdout, "firmware output").unwrap()
+}
+
+/// The model input the firmware embeds is cactus test seed 9600, as the
+/// host renders it.
+#[test]
+fn firmware_input_is_the_cactus_test_image() {
+    let sample = procgen3d::dataset::sample(Category::Cactus, 9600, 128).unwrap();
+    let input: Vec<u8> = sample.image.model_input().into_iter().flatten().collect();
+    check_golden("firmware-sim/assets/cactus_9600.rgba", &input);
+}
+
+#[test]
+fn firmware_tokens_equal_host_tokens() {
+    let firmware = run_firmware();
+    let mut host = Vec::new();
     for category in Category::ALL {
         let file = read_graph(&example_graph(category)).unwrap();
         let stream = tokenize(&file.graph, category.default_order()).unwrap();
-        host.push_str(&stream_to_text(&Vocab::of_category(category), &stream));
+        let text = stream_to_text(&Vocab::of_category(category), &stream);
+        host.push(text.trim_end_matches('\n').to_string());
     }
-    assert_eq!(firmware.lines().count(), Category::ALL.len());
-    assert_eq!(firmware, host);
+    assert_eq!(firmware.streams, host);
+}
+
+/// The whole reconstruction as firmware: static buffers, no allocator, the
+/// int8 cactus model and MCTS — and the graph bit-identical to the host's
+/// for the same input and seed.
+#[test]
+fn firmware_reconstruction_equals_host_reconstruction() {
+    let firmware = run_firmware();
+    let input = std::fs::read(root().join("firmware-sim/assets/cactus_9600.rgba")).unwrap();
+    let model = std::fs::read(root().join("models/cactus/model.pg3d")).unwrap();
+    let method = procgen3d_core::reconstruct::Method::Mcts(procgen3d::reconstruct::mcts_config(Category::Cactus));
+    let (graph, outcome) =
+        procgen3d::reconstruct::run_core(&input, Category::Cactus, &model, "cactus model", &method, 0).unwrap();
+    assert_eq!(firmware.graph, graph, "firmware and host graphs differ");
+    assert_eq!(
+        procgen3d::graph_io::graph_to_postcard(&firmware.graph),
+        procgen3d::graph_io::graph_to_postcard(&graph)
+    );
+    let search = outcome.search.unwrap();
+    assert_eq!(firmware.stat("edges"), Some(outcome.edges.to_string().as_str()));
+    assert_eq!(
+        firmware.stat("simulations"),
+        Some(search.simulations.to_string().as_str())
+    );
+    assert_eq!(
+        firmware.stat("iou_ppm"),
+        Some(((outcome.iou * 1e6) as u32).to_string().as_str())
+    );
+    // The frame shows something: the overlay's orange and the graph's white.
+    let rgb = firmware.frame_rgb();
+    assert!(
+        rgb.iter().any(|p| p[0] == 255 && p[2] < 128),
+        "no silhouette overlay in the frame"
+    );
+    assert!(rgb.contains(&[255, 255, 255]), "no graph lines in the frame");
+    let peak: usize = firmware.stat("stack_peak").unwrap().parse().unwrap();
+    let size: usize = firmware.stat("stack_size").unwrap().parse().unwrap();
+    assert!(peak > 0 && peak < size, "stack peak {peak} of {size}");
 }
