@@ -144,6 +144,9 @@ pub enum Command {
         /// Steer the prior with MCTS towards the mask (silhouette overlap).
         #[arg(long)]
         mcts: bool,
+        /// Search settings.
+        #[command(flatten)]
+        search: MctsArgs,
         /// Seed of the search, or, without --mcts, sample with it (top-k 50,
         /// top-p 0.95) instead of decoding greedily.
         #[arg(long)]
@@ -208,6 +211,9 @@ pub enum Command {
         /// Also evaluate with MCTS.
         #[arg(long)]
         mcts: bool,
+        /// Search settings.
+        #[command(flatten)]
+        search: MctsArgs,
         /// Baselines to run on the same seeds (repeatable).
         #[arg(long, value_enum)]
         baseline: Vec<BaselineArg>,
@@ -238,6 +244,44 @@ pub enum Command {
         #[arg(long, default_value_t = 40)]
         samples: u64,
     },
+}
+
+/// Overrides of the search's settings (defaults: `MctsConfig::for_category`).
+#[derive(Debug, Clone, Copy, Default, clap::Args)]
+pub struct MctsArgs {
+    /// UCB exploration constant c.
+    #[arg(long = "mcts-c")]
+    pub exploration: Option<f32>,
+    /// Precision weight λ of the overlap reward.
+    #[arg(long = "mcts-lambda")]
+    pub lambda: Option<f32>,
+    /// Rollout length L in edges.
+    #[arg(long = "mcts-rollout")]
+    pub rollout: Option<u16>,
+    /// Simulations per distinct root candidate.
+    #[arg(long = "mcts-ratio")]
+    pub ratio: Option<u16>,
+    /// Draws per expansion (most children per state).
+    #[arg(long = "mcts-candidates")]
+    pub candidates: Option<u8>,
+    /// Arena nodes per committed edge.
+    #[arg(long = "mcts-nodes")]
+    pub nodes: Option<u32>,
+}
+
+impl MctsArgs {
+    /// `base` with the overrides applied.
+    pub fn apply(&self, base: procgen3d_core::mcts::MctsConfig) -> procgen3d_core::mcts::MctsConfig {
+        procgen3d_core::mcts::MctsConfig {
+            exploration: self.exploration.unwrap_or(base.exploration),
+            lambda: self.lambda.unwrap_or(base.lambda),
+            rollout: self.rollout.unwrap_or(base.rollout),
+            ratio: self.ratio.unwrap_or(base.ratio),
+            candidates: self.candidates.unwrap_or(base.candidates),
+            nodes: self.nodes.unwrap_or(base.nodes),
+            ..base
+        }
+    }
 }
 
 /// `--baseline` values.
@@ -385,6 +429,7 @@ pub fn run(cli: Cli) -> Result<()> {
             category,
             model,
             mcts,
+            search,
             seed,
             out_mesh,
             out_graph,
@@ -397,7 +442,10 @@ pub fn run(cli: Cli) -> Result<()> {
                 mesh: out_mesh.as_deref(),
                 preview: preview.as_deref(),
             };
-            let options = crate::reconstruct::Options { mcts, seed };
+            let options = crate::reconstruct::Options {
+                mcts: mcts.then(|| search.apply(crate::reconstruct::mcts_config(category))),
+                seed,
+            };
             let start = std::time::Instant::now();
             let (g, outcome) =
                 crate::reconstruct::reconstruct(&image, mask.as_deref(), category, &model, &options, &outputs)?;
@@ -423,6 +471,7 @@ pub fn run(cli: Cli) -> Result<()> {
             split,
             limit,
             mcts,
+            search,
             baseline,
             model,
             bank,
@@ -450,6 +499,7 @@ pub fn run(cli: Cli) -> Result<()> {
                 report: report.clone(),
                 bank,
                 grid_rows: 8,
+                mcts: search.apply(crate::reconstruct::mcts_config(category)),
             };
             let means = crate::eval::run(&options)?;
             print!("{}", crate::eval::table(&means));

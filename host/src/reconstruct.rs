@@ -226,8 +226,8 @@ pub fn run_model(
 /// How to reconstruct.
 #[derive(Clone, Copy, Debug, Default)]
 pub struct Options {
-    /// Search with MCTS.
-    pub mcts: bool,
+    /// Search with MCTS, with these settings.
+    pub mcts: Option<MctsConfig>,
     /// Seed (search, or sampling without search; greedy without search
     /// when absent).
     pub seed: Option<u64>,
@@ -235,9 +235,9 @@ pub struct Options {
 
 impl Options {
     /// The core method these options ask for.
-    pub fn method(&self, category: Category) -> Method {
-        if self.mcts {
-            Method::Mcts(mcts_config(category))
+    pub fn method(&self) -> Method {
+        if let Some(cfg) = self.mcts {
+            Method::Mcts(cfg)
         } else if self.seed.is_some() {
             Method::Prior(SamplerConfig::SEARCH)
         } else {
@@ -278,7 +278,7 @@ pub fn reconstruct(
         category,
         &bytes,
         &name,
-        &options.method(category),
+        &options.method(),
         options.seed.unwrap_or(0),
     )?;
     if graph.edges().is_empty() {

@@ -67,3 +67,24 @@ fn training_resumes_exactly_and_exports() {
     assert_eq!(model.file.provenance.steps, 6);
     let _ = std::fs::remove_dir_all(&base);
 }
+
+/// A step's gradients do not depend on how many threads compute them.
+#[test]
+fn batch_gradients_are_the_same_on_one_thread_and_on_many() {
+    use procgen3d::train::data::sequence;
+    use procgen3d::train::run::batch_grads;
+    let model = procgen3d::nn::FloatModel::random(Category::Cactus, options(Path::new("."), 1, false).config, 3);
+    let seqs: Vec<_> = (0..7).map(|s| sequence(Category::Cactus, s, s % 3).unwrap()).collect();
+    let on = |threads: usize| {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap()
+            .install(|| batch_grads(&model, &seqs))
+    };
+    let (l1, g1) = on(1);
+    let (l3, g3) = on(3);
+    assert_eq!(l1.to_bits(), l3.to_bits());
+    assert!(g1 == g3, "gradients differ between 1 and 3 threads");
+    assert!(g1.iter().flatten().any(|&x| x != 0.0));
+}

@@ -28,6 +28,7 @@ use anyhow::{bail, Context, Result};
 use glam::Vec3;
 use indicatif::{ProgressBar, ProgressStyle};
 use procgen3d_core::graph::{Category, ProcGraph};
+use procgen3d_core::mcts::MctsConfig;
 use procgen3d_core::model::Model;
 use procgen3d_core::reconstruct::Method as CoreMethod;
 use procgen3d_core::sample::SamplerConfig;
@@ -35,7 +36,7 @@ use rayon::prelude::*;
 
 use crate::dataset::{self, Split};
 use crate::mesh::{decode, DecodeOptions, Mesh};
-use crate::reconstruct::{mcts_config, run_model};
+use crate::reconstruct::run_model;
 use crate::render::{render, RenderOptions};
 
 /// Surface samples per asset for the Chamfer distance.
@@ -88,6 +89,8 @@ pub struct EvalOptions {
     pub bank: usize,
     /// Rows of the picture grid.
     pub grid_rows: usize,
+    /// Search settings of "w/ MCTS".
+    pub mcts: MctsConfig,
 }
 
 /// Scores of one reconstruction against its ground truth.
@@ -242,6 +245,7 @@ struct SeedResult {
 /// Runs `method` on one seed: the graph and the seconds it took.
 fn reconstruct_one(
     method: Method,
+    mcts: &MctsConfig,
     category: Category,
     model: &Model<'_>,
     bank: Option<&Bank>,
@@ -251,16 +255,7 @@ fn reconstruct_one(
     let start = Instant::now();
     let graph = match method {
         Method::WithoutMcts => run_model(model, &gt.input, category, &CoreMethod::Prior(SamplerConfig::GREEDY), 0)?.0,
-        Method::WithMcts => {
-            run_model(
-                model,
-                &gt.input,
-                category,
-                &CoreMethod::Mcts(mcts_config(category)),
-                seed,
-            )?
-            .0
-        }
+        Method::WithMcts => run_model(model, &gt.input, category, &CoreMethod::Mcts(*mcts), seed)?.0,
         Method::Prior => {
             let blank = vec![0u8; gt.input.len()];
             run_model(model, &blank, category, &CoreMethod::Prior(SamplerConfig::SEARCH), seed)?.0
@@ -311,7 +306,7 @@ pub fn run(o: &EvalOptions) -> Result<Vec<(Method, Metrics, usize)>> {
             let gt = truth(o.category, seed)?;
             let mut rows = Vec::new();
             for &m in &o.methods {
-                let (graph, seconds) = reconstruct_one(m, o.category, &model, bank.as_ref(), &gt, seed)?;
+                let (graph, seconds) = reconstruct_one(m, &o.mcts, o.category, &model, bank.as_ref(), &gt, seed)?;
                 let a = asset(&decode(&graph, &DecodeOptions::auto()), seed);
                 let mut metrics = score(&graph, &a, &gt);
                 metrics.seconds = seconds;
@@ -402,8 +397,9 @@ fn write_report(o: &EvalOptions, results: &[SeedResult], means: &[(Method, Metri
         Split::Test => "test",
     };
     let seeds = o.split.seeds();
+    let c = &o.mcts;
     let mut md = format!(
-        "# Evaluation: {} ({} split, seeds {}–{})\n\nModel `{}`; {} surface samples per asset; renders {}²; retrieval bank {} training seeds.\n\n",
+        "# Evaluation: {} ({} split, seeds {}–{})\n\nModel `{}`; {} surface samples per asset; renders {}²; retrieval bank {} training seeds; MCTS c {}, λ {}, L {}, ratio {}, {} candidates, top-k {}, top-p {}, {} nodes.\n\n",
         o.category.name(),
         split,
         seeds.start,
@@ -411,7 +407,15 @@ fn write_report(o: &EvalOptions, results: &[SeedResult], means: &[(Method, Metri
         o.model.display(),
         SURFACE_SAMPLES,
         RENDER_SIDE,
-        o.bank
+        o.bank,
+        c.exploration,
+        c.lambda,
+        c.rollout,
+        c.ratio,
+        c.candidates,
+        c.top_k,
+        c.top_p,
+        c.nodes
     );
     md.push_str(&table(means));
     md.push_str("\n`grid.png`: input | ground truth | ");

@@ -329,7 +329,7 @@ pub fn loss_and_grads(model: &FloatModel, seq: &Sequence, grads: &mut Grads) -> 
 
     // Embeddings backward.
     {
-        let mut dpatches = vec![0.0; prefix * pin];
+        // No gradient for the pixels themselves.
         let (gw, gb) = two_mut(grads, id(Role::PatchW), id(Role::PatchB));
         linear_bwd(
             &patches,
@@ -338,7 +338,7 @@ pub fn loss_and_grads(model: &FloatModel, seq: &Sequence, grads: &mut Grads) -> 
             prefix,
             pin,
             d,
-            &mut dpatches,
+            &mut [],
             gw,
             gb,
         );

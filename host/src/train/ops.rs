@@ -4,8 +4,10 @@
 //! (`crate::nn::reference`) operation for operation.
 
 /// `c[m×n] = a·b + beta·c` with explicit row/column strides, through
-/// `matrixmultiply` (small and well kept; a measured comparison with `gemm`
-/// is still to be made).
+/// `matrixmultiply`: small and well kept, and as fast as `gemm` at the
+/// trainer's shapes (within ±7%, 1.26× slower only for the 104×32×104
+/// attention products; `tools/gemm-bench`, BENCHMARKS.md), for one crate
+/// against gemm's dozens.
 #[allow(clippy::too_many_arguments)]
 fn sgemm(
     m: usize,
@@ -79,7 +81,8 @@ pub fn linear_fwd(x: &[f32], w: &[f32], b: &[f32], n: usize, inp: usize, out: us
 }
 
 /// Backward of [`linear_fwd`]: accumulates `dx += dy·w`, `dw += dyᵀ·x`,
-/// `db += Σ dy`.
+/// `db += Σ dy`. An empty `dx` skips the input gradient (the pixels of the
+/// patch embedding need none).
 #[allow(clippy::too_many_arguments)]
 pub fn linear_bwd(
     x: &[f32],
@@ -92,7 +95,9 @@ pub fn linear_bwd(
     dw: &mut [f32],
     db: &mut [f32],
 ) {
-    sgemm(n, out, inp, dy, (out, 1), w, (inp, 1), 1.0, dx);
+    if !dx.is_empty() {
+        sgemm(n, out, inp, dy, (out, 1), w, (inp, 1), 1.0, dx);
+    }
     sgemm(out, n, inp, dy, (1, out), x, (inp, 1), 1.0, dw);
     if !db.is_empty() {
         for row in dy[..n * out].chunks(out) {

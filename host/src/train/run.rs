@@ -82,21 +82,29 @@ fn batch_seeds(step: u64, batch: usize) -> Vec<(u64, u64)> {
         .collect()
 }
 
-/// Mean loss and gradients of a batch: sequences in parallel over all
-/// cores, summed in batch order so the result does not depend on how the
-/// work was split (exact resume needs bit-identical steps).
+/// Sequences whose gradients one task accumulates before the tasks' sums
+/// are added (fixed, so a step's arithmetic does not depend on the thread
+/// count: exact resume needs bit-identical steps).
+pub const GRAD_CHUNK: usize = 4;
+
+/// Mean loss and gradients of a batch: fixed chunks of [`GRAD_CHUNK`]
+/// sequences in parallel over all cores, each accumulated in order into its
+/// own buffer, then the chunks summed in batch order.
 pub fn batch_grads(model: &FloatModel, seqs: &[Sequence]) -> (f32, Grads) {
     let parts: Vec<(f32, Grads)> = seqs
-        .par_iter()
-        .map(|s| {
+        .par_chunks(GRAD_CHUNK)
+        .map(|chunk| {
             let mut g = zero_grads(model);
-            let (loss, _) = loss_and_grads(model, s, &mut g);
+            let mut loss = 0.0;
+            for s in chunk {
+                loss += loss_and_grads(model, s, &mut g).0;
+            }
             (loss, g)
         })
         .collect();
     let n = seqs.len().max(1) as f32;
-    let mut grads = zero_grads(model);
-    let mut loss = 0.0;
+    let mut parts = parts.into_iter();
+    let (mut loss, mut grads) = parts.next().unwrap_or_else(|| (0.0, zero_grads(model)));
     for (l, g) in parts {
         loss += l;
         for (a, b) in grads.iter_mut().zip(g) {
