@@ -1,9 +1,12 @@
 //! Figures for a model card: validation loss and teacher-forced slot
-//! accuracy of the float checkpoint on validation seeds, int8-vs-float
-//! next-slot argmax agreement, and the share of greedy int8 decodes that end
-//! in `<EOS>` and detokenise, with their silhouette IoU.
+//! accuracy of the float checkpoint on validation seeds, the int8 model's
+//! validation loss and its next-slot argmax agreement with the float one,
+//! and the share of greedy int8 decodes that end in `<EOS>` and detokenise,
+//! with their silhouette IoU.
 //!
-//! `cargo run --release -p procgen3d --example model_card -- models/cactus [seeds]`
+//! `cargo run --release -p procgen3d --example model_card -- models/cactus [seeds] [category]`
+//! (the category defaults to the model's; `leafy_tree` runs the tree model
+//! on leafy pictures).
 
 use std::path::Path;
 
@@ -27,9 +30,21 @@ fn main() -> anyhow::Result<()> {
     let (fm, opt) = checkpoint::load(&dir.join("checkpoint.safetensors"))?;
     let bytes = std::fs::read(dir.join("model.pg3d"))?;
     let model = Model::load(&bytes, Some(fm.category)).map_err(|e| anyhow::anyhow!("{e}"))?;
-    let category = fm.category;
+    let category = match args.get(2) {
+        Some(name) => procgen3d_core::graph::Category::from_name(name)
+            .ok_or_else(|| anyhow::anyhow!("unknown category {name}"))?,
+        None => fm.category,
+    };
     let p = category.schema().tokens_per_edge();
     let (mut loss, mut slots, mut correct, mut agree) = (0.0f64, 0usize, 0usize, 0usize);
+    // Teacher-forced cross-entropy over every slot and the final `<EOS>`,
+    // from the float decoder and from the int8 one, mean per sequence.
+    let (mut ce_float, mut ce_int8) = (0.0f64, 0.0f64);
+    let ce = |v: &[f32], target: usize| {
+        let max = v.iter().fold(f32::NEG_INFINITY, |a, &b| a.max(b)) as f64;
+        let sum: f64 = v.iter().map(|&x| (x as f64 - max).exp()).sum();
+        max + sum.ln() - v[target] as f64
+    };
     let (mut ended, mut iou_sum) = (0usize, 0.0f64);
     for seed in 9500..9500 + n {
         let seq = sequence(category, seed, 0)?;
@@ -41,6 +56,7 @@ fn main() -> anyhow::Result<()> {
         dec.encode_image(&seq.image).map_err(|e| anyhow::anyhow!("{e}"))?;
         let argmax = |v: &[f32]| v.iter().enumerate().fold(0, |b, (i, x)| if *x > v[b] { i } else { b });
         let mut logits = [0.0f32; 160];
+        let (mut seq_f, mut seq_q, mut rows) = (0.0f64, 0.0f64, 0usize);
         for e in seq.edges.iter().take(model.config().max_edges as usize) {
             for j in 0..p {
                 let f = fdec.slot_logits(j, &e[..j]);
@@ -48,13 +64,28 @@ fn main() -> anyhow::Result<()> {
                     .slot_logits(j, &e[..j], &mut logits)
                     .map_err(|e| anyhow::anyhow!("{e}"))?;
                 let start = procgen3d_core::tokens::grammar::slot_range(category.schema(), j).map_or(0, |r| r.start);
-                correct += (argmax(&f) == (e[j] - start) as usize) as usize;
+                let target = (e[j] - start) as usize;
+                correct += (argmax(&f) == target) as usize;
                 agree += (argmax(&f) == argmax(&logits[..k])) as usize;
+                seq_f += ce(&f, target);
+                seq_q += ce(&logits[..k], target);
+                rows += 1;
                 slots += 1;
             }
             fdec.push_edge(e);
             dec.push_edge(e).map_err(|e| anyhow::anyhow!("{e}"))?;
         }
+        if seq.edges.len() <= model.config().max_edges as usize {
+            let f = fdec.slot_logits(0, &[]);
+            let k = dec
+                .slot_logits(0, &[], &mut logits)
+                .map_err(|e| anyhow::anyhow!("{e}"))?;
+            seq_f += ce(&f, f.len() - 1);
+            seq_q += ce(&logits[..k], k - 1);
+            rows += 1;
+        }
+        ce_float += seq_f / rows.max(1) as f64;
+        ce_int8 += seq_q / rows.max(1) as f64;
         // Greedy int8 decode from the image alone.
         dec.encode_image(&seq.image).map_err(|e| anyhow::anyhow!("{e}"))?;
         let mut g = Box::new(ProcGraph::new(category));
@@ -87,7 +118,12 @@ fn main() -> anyhow::Result<()> {
         fm.parameter_count(),
         model.weight_bytes()
     );
-    println!("val loss {:.4} over {n} seeds", loss / n as f64);
+    println!("val loss {:.4} over {n} seeds ({})", loss / n as f64, category.name());
+    let (lf, lq) = (ce_float / n as f64, ce_int8 / n as f64);
+    println!(
+        "teacher-forced val loss from the decoders: float {lf:.4}, int8 {lq:.4} ({:+.2}%)",
+        100.0 * (lq - lf) / lf
+    );
     println!(
         "teacher-forced slot accuracy {:.4} ({correct}/{slots})",
         correct as f64 / slots as f64

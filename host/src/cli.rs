@@ -169,7 +169,8 @@ pub enum Command {
         /// Output folder (checkpoint.safetensors, train.csv, model.pg3d).
         #[arg(long)]
         out: PathBuf,
-        /// Total optimiser steps.
+        /// Total optimiser steps (with --resume, a larger value than the
+        /// checkpoint's extends its schedule: a warm restart of the cosine).
         #[arg(long, default_value_t = 2000)]
         steps: u64,
         /// Sequences per step.

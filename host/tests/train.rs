@@ -65,6 +65,14 @@ fn training_resumes_exactly_and_exports() {
     let bytes = std::fs::read(a.join("model.pg3d")).unwrap();
     let model = Model::load(&bytes, Some(Category::Cactus)).unwrap();
     assert_eq!(model.file.provenance.steps, 6);
+    // A longer schedule on resume extends the run; a shorter one does not
+    // cut it.
+    train(&options(&a, 8, true)).unwrap();
+    let (_, extended) = checkpoint::load(&a.join("checkpoint.safetensors")).unwrap();
+    assert_eq!((extended.step, extended.total), (8, 8));
+    train(&options(&a, 2, true)).unwrap();
+    let (_, same) = checkpoint::load(&a.join("checkpoint.safetensors")).unwrap();
+    assert_eq!((same.step, same.total), (8, 8));
     let _ = std::fs::remove_dir_all(&base);
 }
 

@@ -29,7 +29,8 @@ pub struct TrainOptions {
     pub category: Category,
     /// Output folder (checkpoint, log, model).
     pub out: PathBuf,
-    /// Total optimiser steps of the schedule.
+    /// Total optimiser steps of the schedule (when resuming, a larger value
+    /// extends the checkpoint's schedule).
     pub steps: u64,
     /// Sequences per step.
     pub batch: usize,
@@ -140,7 +141,13 @@ pub fn train(o: &TrainOptions) -> Result<()> {
     std::fs::create_dir_all(&o.out).with_context(|| format!("cannot create {}", o.out.display()))?;
     let ckpt = o.out.join("checkpoint.safetensors");
     let (mut model, mut opt) = if o.resume && ckpt.exists() {
-        checkpoint::load(&ckpt)?
+        let (model, mut opt) = checkpoint::load(&ckpt)?;
+        // A longer schedule extends the run: the cosine continues from the
+        // new schedule's position (a warm restart of the learning rate).
+        if o.steps > opt.total {
+            opt.total = o.steps;
+        }
+        (model, opt)
     } else {
         let m = FloatModel::random(o.category, o.config, 0);
         let opt = AdamW::new(&m, o.lr, (o.steps / 20).clamp(1, 300), o.steps);
