@@ -1,61 +1,61 @@
-//! Relative error of the int8 decoder's hidden state against the float
-//! reference after the image prefix and a few edges (a diagnostic).
+//! Where the int8 decoder's error comes from, on a trained model and its
+//! validation sequences: next-slot argmax agreement with the float
+//! reference for the whole int8 model, and for the float head applied to
+//! the int8 backbone's hidden state (the backbone's share of the flips).
 //!
-//! `cargo run --release -p procgen3d --example quant_error`
+//! `cargo run --release -p procgen3d --example quant_error -- models/bridge [seeds]`
 
-use procgen3d::dataset;
-use procgen3d::nn::export::export;
+use std::path::Path;
+
 use procgen3d::nn::reference::FloatDecoder;
-use procgen3d::nn::{FloatModel, OwnedWorkspace};
-use procgen3d_core::graph::Category;
-use procgen3d_core::model::config::Config;
-use procgen3d_core::model::file::Provenance;
+use procgen3d::nn::OwnedWorkspace;
+use procgen3d::train::checkpoint;
+use procgen3d::train::data::sequence;
 use procgen3d_core::model::{Decoder, Model};
 use procgen3d_core::quant::Kernel;
 
 fn main() -> anyhow::Result<()> {
-    let config = Config {
-        d: 64,
-        layers: 2,
-        heads: 4,
-        ffn: 128,
-        slot_dim: 16,
-        head_hidden: 64,
-        max_edges: 96,
-        patch: 16,
-    };
-    let fm = FloatModel::random(Category::Cactus, config, 10);
-    let bytes = export(
-        &fm,
-        Provenance {
-            seed_lo: 0,
-            seed_hi: 0,
-            steps: 0,
-            commit: "x",
-        },
-    )?;
-    let model = Model::load(&bytes, None).map_err(|e| anyhow::anyhow!("{e}"))?;
-    let img: Vec<u8> = dataset::sample(Category::Cactus, 0, 128)?
-        .image
-        .model_input()
-        .into_iter()
-        .flatten()
-        .collect();
-    let mut ws = OwnedWorkspace::new(&config, Category::Cactus);
-    let mut dec = Decoder::new(&model, ws.view(), Kernel::detect()).map_err(|e| anyhow::anyhow!("{e}"))?;
-    dec.encode_image(&img).map_err(|e| anyhow::anyhow!("{e}"))?;
-    let mut f = FloatDecoder::new(&fm);
-    f.encode_image(&img);
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let dir = Path::new(args.first().map_or("models/cactus", String::as_str));
+    let n: u64 = args.get(1).and_then(|s| s.parse().ok()).unwrap_or(10);
+    let (fm, _) = checkpoint::load(&dir.join("checkpoint.safetensors"))?;
+    let bytes = std::fs::read(dir.join("model.pg3d"))?;
+    let model = Model::load(&bytes, Some(fm.category)).map_err(|e| anyhow::anyhow!("{e}"))?;
+    let category = fm.category;
+    let p = category.schema().tokens_per_edge();
+    let argmax = |v: &[f32]| v.iter().enumerate().fold(0, |b, (i, x)| if *x > v[b] { i } else { b });
     let rel = |a: &[f32], b: &[f32]| {
-        let n: f32 = a.iter().zip(b).map(|(x, y)| (x - y) * (x - y)).sum::<f32>().sqrt();
-        n / b.iter().map(|y| y * y).sum::<f32>().sqrt()
+        let e: f32 = a.iter().zip(b).map(|(x, y)| (x - y) * (x - y)).sum::<f32>().sqrt();
+        e / b.iter().map(|y| y * y).sum::<f32>().sqrt().max(1e-12)
     };
-    println!("BOS hidden relative error {:.4}", rel(dec.hidden(), f.hidden()));
-    let mut logits = [0.0f32; 160];
-    let n = dec
-        .slot_logits(0, &[], &mut logits)
-        .map_err(|e| anyhow::anyhow!("{e}"))?;
-    let fl = f.slot_logits(0, &[]);
-    println!("slot-0 logits relative error {:.4}", rel(&logits[..n], &fl));
+    let (mut slots, mut whole, mut backbone) = (0usize, 0usize, 0usize);
+    let (mut hidden_err, mut positions) = (0.0f64, 0usize);
+    for seed in 9500..9500 + n {
+        let seq = sequence(category, seed, 0)?;
+        let mut f = FloatDecoder::new(&fm);
+        f.encode_image(&seq.image);
+        let mut ws = OwnedWorkspace::new(model.config(), category);
+        let mut dec = Decoder::new(&model, ws.view(), Kernel::detect()).map_err(|e| anyhow::anyhow!("{e}"))?;
+        dec.encode_image(&seq.image).map_err(|e| anyhow::anyhow!("{e}"))?;
+        let mut logits = [0.0f32; 160];
+        for e in seq.edges.iter().take(model.config().max_edges as usize) {
+            hidden_err += rel(dec.hidden(), f.hidden()) as f64;
+            positions += 1;
+            let h8 = dec.hidden().to_vec();
+            for j in 0..p {
+                let reference = argmax(&f.slot_logits(j, &e[..j]));
+                let k = dec.slot_logits(j, &e[..j], &mut logits).map_err(|e| anyhow::anyhow!("{e}"))?;
+                whole += (argmax(&logits[..k]) == reference) as usize;
+                backbone += (argmax(&f.slot_logits_from(&h8, j, &e[..j])) == reference) as usize;
+                slots += 1;
+            }
+            f.push_edge(e);
+            dec.push_edge(e).map_err(|e| anyhow::anyhow!("{e}"))?;
+        }
+    }
+    println!("{} model, {n} validation seeds, {slots} slots", category.name());
+    println!("int8 model vs float: argmax agreement {:.4}", whole as f64 / slots as f64);
+    println!("float head on the int8 hidden vs float: {:.4}", backbone as f64 / slots as f64);
+    println!("final hidden relative error {:.4} (mean over {positions} positions)", hidden_err / positions as f64);
     Ok(())
 }

@@ -220,12 +220,18 @@ impl<'m> FloatDecoder<'m> {
 
     /// Logits of slot `j` after earlier slots `prev`.
     pub fn slot_logits(&self, j: usize, prev: &[Token]) -> Vec<f32> {
+        self.slot_logits_from(&self.last, j, prev)
+    }
+
+    /// [`FloatDecoder::slot_logits`] from another final hidden state (for
+    /// diagnostics: the float head on the int8 backbone's state).
+    pub fn slot_logits_from(&self, last: &[f32], j: usize, prev: &[Token]) -> Vec<f32> {
         let c = self.c();
         let category = self.model.category;
         let schema = category.schema();
         let (d, hh) = (c.d as usize, c.head_hidden as usize);
         let pos = self.model.get(Role::HeadPos);
-        let mut x: Vec<f32> = (0..d).map(|k| self.last[k] + pos[j * d + k]).collect();
+        let mut x: Vec<f32> = (0..d).map(|k| last[k] + pos[j * d + k]).collect();
         for (i, &tok) in prev.iter().enumerate() {
             let start = slot_range(schema, i).map_or(0, |r| r.start);
             let idx = (tok - start) as usize;
