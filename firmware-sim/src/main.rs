@@ -41,7 +41,7 @@ use procgen3d_core::model::{Decoder, Model, Workspace};
 use procgen3d_core::quant::Kernel;
 use procgen3d_core::raster::Bitmask;
 use procgen3d_core::reconstruct::{reconstruct, Method};
-use procgen3d_core::tokens::{text, ProcCodec, Token, Vocab, MAX_STREAM_TOKENS};
+use procgen3d_core::tokens::{text, Vocab};
 
 use out::{Out, SliceWriter};
 
@@ -75,14 +75,13 @@ pub extern "C" fn firmware_main() -> ! {
     }
 
     // 1. Token streams of the embedded graphs.
-    let mut codec = ProcCodec::new();
-    let mut stream = [0 as Token; MAX_STREAM_TOKENS];
+    let (codec, stream) = (&mut *mem.codec, &mut mem.stream[..]);
     for (name, bytes) in GRAPHS.iter() {
         let graph: ProcGraph = match postcard::from_bytes(bytes) {
             Ok(g) => g,
             Err(_) => fail(&mut out, name, "cannot decode the embedded postcard graph"),
         };
-        let len = match codec.encode(&graph, graph.category().default_order(), &mut stream) {
+        let len = match codec.encode(&graph, graph.category().default_order(), stream) {
             Ok(len) => len,
             Err(_) => fail(&mut out, name, "cannot tokenise the embedded graph"),
         };

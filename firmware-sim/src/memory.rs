@@ -11,6 +11,7 @@ use core::sync::atomic::{AtomicBool, Ordering};
 use procgen3d_core::graph::{Category, ProcGraph, MAX_NODES};
 use procgen3d_core::mcts::{Node, MASK_WORDS};
 use procgen3d_core::raster::Silhouette;
+use procgen3d_core::tokens::{ProcCodec, Token, MAX_STREAM_TOKENS};
 
 /// f32 scratch of the decoder.
 pub const F32S: usize = 20_480;
@@ -49,6 +50,10 @@ pub struct Memory {
     pub graph_bytes: &'static mut [u8; GRAPH_BYTES],
     /// Rgb565 framebuffer, row-major.
     pub frame: &'static mut [u16; FRAME * FRAME],
+    /// Tokeniser state.
+    pub codec: &'static mut ProcCodec,
+    /// A token stream.
+    pub stream: &'static mut [Token; MAX_STREAM_TOKENS],
 }
 
 static mut F32_BUF: [f32; F32S] = [0.0; F32S];
@@ -62,6 +67,8 @@ static mut SILHOUETTE: MaybeUninit<Silhouette<MAX_NODES>> = MaybeUninit::uninit(
 static mut GRAPH: ProcGraph = ProcGraph::new(Category::Cactus);
 static mut GRAPH_OUT: [u8; GRAPH_BYTES] = [0; GRAPH_BYTES];
 static mut FRAME_BUF: [u16; FRAME * FRAME] = [0; FRAME * FRAME];
+static mut CODEC: ProcCodec = ProcCodec::new();
+static mut STREAM: [Token; MAX_STREAM_TOKENS] = [0; MAX_STREAM_TOKENS];
 
 static TAKEN: AtomicBool = AtomicBool::new(false);
 
@@ -95,6 +102,8 @@ pub fn take() -> Option<Memory> {
             graph: own(&raw mut GRAPH),
             graph_bytes: own(&raw mut GRAPH_OUT),
             frame: own(&raw mut FRAME_BUF),
+            codec: own(&raw mut CODEC),
+            stream: own(&raw mut STREAM),
         })
     }
 }

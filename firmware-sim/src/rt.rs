@@ -11,7 +11,7 @@ use core::arch::{asm, global_asm};
 
 /// Bytes of the firmware's own stack (in `.bss`, as a board's linker script
 /// would reserve it).
-pub const STACK_SIZE: usize = 1 << 20;
+pub const STACK_SIZE: usize = 256 * 1024;
 
 /// The byte the stack is painted with before `main`, to measure its peak.
 const PAINT: u8 = 0xA5;
