@@ -44,7 +44,9 @@ fn main() -> anyhow::Result<()> {
             let h8 = dec.hidden().to_vec();
             for j in 0..p {
                 let reference = argmax(&f.slot_logits(j, &e[..j]));
-                let k = dec.slot_logits(j, &e[..j], &mut logits).map_err(|e| anyhow::anyhow!("{e}"))?;
+                let k = dec
+                    .slot_logits(j, &e[..j], &mut logits)
+                    .map_err(|e| anyhow::anyhow!("{e}"))?;
                 whole += (argmax(&logits[..k]) == reference) as usize;
                 backbone += (argmax(&f.slot_logits_from(&h8, j, &e[..j])) == reference) as usize;
                 slots += 1;
@@ -54,8 +56,17 @@ fn main() -> anyhow::Result<()> {
         }
     }
     println!("{} model, {n} validation seeds, {slots} slots", category.name());
-    println!("int8 model vs float: argmax agreement {:.4}", whole as f64 / slots as f64);
-    println!("float head on the int8 hidden vs float: {:.4}", backbone as f64 / slots as f64);
-    println!("final hidden relative error {:.4} (mean over {positions} positions)", hidden_err / positions as f64);
+    println!(
+        "int8 model vs float: argmax agreement {:.4}",
+        whole as f64 / slots as f64
+    );
+    println!(
+        "float head on the int8 hidden vs float: {:.4}",
+        backbone as f64 / slots as f64
+    );
+    println!(
+        "final hidden relative error {:.4} (mean over {positions} positions)",
+        hidden_err / positions as f64
+    );
     Ok(())
 }
