@@ -79,10 +79,23 @@ impl MctsConfig {
         seed: 0,
     };
 
-    /// The settings for a category's search (the defaults for every
-    /// category today; one place to tune them, shared by host and firmware).
-    pub const fn for_category(_category: Category) -> MctsConfig {
-        MctsConfig::DEFAULT
+    /// The settings for a category's search, shared by host and firmware:
+    /// the defaults, with shorter rollouts for bridges and pines (longer
+    /// graphs, so more commits, each simulated) to keep within their time
+    /// budgets (BENCHMARKS.md).
+    pub const fn for_category(category: Category) -> MctsConfig {
+        match category {
+            Category::Bridge => MctsConfig {
+                rollout: 6,
+                ..MctsConfig::DEFAULT
+            },
+            Category::Pine => MctsConfig {
+                rollout: 6,
+                ratio: 1,
+                ..MctsConfig::DEFAULT
+            },
+            _ => MctsConfig::DEFAULT,
+        }
     }
 
     /// The defaults with another seed.
