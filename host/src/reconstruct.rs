@@ -169,6 +169,15 @@ impl OwnedSearch {
         }
     }
 
+    /// Buffers sized for `method`: its arena for MCTS, the smallest arena
+    /// otherwise (the prior path uses only the masks).
+    pub fn for_method(method: &Method) -> OwnedSearch {
+        OwnedSearch::new(match method {
+            Method::Mcts(c) => c.nodes as usize,
+            Method::Prior(_) => 2,
+        })
+    }
+
     /// The borrowed view the core takes.
     pub fn view(&mut self) -> Buffers<'_, MAX_NODES> {
         Buffers {
@@ -198,25 +207,22 @@ pub fn run_core(
     seed: u64,
 ) -> Result<(Box<ProcGraph>, Outcome)> {
     let model = Model::load(bytes, Some(category)).map_err(|e| anyhow!("{model_name}: {e}"))?;
-    run_model(&model, input, category, method, seed).map_err(|e| anyhow!("{model_name}: {e}"))
+    run_model(&model, input, category, method, seed, Kernel::detect()).map_err(|e| anyhow!("{model_name}: {e}"))
 }
 
-/// Runs the core with a loaded model (allocating its workspace and search
-/// buffers once, up front).
+/// Runs the core with a loaded model and `kernel` (allocating its workspace
+/// and search buffers once, up front).
 pub fn run_model(
     model: &Model<'_>,
     input: &[u8],
     category: Category,
     method: &Method,
     seed: u64,
+    kernel: Kernel,
 ) -> Result<(Box<ProcGraph>, Outcome)> {
     let mut ws = OwnedWorkspace::new(model.config(), category);
-    let mut dec = Decoder::new(model, ws.view(), Kernel::detect())?;
-    let nodes = match method {
-        Method::Mcts(c) => c.nodes as usize,
-        Method::Prior(_) => 2,
-    };
-    let mut search = OwnedSearch::new(nodes);
+    let mut dec = Decoder::new(model, ws.view(), kernel)?;
+    let mut search = OwnedSearch::for_method(method);
     let mut graph = Box::new(ProcGraph::new(category));
     let outcome =
         procgen3d_core::reconstruct::reconstruct(&mut dec, input, &mut graph, method, seed, &mut search.view())?;

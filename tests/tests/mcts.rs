@@ -46,16 +46,7 @@ fn image(category: Category, seed: u64) -> Vec<u8> {
 }
 
 fn run(model: &Model<'_>, img: &[u8], method: &Method, seed: u64, kernel: Kernel) -> (Box<ProcGraph>, Outcome) {
-    let mut ws = OwnedWorkspace::new(model.config(), model.category());
-    let mut dec = Decoder::new(model, ws.view(), kernel).unwrap();
-    let nodes = match method {
-        Method::Mcts(c) => c.nodes as usize,
-        Method::Prior(_) => 2,
-    };
-    let mut search = OwnedSearch::new(nodes);
-    let mut graph = Box::new(ProcGraph::new(model.category()));
-    let outcome = reconstruct(&mut dec, img, &mut graph, method, seed, &mut search.view()).unwrap();
-    (graph, outcome)
+    procgen3d::reconstruct::run_model(model, img, model.category(), method, seed, kernel).unwrap()
 }
 
 /// The shipped cactus model (1.3 M parameters): the smallest prior that

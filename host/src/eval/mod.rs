@@ -30,6 +30,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 use procgen3d_core::graph::{Category, ProcGraph};
 use procgen3d_core::mcts::MctsConfig;
 use procgen3d_core::model::Model;
+use procgen3d_core::quant::Kernel;
 use procgen3d_core::reconstruct::Method as CoreMethod;
 use procgen3d_core::sample::SamplerConfig;
 use rayon::prelude::*;
@@ -254,11 +255,39 @@ fn reconstruct_one(
 ) -> Result<(Box<ProcGraph>, f64)> {
     let start = Instant::now();
     let graph = match method {
-        Method::WithoutMcts => run_model(model, &gt.input, category, &CoreMethod::Prior(SamplerConfig::GREEDY), 0)?.0,
-        Method::WithMcts => run_model(model, &gt.input, category, &CoreMethod::Mcts(*mcts), seed)?.0,
+        Method::WithoutMcts => {
+            run_model(
+                model,
+                &gt.input,
+                category,
+                &CoreMethod::Prior(SamplerConfig::GREEDY),
+                0,
+                Kernel::detect(),
+            )?
+            .0
+        }
+        Method::WithMcts => {
+            run_model(
+                model,
+                &gt.input,
+                category,
+                &CoreMethod::Mcts(*mcts),
+                seed,
+                Kernel::detect(),
+            )?
+            .0
+        }
         Method::Prior => {
             let blank = vec![0u8; gt.input.len()];
-            run_model(model, &blank, category, &CoreMethod::Prior(SamplerConfig::SEARCH), seed)?.0
+            run_model(
+                model,
+                &blank,
+                category,
+                &CoreMethod::Prior(SamplerConfig::SEARCH),
+                seed,
+                Kernel::detect(),
+            )?
+            .0
         }
         Method::Retrieval => {
             let bank = bank.context("retrieval needs its bank")?;
