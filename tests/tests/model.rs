@@ -134,54 +134,101 @@ fn model_file_errors_are_typed() {
 
 #[test]
 fn int8_agrees_with_float_on_next_slot_argmax() {
-    let (mut agree, mut total, mut max_err) = (0usize, 0usize, 0.0f32);
+    // Sixteen random models (four per category), six pictures each, the
+    // first 40 edges of a real graph per picture, teacher-forced. The
+    // whole int8 decoder is compared with the float reference, and so is
+    // the float reference run on the int8 model's rounded weights (every
+    // activation and the KV cache in float): the share of the flips that
+    // the per-row weight format alone causes.
+    let (mut agree, mut agree_w, mut total, mut max_err) = (0usize, 0usize, 0usize, 0.0f32);
     let cfg = small();
-    for (k, category) in [Category::Cactus, Category::Tree, Category::Bridge]
-        .into_iter()
-        .enumerate()
-    {
-        let fm = FloatModel::random(category, cfg, 10 + k as u64);
-        let bytes = export(&fm, PROVENANCE).unwrap();
-        let model = Model::load(&bytes, None).unwrap();
-        for seed in 0..3u64 {
-            let img = image(category, seed);
-            // A sequence from a real graph (teacher forcing).
-            let g = procgen3d::generators::sample(category, seed).unwrap();
-            let stream = procgen3d::token_io::tokenize(&g, category.default_order()).unwrap();
-            let p = category.schema().tokens_per_edge();
-            let edges: Vec<&[Token]> = stream.chunks(p + 1).map(|c| &c[..p]).take(40).collect();
-            let mut ws = OwnedWorkspace::new(model.config(), category);
-            let mut dec = Decoder::new(&model, ws.view(), Kernel::detect()).unwrap();
-            dec.encode_image(&img).unwrap();
-            let mut fdec = FloatDecoder::new(&fm);
-            fdec.encode_image(&img);
-            let mut logits = [0.0f32; 160];
-            for e in &edges {
-                for j in 0..p {
-                    let n = dec.slot_logits(j, &e[..j], &mut logits).unwrap();
-                    let reference = fdec.slot_logits(j, &e[..j]);
-                    let argmax = |v: &[f32]| v.iter().enumerate().fold(0, |b, (i, x)| if *x > v[b] { i } else { b });
-                    agree += (argmax(&logits[..n]) == argmax(&reference)) as usize;
-                    total += 1;
-                    for (a, b) in logits[..n].iter().zip(&reference) {
-                        max_err = max_err.max((a - b).abs());
+    let argmax = |v: &[f32]| v.iter().enumerate().fold(0, |b, (i, x)| if *x > v[b] { i } else { b });
+    for m in 0..4u64 {
+        for (k, category) in [Category::Cactus, Category::Tree, Category::Bridge, Category::Pine]
+            .into_iter()
+            .enumerate()
+        {
+            let fm = FloatModel::random(category, cfg, 110 + 4 * m + k as u64);
+            let fm_w = rounded_weights(&fm);
+            let bytes = export(&fm, PROVENANCE).unwrap();
+            let model = Model::load(&bytes, None).unwrap();
+            for seed in 0..6u64 {
+                let img = image(category, seed);
+                let g = procgen3d::generators::sample(category, seed).unwrap();
+                let stream = procgen3d::token_io::tokenize(&g, category.default_order()).unwrap();
+                let p = category.schema().tokens_per_edge();
+                let edges: Vec<&[Token]> = stream.chunks(p + 1).map(|c| &c[..p]).take(40).collect();
+                let mut ws = OwnedWorkspace::new(model.config(), category);
+                let mut dec = Decoder::new(&model, ws.view(), Kernel::detect()).unwrap();
+                dec.encode_image(&img).unwrap();
+                let (mut fdec, mut wdec) = (FloatDecoder::new(&fm), FloatDecoder::new(&fm_w));
+                fdec.encode_image(&img);
+                wdec.encode_image(&img);
+                let mut logits = [0.0f32; 160];
+                for e in &edges {
+                    for j in 0..p {
+                        let n = dec.slot_logits(j, &e[..j], &mut logits).unwrap();
+                        let reference = fdec.slot_logits(j, &e[..j]);
+                        let best = argmax(&reference);
+                        agree += (argmax(&logits[..n]) == best) as usize;
+                        agree_w += (argmax(&wdec.slot_logits(j, &e[..j])) == best) as usize;
+                        total += 1;
+                        for (a, b) in logits[..n].iter().zip(&reference) {
+                            max_err = max_err.max((a - b).abs());
+                        }
                     }
+                    dec.push_edge(e).unwrap();
+                    fdec.push_edge(e);
+                    wdec.push_edge(e);
                 }
-                dec.push_edge(e).unwrap();
-                fdec.push_edge(e);
             }
         }
     }
-    let rate = agree as f64 / total as f64;
+    let (rate, rate_w) = (agree as f64 / total as f64, agree_w as f64 / total as f64);
     println!(
-        "int8 vs float next-slot argmax agreement {:.4} over {total} slots; max logit error {max_err:.4}",
-        rate
+        "int8 vs float next-slot argmax agreement {rate:.4} over {total} slots; max logit error {max_err:.4}; \
+         float on the int8 weights (activations and KV cache in float) {rate_w:.4}"
     );
-    // Measured 0.989 (d = 64): the flips are near-ties of an untrained model's
-    // 128-way logits, against a 1.3% relative logit error; the design's 99%
-    // is not met here (see the issue note), this bound guards the level.
-    assert!(rate >= 0.985, "agreement {rate}");
+    // Measured 0.9817 for the int8 decoder and 0.9858 for the rounded
+    // weights alone: on random models (128-way logits full of near-ties)
+    // the per-row int8 weight format by itself flips 1.4% of the argmaxes,
+    // so DESIGN's 99% cannot be met by any activation or cache scheme here
+    // (see the issue note). The bounds guard the measured levels.
+    assert!(rate >= 0.978, "agreement {rate}");
+    assert!(rate_w >= 0.982, "weights-only agreement {rate_w}");
+    assert!(
+        rate_w >= rate - 0.002,
+        "activation rounding should not help: {rate} vs {rate_w}"
+    );
     assert!(max_err < 0.25, "max logit error {max_err}");
+}
+
+/// `fm` with every int8 tensor replaced by its exported rounding
+/// (`q · scale` per row).
+fn rounded_weights(fm: &FloatModel) -> FloatModel {
+    use procgen3d::nn::export::quantize_row;
+    use procgen3d_core::model::config::TensorKind;
+    let tensors = fm
+        .specs
+        .iter()
+        .zip(&fm.tensors)
+        .map(|((_, spec), values)| match spec.kind {
+            TensorKind::Int8 => values
+                .chunks(spec.cols)
+                .flat_map(|row| {
+                    let (q, s) = quantize_row(row);
+                    q.into_iter().map(move |b| b as i8 as f32 * s)
+                })
+                .collect(),
+            TensorKind::F32 => values.clone(),
+        })
+        .collect();
+    FloatModel {
+        category: fm.category,
+        config: fm.config,
+        specs: fm.specs.clone(),
+        tensors,
+    }
 }
 
 #[test]
