@@ -2,7 +2,8 @@
 //! layers ([`ops`], [`model`]), each checked against finite differences;
 //! AdamW with warmup and cosine decay ([`optim`]); data on the fly from the
 //! generators ([`data`]); safetensors checkpoints with exact resume
-//! ([`checkpoint`]); the training loop ([`run`]); the loss curve ([`plot`]).
+//! ([`checkpoint`]); the training loop ([`run`]); the loss curve ([`plot`]);
+//! reused temporaries ([`scratch`]).
 
 pub mod checkpoint;
 pub mod data;
@@ -11,3 +12,4 @@ pub mod ops;
 pub mod optim;
 pub mod plot;
 pub mod run;
+pub mod scratch;

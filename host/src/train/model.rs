@@ -14,6 +14,7 @@ use procgen3d_core::tokens::grammar::slot_range;
 use procgen3d_core::tokens::Token;
 
 use super::ops::*;
+use super::scratch::{copy, scratch, zeros, Buf};
 use crate::nn::FloatModel;
 
 /// One training sequence.
@@ -34,17 +35,17 @@ pub fn zero_grads(model: &FloatModel) -> Grads {
 }
 
 struct LayerCache {
-    x: Vec<f32>,
-    ln1: Vec<f32>,
+    x: Buf,
+    ln1: Buf,
     ln1s: Vec<(f32, f32)>,
-    qkv: Vec<f32>,
-    probs: Vec<f32>,
-    att: Vec<f32>,
-    mid: Vec<f32>,
-    ln2: Vec<f32>,
+    qkv: Buf,
+    probs: Buf,
+    att: Buf,
+    mid: Buf,
+    ln2: Buf,
     ln2s: Vec<(f32, f32)>,
-    pre: Vec<f32>,
-    act: Vec<f32>,
+    pre: Buf,
+    act: Buf,
 }
 
 /// Index of a token within its slot's range.
@@ -70,7 +71,7 @@ pub fn loss_and_grads(model: &FloatModel, seq: &Sequence, grads: &mut Grads) -> 
     let w = |r: Role| model.get(r);
 
     // Embeddings.
-    let mut patches = vec![0.0f32; prefix * pin];
+    let mut patches = scratch(prefix * pin);
     for gy in 0..grid {
         for gx in 0..grid {
             let row = &mut patches[(gy * grid + gx) * pin..(gy * grid + gx + 1) * pin];
@@ -84,7 +85,7 @@ pub fn loss_and_grads(model: &FloatModel, seq: &Sequence, grads: &mut Grads) -> 
             }
         }
     }
-    let mut h = vec![0.0f32; t_len * d];
+    let mut h = scratch(t_len * d);
     linear_fwd(
         &patches,
         w(Role::PatchW),
@@ -104,7 +105,7 @@ pub fn loss_and_grads(model: &FloatModel, seq: &Sequence, grads: &mut Grads) -> 
     for k in 0..d {
         h[prefix * d + k] = w(Role::Bos)[k] + w(Role::PosEmb)[k];
     }
-    let mut edge_in = vec![0.0f32; e * p * sd];
+    let mut edge_in = scratch(e * p * sd);
     for t in 0..e {
         for j in 0..p {
             let idx = slot_index(model, j, seq.edges[t][j]);
@@ -133,24 +134,29 @@ pub fn loss_and_grads(model: &FloatModel, seq: &Sequence, grads: &mut Grads) -> 
     let mut caches = Vec::with_capacity(layers);
     for l in 0..layers {
         let l8 = l as u8;
-        let x = h.clone();
-        let mut ln1 = vec![0.0; t_len * d];
+        let x = copy(&h);
+        let mut ln1 = scratch(t_len * d);
         let ln1s = layernorm_fwd(&x, w(Role::Ln1G(l8)), w(Role::Ln1B(l8)), t_len, d, &mut ln1);
-        let mut qkv = vec![0.0; t_len * 3 * d];
+        let mut qkv = scratch(t_len * 3 * d);
         linear_fwd(&ln1, w(Role::Wqkv(l8)), w(Role::Bqkv(l8)), t_len, d, 3 * d, &mut qkv);
-        let mut att = vec![0.0; t_len * d];
+        let mut att = scratch(t_len * d);
         let probs = attention_fwd(&qkv, t_len, d, heads, prefix, &mut att);
-        let mut o = vec![0.0; t_len * d];
+        let mut o = scratch(t_len * d);
         linear_fwd(&att, w(Role::Wo(l8)), w(Role::Bo(l8)), t_len, d, d, &mut o);
-        let mid: Vec<f32> = x.iter().zip(&o).map(|(a, b)| a + b).collect();
-        let mut ln2 = vec![0.0; t_len * d];
+        let mut mid = scratch(t_len * d);
+        for ((m, a), b) in mid.iter_mut().zip(x.iter()).zip(o.iter()) {
+            *m = a + b;
+        }
+        let mut ln2 = scratch(t_len * d);
         let ln2s = layernorm_fwd(&mid, w(Role::Ln2G(l8)), w(Role::Ln2B(l8)), t_len, d, &mut ln2);
-        let mut pre = vec![0.0; t_len * ffn];
+        let mut pre = scratch(t_len * ffn);
         linear_fwd(&ln2, w(Role::W1(l8)), w(Role::B1(l8)), t_len, d, ffn, &mut pre);
-        let mut act = vec![0.0; t_len * ffn];
+        let mut act = scratch(t_len * ffn);
         gelu_fwd(&pre, &mut act);
         linear_fwd(&act, w(Role::W2(l8)), w(Role::B2(l8)), t_len, ffn, d, &mut o);
-        h = mid.iter().zip(&o).map(|(a, b)| a + b).collect();
+        for ((hv, a), b) in h.iter_mut().zip(mid.iter()).zip(o.iter()) {
+            *hv = a + b;
+        }
         caches.push(LayerCache {
             x,
             ln1,
@@ -169,7 +175,7 @@ pub fn loss_and_grads(model: &FloatModel, seq: &Sequence, grads: &mut Grads) -> 
     // Final LayerNorm on the decision positions (BOS and the edges).
     let dec = e + 1;
     let hdec = &h[prefix * d..];
-    let mut hf = vec![0.0; dec * d];
+    let mut hf = scratch(dec * d);
     let hfs = layernorm_fwd(hdec, w(Role::LnfG), w(Role::LnfB), dec, d, &mut hf);
 
     // Head rows: (decision position, slot, target index).
@@ -184,7 +190,7 @@ pub fn loss_and_grads(model: &FloatModel, seq: &Sequence, grads: &mut Grads) -> 
         }
     }
     let r = rows.len();
-    let mut xh = vec![0.0f32; r * d];
+    let mut xh = scratch(r * d);
     for (n, &(i, j, _)) in rows.iter().enumerate() {
         let row = &mut xh[n * d..(n + 1) * d];
         for k in 0..d {
@@ -198,13 +204,13 @@ pub fn loss_and_grads(model: &FloatModel, seq: &Sequence, grads: &mut Grads) -> 
             }
         }
     }
-    let mut upre = vec![0.0; r * hh];
+    let mut upre = scratch(r * hh);
     linear_fwd(&xh, w(Role::HeadW), w(Role::HeadB), r, d, hh, &mut upre);
-    let mut u = vec![0.0; r * hh];
+    let mut u = scratch(r * hh);
     gelu_fwd(&upre, &mut u);
     let count = r;
     let mut loss = 0.0f32;
-    let mut du = vec![0.0; r * hh];
+    let mut du = zeros(r * hh);
     for j in 0..p {
         let members: Vec<usize> = (0..r).filter(|&n| rows[n].1 == j).collect();
         if members.is_empty() {
@@ -212,11 +218,11 @@ pub fn loss_and_grads(model: &FloatModel, seq: &Sequence, grads: &mut Grads) -> 
         }
         let v = slot_outputs(model.category, j);
         let m = members.len();
-        let mut uj = vec![0.0; m * hh];
+        let mut uj = scratch(m * hh);
         for (q, &n) in members.iter().enumerate() {
             uj[q * hh..(q + 1) * hh].copy_from_slice(&u[n * hh..(n + 1) * hh]);
         }
-        let mut logits = vec![0.0; m * v];
+        let mut logits = scratch(m * v);
         linear_fwd(
             &uj,
             w(Role::OutW(j as u8)),
@@ -227,13 +233,13 @@ pub fn loss_and_grads(model: &FloatModel, seq: &Sequence, grads: &mut Grads) -> 
             &mut logits,
         );
         let targets: Vec<Option<usize>> = members.iter().map(|&n| Some(rows[n].2)).collect();
-        let mut dl = vec![0.0; m * v];
+        let mut dl = zeros(m * v);
         // cross_entropy averages over its m rows; rescale to the mean over all rows.
         loss += cross_entropy(&logits, &targets, v, &mut dl) * m as f32;
-        for g in &mut dl {
+        for g in dl.iter_mut() {
             *g *= m as f32 / count as f32;
         }
-        let mut duj = vec![0.0; m * hh];
+        let mut duj = zeros(m * hh);
         let (ow, ob) = (id(Role::OutW(j as u8)), id(Role::OutB(j as u8)));
         let (gw, gb) = two_mut(grads, ow, ob);
         linear_bwd(&uj, w(Role::OutW(j as u8)), &dl, m, hh, v, &mut duj, gw, gb);
@@ -246,14 +252,14 @@ pub fn loss_and_grads(model: &FloatModel, seq: &Sequence, grads: &mut Grads) -> 
     let loss = loss / count as f32;
 
     // Head backward.
-    let mut dupre = vec![0.0; r * hh];
+    let mut dupre = zeros(r * hh);
     gelu_bwd(&upre, &du, &mut dupre);
-    let mut dxh = vec![0.0; r * d];
+    let mut dxh = zeros(r * d);
     {
         let (gw, gb) = two_mut(grads, id(Role::HeadW), id(Role::HeadB));
         linear_bwd(&xh, w(Role::HeadW), &dupre, r, d, hh, &mut dxh, gw, gb);
     }
-    let mut dhf = vec![0.0; dec * d];
+    let mut dhf = zeros(dec * d);
     for (n, &(i, j, _)) in rows.iter().enumerate() {
         let g = &dxh[n * d..(n + 1) * d];
         for k in 0..d {
@@ -268,7 +274,7 @@ pub fn loss_and_grads(model: &FloatModel, seq: &Sequence, grads: &mut Grads) -> 
             }
         }
     }
-    let mut dh = vec![0.0; t_len * d];
+    let mut dh = zeros(t_len * d);
     {
         let (gg, gb) = two_mut(grads, id(Role::LnfG), id(Role::LnfB));
         layernorm_bwd(hdec, w(Role::LnfG), &hfs, &dhf, dec, d, &mut dh[prefix * d..], gg, gb);
@@ -279,19 +285,19 @@ pub fn loss_and_grads(model: &FloatModel, seq: &Sequence, grads: &mut Grads) -> 
         let l8 = l as u8;
         let cch = &caches[l];
         // h = mid + W2·gelu(W1·LN2(mid))
-        let mut dact = vec![0.0; t_len * ffn];
+        let mut dact = zeros(t_len * ffn);
         {
             let (gw, gb) = two_mut(grads, id(Role::W2(l8)), id(Role::B2(l8)));
             linear_bwd(&cch.act, w(Role::W2(l8)), &dh, t_len, ffn, d, &mut dact, gw, gb);
         }
-        let mut dpre = vec![0.0; t_len * ffn];
+        let mut dpre = zeros(t_len * ffn);
         gelu_bwd(&cch.pre, &dact, &mut dpre);
-        let mut dln2 = vec![0.0; t_len * d];
+        let mut dln2 = zeros(t_len * d);
         {
             let (gw, gb) = two_mut(grads, id(Role::W1(l8)), id(Role::B1(l8)));
             linear_bwd(&cch.ln2, w(Role::W1(l8)), &dpre, t_len, d, ffn, &mut dln2, gw, gb);
         }
-        let mut dmid = dh.clone();
+        let mut dmid = copy(&dh);
         {
             let (gg, gb) = two_mut(grads, id(Role::Ln2G(l8)), id(Role::Ln2B(l8)));
             layernorm_bwd(
@@ -307,14 +313,14 @@ pub fn loss_and_grads(model: &FloatModel, seq: &Sequence, grads: &mut Grads) -> 
             );
         }
         // mid = x + Wo·att
-        let mut datt = vec![0.0; t_len * d];
+        let mut datt = zeros(t_len * d);
         {
             let (gw, gb) = two_mut(grads, id(Role::Wo(l8)), id(Role::Bo(l8)));
             linear_bwd(&cch.att, w(Role::Wo(l8)), &dmid, t_len, d, d, &mut datt, gw, gb);
         }
-        let mut dqkv = vec![0.0; t_len * 3 * d];
+        let mut dqkv = zeros(t_len * 3 * d);
         attention_bwd(&cch.qkv, &cch.probs, &datt, t_len, d, heads, &mut dqkv);
-        let mut dln1 = vec![0.0; t_len * d];
+        let mut dln1 = zeros(t_len * d);
         {
             let (gw, gb) = two_mut(grads, id(Role::Wqkv(l8)), id(Role::Bqkv(l8)));
             linear_bwd(&cch.ln1, w(Role::Wqkv(l8)), &dqkv, t_len, d, 3 * d, &mut dln1, gw, gb);
@@ -362,7 +368,7 @@ pub fn loss_and_grads(model: &FloatModel, seq: &Sequence, grads: &mut Grads) -> 
                 grads[id(Role::PosEmb)][(t + 1) * d + k] += dh[(prefix + 1 + t) * d + k];
             }
         }
-        let mut dedge = vec![0.0; e * p * sd];
+        let mut dedge = zeros(e * p * sd);
         {
             let (gw, gb) = two_mut(grads, id(Role::EdgeW), id(Role::EdgeB));
             linear_bwd(

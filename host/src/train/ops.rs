@@ -3,6 +3,8 @@
 //! `n` rows (positions) of width `d`. Matches the float reference
 //! (`crate::nn::reference`) operation for operation.
 
+use super::scratch::{scratch, Buf};
+
 /// `c[m×n] = a·b + beta·c` with explicit row/column strides, through
 /// `matrixmultiply`: small and well kept, and as fast as `gemm` at the
 /// trainer's shapes (within ±7%, 1.26× slower only for the 104×32×104
@@ -160,11 +162,29 @@ pub fn layernorm_bwd(
 
 const GELU_C: f32 = 0.797_884_6;
 
-/// tanh through the platform's fast `exp` (training needs speed, not the
-/// core's cross-platform bit-exactness; the two agree to a few ulps).
+/// `e^x` for the trainer's loops: `x = k·ln 2 + r` with `|r| ≤ ln 2 / 2`,
+/// `e^r` by its degree-6 Taylor polynomial (relative error below 2e-7, about
+/// one f32 ulp), `2^k` written into the exponent bits. No branch and no
+/// library call, so the loops over it vectorise (`expf` calls were 7% of a
+/// training step). Inputs are clamped to [−87, 88], the normal range.
+#[inline]
+pub fn exp_fast(x: f32) -> f32 {
+    const LOG2E: f32 = core::f32::consts::LOG2_E;
+    const LN2_HI: f32 = 0.693_359_4; // 355/512: few bits, so k·LN2_HI is exact
+    const LN2_LO: f32 = -2.121_944_4e-4; // ln 2 − LN2_HI
+    const ROUND: f32 = 12_582_912.0; // 1.5·2^23: adding it rounds to an integer
+    let x = x.clamp(-87.0, 88.0);
+    let k = (x * LOG2E + ROUND) - ROUND;
+    let r = (x - k * LN2_HI) - k * LN2_LO;
+    let p = 1.0 + r * (1.0 + r * (0.5 + r * (1.0 / 6.0 + r * (1.0 / 24.0 + r * (1.0 / 120.0 + r * (1.0 / 720.0))))));
+    p * f32::from_bits(((k as i32 + 127) as u32) << 23)
+}
+
+/// tanh through [`exp_fast`] (training needs speed, not the core's
+/// cross-platform bit-exactness; the two agree to a few ulps).
 fn tanh_fast(x: f32) -> f32 {
     let x = x.clamp(-15.0, 15.0);
-    1.0 - 2.0 / ((2.0 * x).exp() + 1.0)
+    1.0 - 2.0 / (exp_fast(2.0 * x) + 1.0)
 }
 
 /// GELU (tanh form), elementwise.
@@ -184,6 +204,16 @@ pub fn gelu_bwd(x: &[f32], dy: &[f32], dx: &mut [f32]) {
     }
 }
 
+/// How many keys row `i` of `n` sees: [`visible`] keeps a prefix of each
+/// row, `0..visible_keys`.
+pub fn visible_keys(i: usize, prefix: usize, n: usize) -> usize {
+    if i < prefix {
+        prefix.min(n)
+    } else {
+        (i + 1).min(n)
+    }
+}
+
 /// Which keys position `i` may attend to: the prefix attends within itself,
 /// later positions causally (prefix included).
 pub fn visible(i: usize, j: usize, prefix: usize) -> bool {
@@ -197,10 +227,10 @@ pub fn visible(i: usize, j: usize, prefix: usize) -> bool {
 /// Multi-head attention over `qkv[n×3d]` (Q, K, V blocks per row) with the
 /// prefix mask; returns the softmax probabilities `[heads × n × n]`. The
 /// products run through [`sgemm`] on strided views of `qkv`.
-pub fn attention_fwd(qkv: &[f32], n: usize, d: usize, heads: usize, prefix: usize, out: &mut [f32]) -> Vec<f32> {
+pub fn attention_fwd(qkv: &[f32], n: usize, d: usize, heads: usize, prefix: usize, out: &mut [f32]) -> Buf {
     let hd = d / heads;
     let scale = 1.0 / (hd as f32).sqrt();
-    let mut probs = vec![0.0f32; heads * n * n];
+    let mut probs = scratch(heads * n * n);
     for h in 0..heads {
         let p = &mut probs[h * n * n..(h + 1) * n * n];
         // S = Q Kᵀ
@@ -216,21 +246,23 @@ pub fn attention_fwd(qkv: &[f32], n: usize, d: usize, heads: usize, prefix: usiz
             p,
         );
         for (i, row) in p.chunks_mut(n).enumerate() {
+            let seen = visible_keys(i, prefix, n);
+            let (live, masked) = row.split_at_mut(seen);
             let mut max = f32::NEG_INFINITY;
-            for (j, v) in row.iter_mut().enumerate() {
-                if visible(i, j, prefix) {
-                    *v *= scale;
-                    max = max.max(*v);
-                }
+            for v in live.iter_mut() {
+                *v *= scale;
+                max = max.max(*v);
             }
             let mut sum = 0.0;
-            for (j, v) in row.iter_mut().enumerate() {
-                *v = if visible(i, j, prefix) { (*v - max).exp() } else { 0.0 };
+            for v in live.iter_mut() {
+                *v = exp_fast(*v - max);
                 sum += *v;
             }
-            for v in row.iter_mut() {
-                *v /= sum;
+            let inv = 1.0 / sum;
+            for v in live.iter_mut() {
+                *v *= inv;
             }
+            masked.fill(0.0);
         }
         // O = P V, written into the head's columns of `out`.
         sgemm_strided(
@@ -253,7 +285,7 @@ pub fn attention_fwd(qkv: &[f32], n: usize, d: usize, heads: usize, prefix: usiz
 pub fn attention_bwd(qkv: &[f32], probs: &[f32], dout: &[f32], n: usize, d: usize, heads: usize, dqkv: &mut [f32]) {
     let hd = d / heads;
     let scale = 1.0 / (hd as f32).sqrt();
-    let mut ds = vec![0.0f32; n * n];
+    let mut ds = scratch(n * n);
     for h in 0..heads {
         let p = &probs[h * n * n..(h + 1) * n * n];
         let dout_h = &dout[h * hd..];
@@ -328,10 +360,10 @@ pub fn cross_entropy(logits: &[f32], targets: &[Option<usize>], v: usize, dlogit
         let Some(t) = *t else { continue };
         let row = &logits[i * v..(i + 1) * v];
         let max = row.iter().cloned().fold(f32::NEG_INFINITY, f32::max);
-        let sum: f32 = row.iter().map(|x| (x - max).exp()).sum();
+        let sum: f32 = row.iter().map(|x| exp_fast(x - max)).sum();
         loss += -(row[t] - max - sum.ln());
         for k in 0..v {
-            let p = (row[k] - max).exp() / sum;
+            let p = exp_fast(row[k] - max) / sum;
             dlogits[i * v + k] = (p - if k == t { 1.0 } else { 0.0 }) / counted;
         }
     }
@@ -341,6 +373,31 @@ pub fn cross_entropy(logits: &[f32], targets: &[Option<usize>], v: usize, dlogit
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn visible_keys_is_the_visible_prefix_of_each_row() {
+        for (n, prefix) in [(10, 4), (4, 4), (3, 4), (7, 0)] {
+            for i in 0..n {
+                let seen = visible_keys(i, prefix, n);
+                for j in 0..n {
+                    assert_eq!(j < seen, visible(i, j, prefix), "n {n} prefix {prefix} i {i} j {j}");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn exp_fast_is_within_two_ulps_of_exp() {
+        let mut worst = 0.0f64;
+        for i in -86_900..87_900 {
+            let x = i as f32 * 1e-3;
+            let (got, want) = (exp_fast(x) as f64, (x as f64).exp());
+            worst = worst.max(((got - want) / want).abs());
+        }
+        assert!(worst < 2.5e-7, "relative error {worst}");
+        assert_eq!(exp_fast(0.0), 1.0);
+        assert!(exp_fast(-1e9) > 0.0 && exp_fast(1e9).is_finite());
+    }
     use procgen3d_core::rng::Rng;
 
     fn randv(rng: &mut Rng, n: usize, s: f32) -> Vec<f32> {
