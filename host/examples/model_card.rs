@@ -46,11 +46,17 @@ fn main() -> anyhow::Result<()> {
         max + sum.ln() - v[target] as f64
     };
     let (mut ended, mut iou_sum) = (0usize, 0.0f64);
+    // The float reference on the int8 file's rounded weights: the part of
+    // the disagreement the weight format alone causes.
+    let fm_w = procgen3d::nn::export::rounded_weights(&fm);
+    let mut agree_w = 0usize;
     for seed in 9500..9500 + n {
         let seq = sequence(category, seed, 0)?;
         loss += loss_and_grads(&fm, &seq, &mut zero_grads(&fm)).0 as f64;
         let mut fdec = FloatDecoder::new(&fm);
         fdec.encode_image(&seq.image);
+        let mut wdec = FloatDecoder::new(&fm_w);
+        wdec.encode_image(&seq.image);
         let mut ws = OwnedWorkspace::new(model.config(), category);
         let mut dec = Decoder::new(&model, ws.view(), Kernel::detect()).map_err(|e| anyhow::anyhow!("{e}"))?;
         dec.encode_image(&seq.image).map_err(|e| anyhow::anyhow!("{e}"))?;
@@ -67,12 +73,14 @@ fn main() -> anyhow::Result<()> {
                 let target = (e[j] - start) as usize;
                 correct += (argmax(&f) == target) as usize;
                 agree += (argmax(&f) == argmax(&logits[..k])) as usize;
+                agree_w += (argmax(&f) == argmax(&wdec.slot_logits(j, &e[..j]))) as usize;
                 seq_f += ce(&f, target);
                 seq_q += ce(&logits[..k], target);
                 rows += 1;
                 slots += 1;
             }
             fdec.push_edge(e);
+            wdec.push_edge(e);
             dec.push_edge(e).map_err(|e| anyhow::anyhow!("{e}"))?;
         }
         if seq.edges.len() <= model.config().max_edges as usize {
@@ -129,8 +137,9 @@ fn main() -> anyhow::Result<()> {
         correct as f64 / slots as f64
     );
     println!(
-        "int8 vs float next-slot argmax agreement {:.4}",
-        agree as f64 / slots as f64
+        "int8 vs float next-slot argmax agreement {:.4}; float on the rounded int8 weights alone {:.4}",
+        agree as f64 / slots as f64,
+        agree_w as f64 / slots as f64
     );
     println!(
         "greedy int8 decodes ending in EOS and detokenising {ended}/{n}; mean silhouette IoU of those {:.3}",

@@ -2,7 +2,7 @@
 //! bit-identity, KV rollback, and sampling that always detokenises.
 
 use procgen3d::dataset;
-use procgen3d::nn::export::export;
+use procgen3d::nn::export::{export, rounded_weights};
 use procgen3d::nn::reference::FloatDecoder;
 use procgen3d::nn::{FloatModel, OwnedWorkspace};
 use procgen3d_core::graph::{Category, ProcGraph};
@@ -201,34 +201,6 @@ fn int8_agrees_with_float_on_next_slot_argmax() {
         "activation rounding should not help: {rate} vs {rate_w}"
     );
     assert!(max_err < 0.25, "max logit error {max_err}");
-}
-
-/// `fm` with every int8 tensor replaced by its exported rounding
-/// (`q · scale` per row).
-fn rounded_weights(fm: &FloatModel) -> FloatModel {
-    use procgen3d::nn::export::quantize_row;
-    use procgen3d_core::model::config::TensorKind;
-    let tensors = fm
-        .specs
-        .iter()
-        .zip(&fm.tensors)
-        .map(|((_, spec), values)| match spec.kind {
-            TensorKind::Int8 => values
-                .chunks(spec.cols)
-                .flat_map(|row| {
-                    let (q, s) = quantize_row(row);
-                    q.into_iter().map(move |b| b as i8 as f32 * s)
-                })
-                .collect(),
-            TensorKind::F32 => values.clone(),
-        })
-        .collect();
-    FloatModel {
-        category: fm.category,
-        config: fm.config,
-        specs: fm.specs.clone(),
-        tensors,
-    }
 }
 
 #[test]

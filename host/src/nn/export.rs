@@ -22,6 +22,34 @@ pub fn quantize_row(row: &[f32]) -> (Vec<u8>, f32) {
     (q, scale)
 }
 
+/// `model` with every int8 tensor replaced by the rounding [`export`] stores
+/// (`q · scale` per row), float elsewhere: the float reference run on it
+/// isolates the error of the weight format from that of the activations
+/// and the KV cache.
+pub fn rounded_weights(model: &FloatModel) -> FloatModel {
+    let tensors = model
+        .specs
+        .iter()
+        .zip(&model.tensors)
+        .map(|((_, spec), values)| match spec.kind {
+            TensorKind::Int8 => values
+                .chunks(spec.cols)
+                .flat_map(|row| {
+                    let (q, s) = quantize_row(row);
+                    q.into_iter().map(move |b| b as i8 as f32 * s)
+                })
+                .collect(),
+            TensorKind::F32 => values.clone(),
+        })
+        .collect();
+    FloatModel {
+        category: model.category,
+        config: model.config,
+        specs: model.specs.clone(),
+        tensors,
+    }
+}
+
 /// Owned bytes of one exported tensor.
 struct Owned {
     data: Vec<u8>,
