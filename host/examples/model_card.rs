@@ -113,6 +113,9 @@ fn main() -> anyhow::Result<()> {
                 }
             }
         }
+        if !eos {
+            eprintln!("seed {seed}: no <EOS> after {} edges", dec.edges());
+        }
         if eos {
             ended += 1;
             let target: Vec<bool> = seq.image.chunks(4).map(|px| px[3] > 0).collect();
