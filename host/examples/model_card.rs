@@ -1,8 +1,10 @@
 //! Figures for a model card: validation loss and teacher-forced slot
 //! accuracy of the float checkpoint on validation seeds, the int8 model's
-//! validation loss and its next-slot argmax agreement with the float one,
+//! validation loss and its next-slot argmax agreement with the float one
+//! (and that of the float model on the int8 file's rounded weights alone),
 //! and the share of greedy int8 decodes that end in `<EOS>` and detokenise,
-//! with their silhouette IoU.
+//! with their silhouette IoU (each decode that does not end is printed to
+//! stderr with its edge count).
 //!
 //! `cargo run --release -p procgen3d --example model_card -- models/cactus [seeds] [category]`
 //! (the category defaults to the model's; `leafy_tree` runs the tree model
