@@ -117,8 +117,7 @@ fn main() -> anyhow::Result<()> {
         }
         if !eos {
             eprintln!("seed {seed}: no <EOS> after {} edges", dec.edges());
-        }
-        if eos {
+        } else {
             ended += 1;
             let target: Vec<bool> = seq.image.chunks(4).map(|px| px[3] > 0).collect();
             iou_sum += iou(&silhouette(&g, 128)?, &target) as f64;

@@ -189,7 +189,7 @@ fn int8_agrees_with_float_on_next_slot_argmax() {
         "int8 vs float next-slot argmax agreement {rate:.4} over {total} slots; max logit error {max_err:.4}; \
          float on the int8 weights (activations and KV cache in float) {rate_w:.4}"
     );
-    // Measured 0.9817 for the int8 decoder and 0.9858 for the rounded
+    // Measured 0.9814 for the int8 decoder and 0.9864 for the rounded
     // weights alone: on random models (128-way logits full of near-ties)
     // the per-row int8 weight format by itself flips 1.4% of the argmaxes,
     // so DESIGN's 99% cannot be met by any activation or cache scheme here

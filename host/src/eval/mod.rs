@@ -254,41 +254,17 @@ fn reconstruct_one(
     seed: u64,
 ) -> Result<(Box<ProcGraph>, f64)> {
     let start = Instant::now();
+    let run = |input: &[u8], core: CoreMethod, seed: u64| -> Result<Box<ProcGraph>> {
+        Ok(run_model(model, input, category, &core, seed, Kernel::detect())?.0)
+    };
     let graph = match method {
-        Method::WithoutMcts => {
-            run_model(
-                model,
-                &gt.input,
-                category,
-                &CoreMethod::Prior(SamplerConfig::GREEDY),
-                0,
-                Kernel::detect(),
-            )?
-            .0
-        }
-        Method::WithMcts => {
-            run_model(
-                model,
-                &gt.input,
-                category,
-                &CoreMethod::Mcts(*mcts),
-                seed,
-                Kernel::detect(),
-            )?
-            .0
-        }
-        Method::Prior => {
-            let blank = vec![0u8; gt.input.len()];
-            run_model(
-                model,
-                &blank,
-                category,
-                &CoreMethod::Prior(SamplerConfig::SEARCH),
-                seed,
-                Kernel::detect(),
-            )?
-            .0
-        }
+        Method::WithoutMcts => run(&gt.input, CoreMethod::Prior(SamplerConfig::GREEDY), 0)?,
+        Method::WithMcts => run(&gt.input, CoreMethod::Mcts(*mcts), seed)?,
+        Method::Prior => run(
+            &vec![0u8; gt.input.len()],
+            CoreMethod::Prior(SamplerConfig::SEARCH),
+            seed,
+        )?,
         Method::Retrieval => {
             let bank = bank.context("retrieval needs its bank")?;
             let nearest = bank

@@ -204,23 +204,13 @@ pub fn gelu_bwd(x: &[f32], dy: &[f32], dx: &mut [f32]) {
     }
 }
 
-/// How many keys row `i` of `n` sees: [`visible`] keeps a prefix of each
-/// row, `0..visible_keys`.
+/// The prefix mask: row `i` of `n` attends to keys `0..visible_keys` — the
+/// prefix within itself, later positions causally (prefix included).
 pub fn visible_keys(i: usize, prefix: usize, n: usize) -> usize {
     if i < prefix {
         prefix.min(n)
     } else {
         (i + 1).min(n)
-    }
-}
-
-/// Which keys position `i` may attend to: the prefix attends within itself,
-/// later positions causally (prefix included).
-pub fn visible(i: usize, j: usize, prefix: usize) -> bool {
-    if i < prefix {
-        j < prefix
-    } else {
-        j <= i
     }
 }
 
@@ -375,7 +365,9 @@ mod tests {
     use super::*;
 
     #[test]
-    fn visible_keys_is_the_visible_prefix_of_each_row() {
+    fn visible_keys_is_the_prefix_mask() {
+        // The mask key by key: the prefix sees the prefix, later rows see up to themselves.
+        let visible = |i: usize, j: usize, prefix: usize| if i < prefix { j < prefix } else { j <= i };
         for (n, prefix) in [(10, 4), (4, 4), (3, 4), (7, 0)] {
             for i in 0..n {
                 let seen = visible_keys(i, prefix, n);
