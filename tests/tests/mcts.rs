@@ -1,49 +1,18 @@
 //! MCTS: the search beats the prior on reward, is deterministic for a seed
 //! and across kernels, commits early when its arena is full, and ends.
 
-use procgen3d::dataset;
+mod common;
+use common::{image, small, PROVENANCE};
+
 use procgen3d::nn::export::export;
 use procgen3d::nn::{FloatModel, OwnedWorkspace};
 use procgen3d::reconstruct::OwnedSearch;
 use procgen3d_core::graph::{Category, ProcGraph};
 use procgen3d_core::mcts::MctsConfig;
-use procgen3d_core::model::config::Config;
-use procgen3d_core::model::file::Provenance;
 use procgen3d_core::model::{Decoder, Model};
 use procgen3d_core::quant::Kernel;
 use procgen3d_core::reconstruct::{reconstruct, Method, Outcome};
 use procgen3d_core::sample::SamplerConfig;
-
-fn small() -> Config {
-    Config {
-        d: 64,
-        layers: 2,
-        heads: 4,
-        ffn: 128,
-        slot_dim: 16,
-        head_hidden: 64,
-        max_edges: 48,
-        patch: 16,
-    }
-}
-
-const PROVENANCE: Provenance<'static> = Provenance {
-    seed_lo: 0,
-    seed_hi: 0,
-    steps: 0,
-    commit: "test",
-};
-
-/// The model input of a test sample: its picture and mask.
-fn image(category: Category, seed: u64) -> Vec<u8> {
-    dataset::sample(category, seed, 128)
-        .unwrap()
-        .image
-        .model_input()
-        .into_iter()
-        .flatten()
-        .collect()
-}
 
 fn run(model: &Model<'_>, img: &[u8], method: &Method, seed: u64, kernel: Kernel) -> (Box<ProcGraph>, Outcome) {
     procgen3d::reconstruct::run_model(model, img, model.category(), method, seed, kernel).unwrap()
@@ -102,7 +71,7 @@ fn search_beats_greedy_decoding_on_reward() {
 
 #[test]
 fn search_is_deterministic_across_runs_and_kernels() {
-    let fm = FloatModel::random(Category::Tree, small(), 12);
+    let fm = FloatModel::random(Category::Tree, small(48), 12);
     let bytes = export(&fm, PROVENANCE).unwrap();
     let model = Model::load(&bytes, Some(Category::Tree)).unwrap();
     let img = image(Category::Tree, 9600);
@@ -120,7 +89,7 @@ fn search_is_deterministic_across_runs_and_kernels() {
 
 #[test]
 fn a_full_arena_commits_early_instead_of_failing() {
-    let fm = FloatModel::random(Category::Bridge, small(), 13);
+    let fm = FloatModel::random(Category::Bridge, small(48), 13);
     let bytes = export(&fm, PROVENANCE).unwrap();
     let model = Model::load(&bytes, Some(Category::Bridge)).unwrap();
     let img = image(Category::Bridge, 9600);
@@ -132,13 +101,13 @@ fn a_full_arena_commits_early_instead_of_failing() {
     let stats = outcome.search.unwrap();
     assert!(stats.early > 0, "{stats:?}");
     assert!(!graph.edges().is_empty());
-    assert!(graph.edges().len() <= small().max_edges as usize);
+    assert!(graph.edges().len() <= small(48).max_edges as usize);
     procgen3d::token_io::tokenize(&graph, Category::Bridge.default_order()).unwrap();
 }
 
 #[test]
 fn an_arena_too_small_or_an_empty_mask_is_not_a_panic() {
-    let fm = FloatModel::random(Category::Cactus, small(), 14);
+    let fm = FloatModel::random(Category::Cactus, small(48), 14);
     let bytes = export(&fm, PROVENANCE).unwrap();
     let model = Model::load(&bytes, Some(Category::Cactus)).unwrap();
     let img = vec![0u8; 128 * 128 * 4];
@@ -154,5 +123,5 @@ fn an_arena_too_small_or_an_empty_mask_is_not_a_panic() {
     // Nothing to overlap: every reward is 0, the search still ends.
     let (graph, outcome) = run(&model, &img, &Method::Mcts(MctsConfig::DEFAULT), 0, Kernel::detect());
     assert_eq!(outcome.iou, 0.0);
-    assert!(graph.edges().len() <= small().max_edges as usize);
+    assert!(graph.edges().len() <= small(48).max_edges as usize);
 }

@@ -1,49 +1,21 @@
 //! The int8 model: file checks, agreement with the float reference, kernel
 //! bit-identity, KV rollback, and sampling that always detokenises.
 
-use procgen3d::dataset;
+mod common;
+use common::{image, small, PROVENANCE};
+
 use procgen3d::nn::export::{export, rounded_weights};
 use procgen3d::nn::reference::FloatDecoder;
 use procgen3d::nn::{FloatModel, OwnedWorkspace};
 use procgen3d_core::graph::{Category, ProcGraph};
 use procgen3d_core::model::config::Config;
-use procgen3d_core::model::file::{ModelError, Provenance};
+use procgen3d_core::model::file::ModelError;
 use procgen3d_core::model::{Decoder, Model};
 use procgen3d_core::quant::Kernel;
 use procgen3d_core::rng::Rng;
 use procgen3d_core::sample::{sample_edge, Drawn, SamplerConfig};
 use procgen3d_core::tokens::builder::append_edge;
 use procgen3d_core::tokens::{ProcCodec, Token, Vocab};
-
-fn small() -> Config {
-    Config {
-        d: 64,
-        layers: 2,
-        heads: 4,
-        ffn: 128,
-        slot_dim: 16,
-        head_hidden: 64,
-        max_edges: 96,
-        patch: 16,
-    }
-}
-
-const PROVENANCE: Provenance<'static> = Provenance {
-    seed_lo: 0,
-    seed_hi: 0,
-    steps: 0,
-    commit: "test",
-};
-
-fn image(category: Category, seed: u64) -> Vec<u8> {
-    dataset::sample(category, seed, 128)
-        .unwrap()
-        .image
-        .model_input()
-        .into_iter()
-        .flatten()
-        .collect()
-}
 
 /// Greedy (or sampled) generation through the core decoder into a graph.
 fn generate(
@@ -75,10 +47,10 @@ fn generate(
 
 #[test]
 fn model_file_errors_are_typed() {
-    let fm = FloatModel::random(Category::Cactus, small(), 1);
+    let fm = FloatModel::random(Category::Cactus, small(96), 1);
     let bytes = export(&fm, PROVENANCE).unwrap();
     let model = Model::load(&bytes, Some(Category::Cactus)).unwrap();
-    assert_eq!(model.config(), &small());
+    assert_eq!(model.config(), &small(96));
     let err = |b: &[u8], c: Option<Category>| Model::load(b, c).err().unwrap();
     assert_eq!(
         err(&bytes, Some(Category::Pine)),
@@ -89,7 +61,7 @@ fn model_file_errors_are_typed() {
     );
     // Plants share a schema but not a model: a pine model is no tree model,
     // while the tree model serves leafy trees.
-    let pine = export(&FloatModel::random(Category::Pine, small(), 1), PROVENANCE).unwrap();
+    let pine = export(&FloatModel::random(Category::Pine, small(96), 1), PROVENANCE).unwrap();
     assert_eq!(
         err(&pine, Some(Category::Tree)),
         ModelError::WrongCategory {
@@ -97,7 +69,7 @@ fn model_file_errors_are_typed() {
             found: Category::Pine
         }
     );
-    let tree = export(&FloatModel::random(Category::Tree, small(), 1), PROVENANCE).unwrap();
+    let tree = export(&FloatModel::random(Category::Tree, small(96), 1), PROVENANCE).unwrap();
     assert!(Model::load(&tree, Some(Category::LeafyTree)).is_ok());
     assert_eq!(err(b"GIF89a", None), ModelError::BadMagic);
     assert_eq!(err(&bytes[..bytes.len() / 2], None), ModelError::Malformed);
@@ -122,7 +94,7 @@ fn model_file_errors_are_typed() {
     let mut ws = OwnedWorkspace::new(
         &Config {
             max_edges: 4,
-            ..small()
+            ..small(96)
         },
         Category::Cactus,
     );
@@ -141,7 +113,7 @@ fn int8_agrees_with_float_on_next_slot_argmax() {
     // activation and the KV cache in float): the share of the flips that
     // the per-row weight format alone causes.
     let (mut agree, mut agree_w, mut total, mut max_err) = (0usize, 0usize, 0usize, 0.0f32);
-    let cfg = small();
+    let cfg = small(96);
     let argmax = |v: &[f32]| v.iter().enumerate().fold(0, |b, (i, x)| if *x > v[b] { i } else { b });
     for m in 0..4u64 {
         for (k, category) in [Category::Cactus, Category::Tree, Category::Bridge, Category::Pine]
@@ -205,7 +177,7 @@ fn int8_agrees_with_float_on_next_slot_argmax() {
 
 #[test]
 fn every_kernel_decodes_bit_identically() {
-    let fm = FloatModel::random(Category::Pine, small(), 5);
+    let fm = FloatModel::random(Category::Pine, small(96), 5);
     let bytes = export(&fm, PROVENANCE).unwrap();
     let model = Model::load(&bytes, None).unwrap();
     let img = image(Category::Pine, 3);
@@ -221,7 +193,7 @@ fn every_kernel_decodes_bit_identically() {
 
 #[test]
 fn rollback_reuses_the_scratch_positions() {
-    let fm = FloatModel::random(Category::Cactus, small(), 6);
+    let fm = FloatModel::random(Category::Cactus, small(96), 6);
     let bytes = export(&fm, PROVENANCE).unwrap();
     let model = Model::load(&bytes, None).unwrap();
     let img = image(Category::Cactus, 2);
@@ -255,7 +227,7 @@ fn rollback_reuses_the_scratch_positions() {
 #[test]
 fn sampled_sequences_always_detokenise() {
     for (k, category) in Category::ALL.into_iter().enumerate() {
-        let fm = FloatModel::random(category, small(), 20 + k as u64);
+        let fm = FloatModel::random(category, small(96), 20 + k as u64);
         let bytes = export(&fm, PROVENANCE).unwrap();
         let model = Model::load(&bytes, None).unwrap();
         let img = image(category, 1);

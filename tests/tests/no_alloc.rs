@@ -7,13 +7,13 @@
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
 
+mod common;
+use common::{small, PROVENANCE};
 use procgen3d::nn::export::export;
 use procgen3d::nn::{FloatModel, OwnedWorkspace};
 use procgen3d::reconstruct::OwnedSearch;
 use procgen3d_core::graph::{Category, ProcGraph, MAX_NODES};
 use procgen3d_core::mcts::MctsConfig;
-use procgen3d_core::model::config::Config;
-use procgen3d_core::model::file::Provenance;
 use procgen3d_core::model::{Decoder, Model};
 use procgen3d_core::quant::Kernel;
 use procgen3d_core::raster::{Bitmask, Overlap, Silhouette};
@@ -58,27 +58,9 @@ static GLOBAL: Counting = Counting;
 
 #[test]
 fn decoding_and_rasterizing_allocate_nothing() {
-    let config = Config {
-        d: 64,
-        layers: 2,
-        heads: 4,
-        ffn: 128,
-        slot_dim: 16,
-        head_hidden: 64,
-        max_edges: 64,
-        patch: 16,
-    };
+    let config = small(64);
     let fm = FloatModel::random(Category::Cactus, config, 3);
-    let bytes = export(
-        &fm,
-        Provenance {
-            seed_lo: 0,
-            seed_hi: 0,
-            steps: 0,
-            commit: "test",
-        },
-    )
-    .unwrap();
+    let bytes = export(&fm, PROVENANCE).unwrap();
     let image = vec![100u8; 128 * 128 * 4];
     let mut ws = OwnedWorkspace::new(&config, Category::Cactus);
     let mut graph = Box::new(ProcGraph::new(Category::Cactus));
@@ -115,28 +97,10 @@ fn decoding_and_rasterizing_allocate_nothing() {
 
 #[test]
 fn reconstruction_with_and_without_search_allocates_nothing() {
-    let config = Config {
-        d: 64,
-        layers: 2,
-        heads: 4,
-        ffn: 128,
-        slot_dim: 16,
-        head_hidden: 64,
-        max_edges: 40,
-        patch: 16,
-    };
+    let config = small(40);
     for category in [Category::Cactus, Category::Tree, Category::Bridge] {
         let fm = FloatModel::random(category, config, 4);
-        let bytes = export(
-            &fm,
-            Provenance {
-                seed_lo: 0,
-                seed_hi: 0,
-                steps: 0,
-                commit: "test",
-            },
-        )
-        .unwrap();
+        let bytes = export(&fm, PROVENANCE).unwrap();
         let mut image = vec![0u8; 128 * 128 * 4];
         for (i, px) in image.chunks_exact_mut(4).enumerate() {
             let (x, y) = (i % 128, i / 128);
