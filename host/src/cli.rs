@@ -7,6 +7,7 @@ use std::path::PathBuf;
 use anyhow::{anyhow, Context, Result};
 use clap::{Parser, Subcommand, ValueEnum};
 use procgen3d_core::graph::Category;
+use procgen3d_core::model::config::Config;
 use procgen3d_core::tokens::{Order, Vocab};
 
 use crate::commands;
@@ -188,6 +189,13 @@ pub enum Command {
         /// Stop after this many steps (checkpointed; continue with --resume).
         #[arg(long)]
         stop_after: Option<u64>,
+        /// Model width d (default: the category's size; the FFN is 4·d).
+        /// Ignored when resuming: the checkpoint fixes the sizes.
+        #[arg(long)]
+        width: Option<u16>,
+        /// Decoder blocks (default: the category's size; ignored when resuming).
+        #[arg(long)]
+        layers: Option<u8>,
     },
     /// Export a float checkpoint to an int8 model file.
     Export {
@@ -410,8 +418,27 @@ pub fn run(cli: Cli) -> Result<()> {
             resume,
             every,
             stop_after,
+            width,
+            layers,
         } => {
             let category = Category::from(category);
+            let base = crate::train::run::default_config(category);
+            let d = width.unwrap_or(base.d);
+            let config = Config {
+                d,
+                ffn: width.map_or(Some(base.ffn), |d| d.checked_mul(4)).unwrap_or(0),
+                layers: layers.unwrap_or(base.layers),
+                ..base
+            };
+            config.validate().map_err(|_| {
+                anyhow!(
+                    "--width {d} --layers {} make no model: the width must be a positive multiple of the {} heads \
+                     (at most 16383) and the layers 1–{}",
+                    config.layers,
+                    config.heads,
+                    procgen3d_core::model::config::MAX_LAYERS
+                )
+            })?;
             crate::train::run::train(&crate::train::run::TrainOptions {
                 category,
                 out,
@@ -419,7 +446,7 @@ pub fn run(cli: Cli) -> Result<()> {
                 batch,
                 lr,
                 resume,
-                config: crate::train::run::default_config(category),
+                config,
                 every: every.max(1),
                 stop_after,
             })

@@ -389,3 +389,45 @@ fn reconstruct_runs_and_refuses_bad_input() {
         assert!(!out.exists(), "a failed run left {}", out.display());
     }
 }
+
+#[test]
+fn train_takes_model_sizes_and_refuses_impossible_ones() {
+    let dir = scratch("train");
+    let out = dir.join("run");
+    let bad = procgen3d(&[
+        "train",
+        "--category",
+        "cactus",
+        "--out",
+        out.to_str().unwrap(),
+        "--width",
+        "30",
+    ]);
+    assert!(!bad.status.success());
+    let err = String::from_utf8_lossy(&bad.stderr);
+    assert!(
+        err.contains("--width 30") && err.contains("multiple of the 4 heads"),
+        "{err}"
+    );
+    assert!(!out.exists(), "a refused run leaves nothing behind");
+    let run = procgen3d(&[
+        "train",
+        "--category",
+        "cactus",
+        "--out",
+        out.to_str().unwrap(),
+        "--steps",
+        "1",
+        "--batch",
+        "1",
+        "--width",
+        "16",
+        "--layers",
+        "1",
+    ]);
+    assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
+    let (model, opt) = procgen3d::train::checkpoint::load(&out.join("checkpoint.safetensors")).unwrap();
+    assert_eq!((model.config.d, model.config.ffn, model.config.layers), (16, 64, 1));
+    assert_eq!(opt.step, 1);
+    assert!(out.join("model.pg3d").exists());
+}
