@@ -196,6 +196,12 @@ pub enum Command {
         /// Decoder blocks (default: the category's size; ignored when resuming).
         #[arg(long)]
         layers: Option<u8>,
+        /// Weight of each sequence's final `<EOS>` row in the training loss
+        /// (1: plain mean; > 1 teaches the stop harder and shifts the learnt
+        /// stop odds by about this factor). The log's `loss` column is the
+        /// weighted loss, `val_loss` the plain one.
+        #[arg(long, default_value_t = 1.0)]
+        eos_weight: f32,
     },
     /// Export a float checkpoint to an int8 model file.
     Export {
@@ -420,7 +426,11 @@ pub fn run(cli: Cli) -> Result<()> {
             stop_after,
             width,
             layers,
+            eos_weight,
         } => {
+            if !(eos_weight.is_finite() && eos_weight > 0.0) {
+                return Err(anyhow!("--eos-weight {eos_weight}: must be a positive number"));
+            }
             let category = Category::from(category);
             let base = crate::train::run::default_config(category);
             let d = width.unwrap_or(base.d);
@@ -449,6 +459,7 @@ pub fn run(cli: Cli) -> Result<()> {
                 config,
                 every: every.max(1),
                 stop_after,
+                eos_weight,
             })
         }
         Command::Reconstruct {

@@ -391,7 +391,7 @@ fn reconstruct_runs_and_refuses_bad_input() {
 }
 
 #[test]
-fn train_takes_model_sizes_and_refuses_impossible_ones() {
+fn train_takes_sizes_and_an_eos_weight_and_refuses_impossible_ones() {
     let dir = scratch("train");
     let out = dir.join("run");
     let bad = procgen3d(&[
@@ -410,6 +410,19 @@ fn train_takes_model_sizes_and_refuses_impossible_ones() {
         "{err}"
     );
     assert!(!out.exists(), "a refused run leaves nothing behind");
+    let bad = procgen3d(&[
+        "train",
+        "--category",
+        "cactus",
+        "--out",
+        out.to_str().unwrap(),
+        "--eos-weight",
+        "0",
+    ]);
+    assert!(!bad.status.success());
+    let err = String::from_utf8_lossy(&bad.stderr);
+    assert!(err.contains("--eos-weight 0: must be a positive number"), "{err}");
+    assert!(!out.exists());
     let run = procgen3d(&[
         "train",
         "--category",
@@ -424,6 +437,8 @@ fn train_takes_model_sizes_and_refuses_impossible_ones() {
         "16",
         "--layers",
         "1",
+        "--eos-weight",
+        "2.5",
     ]);
     assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
     let (model, opt) = procgen3d::train::checkpoint::load(&out.join("checkpoint.safetensors")).unwrap();

@@ -30,6 +30,8 @@ fn options(out: &Path, steps: u64, resume: bool) -> TrainOptions {
         },
         every: 3,
         stop_after: None,
+        // Weighted, so the resume check covers the weighted loss too.
+        eos_weight: 2.0,
     }
 }
 
@@ -88,7 +90,7 @@ fn batch_gradients_are_the_same_on_one_thread_and_on_many() {
             .num_threads(threads)
             .build()
             .unwrap()
-            .install(|| batch_grads(&model, &seqs))
+            .install(|| batch_grads(&model, &seqs, 1.0))
     };
     let (l1, g1) = on(1);
     let (l3, g3) = on(3);

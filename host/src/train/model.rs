@@ -3,7 +3,9 @@
 //! mask, final LayerNorm, within-edge head) with every activation kept, and
 //! the backward through it. The loss is the mean cross-entropy over every
 //! predicted slot: at decision position t (BOS, then each edge) the p slots
-//! of edge t, and at the last position `<EOS>` on slot 0.
+//! of edge t, and at the last position `<EOS>` on slot 0 — optionally with
+//! the `<EOS>` row weighted (the stop is one row among thousands; a weight
+//! w moves the learnt stop odds by about w, see `examples/eos_probe.rs`).
 
 // Index loops mirror the maths (llm.c style); iterator chains would hide it.
 #![allow(clippy::needless_range_loop)]
@@ -57,6 +59,12 @@ fn slot_index(model: &FloatModel, j: usize, t: Token) -> usize {
 /// Mean loss over the sequence's predicted slots, and its count; gradients
 /// (of the mean) are added into `grads`.
 pub fn loss_and_grads(model: &FloatModel, seq: &Sequence, grads: &mut Grads) -> (f32, usize) {
+    weighted_loss_and_grads(model, seq, 1.0, grads)
+}
+
+/// [`loss_and_grads`] with the final `<EOS>` row weighted `eos_weight`
+/// against 1 for every other row: Σ wᵣ·CEᵣ / Σ wᵣ, and its gradients.
+pub fn weighted_loss_and_grads(model: &FloatModel, seq: &Sequence, eos_weight: f32, grads: &mut Grads) -> (f32, usize) {
     let c = model.config;
     let (d, ffn, hh, heads) = (c.d as usize, c.ffn as usize, c.head_hidden as usize, c.heads as usize);
     let (grid, patch, pin) = (c.grid(), c.patch as usize, c.patch_inputs());
@@ -209,6 +217,15 @@ pub fn loss_and_grads(model: &FloatModel, seq: &Sequence, grads: &mut Grads) -> 
     let mut u = scratch(r * hh);
     gelu_fwd(&upre, &mut u);
     let count = r;
+    let eos = slot_outputs(model.category, 0) - 1;
+    let weight = |n: usize| {
+        if rows[n].1 == 0 && rows[n].2 == eos {
+            eos_weight
+        } else {
+            1.0
+        }
+    };
+    let total: f32 = (0..r).map(weight).sum();
     let mut loss = 0.0f32;
     let mut du = zeros(r * hh);
     for j in 0..p {
@@ -232,12 +249,14 @@ pub fn loss_and_grads(model: &FloatModel, seq: &Sequence, grads: &mut Grads) -> 
             v,
             &mut logits,
         );
-        let targets: Vec<Option<usize>> = members.iter().map(|&n| Some(rows[n].2)).collect();
+        let targets: Vec<(usize, f32)> = members.iter().map(|&n| (rows[n].2, weight(n))).collect();
+        let group: f32 = targets.iter().map(|t| t.1).sum();
         let mut dl = zeros(m * v);
-        // cross_entropy averages over its m rows; rescale to the mean over all rows.
-        loss += cross_entropy(&logits, &targets, v, &mut dl) * m as f32;
+        // cross_entropy averages over its rows' weight; rescale to the
+        // weighted mean over all rows.
+        loss += cross_entropy(&logits, &targets, v, &mut dl) * group;
         for g in dl.iter_mut() {
-            *g *= m as f32 / count as f32;
+            *g *= group / total;
         }
         let mut duj = zeros(m * hh);
         let (ow, ob) = (id(Role::OutW(j as u8)), id(Role::OutB(j as u8)));
@@ -249,7 +268,7 @@ pub fn loss_and_grads(model: &FloatModel, seq: &Sequence, grads: &mut Grads) -> 
             }
         }
     }
-    let loss = loss / count as f32;
+    let loss = loss / total;
 
     // Head backward.
     let mut dupre = zeros(r * hh);
@@ -410,10 +429,8 @@ mod tests {
     use procgen3d_core::model::config::Config;
     use procgen3d_core::rng::Rng;
 
-    /// Finite differences on a few entries of every tensor of a tiny model.
-    #[test]
-    fn whole_model_gradients_match_finite_differences() {
-        let config = Config {
+    fn tiny() -> Config {
+        Config {
             d: 16,
             layers: 2,
             heads: 2,
@@ -422,18 +439,32 @@ mod tests {
             head_hidden: 12,
             max_edges: 8,
             patch: 32,
-        };
-        for category in [Category::Cactus, Category::Bridge] {
-            let mut model = FloatModel::random(category, config, 4);
-            let mut rng = Rng::new(5);
-            let image: Vec<u8> = (0..128 * 128 * 4).map(|_| rng.next_u32() as u8).collect();
-            let g = crate::generators::sample(category, 3).unwrap();
-            let stream = crate::token_io::tokenize(&g, category.default_order()).unwrap();
-            let p = category.schema().tokens_per_edge();
-            let edges: Vec<Vec<Token>> = stream.chunks(p + 1).take(3).map(|c| c[..p].to_vec()).collect();
-            let seq = Sequence { image, edges };
+        }
+    }
+
+    /// Three edges of a sample and a random picture: a short sequence that
+    /// still ends in `<EOS>`.
+    fn short_sequence(category: Category) -> Sequence {
+        let mut rng = Rng::new(5);
+        let image: Vec<u8> = (0..128 * 128 * 4).map(|_| rng.next_u32() as u8).collect();
+        let g = crate::generators::sample(category, 3).unwrap();
+        let stream = crate::token_io::tokenize(&g, category.default_order()).unwrap();
+        let p = category.schema().tokens_per_edge();
+        let edges: Vec<Vec<Token>> = stream.chunks(p + 1).take(3).map(|c| c[..p].to_vec()).collect();
+        Sequence { image, edges }
+    }
+
+    /// Finite differences on a few entries of every tensor of a tiny model
+    /// (the bridge with its `<EOS>` row weighted 3).
+    #[test]
+    fn whole_model_gradients_match_finite_differences() {
+        for (category, eos_weight) in [(Category::Cactus, 1.0), (Category::Bridge, 3.0)] {
+            let mut model = FloatModel::random(category, tiny(), 4);
+            let seq = short_sequence(category);
+            let loss =
+                |model: &FloatModel, grads: &mut Grads| weighted_loss_and_grads(model, &seq, eos_weight, grads).0;
             let mut grads = zero_grads(&model);
-            loss_and_grads(&model, &seq, &mut grads);
+            loss(&model, &mut grads);
             let mut worst = (0.0f64, String::new());
             for t in 0..model.tensors.len() {
                 let n = model.tensors[t].len();
@@ -442,9 +473,9 @@ mod tests {
                     let eps = 1e-2f32;
                     model.tensors[t][i] = old + eps;
                     let mut tmp = zero_grads(&model);
-                    let up = loss_and_grads(&model, &seq, &mut tmp).0 as f64;
+                    let up = loss(&model, &mut tmp) as f64;
                     model.tensors[t][i] = old - eps;
-                    let down = loss_and_grads(&model, &seq, &mut tmp).0 as f64;
+                    let down = loss(&model, &mut tmp) as f64;
                     model.tensors[t][i] = old;
                     let numeric = (up - down) / (2.0 * eps as f64);
                     let analytic = grads[t][i] as f64;
@@ -476,5 +507,29 @@ mod tests {
                 worst.1
             );
         }
+    }
+
+    /// The weighted loss is Σ wᵣ·CEᵣ / Σ wᵣ: from the plain mean and one
+    /// weighted value the `<EOS>` row's own loss follows, and it predicts the
+    /// loss at any other weight.
+    #[test]
+    fn the_eos_weight_reweights_one_row() {
+        let model = FloatModel::random(Category::Cactus, tiny(), 4);
+        let seq = short_sequence(Category::Cactus);
+        let at = |w: f32| weighted_loss_and_grads(&model, &seq, w, &mut zero_grads(&model));
+        let (plain, rows) = at(1.0);
+        assert_eq!(plain, loss_and_grads(&model, &seq, &mut zero_grads(&model)).0);
+        let r = rows as f64;
+        let l3 = at(3.0).0 as f64;
+        let eos = (l3 * (r + 2.0) - plain as f64 * r) / 2.0;
+        for w in [0.5f64, 8.0] {
+            let predicted = (plain as f64 * r + (w - 1.0) * eos) / (r - 1.0 + w);
+            let got = at(w as f32).0 as f64;
+            assert!((got - predicted).abs() < 1e-4, "weight {w}: {got} against {predicted}");
+        }
+        assert!(
+            eos > 0.0 && (l3 - plain as f64).abs() > 1e-4,
+            "the weight moved the loss"
+        );
     }
 }

@@ -339,25 +339,28 @@ pub fn attention_bwd(qkv: &[f32], probs: &[f32], dout: &[f32], n: usize, d: usiz
     }
 }
 
-/// Mean cross-entropy of `logits[n×v]` against `targets` (`None` rows are
-/// skipped); returns the loss and writes `dlogits` (already divided by the
-/// number of counted rows).
-pub fn cross_entropy(logits: &[f32], targets: &[Option<usize>], v: usize, dlogits: &mut [f32]) -> f32 {
-    let counted = targets.iter().filter(|t| t.is_some()).count().max(1) as f32;
+/// Weighted mean cross-entropy of `logits[n×v]`: row i has target
+/// `targets[i].0` and weight `targets[i].1` (0 leaves the row out). Returns
+/// Σ wᵢ·CEᵢ / Σ wᵢ and writes its gradient into `dlogits`.
+pub fn cross_entropy(logits: &[f32], targets: &[(usize, f32)], v: usize, dlogits: &mut [f32]) -> f32 {
+    let total: f32 = targets.iter().map(|t| t.1).sum();
+    let total = if total > 0.0 { total } else { 1.0 };
     let mut loss = 0.0;
     dlogits.fill(0.0);
-    for (i, t) in targets.iter().enumerate() {
-        let Some(t) = *t else { continue };
+    for (i, &(t, w)) in targets.iter().enumerate() {
+        if w == 0.0 {
+            continue;
+        }
         let row = &logits[i * v..(i + 1) * v];
         let max = row.iter().cloned().fold(f32::NEG_INFINITY, f32::max);
         let sum: f32 = row.iter().map(|x| exp_fast(x - max)).sum();
-        loss += -(row[t] - max - sum.ln());
+        loss += -(row[t] - max - sum.ln()) * w;
         for k in 0..v {
             let p = exp_fast(row[k] - max) / sum;
-            dlogits[i * v + k] = (p - if k == t { 1.0 } else { 0.0 }) / counted;
+            dlogits[i * v + k] = w * (p - if k == t { 1.0 } else { 0.0 }) / total;
         }
     }
-    loss / counted
+    loss / total
 }
 
 #[cfg(test)]
@@ -514,7 +517,7 @@ mod tests {
         });
         let v = 7;
         let mut logits = randv(&mut rng, 4 * v, 2.0);
-        let targets = [Some(1), None, Some(6), Some(0)];
+        let targets = [(1, 1.0), (3, 0.0), (6, 2.5), (0, 1.0)];
         let mut dl = vec![0.0; 4 * v];
         cross_entropy(&logits, &targets, v, &mut dl);
         check("cross entropy", &mut logits, &dl, &|l| {

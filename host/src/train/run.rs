@@ -17,7 +17,7 @@ use rayon::prelude::*;
 
 use super::checkpoint;
 use super::data::sequence;
-use super::model::{loss_and_grads, zero_grads, Grads, Sequence};
+use super::model::{loss_and_grads, weighted_loss_and_grads, zero_grads, Grads, Sequence};
 use super::optim::AdamW;
 use crate::dataset::Split;
 use crate::nn::FloatModel;
@@ -45,6 +45,10 @@ pub struct TrainOptions {
     /// Stop (with a checkpoint) once this many steps are done, to continue
     /// later with `resume` (a session-sized slice of a longer schedule).
     pub stop_after: Option<u64>,
+    /// Weight of each sequence's final `<EOS>` row in the training loss
+    /// against 1 for every other row (1: the plain mean). Validation stays
+    /// unweighted, so logs compare across runs; not stored in checkpoints.
+    pub eos_weight: f32,
 }
 
 /// The default size of a category's model (DESIGN §5's starting points,
@@ -88,17 +92,18 @@ fn batch_seeds(step: u64, batch: usize) -> Vec<(u64, u64)> {
 /// count: exact resume needs bit-identical steps).
 pub const GRAD_CHUNK: usize = 4;
 
-/// Mean loss and gradients of a batch: fixed chunks of [`GRAD_CHUNK`]
-/// sequences in parallel over all cores, each accumulated in order into its
-/// own buffer, then the chunks summed in batch order.
-pub fn batch_grads(model: &FloatModel, seqs: &[Sequence]) -> (f32, Grads) {
+/// Mean loss and gradients of a batch (each sequence's `<EOS>` row weighted
+/// `eos_weight`): fixed chunks of [`GRAD_CHUNK`] sequences in parallel over
+/// all cores, each accumulated in order into its own buffer, then the chunks
+/// summed in batch order.
+pub fn batch_grads(model: &FloatModel, seqs: &[Sequence], eos_weight: f32) -> (f32, Grads) {
     let parts: Vec<(f32, Grads)> = seqs
         .par_chunks(GRAD_CHUNK)
         .map(|chunk| {
             let mut g = zero_grads(model);
             let mut loss = 0.0;
             for s in chunk {
-                loss += loss_and_grads(model, s, &mut g).0;
+                loss += weighted_loss_and_grads(model, s, eos_weight, &mut g).0;
             }
             (loss, g)
         })
@@ -180,7 +185,7 @@ pub fn train(o: &TrainOptions) -> Result<()> {
             .par_iter()
             .map(|&(s, v)| sequence(o.category, s, v))
             .collect::<Result<_>>()?;
-        let (loss, grads) = batch_grads(&model, &seqs);
+        let (loss, grads) = batch_grads(&model, &seqs, o.eos_weight);
         let (lr, norm) = opt.update(&mut model, &grads);
         let rate = o.batch as f64 / t0.elapsed().as_secs_f64();
         let done = opt.step == stop || opt.step.is_multiple_of(o.every);
