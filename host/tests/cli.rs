@@ -394,35 +394,28 @@ fn reconstruct_runs_and_refuses_bad_input() {
 fn train_takes_sizes_and_an_eos_weight_and_refuses_impossible_ones() {
     let dir = scratch("train");
     let out = dir.join("run");
-    let bad = procgen3d(&[
-        "train",
-        "--category",
-        "cactus",
-        "--out",
-        out.to_str().unwrap(),
-        "--width",
-        "30",
-    ]);
-    assert!(!bad.status.success());
-    let err = String::from_utf8_lossy(&bad.stderr);
-    assert!(
-        err.contains("--width 30") && err.contains("multiple of the 4 heads"),
-        "{err}"
-    );
-    assert!(!out.exists(), "a refused run leaves nothing behind");
-    let bad = procgen3d(&[
-        "train",
-        "--category",
-        "cactus",
-        "--out",
-        out.to_str().unwrap(),
-        "--eos-weight",
-        "0",
-    ]);
-    assert!(!bad.status.success());
-    let err = String::from_utf8_lossy(&bad.stderr);
-    assert!(err.contains("--eos-weight 0: must be a positive number"), "{err}");
-    assert!(!out.exists());
+    for (flag, value, want) in [
+        (
+            "--width",
+            "30",
+            "--width 30 --layers 4 make no model: the width must be a positive multiple of the 4 heads",
+        ),
+        ("--eos-weight", "0", "--eos-weight 0: must be a positive number"),
+    ] {
+        let bad = procgen3d(&[
+            "train",
+            "--category",
+            "cactus",
+            "--out",
+            out.to_str().unwrap(),
+            flag,
+            value,
+        ]);
+        assert!(!bad.status.success());
+        let err = String::from_utf8_lossy(&bad.stderr);
+        assert!(err.contains(want), "{flag}: {err}");
+        assert!(!out.exists(), "{flag}: a refused run leaves nothing behind");
+    }
     let run = procgen3d(&[
         "train",
         "--category",
