@@ -21,9 +21,8 @@ use procgen3d::train::model::{loss_and_grads, zero_grads};
 use procgen3d_core::graph::ProcGraph;
 use procgen3d_core::model::{Decoder, Model};
 use procgen3d_core::quant::Kernel;
-use procgen3d_core::rng::Rng;
-use procgen3d_core::sample::{sample_edge, Drawn, SamplerConfig};
-use procgen3d_core::tokens::builder::append_edge;
+use procgen3d_core::reconstruct::decode_graph;
+use procgen3d_core::sample::SamplerConfig;
 
 fn main() -> anyhow::Result<()> {
     let args: Vec<String> = std::env::args().skip(1).collect();
@@ -96,27 +95,14 @@ fn main() -> anyhow::Result<()> {
         }
         ce_float += seq_f / rows.max(1) as f64;
         ce_int8 += seq_q / rows.max(1) as f64;
-        // Greedy int8 decode from the image alone.
-        dec.encode_image(&seq.image).map_err(|e| anyhow::anyhow!("{e}"))?;
+        // Greedy int8 decode from the image alone (the core's own prior
+        // decode): it ended in `<EOS>` unless it ran to the edge limit.
         let mut g = Box::new(ProcGraph::new(category));
-        let mut rng = Rng::new(seed);
-        let mut eos = false;
-        while dec.edges() < model.config().max_edges as usize {
-            match sample_edge(&mut dec, &g, &SamplerConfig::GREEDY, &mut rng).map_err(|e| anyhow::anyhow!("{e}"))? {
-                Drawn::Edge(t) => {
-                    if append_edge(&mut g, &t[..p]).is_err() {
-                        break;
-                    }
-                    dec.push_edge(&t[..p]).map_err(|e| anyhow::anyhow!("{e}"))?;
-                }
-                Drawn::End => {
-                    eos = !g.edges().is_empty();
-                    break;
-                }
-            }
-        }
+        let edges = decode_graph(&mut dec, &seq.image, &mut *g, &SamplerConfig::GREEDY, seed)
+            .map_err(|e| anyhow::anyhow!("{e}"))?;
+        let eos = edges > 0 && edges < model.config().max_edges as usize;
         if !eos {
-            eprintln!("seed {seed}: no <EOS> after {} edges", dec.edges());
+            eprintln!("seed {seed}: no <EOS> after {edges} edges");
         } else {
             ended += 1;
             let target: Vec<bool> = seq.image.chunks(4).map(|px| px[3] > 0).collect();

@@ -394,6 +394,11 @@ fn reconstruct_runs_and_refuses_bad_input() {
 fn train_takes_sizes_and_an_eos_weight_and_refuses_impossible_ones() {
     let dir = scratch("train");
     let out = dir.join("run");
+    let train = |extra: &[&str]| {
+        let mut args = vec!["train", "--category", "cactus", "--out", out.to_str().unwrap()];
+        args.extend_from_slice(extra);
+        procgen3d(&args)
+    };
     for (flag, value, want) in [
         (
             "--width",
@@ -402,26 +407,13 @@ fn train_takes_sizes_and_an_eos_weight_and_refuses_impossible_ones() {
         ),
         ("--eos-weight", "0", "--eos-weight 0: must be a positive number"),
     ] {
-        let bad = procgen3d(&[
-            "train",
-            "--category",
-            "cactus",
-            "--out",
-            out.to_str().unwrap(),
-            flag,
-            value,
-        ]);
+        let bad = train(&[flag, value]);
         assert!(!bad.status.success());
         let err = String::from_utf8_lossy(&bad.stderr);
         assert!(err.contains(want), "{flag}: {err}");
         assert!(!out.exists(), "{flag}: a refused run leaves nothing behind");
     }
-    let run = procgen3d(&[
-        "train",
-        "--category",
-        "cactus",
-        "--out",
-        out.to_str().unwrap(),
+    let run = train(&[
         "--steps",
         "1",
         "--batch",
