@@ -1,7 +1,9 @@
 //! Figures for a model card: validation loss and teacher-forced slot
 //! accuracy of the float checkpoint on validation seeds, the int8 model's
 //! validation loss and its next-slot argmax agreement with the float one
-//! (and that of the float model on the int8 file's rounded weights alone),
+//! (and that of the float model on the int8 file's rounded weights alone;
+//! for a quantisation-aware checkpoint the float reference *is* the rounded
+//! network, and the agreement with its float weights is printed as well),
 //! and the share of greedy int8 decodes that end in `<EOS>` and detokenise,
 //! with their silhouette IoU (each decode that does not end is printed to
 //! stderr with its edge count).
@@ -47,15 +49,18 @@ fn main() -> anyhow::Result<()> {
         max + sum.ln() - v[target] as f64
     };
     let (mut ended, mut iou_sum) = (0usize, 0.0f64);
-    // The float reference on the int8 file's rounded weights: the part of
-    // the disagreement the weight format alone causes.
+    // The float network on the int8 file's rounded weights: against the
+    // float weights, the part of the disagreement the weight format alone
+    // causes; for a quantisation-aware checkpoint, the reference itself.
     let fm_w = procgen3d::nn::export::rounded_weights(&fm);
-    let mut agree_w = 0usize;
+    let reference = checkpoint::reference(&fm, &opt);
+    // agree_w: rounded vs float weights; agree_s: int8 vs float weights.
+    let (mut agree_w, mut agree_s) = (0usize, 0usize);
     for seed in 9500..9500 + n {
         let seq = sequence(category, seed, 0)?;
-        loss += loss_and_grads(&fm, &seq, &mut zero_grads(&fm)).0 as f64;
-        let mut fdec = FloatDecoder::new(&fm);
-        fdec.encode_image(&seq.image);
+        loss += loss_and_grads(&reference, &seq, &mut zero_grads(&fm)).0 as f64;
+        let mut sdec = FloatDecoder::new(&fm);
+        sdec.encode_image(&seq.image);
         let mut wdec = FloatDecoder::new(&fm_w);
         wdec.encode_image(&seq.image);
         let mut ws = OwnedWorkspace::new(model.config(), category);
@@ -66,26 +71,33 @@ fn main() -> anyhow::Result<()> {
         let (mut seq_f, mut seq_q, mut rows) = (0.0f64, 0.0f64, 0usize);
         for e in seq.edges.iter().take(model.config().max_edges as usize) {
             for j in 0..p {
-                let f = fdec.slot_logits(j, &e[..j]);
+                let (s, w) = (sdec.slot_logits(j, &e[..j]), wdec.slot_logits(j, &e[..j]));
+                let f = if opt.quant_aware { &w } else { &s };
                 let k = dec
                     .slot_logits(j, &e[..j], &mut logits)
                     .map_err(|e| anyhow::anyhow!("{e}"))?;
                 let start = procgen3d_core::tokens::grammar::slot_range(category.schema(), j).map_or(0, |r| r.start);
                 let target = (e[j] - start) as usize;
-                correct += (argmax(&f) == target) as usize;
-                agree += (argmax(&f) == argmax(&logits[..k])) as usize;
-                agree_w += (argmax(&f) == argmax(&wdec.slot_logits(j, &e[..j]))) as usize;
-                seq_f += ce(&f, target);
+                let q = argmax(&logits[..k]);
+                correct += (argmax(f) == target) as usize;
+                agree += (argmax(f) == q) as usize;
+                agree_w += (argmax(&s) == argmax(&w)) as usize;
+                agree_s += (argmax(&s) == q) as usize;
+                seq_f += ce(f, target);
                 seq_q += ce(&logits[..k], target);
                 rows += 1;
                 slots += 1;
             }
-            fdec.push_edge(e);
+            sdec.push_edge(e);
             wdec.push_edge(e);
             dec.push_edge(e).map_err(|e| anyhow::anyhow!("{e}"))?;
         }
         if seq.edges.len() <= model.config().max_edges as usize {
-            let f = fdec.slot_logits(0, &[]);
+            let f = if opt.quant_aware {
+                wdec.slot_logits(0, &[])
+            } else {
+                sdec.slot_logits(0, &[])
+            };
             let k = dec
                 .slot_logits(0, &[], &mut logits)
                 .map_err(|e| anyhow::anyhow!("{e}"))?;
@@ -126,11 +138,22 @@ fn main() -> anyhow::Result<()> {
         "teacher-forced slot accuracy {:.4} ({correct}/{slots})",
         correct as f64 / slots as f64
     );
-    println!(
-        "int8 vs float next-slot argmax agreement {:.4}; float on the rounded int8 weights alone {:.4}",
-        agree as f64 / slots as f64,
-        agree_w as f64 / slots as f64
-    );
+    let share = |k: usize| k as f64 / slots as f64;
+    if opt.quant_aware {
+        println!(
+            "quantisation-aware: the float reference is the rounded network; int8 vs it, next-slot argmax \
+             agreement {:.4}; int8 vs the float weights {:.4}; rounded vs float weights {:.4}",
+            share(agree),
+            share(agree_s),
+            share(agree_w)
+        );
+    } else {
+        println!(
+            "int8 vs float next-slot argmax agreement {:.4}; float on the rounded int8 weights alone {:.4}",
+            share(agree),
+            share(agree_w)
+        );
+    }
     println!(
         "greedy int8 decodes ending in EOS and detokenising {ended}/{n}; mean silhouette IoU of those {:.3}",
         if ended > 0 { iou_sum / ended as f64 } else { 0.0 }

@@ -202,6 +202,12 @@ pub enum Command {
         /// weighted loss, `val_loss` the plain one.
         #[arg(long, default_value_t = 1.0)]
         eos_weight: f32,
+        /// Quantisation-aware training: take each step's gradients at the
+        /// int8 rounding of the weights (straight-through), so the export
+        /// is the network trained and validated; a checkpoint keeps it on
+        /// for later resumes. Meant for a short fine-tune at the end.
+        #[arg(long)]
+        qat: bool,
     },
     /// Export a float checkpoint to an int8 model file.
     Export {
@@ -427,6 +433,7 @@ pub fn run(cli: Cli) -> Result<()> {
             width,
             layers,
             eos_weight,
+            qat,
         } => {
             if !(eos_weight.is_finite() && eos_weight > 0.0) {
                 return Err(anyhow!("--eos-weight {eos_weight}: must be a positive number"));
@@ -460,6 +467,7 @@ pub fn run(cli: Cli) -> Result<()> {
                 every: every.max(1),
                 stop_after,
                 eos_weight,
+                qat,
             })
         }
         Command::Reconstruct {

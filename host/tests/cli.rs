@@ -391,7 +391,7 @@ fn reconstruct_runs_and_refuses_bad_input() {
 }
 
 #[test]
-fn train_takes_sizes_and_an_eos_weight_and_refuses_impossible_ones() {
+fn train_takes_sizes_an_eos_weight_and_qat_and_refuses_impossible_ones() {
     let dir = scratch("train");
     let out = dir.join("run");
     let train = |extra: &[&str]| {
@@ -424,10 +424,12 @@ fn train_takes_sizes_and_an_eos_weight_and_refuses_impossible_ones() {
         "1",
         "--eos-weight",
         "2.5",
+        "--qat",
     ]);
     assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
     let (model, opt) = procgen3d::train::checkpoint::load(&out.join("checkpoint.safetensors")).unwrap();
     assert_eq!((model.config.d, model.config.ffn, model.config.layers), (16, 64, 1));
     assert_eq!(opt.step, 1);
+    assert!(opt.quant_aware, "--qat is recorded in the checkpoint");
     assert!(out.join("model.pg3d").exists());
 }

@@ -32,6 +32,7 @@ fn options(out: &Path, steps: u64, resume: bool) -> TrainOptions {
         stop_after: None,
         // Weighted, so the resume check covers the weighted loss too.
         eos_weight: 2.0,
+        qat: false,
     }
 }
 
@@ -97,4 +98,59 @@ fn batch_gradients_are_the_same_on_one_thread_and_on_many() {
     assert_eq!(l1.to_bits(), l3.to_bits());
     assert!(g1 == g3, "gradients differ between 1 and 3 threads");
     assert!(g1.iter().flatten().any(|&x| x != 0.0));
+}
+
+/// A quantisation-aware step is the plain step's arithmetic with the
+/// gradients taken at the int8 rounding of the weights and applied to the
+/// float ones; the checkpoint records it and a later resume keeps it on.
+#[test]
+fn quant_aware_steps_take_gradients_at_the_rounded_weights() {
+    use procgen3d::nn::export::rounded_weights;
+    use procgen3d::train::data::sequence;
+    use procgen3d::train::run::{batch_grads, batch_seeds};
+    let base = std::env::temp_dir().join(format!("procgen3d-qat-{}", std::process::id()));
+    let (a, b) = (base.join("a"), base.join("b"));
+    let _ = std::fs::remove_dir_all(&base);
+    let mut plain = options(&a, 4, false);
+    plain.stop_after = Some(2);
+    train(&plain).unwrap();
+    std::fs::create_dir_all(&b).unwrap();
+    std::fs::copy(a.join("checkpoint.safetensors"), b.join("checkpoint.safetensors")).unwrap();
+    // Step 3 quantisation-aware.
+    let mut qat = options(&a, 4, true);
+    qat.qat = true;
+    qat.stop_after = Some(3);
+    train(&qat).unwrap();
+    let (trained, after) = checkpoint::load(&a.join("checkpoint.safetensors")).unwrap();
+    assert!(after.quant_aware && after.step == 3);
+    // The same step by hand, from the copy of step 2, at the rounded and at
+    // the float weights.
+    let step = |rounded: bool| {
+        let (mut model, mut opt) = checkpoint::load(&b.join("checkpoint.safetensors")).unwrap();
+        assert!(!opt.quant_aware);
+        let seqs: Vec<_> = batch_seeds(2, 4)
+            .into_iter()
+            .map(|(s, v)| sequence(Category::Cactus, s, v).unwrap())
+            .collect();
+        let at = if rounded {
+            rounded_weights(&model)
+        } else {
+            model.clone()
+        };
+        let (_, grads) = batch_grads(&at, &seqs, 2.0);
+        opt.update(&mut model, &grads);
+        model
+    };
+    assert!(
+        trained.tensors == step(true).tensors,
+        "the step must use the rounded weights"
+    );
+    assert!(trained.tensors != step(false).tensors, "rounding must change the step");
+    // The reference of a quantisation-aware checkpoint is its rounding.
+    assert!(checkpoint::reference(&trained, &after).tensors == rounded_weights(&trained).tensors);
+    // Resumed without the flag, the run stays quantisation-aware.
+    train(&options(&a, 4, true)).unwrap();
+    let (_, last) = checkpoint::load(&a.join("checkpoint.safetensors")).unwrap();
+    assert!(last.quant_aware && last.step == 4);
+    let _ = std::fs::remove_dir_all(&base);
 }

@@ -1,8 +1,9 @@
 //! Float checkpoints in safetensors: every model tensor under its role's
 //! name, the AdamW moments under `adam.m.*` / `adam.v.*`, and the category,
-//! configuration, step and schedule in the metadata — everything an exact
-//! resume needs.
+//! configuration, step, schedule and quantisation-aware flag in the
+//! metadata — everything an exact resume needs.
 
+use std::borrow::Cow;
 use std::collections::HashMap;
 use std::path::Path;
 
@@ -46,6 +47,7 @@ pub fn save(path: &Path, model: &FloatModel, opt: &AdamW) -> Result<()> {
     meta.insert("lr".to_string(), opt.lr.to_string());
     meta.insert("warmup".to_string(), opt.warmup.to_string());
     meta.insert("total".to_string(), opt.total.to_string());
+    meta.insert("quant_aware".to_string(), opt.quant_aware.to_string());
     let data = safetensors::serialize(views, &Some(meta))?;
     crate::fsio::write_atomic(path, &data)
 }
@@ -76,6 +78,12 @@ pub fn load(path: &Path) -> Result<(FloatModel, AdamW)> {
         get("total")?.parse()?,
     );
     opt.step = get("step")?.parse()?;
+    // Absent in checkpoints written before quantisation-aware training.
+    opt.quant_aware = match meta.get("quant_aware").map(String::as_str) {
+        None | Some("false") => false,
+        Some("true") => true,
+        Some(other) => bail!("{}: checkpoint metadata `quant_aware` is `{other}`", path.display()),
+    };
     let read = |key: &str, out: &mut Vec<f32>| -> Result<()> {
         let t = st
             .tensor(key)
@@ -97,4 +105,15 @@ pub fn load(path: &Path) -> Result<(FloatModel, AdamW)> {
         read(&format!("adam.v.{n}"), &mut opt.v[i])?;
     }
     Ok((model, opt))
+}
+
+/// The float model a checkpoint stands for: its weights, or for a
+/// quantisation-aware run the int8 format's rounding of them (the network
+/// its steps trained and validated, and exactly what the export holds).
+pub fn reference<'a>(model: &'a FloatModel, opt: &AdamW) -> Cow<'a, FloatModel> {
+    if opt.quant_aware {
+        Cow::Owned(crate::nn::export::rounded_weights(model))
+    } else {
+        Cow::Borrowed(model)
+    }
 }

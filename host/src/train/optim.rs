@@ -30,6 +30,12 @@ pub struct AdamW {
     pub m: Grads,
     /// Second moments.
     pub v: Grads,
+    /// Quantisation-aware: gradients are taken at the int8 format's rounded
+    /// weights and applied to the float ones (straight-through), so the
+    /// network trained — and the float reference of the export — is the
+    /// rounded one ([`super::checkpoint::reference`]). Saved with the
+    /// schedule: once on, a resumed run keeps it.
+    pub quant_aware: bool,
 }
 
 impl AdamW {
@@ -47,6 +53,7 @@ impl AdamW {
             step: 0,
             m: zeros.clone(),
             v: zeros,
+            quant_aware: false,
         }
     }
 

@@ -49,6 +49,10 @@ pub struct TrainOptions {
     /// against 1 for every other row (1: the plain mean). Validation stays
     /// unweighted, so logs compare across runs; not stored in checkpoints.
     pub eos_weight: f32,
+    /// Quantisation-aware training from this run on (kept by the
+    /// checkpoint): each step's gradients are taken at the int8 rounding of
+    /// the weights, so the exported model is the network that was trained.
+    pub qat: bool,
 }
 
 /// The default size of a category's model (DESIGN §5's starting points,
@@ -73,8 +77,8 @@ pub fn default_config(category: Category) -> Config {
     Config { max_edges, ..base }
 }
 
-/// Training seeds of the batch at `step`.
-fn batch_seeds(step: u64, batch: usize) -> Vec<(u64, u64)> {
+/// Training seeds (and picture variants) of the batch at `step`.
+pub fn batch_seeds(step: u64, batch: usize) -> Vec<(u64, u64)> {
     let mut rng = Rng::derive(0x7EA1_5EED, step);
     let train = Split::Train.seeds();
     (0..batch)
@@ -176,6 +180,7 @@ pub fn train(o: &TrainOptions) -> Result<()> {
             .progress_chars("=> "),
     );
     bar.set_position(opt.step);
+    opt.quant_aware |= o.qat;
     let start = Instant::now();
     let stop = o.stop_after.unwrap_or(o.steps).min(o.steps);
     while opt.step < stop {
@@ -185,11 +190,15 @@ pub fn train(o: &TrainOptions) -> Result<()> {
             .par_iter()
             .map(|&(s, v)| sequence(o.category, s, v))
             .collect::<Result<_>>()?;
-        let (loss, grads) = batch_grads(&model, &seqs, o.eos_weight);
+        let (loss, grads) = batch_grads(&checkpoint::reference(&model, &opt), &seqs, o.eos_weight);
         let (lr, norm) = opt.update(&mut model, &grads);
         let rate = o.batch as f64 / t0.elapsed().as_secs_f64();
         let done = opt.step == stop || opt.step.is_multiple_of(o.every);
-        let val = if done { validation_loss(&model, 16)? } else { f32::NAN };
+        let val = if done {
+            validation_loss(&checkpoint::reference(&model, &opt), 16)?
+        } else {
+            f32::NAN
+        };
         writeln!(
             log,
             "{},{loss:.5},{val:.5},{lr:.6},{norm:.4},{rate:.2},{:.1}",
