@@ -10,7 +10,7 @@ use crate::graph::Graph;
 use crate::model::config::slot_outputs;
 use crate::model::{Decoder, ModelError};
 use crate::rng::Rng;
-use crate::tokens::builder::{eos_legal, fill_mask};
+use crate::tokens::builder::{edge_legal, eos_legal, fill_mask};
 use crate::tokens::grammar::slot_range;
 use crate::tokens::{Token, MAX_TOKENS_PER_EDGE};
 
@@ -128,7 +128,7 @@ pub fn sample_edge<const N: usize, const M: usize>(
     let mut tokens = [0 as Token; MAX_TOKENS_PER_EDGE];
     let mut logits = [0.0f32; MAX_OUTPUTS];
     let mut legal = [false; MAX_OUTPUTS];
-    let can_continue = graph.edges().len() < M;
+    let can_continue = edge_legal(graph);
     for j in 0..p {
         let outputs = decoder.slot_logits(j, &tokens[..j], &mut logits)?;
         let range = slot_range(schema, j).ok_or(ModelError::BadToken)?;

@@ -25,6 +25,7 @@ use procgen3d_core::model::{Decoder, Model};
 use procgen3d_core::quant::Kernel;
 use procgen3d_core::reconstruct::decode_graph;
 use procgen3d_core::sample::SamplerConfig;
+use procgen3d_core::tokens::builder::edge_legal;
 
 fn main() -> anyhow::Result<()> {
     let args: Vec<String> = std::env::args().skip(1).collect();
@@ -112,7 +113,9 @@ fn main() -> anyhow::Result<()> {
         let mut g = Box::new(ProcGraph::new(category));
         let edges = decode_graph(&mut dec, &seq.image, &mut *g, &SamplerConfig::GREEDY, seed)
             .map_err(|e| anyhow::anyhow!("{e}"))?;
-        let eos = edges > 0 && edges < model.config().max_edges as usize;
+        // Ended by choice: the model's positions and the graph's capacity
+        // (a plant adds a vertex per edge) both had room for another edge.
+        let eos = edges > 0 && edges < model.config().max_edges as usize && edge_legal(&*g);
         if !eos {
             eprintln!("seed {seed}: no <EOS> after {edges} edges");
         } else {

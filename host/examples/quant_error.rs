@@ -1,6 +1,6 @@
 //! Where the int8 decoder's error comes from, on a trained model and its
 //! validation sequences: next-slot argmax agreement with the float
-//! reference for the whole int8 model, and for the float head applied to
+//! reference (`checkpoint::reference`) for the whole int8 model, and for the float head applied to
 //! the int8 backbone's hidden state (the backbone's share of the flips).
 //!
 //! `cargo run --release -p procgen3d --example quant_error -- models/bridge [seeds]`
@@ -18,7 +18,10 @@ fn main() -> anyhow::Result<()> {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let dir = Path::new(args.first().map_or("models/cactus", String::as_str));
     let n: u64 = args.get(1).and_then(|s| s.parse().ok()).unwrap_or(10);
-    let (fm, _) = checkpoint::load(&dir.join("checkpoint.safetensors"))?;
+    let (weights, opt) = checkpoint::load(&dir.join("checkpoint.safetensors"))?;
+    // The float network the checkpoint stands for (its rounding, if it was
+    // trained quantisation-aware).
+    let fm = checkpoint::reference(&weights, &opt);
     let bytes = std::fs::read(dir.join("model.pg3d"))?;
     let model = Model::load(&bytes, Some(fm.category)).map_err(|e| anyhow::anyhow!("{e}"))?;
     let category = fm.category;

@@ -1,5 +1,6 @@
 //! The int8 model: file checks, agreement with the float reference, kernel
-//! bit-identity, KV rollback, and sampling that always detokenises.
+//! bit-identity, KV rollback, and sampling that always detokenises (and
+//! keeps plants trees).
 
 mod common;
 use common::{image, small, PROVENANCE};
@@ -261,6 +262,15 @@ fn sampled_sequences_always_detokenise() {
                 .decode(category, &stream, &mut back)
                 .unwrap_or_else(|e| panic!("{} seed {seed}: {e}", category.name()));
             assert_eq!(back.edges().len(), graph.edges().len());
+            if category.is_plant() {
+                // Every edge of a sampled plant reaches a new vertex.
+                assert_eq!(
+                    graph.nodes().len(),
+                    graph.edges().len() + 1,
+                    "{} seed {seed}",
+                    category.name()
+                );
+            }
         }
     }
 }

@@ -5,7 +5,17 @@
 //!   already has (the stream stays connected, as traversal order makes it);
 //! * the second endpoint differs from the first, and the pair is not joined
 //!   yet (no self-loops, no repeated edges);
-//! * when the vertex capacity is full, the second endpoint must exist too;
+//! * for plants the second endpoint is a new vertex: a skeleton is a tree,
+//!   and in the traversal of a tree every edge reaches a vertex not yet
+//!   seen. Quantisation can merge two branch vertices of a generated plant
+//!   into one key and close a cycle (43 of 59,766 edges of 300 training
+//!   trees, 4 of 148,353 pine edges, none of 12,022 cactus edges), so a few
+//!   true streams are not sampleable exactly; without the rule, decodes
+//!   leave the training distribution instead (greedy pine decodes closed
+//!   387 cycles in 11,545 edges of 20 validation pictures). Measured with
+//!   `examples/plant_cycles.rs`;
+//! * when the vertex capacity is full, the second endpoint must exist too —
+//!   so a plant can then grow no further edge ([`edge_legal`]);
 //! * `<EOS>` may end the stream once it has an edge.
 //!
 //! [`fill_mask`] marks the legal tokens of one slot in O(vertices + range).
@@ -56,9 +66,10 @@ pub fn eos_legal<const N: usize, const M: usize>(graph: &Graph<N, M>) -> bool {
     !graph.edges().is_empty()
 }
 
-/// Whether another edge may start (edge capacity left).
+/// Whether another edge may start: edge capacity left, and for a plant
+/// (whose every edge adds a vertex) vertex capacity too.
 pub fn edge_legal<const N: usize, const M: usize>(graph: &Graph<N, M>) -> bool {
-    graph.edges().len() < M
+    graph.edges().len() < M && (!graph.category().is_plant() || graph.nodes().len() < N)
 }
 
 /// Marks in `mask` (indexed from the slot range's start; at least the range
@@ -100,7 +111,21 @@ pub fn fill_mask<const N: usize, const M: usize>(
     } else {
         mask.fill(true);
     }
-    if j == 2 * n - 1 {
+    if j == 2 * n - 1 && graph.category().is_plant() {
+        // The second endpoint completes here and must be a new vertex: clear
+        // the last component of every vertex that matches the prefix (this
+        // also rules out self-loops and repeated pairs).
+        let prefix = &prev[n..j];
+        let (comp, _) = key_part(schema, j, range.start).unwrap_or((0, 0));
+        for node in graph.nodes() {
+            let key = node.key(schema);
+            if prefix_matches(schema, &key, n, prefix) {
+                if let Some(m) = mask.get_mut(key[comp] as usize) {
+                    *m = false;
+                }
+            }
+        }
+    } else if j == 2 * n - 1 {
         // The second endpoint completes here: no self-loop, no repeated pair.
         let ka = key_of(schema, 0, &prev[..n]);
         let a = graph.nodes().iter().position(|v| v.key(schema) == ka);
@@ -160,4 +185,89 @@ pub fn append_edge<const N: usize, const M: usize>(graph: &mut Graph<N, M>, toke
         }
     }
     graph.push_edge(edge)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::graph::Category;
+    use crate::tokens::{CATEGORICAL_BASE, MAX_TOKENS_PER_EDGE};
+
+    /// The tokens of a vertex whose continuous attributes all hold bin `v`
+    /// (categorical ones class 0).
+    fn vertex(schema: &Schema, v: u8, out: &mut [Token]) {
+        for (t, attr) in out.iter_mut().zip(schema.node_attrs) {
+            *t = match attr.classes() {
+                None => v as Token,
+                Some(_) => CATEGORICAL_BASE,
+            };
+        }
+    }
+
+    /// The tokens of an edge from vertex `a` to vertex `b` (edge classes 0).
+    fn edge(schema: &Schema, a: u8, b: u8) -> [Token; MAX_TOKENS_PER_EDGE] {
+        let n = schema.node_attrs.len();
+        let mut t = [CATEGORICAL_BASE; MAX_TOKENS_PER_EDGE];
+        vertex(schema, a, &mut t[..n]);
+        vertex(schema, b, &mut t[n..2 * n]);
+        t
+    }
+
+    /// Legal tokens of the last slot of an edge from `a` whose second
+    /// endpoint spells vertex `b` up to that slot.
+    fn last_slot(graph: &Graph<8, 8>, a: u8, b: u8) -> [bool; 160] {
+        let schema = graph.schema();
+        let n = schema.node_attrs.len();
+        let mut mask = [false; 160];
+        fill_mask(graph, &edge(schema, a, b)[..2 * n - 1], 2 * n - 1, &mut mask);
+        mask
+    }
+
+    /// Where vertex bin `v` sits in the range of an edge's last slot.
+    fn index(schema: &Schema, v: u8) -> usize {
+        match schema.node_attrs[schema.node_attrs.len() - 1].classes() {
+            None => v as usize,
+            Some(_) => 0,
+        }
+    }
+
+    #[test]
+    fn a_plant_edge_reaches_a_new_vertex_and_a_bridge_edge_may_close_a_cycle() {
+        for category in Category::ALL {
+            let mut g: Graph<8, 8> = Graph::new(category);
+            let schema = category.schema();
+            let p = schema.tokens_per_edge();
+            // The path 10 - 20 - 30; the next edge starts at 30.
+            append_edge(&mut g, &edge(schema, 10, 20)[..p]).unwrap();
+            append_edge(&mut g, &edge(schema, 20, 30)[..p]).unwrap();
+            let to_10 = last_slot(&g, 30, 10)[index(schema, 10)];
+            let to_20 = last_slot(&g, 30, 20)[index(schema, 20)];
+            let to_30 = last_slot(&g, 30, 30)[index(schema, 30)];
+            assert_eq!(
+                to_10,
+                !category.is_plant(),
+                "{}: closing the cycle 30 - 10",
+                category.name()
+            );
+            assert!(!to_20 && !to_30, "{}: a repeated pair or a self-loop", category.name());
+            if category.is_plant() {
+                // A vertex that is not there yet stays legal.
+                assert!(last_slot(&g, 30, 10)[11], "{}: a new vertex", category.name());
+            }
+        }
+    }
+
+    #[test]
+    fn a_plant_stops_growing_when_its_vertices_run_out() {
+        for category in Category::ALL {
+            let mut g: Graph<3, 8> = Graph::new(category);
+            let schema = category.schema();
+            let p = schema.tokens_per_edge();
+            append_edge(&mut g, &edge(schema, 10, 20)[..p]).unwrap();
+            assert!(edge_legal(&g));
+            append_edge(&mut g, &edge(schema, 20, 30)[..p]).unwrap();
+            // Three vertices of three: a bridge may still join two of them.
+            assert_eq!(edge_legal(&g), !category.is_plant(), "{}", category.name());
+        }
+    }
 }
