@@ -231,15 +231,22 @@ mod tests {
         }
     }
 
+    /// The path 10 - 20 - 30 of `category` in a graph of `N` vertices.
+    fn path<const N: usize>(category: Category) -> Graph<N, 8> {
+        let mut g = Graph::new(category);
+        let schema = category.schema();
+        let p = schema.tokens_per_edge();
+        append_edge(&mut g, &edge(schema, 10, 20)[..p]).unwrap();
+        append_edge(&mut g, &edge(schema, 20, 30)[..p]).unwrap();
+        g
+    }
+
     #[test]
     fn a_plant_edge_reaches_a_new_vertex_and_a_bridge_edge_may_close_a_cycle() {
         for category in Category::ALL {
-            let mut g: Graph<8, 8> = Graph::new(category);
             let schema = category.schema();
-            let p = schema.tokens_per_edge();
-            // The path 10 - 20 - 30; the next edge starts at 30.
-            append_edge(&mut g, &edge(schema, 10, 20)[..p]).unwrap();
-            append_edge(&mut g, &edge(schema, 20, 30)[..p]).unwrap();
+            // The next edge starts at 30.
+            let g = path::<8>(category);
             let to_10 = last_slot(&g, 30, 10)[index(schema, 10)];
             let to_20 = last_slot(&g, 30, 20)[index(schema, 20)];
             let to_30 = last_slot(&g, 30, 30)[index(schema, 30)];
@@ -260,13 +267,11 @@ mod tests {
     #[test]
     fn a_plant_stops_growing_when_its_vertices_run_out() {
         for category in Category::ALL {
-            let mut g: Graph<3, 8> = Graph::new(category);
-            let schema = category.schema();
-            let p = schema.tokens_per_edge();
-            append_edge(&mut g, &edge(schema, 10, 20)[..p]).unwrap();
-            assert!(edge_legal(&g));
-            append_edge(&mut g, &edge(schema, 20, 30)[..p]).unwrap();
-            // Three vertices of three: a bridge may still join two of them.
+            let mut g = path::<4>(category);
+            assert!(edge_legal(&g), "{}: a fourth vertex fits", category.name());
+            let p = category.schema().tokens_per_edge();
+            append_edge(&mut g, &edge(category.schema(), 30, 40)[..p]).unwrap();
+            // Four vertices of four: a bridge may still join two of them.
             assert_eq!(edge_legal(&g), !category.is_plant(), "{}", category.name());
         }
     }
