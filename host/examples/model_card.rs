@@ -54,12 +54,13 @@ fn main() -> anyhow::Result<()> {
     // float weights, the part of the disagreement the weight format alone
     // causes; for a quantisation-aware checkpoint, the reference itself.
     let fm_w = procgen3d::nn::export::rounded_weights(&fm);
-    let reference = checkpoint::reference(&fm, &opt);
+    // What `checkpoint::reference` gives, without rounding a second time.
+    let reference = if opt.quant_aware { &fm_w } else { &fm };
     // agree_w: rounded vs float weights; agree_s: int8 vs float weights.
     let (mut agree_w, mut agree_s) = (0usize, 0usize);
     for seed in 9500..9500 + n {
         let seq = sequence(category, seed, 0)?;
-        loss += loss_and_grads(&reference, &seq, &mut zero_grads(&fm)).0 as f64;
+        loss += loss_and_grads(reference, &seq, &mut zero_grads(&fm)).0 as f64;
         let mut sdec = FloatDecoder::new(&fm);
         sdec.encode_image(&seq.image);
         let mut wdec = FloatDecoder::new(&fm_w);
