@@ -32,8 +32,8 @@ use crate::graph::{Category, Graph};
 use crate::model::{Decoder, ModelError};
 use crate::raster::{Bitmask, Overlap, Silhouette};
 use crate::rng::Rng;
-use crate::sample::{sample_edge, Drawn, SamplerConfig};
-use crate::tokens::builder::{append_edge, edge_legal};
+use crate::sample::{sample_edge, Drawn, SamplerConfig, Stop};
+use crate::tokens::builder::append_edge;
 use crate::tokens::{Token, MAX_TOKENS_PER_EDGE};
 
 /// Every knob of the search, with the defaults of [`MctsConfig::DEFAULT`].
@@ -351,19 +351,14 @@ impl<const N: usize> Search<'_, N> {
     ) -> Result<(), ModelError> {
         let first = self.used;
         let mut count = 0u8;
-        let full = decoder.room() == 0 || !edge_legal(graph);
         for _ in 0..self.cfg.candidates.max(1) {
             if self.used >= self.cap {
                 break;
             }
-            let drawn = if full {
-                Drawn::End
-            } else {
-                sample_edge(decoder, graph, &self.sampler, &mut self.rng)?
-            };
+            let drawn = sample_edge(decoder, graph, &self.sampler, &mut self.rng)?;
             let (edge, end) = match drawn {
                 Drawn::Edge(t) => (t, false),
-                Drawn::End => ([0; MAX_TOKENS_PER_EDGE], true),
+                Drawn::End(_) => ([0; MAX_TOKENS_PER_EDGE], true),
             };
             let seen = self.nodes[first..first + count as usize]
                 .iter()
@@ -378,7 +373,9 @@ impl<const N: usize> Search<'_, N> {
                 self.used += 1;
                 count += 1;
             }
-            if full {
+            // A full decoder or graph (drawn without touching the RNG) has
+            // one child: the end.
+            if drawn == Drawn::End(Stop::Full) {
                 break;
             }
         }
@@ -457,11 +454,8 @@ impl<const N: usize> Search<'_, N> {
         // Simulation.
         if live {
             for _ in 0..self.cfg.rollout {
-                if decoder.room() == 0 {
-                    break;
-                }
                 match sample_edge(decoder, graph, &self.sampler, &mut self.rng)? {
-                    Drawn::End => break,
+                    Drawn::End(_) => break,
                     Drawn::Edge(t) => {
                         if !self.apply(&t[..p], decoder, graph) {
                             break;

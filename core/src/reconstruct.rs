@@ -8,7 +8,7 @@ use crate::graph::Graph;
 use crate::mcts::{self, Buffers, MctsConfig, MctsStats};
 use crate::model::{Decoder, ModelError};
 use crate::rng::Rng;
-use crate::sample::{sample_edge, Drawn, SamplerConfig};
+use crate::sample::{sample_edge, Drawn, SamplerConfig, Stop};
 use crate::tokens::builder::append_edge;
 
 /// How the graph is drawn from the prior.
@@ -32,6 +32,9 @@ pub struct Outcome {
     pub iou: f32,
     /// The search's statistics (MCTS only).
     pub search: Option<MctsStats>,
+    /// Why the prior's decode stopped (prior only: the search ends a graph
+    /// where its tree does).
+    pub stop: Option<Stop>,
 }
 
 /// Reconstructs a graph for `image` (see [`Decoder::encode_image`]; channel 3
@@ -47,14 +50,15 @@ pub fn reconstruct<const N: usize, const M: usize>(
     seed: u64,
     buffers: &mut Buffers<'_, N>,
 ) -> Result<Outcome, ModelError> {
-    let (lambda, search) = match method {
-        Method::Prior(cfg) => {
-            decode_graph(decoder, image, graph, cfg, seed)?;
-            (0.5, None)
-        }
+    let (lambda, search, stop) = match method {
+        Method::Prior(cfg) => (0.5, None, Some(decode_graph(decoder, image, graph, cfg, seed)?)),
         Method::Mcts(cfg) => {
             let cfg = cfg.with_seed(seed);
-            (cfg.lambda, Some(mcts::search(decoder, image, graph, &cfg, buffers)?))
+            (
+                cfg.lambda,
+                Some(mcts::search(decoder, image, graph, &cfg, buffers)?),
+                None,
+            )
         }
     };
     let overlap = mcts::overlap(image, graph, buffers)?;
@@ -63,31 +67,38 @@ pub fn reconstruct<const N: usize, const M: usize>(
         reward: overlap.reward(lambda),
         iou: overlap.iou(),
         search,
+        stop,
     })
 }
 
 /// Decodes a graph for `image` from the prior alone into `graph` (cleared
-/// first), drawing each edge with `cfg`. Stops at `<EOS>`, at the model's
-/// edge limit, or when the graph's capacity is reached. Returns the number
-/// of edges.
+/// first), drawing each edge with `cfg`, and says why it stopped: at
+/// `<EOS>`, at the model's edge limit or the graph's capacity, or where the
+/// grammar left nothing (see [`Stop`]). The edges are `graph.edges()`.
 pub fn decode_graph<const N: usize, const M: usize>(
     decoder: &mut Decoder<'_, '_>,
     image: &[u8],
     graph: &mut Graph<N, M>,
     cfg: &SamplerConfig,
     seed: u64,
-) -> Result<usize, ModelError> {
+) -> Result<Stop, ModelError> {
     let category = graph.category();
     graph.reset(category);
     decoder.encode_image(image)?;
     let p = category.schema().tokens_per_edge();
     let mut rng = Rng::new(seed);
-    while let Drawn::Edge(tokens) = sample_edge(decoder, graph, cfg, &mut rng)? {
+    loop {
+        let tokens = match sample_edge(decoder, graph, cfg, &mut rng)? {
+            Drawn::Edge(tokens) => tokens,
+            Drawn::End(stop) => return Ok(stop),
+        };
+        // `sample_edge` checked the room of both and the grammar offers only
+        // vertices that fit, so this does not fail; should it, the graph
+        // ends as full, as it was before the edge.
         let (nodes, edges) = (graph.nodes().len(), graph.edges().len());
         if append_edge(graph, &tokens[..p]).is_err() || decoder.push_edge(&tokens[..p]).is_err() {
             graph.truncate(nodes, edges);
-            break;
+            return Ok(Stop::Full);
         }
     }
-    Ok(graph.edges().len())
 }

@@ -104,47 +104,66 @@ pub fn pick(logits: &[f32], legal: &[bool], cfg: &SamplerConfig, rng: &mut Rng) 
     Some(cand[keep - 1].1 as usize)
 }
 
+/// Why a stream of edges ended.
+///
+/// Kept apart because they mean different things to a caller: only
+/// [`Stop::Eos`] is the model's decision that the object is complete; the
+/// others are limits of the buffers or of the grammar.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Stop {
+    /// The model chose `<EOS>` while another edge was still legal.
+    Eos,
+    /// No room for another edge: the decoder's positions (`max_edges`) or the
+    /// graph's capacity (edges, or for a plant, whose every edge adds a
+    /// vertex, vertices) are used up.
+    Full,
+    /// Room was left but no slot had a legal, finite choice (the grammar
+    /// closed every continuation, or the logits were NaN).
+    Stuck,
+}
+
 /// The outcome of drawing one edge.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Drawn {
     /// An edge's p tokens.
     Edge([Token; MAX_TOKENS_PER_EDGE]),
-    /// `<EOS>`, or no legal continuation (the stream ends).
-    End,
+    /// The stream ends, and why.
+    End(Stop),
 }
 
 /// Draws the next edge from `decoder` for the partial `graph`, slot by slot
 /// under the grammar. Does not push it: the caller appends it to the graph
-/// and the decoder (or discards it).
+/// and the decoder (or discards it). Where neither has room for another
+/// edge it draws nothing and returns [`Stop::Full`].
 pub fn sample_edge<const N: usize, const M: usize>(
     decoder: &mut Decoder<'_, '_>,
     graph: &Graph<N, M>,
     cfg: &SamplerConfig,
     rng: &mut Rng,
 ) -> Result<Drawn, ModelError> {
+    if decoder.room() == 0 || !edge_legal(graph) {
+        return Ok(Drawn::End(Stop::Full));
+    }
     let category = graph.category();
     let schema = category.schema();
     let p = schema.tokens_per_edge();
     let mut tokens = [0 as Token; MAX_TOKENS_PER_EDGE];
     let mut logits = [0.0f32; MAX_OUTPUTS];
     let mut legal = [false; MAX_OUTPUTS];
-    let can_continue = edge_legal(graph);
     for j in 0..p {
         let outputs = decoder.slot_logits(j, &tokens[..j], &mut logits)?;
         let range = slot_range(schema, j).ok_or(ModelError::BadToken)?;
         let size = (range.end - range.start) as usize;
         legal[..outputs].fill(false);
-        if can_continue {
-            fill_mask(graph, &tokens[..j], j, &mut legal[..size]);
-        }
+        fill_mask(graph, &tokens[..j], j, &mut legal[..size]);
         if j == 0 {
-            legal[size] = eos_legal(graph) || !can_continue;
+            legal[size] = eos_legal(graph);
             debug_assert_eq!(outputs, slot_outputs(category, 0));
         }
         match pick(&logits[..outputs], &legal[..outputs], cfg, rng) {
-            Some(i) if j == 0 && i == size => return Ok(Drawn::End),
+            Some(i) if j == 0 && i == size => return Ok(Drawn::End(Stop::Eos)),
             Some(i) => tokens[j] = range.start + i as Token,
-            None => return Ok(Drawn::End),
+            None => return Ok(Drawn::End(Stop::Stuck)),
         }
     }
     Ok(Drawn::Edge(tokens))

@@ -21,8 +21,8 @@ use procgen3d_core::graph::{Category, ProcGraph};
 use procgen3d_core::model::{Decoder, Model};
 use procgen3d_core::quant::Kernel;
 use procgen3d_core::rng::Rng;
-use procgen3d_core::sample::{sample_edge, Drawn, SamplerConfig};
-use procgen3d_core::tokens::builder::{append_edge, edge_legal, fill_mask};
+use procgen3d_core::sample::{sample_edge, Drawn, SamplerConfig, Stop};
+use procgen3d_core::tokens::builder::{append_edge, fill_mask};
 
 /// The `<EOS>` logit minus the best legal first-slot logit (the stop's
 /// greedy margin), and the `<EOS>` probability, after the decoder's edges.
@@ -125,9 +125,10 @@ fn main() -> anyhow::Result<()> {
                         }
                         dec.push_edge(&t[..p]).map_err(|e| anyhow::anyhow!("{e}"))?;
                     }
-                    Drawn::End => {
-                        // By choice, not because a plant's vertices ran out.
-                        end = !g.edges().is_empty() && edge_legal(&*g);
+                    Drawn::End(stop) => {
+                        // By choice, not because the positions or a plant's
+                        // vertices ran out.
+                        end = stop == Stop::Eos;
                         break;
                     }
                 }

@@ -24,8 +24,7 @@ use procgen3d_core::graph::ProcGraph;
 use procgen3d_core::model::{Decoder, Model};
 use procgen3d_core::quant::Kernel;
 use procgen3d_core::reconstruct::decode_graph;
-use procgen3d_core::sample::SamplerConfig;
-use procgen3d_core::tokens::builder::edge_legal;
+use procgen3d_core::sample::{SamplerConfig, Stop};
 
 fn main() -> anyhow::Result<()> {
     let args: Vec<String> = std::env::args().skip(1).collect();
@@ -112,13 +111,10 @@ fn main() -> anyhow::Result<()> {
         // Greedy int8 decode from the image alone (the core's own prior
         // decode): it ended in `<EOS>` unless it ran to the edge limit.
         let mut g = Box::new(ProcGraph::new(category));
-        let edges = decode_graph(&mut dec, &seq.image, &mut *g, &SamplerConfig::GREEDY, seed)
+        let stop = decode_graph(&mut dec, &seq.image, &mut *g, &SamplerConfig::GREEDY, seed)
             .map_err(|e| anyhow::anyhow!("{e}"))?;
-        // Ended by choice: the model's positions and the graph's capacity
-        // (a plant adds a vertex per edge) both had room for another edge.
-        let eos = edges > 0 && edges < model.config().max_edges as usize && edge_legal(&*g);
-        if !eos {
-            eprintln!("seed {seed}: no <EOS> after {edges} edges");
+        if stop != Stop::Eos {
+            eprintln!("seed {seed}: {stop:?}, no <EOS> after {} edges", g.edges().len());
         } else {
             ended += 1;
             let target: Vec<bool> = seq.image.chunks(4).map(|px| px[3] > 0).collect();

@@ -8,6 +8,7 @@ use anyhow::{anyhow, Context, Result};
 use clap::{Parser, Subcommand, ValueEnum};
 use procgen3d_core::graph::Category;
 use procgen3d_core::model::config::Config;
+use procgen3d_core::sample::Stop;
 use procgen3d_core::tokens::{Order, Vocab};
 
 use crate::commands;
@@ -504,6 +505,13 @@ pub fn run(cli: Cli) -> Result<()> {
                 outcome.iou,
                 start.elapsed().as_secs_f64()
             );
+            match outcome.stop {
+                Some(Stop::Full) => {
+                    println!("the prior filled the model's edge limit or the graph's capacity without <EOS>")
+                }
+                Some(Stop::Stuck) => println!("the prior stopped where the grammar left no edge, without <EOS>"),
+                Some(Stop::Eos) | None => {}
+            }
             if let Some(s) = outcome.search {
                 println!(
                     "search: {} commits ({} direct, {} early), {} simulations, {} edge pushes",

@@ -349,7 +349,7 @@ fn model_bench() -> Result<()> {
                     dec.push_edge(&t[..p]).map_err(err)?;
                     edges += 1;
                 }
-                Drawn::End => break,
+                Drawn::End(_) => break,
             }
         }
         let eps = edges as f64 / start.elapsed().as_secs_f64();

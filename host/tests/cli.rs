@@ -293,6 +293,27 @@ fn reconstruct_runs_and_refuses_bad_input() {
     ]);
     assert!(ok.status.success(), "{}", String::from_utf8_lossy(&ok.stderr));
     assert!(mesh.exists() && graph.exists() && preview.exists());
+    // A prior that never chooses `<EOS>` still reconstructs, and says it ran
+    // to the model's edge limit.
+    let mut runaway = FloatModel::random(Category::Cactus, config, 1);
+    let at = runaway
+        .specs
+        .iter()
+        .position(|(r, _)| *r == procgen3d_core::model::config::Role::OutB(0))
+        .unwrap();
+    *runaway.tensors[at].last_mut().unwrap() = -40.0;
+    let runaway_model = dir.join("runaway.pg3d");
+    std::fs::write(&runaway_model, export(&runaway, prov).unwrap()).unwrap();
+    let full = run(&[
+        "examples/images/cactus.png",
+        "--model",
+        runaway_model.to_str().unwrap(),
+        "--out-graph",
+        graph.to_str().unwrap(),
+    ]);
+    assert!(full.status.success(), "{}", String::from_utf8_lossy(&full.stderr));
+    let said = String::from_utf8_lossy(&full.stdout);
+    assert!(said.contains("12 edges") && said.contains("edge limit"), "{said}");
     // With the search, as PLY, from a separate mask file.
     let rgb = dir.join("rgb.png");
     let mask = dir.join("mask.png");

@@ -10,11 +10,13 @@ use procgen3d::nn::reference::FloatDecoder;
 use procgen3d::nn::{FloatModel, OwnedWorkspace};
 use procgen3d_core::graph::{Category, ProcGraph};
 use procgen3d_core::model::config::Config;
+use procgen3d_core::model::config::Role;
 use procgen3d_core::model::file::ModelError;
 use procgen3d_core::model::{Decoder, Model};
 use procgen3d_core::quant::Kernel;
+use procgen3d_core::reconstruct::decode_graph;
 use procgen3d_core::rng::Rng;
-use procgen3d_core::sample::{sample_edge, Drawn, SamplerConfig};
+use procgen3d_core::sample::{sample_edge, Drawn, SamplerConfig, Stop};
 use procgen3d_core::tokens::builder::append_edge;
 use procgen3d_core::tokens::{ProcCodec, Token, Vocab};
 
@@ -33,17 +35,39 @@ fn generate(
     let mut rng = Rng::new(seed);
     let mut edges = Vec::new();
     let p = model.category().schema().tokens_per_edge();
-    while dec.edges() < model.config().max_edges as usize {
-        match sample_edge(&mut dec, &graph, cfg, &mut rng).unwrap() {
-            Drawn::Edge(t) => {
-                append_edge(&mut graph, &t[..p]).unwrap();
-                dec.push_edge(&t[..p]).unwrap();
-                edges.push(t);
-            }
-            Drawn::End => break,
-        }
+    while let Drawn::Edge(t) = sample_edge(&mut dec, &graph, cfg, &mut rng).unwrap() {
+        append_edge(&mut graph, &t[..p]).unwrap();
+        dec.push_edge(&t[..p]).unwrap();
+        edges.push(t);
     }
     (graph, edges)
+}
+
+#[test]
+fn a_decode_says_why_it_stopped() {
+    // Slot 0's `<EOS>` bias pinned high, the model stops as soon as the
+    // grammar lets it (after one edge); pinned low, it runs to its edge
+    // limit, where `sample_edge` draws nothing more.
+    let cfg = small(6);
+    for (bias, want, edges) in [(40.0, Stop::Eos, 1), (-40.0, Stop::Full, 6)] {
+        let mut fm = FloatModel::random(Category::Cactus, cfg, 7);
+        let at = fm.specs.iter().position(|(r, _)| *r == Role::OutB(0)).unwrap();
+        *fm.tensors[at].last_mut().unwrap() = bias;
+        let bytes = export(&fm, PROVENANCE).unwrap();
+        let model = Model::load(&bytes, None).unwrap();
+        let mut ws = OwnedWorkspace::new(model.config(), Category::Cactus);
+        let mut dec = Decoder::new(&model, ws.view(), Kernel::detect()).unwrap();
+        let mut graph = Box::new(ProcGraph::new(Category::Cactus));
+        let img = image(Category::Cactus, 3);
+        for sampler in [SamplerConfig::GREEDY, SamplerConfig::SEARCH] {
+            let stop = decode_graph(&mut dec, &img, &mut graph, &sampler, 1).unwrap();
+            assert_eq!((stop, graph.edges().len()), (want, edges), "bias {bias}");
+            let next = sample_edge(&mut dec, &graph, &sampler, &mut Rng::new(2)).unwrap();
+            if want == Stop::Full {
+                assert_eq!(next, Drawn::End(Stop::Full));
+            }
+        }
+    }
 }
 
 #[test]

@@ -84,7 +84,7 @@ fn decoding_and_rasterizing_allocate_nothing() {
                 drawer.draw_edge(&graph, graph.edges().len() - 1, &mut drawn);
                 reward = Overlap::of(&target, &drawn).reward(0.5);
             }
-            Drawn::End => break,
+            Drawn::End(_) => break,
         }
     }
     dec.mark();
