@@ -243,13 +243,14 @@ fn silhouette_writes_a_mask() {
     assert!(!dir.join("x.png").exists());
 }
 
-#[test]
-fn reconstruct_runs_and_refuses_bad_input() {
+/// A tiny random model (d 16, one layer, 12 edges) for `category` written to
+/// `dir/name`; `eos_bias` pins slot 0's `<EOS>` output bias (high: the model
+/// stops after one edge; low: it runs to its edge limit).
+fn tiny_model(dir: &Path, name: &str, category: &str, eos_bias: Option<f32>) -> PathBuf {
     use procgen3d::nn::{export::export, FloatModel};
     use procgen3d_core::graph::Category;
-    use procgen3d_core::model::config::Config;
+    use procgen3d_core::model::config::{Config, Role};
     use procgen3d_core::model::file::Provenance;
-    let dir = scratch("reconstruct");
     let config = Config {
         d: 16,
         layers: 1,
@@ -266,18 +267,22 @@ fn reconstruct_runs_and_refuses_bad_input() {
         steps: 0,
         commit: "test",
     };
-    let model = dir.join("cactus.pg3d");
-    std::fs::write(
-        &model,
-        export(&FloatModel::random(Category::Cactus, config, 1), prov).unwrap(),
-    )
-    .unwrap();
-    let pine_model = dir.join("pine.pg3d");
-    std::fs::write(
-        &pine_model,
-        export(&FloatModel::random(Category::Pine, config, 1), prov).unwrap(),
-    )
-    .unwrap();
+    let category = Category::ALL.into_iter().find(|c| c.name() == category).unwrap();
+    let mut fm = FloatModel::random(category, config, 1);
+    if let Some(bias) = eos_bias {
+        let at = fm.specs.iter().position(|(r, _)| *r == Role::OutB(0)).unwrap();
+        *fm.tensors[at].last_mut().unwrap() = bias;
+    }
+    let path = dir.join(name);
+    std::fs::write(&path, export(&fm, prov).unwrap()).unwrap();
+    path
+}
+
+#[test]
+fn reconstruct_runs_and_refuses_bad_input() {
+    let dir = scratch("reconstruct");
+    let model = tiny_model(&dir, "cactus.pg3d", "cactus", None);
+    let pine_model = tiny_model(&dir, "pine.pg3d", "pine", None);
     let (mesh, graph, preview) = (dir.join("out.glb"), dir.join("out.json"), dir.join("out.png"));
     let run = |args: &[&str]| procgen3d(&[&["reconstruct"], args].concat());
     let ok = run(&[
@@ -295,15 +300,7 @@ fn reconstruct_runs_and_refuses_bad_input() {
     assert!(mesh.exists() && graph.exists() && preview.exists());
     // A prior that never chooses `<EOS>` still reconstructs, and says it ran
     // to the model's edge limit.
-    let mut runaway = FloatModel::random(Category::Cactus, config, 1);
-    let at = runaway
-        .specs
-        .iter()
-        .position(|(r, _)| *r == procgen3d_core::model::config::Role::OutB(0))
-        .unwrap();
-    *runaway.tensors[at].last_mut().unwrap() = -40.0;
-    let runaway_model = dir.join("runaway.pg3d");
-    std::fs::write(&runaway_model, export(&runaway, prov).unwrap()).unwrap();
+    let runaway_model = tiny_model(&dir, "runaway.pg3d", "cactus", Some(-40.0));
     let full = run(&[
         "examples/images/cactus.png",
         "--model",
@@ -408,6 +405,90 @@ fn reconstruct_runs_and_refuses_bad_input() {
         let err = String::from_utf8_lossy(&r.stderr);
         assert!(err.contains(want), "expected `{want}` in: {err}");
         assert!(!out.exists(), "a failed run left {}", out.display());
+    }
+}
+
+#[test]
+fn eval_scores_every_method_and_counts_the_stops() {
+    let dir = scratch("eval");
+    let eager = tiny_model(&dir, "eager.pg3d", "cactus", Some(40.0));
+    let runaway = tiny_model(&dir, "runaway.pg3d", "cactus", Some(-40.0));
+    let eval = |model: &Path, report: &Path, extra: &[&str]| {
+        let args = [
+            &[
+                "eval",
+                "--category",
+                "cactus",
+                "--split",
+                "val",
+                "--model",
+                model.to_str().unwrap(),
+                "--report",
+                report.to_str().unwrap(),
+            ],
+            extra,
+        ]
+        .concat();
+        procgen3d(&args)
+    };
+    let all = [
+        "--limit",
+        "2",
+        "--mcts",
+        "--mcts-ratio",
+        "2",
+        "--baseline",
+        "prior",
+        "--baseline",
+        "retrieval",
+        "--bank",
+        "3",
+    ];
+    for (model, stop, count, edges) in [(&eager, "eos", "2/2", "1"), (&runaway, "full", "0/2", "12")] {
+        let report = dir.join(stop);
+        let out = eval(model, &report, &all);
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        let md = std::fs::read_to_string(report.join("report.md")).unwrap();
+        let row = |m: &str| {
+            md.lines()
+                .find(|l| l.starts_with(&format!("| {m} |")))
+                .unwrap()
+                .to_string()
+        };
+        // Greedy and unconditioned prior decodes report their stops; the
+        // search and retrieval do not.
+        assert!(row("w/o MCTS").ends_with(&format!("| {count} |")), "{md}");
+        assert!(row("prior").ends_with(&format!("| {count} |")), "{md}");
+        assert!(
+            row("w/ MCTS").ends_with("| — |") && row("retrieval").ends_with("| — |"),
+            "{md}"
+        );
+        let csv = std::fs::read_to_string(report.join("results.csv")).unwrap();
+        let lines: Vec<&str> = csv.lines().collect();
+        assert_eq!(lines.len(), 1 + 2 * 4, "{csv}");
+        assert!(lines[0].ends_with(",edges,stop"));
+        let greedy: Vec<&str> = lines.iter().filter(|l| l.contains(",w/o MCTS,")).copied().collect();
+        assert_eq!(greedy.len(), 2);
+        for l in greedy {
+            assert!(l.ends_with(&format!(",{edges},{stop}")), "{l}");
+        }
+        assert!(report.join("grid.png").exists());
+    }
+    // Bad input: an error naming it, a non-zero exit and no report.
+    for (model, args, want) in [
+        (eager.clone(), vec!["--limit", "0"], "--limit"),
+        (dir.join("missing.pg3d"), vec!["--limit", "1"], "missing.pg3d"),
+        (
+            tiny_model(&dir, "pine.pg3d", "pine", None),
+            vec!["--limit", "1"],
+            "is for pine, not cactus",
+        ),
+    ] {
+        let report = dir.join("never");
+        let out = eval(&model, &report, &args);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success() && err.contains(want), "{err}");
+        assert!(!report.exists());
     }
 }
 

@@ -32,7 +32,7 @@ use procgen3d_core::mcts::MctsConfig;
 use procgen3d_core::model::Model;
 use procgen3d_core::quant::Kernel;
 use procgen3d_core::reconstruct::Method as CoreMethod;
-use procgen3d_core::sample::SamplerConfig;
+use procgen3d_core::sample::{SamplerConfig, Stop};
 use rayon::prelude::*;
 
 use crate::dataset::{self, Split};
@@ -117,6 +117,23 @@ pub struct Metrics {
     pub seconds: f64,
     /// Edges produced.
     pub edges: usize,
+    /// Why the prior's decode stopped (w/o MCTS and prior; `None` for the
+    /// search, whose tree ends the graph, and for retrieval).
+    pub stop: Option<Stop>,
+}
+
+/// One method's figures over the evaluated samples.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Summary {
+    /// The method.
+    pub method: Method,
+    /// Means over the samples where each metric is defined (`stop` unused).
+    pub mean: Metrics,
+    /// Samples that produced no asset.
+    pub failed: usize,
+    /// Of the decodes that report a stop, how many chose `<EOS>`, and of how
+    /// many (`None` where the method reports none).
+    pub eos: Option<(usize, usize)>,
 }
 
 /// The ground truth of one seed, prepared once for every method.
@@ -187,6 +204,7 @@ fn score(pred: &ProcGraph, pred_asset: &Asset, gt: &Truth) -> Metrics {
         ssim: ssim::ssim(&pred_asset.luma, &gt.luma, RENDER_SIDE as usize).unwrap_or(f64::NAN),
         seconds: 0.0,
         edges: pred.edges().len(),
+        stop: None,
     }
 }
 
@@ -243,7 +261,8 @@ struct SeedResult {
     rows: Vec<(Method, Vec<[u8; 3]>, Metrics)>,
 }
 
-/// Runs `method` on one seed: the graph and the seconds it took.
+/// Runs `method` on one seed: the graph, the seconds it took and, for the
+/// prior's decodes, why they stopped.
 fn reconstruct_one(
     method: Method,
     mcts: &MctsConfig,
@@ -252,12 +271,13 @@ fn reconstruct_one(
     bank: Option<&Bank>,
     gt: &Truth,
     seed: u64,
-) -> Result<(Box<ProcGraph>, f64)> {
+) -> Result<(Box<ProcGraph>, f64, Option<Stop>)> {
     let start = Instant::now();
-    let run = |input: &[u8], core: CoreMethod, seed: u64| -> Result<Box<ProcGraph>> {
-        Ok(run_model(model, input, category, &core, seed, Kernel::detect())?.0)
+    let run = |input: &[u8], core: CoreMethod, seed: u64| -> Result<(Box<ProcGraph>, Option<Stop>)> {
+        let (graph, outcome) = run_model(model, input, category, &core, seed, Kernel::detect())?;
+        Ok((graph, outcome.stop))
     };
-    let graph = match method {
+    let (graph, stop) = match method {
         Method::WithoutMcts => run(&gt.input, CoreMethod::Prior(SamplerConfig::GREEDY), 0)?,
         Method::WithMcts => run(&gt.input, CoreMethod::Mcts(*mcts), seed)?,
         Method::Prior => run(
@@ -270,10 +290,10 @@ fn reconstruct_one(
             let nearest = bank
                 .nearest(&gt.mask_of_input())
                 .context("the retrieval bank is empty")?;
-            crate::generators::sample(category, nearest)?
+            (crate::generators::sample(category, nearest)?, None)
         }
     };
-    Ok((graph, start.elapsed().as_secs_f64()))
+    Ok((graph, start.elapsed().as_secs_f64(), stop))
 }
 
 impl Truth {
@@ -285,7 +305,7 @@ impl Truth {
 
 /// Runs the evaluation and writes the report; returns the mean metrics per
 /// method.
-pub fn run(o: &EvalOptions) -> Result<Vec<(Method, Metrics, usize)>> {
+pub fn run(o: &EvalOptions) -> Result<Vec<Summary>> {
     if o.limit == 0 {
         bail!("--limit must be at least 1");
     }
@@ -311,10 +331,11 @@ pub fn run(o: &EvalOptions) -> Result<Vec<(Method, Metrics, usize)>> {
             let gt = truth(o.category, seed)?;
             let mut rows = Vec::new();
             for &m in &o.methods {
-                let (graph, seconds) = reconstruct_one(m, &o.mcts, o.category, &model, bank.as_ref(), &gt, seed)?;
+                let (graph, seconds, stop) = reconstruct_one(m, &o.mcts, o.category, &model, bank.as_ref(), &gt, seed)?;
                 let a = asset(&decode(&graph, &DecodeOptions::auto()), seed);
                 let mut metrics = score(&graph, &a, &gt);
                 metrics.seconds = seconds;
+                metrics.stop = stop;
                 rows.push((m, a.render, metrics));
             }
             bar.inc(1);
@@ -332,9 +353,9 @@ pub fn run(o: &EvalOptions) -> Result<Vec<(Method, Metrics, usize)>> {
     Ok(means)
 }
 
-/// Means per method over the samples where the metric is defined, and how
-/// many samples produced no asset.
-fn summarise(methods: &[Method], results: &[SeedResult]) -> Vec<(Method, Metrics, usize)> {
+/// Means per method over the samples where the metric is defined, how many
+/// samples produced no asset, and how many decodes chose `<EOS>`.
+fn summarise(methods: &[Method], results: &[SeedResult]) -> Vec<Summary> {
     methods
         .iter()
         .map(|&m| {
@@ -351,7 +372,9 @@ fn summarise(methods: &[Method], results: &[SeedResult]) -> Vec<(Method, Metrics
                 }
             };
             let failed = rows.iter().filter(|r| !r.cd.is_finite()).count();
-            let metrics = Metrics {
+            let stops: Vec<Stop> = rows.iter().filter_map(|r| r.stop).collect();
+            let eos = (!stops.is_empty()).then(|| (stops.iter().filter(|&&s| s == Stop::Eos).count(), stops.len()));
+            let mean = Metrics {
                 cd_sq: mean(&|r| r.cd_sq),
                 cd: mean(&|r| r.cd),
                 graph_cd: mean(&|r| r.graph_cd),
@@ -362,22 +385,31 @@ fn summarise(methods: &[Method], results: &[SeedResult]) -> Vec<(Method, Metrics
                 ssim: mean(&|r| r.ssim),
                 seconds: mean(&|r| r.seconds),
                 edges: mean(&|r| r.edges as f64).round() as usize,
+                stop: None,
             };
-            (m, metrics, failed)
+            Summary {
+                method: m,
+                mean,
+                failed,
+                eos,
+            }
         })
         .collect()
 }
 
-/// The Markdown table of `means` (one row per method).
-pub fn table(means: &[(Method, Metrics, usize)]) -> String {
+/// The Markdown table of `summaries` (one row per method). The last column
+/// counts the prior's decodes that ended in `<EOS>` rather than at a limit.
+pub fn table(summaries: &[Summary]) -> String {
     let mut s = String::from(
-        "| method | CD² ×10³ ↓ | CD ↓ | graph CD ↓ | Topo-Sim ↑ | IoU ↑ | precision | recall | SSIM ↑ | s / sample | edges | failed |\n\
-         |---|---|---|---|---|---|---|---|---|---|---|---|\n",
+        "| method | CD² ×10³ ↓ | CD ↓ | graph CD ↓ | Topo-Sim ↑ | IoU ↑ | precision | recall | SSIM ↑ | s / sample | edges | failed | `<EOS>` |\n\
+         |---|---|---|---|---|---|---|---|---|---|---|---|---|\n",
     );
-    for (m, r, failed) in means {
+    for x in summaries {
+        let (m, r) = (x.method, &x.mean);
+        let eos = x.eos.map_or("—".to_string(), |(e, n)| format!("{e}/{n}"));
         let _ = writeln!(
             s,
-            "| {} | {:.3} | {:.4} | {:.4} | {:.3} | {:.3} | {:.3} | {:.3} | {:.3} | {:.3} | {} | {} |",
+            "| {} | {:.3} | {:.4} | {:.4} | {:.3} | {:.3} | {:.3} | {:.3} | {:.3} | {:.3} | {} | {} | {} |",
             m.name(),
             r.cd_sq * 1e3,
             r.cd,
@@ -389,13 +421,25 @@ pub fn table(means: &[(Method, Metrics, usize)]) -> String {
             r.ssim,
             r.seconds,
             r.edges,
-            failed
+            x.failed,
+            eos
         );
     }
     s
 }
 
-fn write_report(o: &EvalOptions, results: &[SeedResult], means: &[(Method, Metrics, usize)]) -> Result<()> {
+/// The `stop` column of `results.csv`: `eos`, `full` or `stuck` for a
+/// prior's decode, empty for the search and retrieval.
+fn stop_name(stop: Option<Stop>) -> &'static str {
+    match stop {
+        Some(Stop::Eos) => "eos",
+        Some(Stop::Full) => "full",
+        Some(Stop::Stuck) => "stuck",
+        None => "",
+    }
+}
+
+fn write_report(o: &EvalOptions, results: &[SeedResult], means: &[Summary]) -> Result<()> {
     let split = match o.split {
         Split::Train => "train",
         Split::Val => "val",
@@ -426,12 +470,12 @@ fn write_report(o: &EvalOptions, results: &[SeedResult], means: &[(Method, Metri
     md.push_str("\n`grid.png`: input | ground truth | ");
     md.push_str(&o.methods.iter().map(|m| m.name()).collect::<Vec<_>>().join(" | "));
     md.push_str("; per-seed figures in `results.csv`.\n");
-    let mut csv = String::from("seed,method,cd_sq,cd,graph_cd,topo_sim,iou,precision,recall,ssim,seconds,edges\n");
+    let mut csv = String::from("seed,method,cd_sq,cd,graph_cd,topo_sim,iou,precision,recall,ssim,seconds,edges,stop\n");
     for r in results {
         for (m, _, x) in &r.rows {
             let _ = writeln!(
                 csv,
-                "{},{},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.4},{}",
+                "{},{},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.4},{},{}",
                 r.seed,
                 m.name(),
                 x.cd_sq,
@@ -443,7 +487,8 @@ fn write_report(o: &EvalOptions, results: &[SeedResult], means: &[(Method, Metri
                 x.recall,
                 x.ssim,
                 x.seconds,
-                x.edges
+                x.edges,
+                stop_name(x.stop)
             );
         }
     }
