@@ -270,8 +270,7 @@ fn tiny_model(dir: &Path, name: &str, category: &str, eos_bias: Option<f32>) -> 
     let category = Category::ALL.into_iter().find(|c| c.name() == category).unwrap();
     let mut fm = FloatModel::random(category, config, 1);
     if let Some(bias) = eos_bias {
-        let at = fm.specs.iter().position(|(r, _)| *r == Role::OutB(0)).unwrap();
-        *fm.tensors[at].last_mut().unwrap() = bias;
+        *fm.get_mut(Role::OutB(0)).last_mut().unwrap() = bias;
     }
     let path = dir.join(name);
     std::fs::write(&path, export(&fm, prov).unwrap()).unwrap();

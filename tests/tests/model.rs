@@ -51,8 +51,7 @@ fn a_decode_says_why_it_stopped() {
     let cfg = small(6);
     for (bias, want, edges) in [(40.0, Stop::Eos, 1), (-40.0, Stop::Full, 6)] {
         let mut fm = FloatModel::random(Category::Cactus, cfg, 7);
-        let at = fm.specs.iter().position(|(r, _)| *r == Role::OutB(0)).unwrap();
-        *fm.tensors[at].last_mut().unwrap() = bias;
+        *fm.get_mut(Role::OutB(0)).last_mut().unwrap() = bias;
         let bytes = export(&fm, PROVENANCE).unwrap();
         let model = Model::load(&bytes, None).unwrap();
         let mut ws = OwnedWorkspace::new(model.config(), Category::Cactus);
@@ -62,8 +61,8 @@ fn a_decode_says_why_it_stopped() {
         for sampler in [SamplerConfig::GREEDY, SamplerConfig::SEARCH] {
             let stop = decode_graph(&mut dec, &img, &mut graph, &sampler, 1).unwrap();
             assert_eq!((stop, graph.edges().len()), (want, edges), "bias {bias}");
-            let next = sample_edge(&mut dec, &graph, &sampler, &mut Rng::new(2)).unwrap();
             if want == Stop::Full {
+                let next = sample_edge(&mut dec, &graph, &sampler, &mut Rng::new(2)).unwrap();
                 assert_eq!(next, Drawn::End(Stop::Full));
             }
         }

@@ -83,6 +83,16 @@ impl FloatModel {
         self.tensors.get(id).map_or(&[][..], |t| t.as_slice())
     }
 
+    /// The values of `role`, to change (a test pinning one bias, say).
+    pub fn get_mut(&mut self, role: Role) -> &mut [f32] {
+        let id = role_id(
+            role,
+            self.category.schema().tokens_per_edge(),
+            self.config.layers as usize,
+        );
+        self.tensors.get_mut(id).map_or(&mut [][..], |t| t.as_mut_slice())
+    }
+
     /// Number of parameters.
     pub fn parameter_count(&self) -> usize {
         self.tensors.iter().map(Vec::len).sum()
