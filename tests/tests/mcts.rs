@@ -26,10 +26,14 @@ fn cactus_model() -> Vec<u8> {
 }
 
 /// The target is the silhouette of a graph the prior *samples* at
-/// temperature one for another picture: reachable, but not what the prior
-/// ranks first. Greedy decoding follows the prior's ranking and misses it;
-/// the search, sampling the same prior but scoring silhouettes, must reach
-/// a clearly higher reward — on every one of a few targets.
+/// temperature one for another picture: reachable, but not always what the
+/// prior ranks first. Where greedy decoding misses it (reward below 0.8) the
+/// search, sampling the same prior but scoring silhouettes, must gain at
+/// least 0.25 of reward and some IoU; where greedy already lands near it,
+/// the search must not do worse on reward. Six targets, at least two of
+/// each kind (so neither check can pass empty). Measured: misses 0.20 →
+/// 0.83, 0.38 → 0.83, 0.27 → 0.75; near 0.85 → 0.89, 0.93 → 0.94, 0.980 →
+/// 0.982.
 #[test]
 fn search_beats_greedy_decoding_on_reward() {
     let bytes = cactus_model();
@@ -38,7 +42,8 @@ fn search_beats_greedy_decoding_on_reward() {
         ratio: 4,
         ..MctsConfig::DEFAULT
     };
-    for seed in [1, 2, 3] {
+    let (mut misses, mut near) = (0, 0);
+    for seed in 1..=6 {
         let mut img = image(Category::Cactus, 9600 + seed);
         let other = image(Category::Cactus, 9700 + seed);
         let (hidden, _) = run(
@@ -56,17 +61,24 @@ fn search_beats_greedy_decoding_on_reward() {
         let (graph, found) = run(&model, &img, &Method::Mcts(cfg), seed, Kernel::detect());
         let stats = found.search.unwrap();
         assert!(stats.simulations > 0 && stats.commits as usize == graph.edges().len());
-        assert!(
-            found.reward > greedy.reward + 0.05 && found.iou > greedy.iou,
+        let what = format!(
             "target {seed}: search reward {} IoU {} vs greedy reward {} IoU {}",
-            found.reward,
-            found.iou,
-            greedy.reward,
-            greedy.iou
+            found.reward, found.iou, greedy.reward, greedy.iou
         );
+        if greedy.reward < 0.8 {
+            misses += 1;
+            assert!(found.reward > greedy.reward + 0.25 && found.iou > greedy.iou, "{what}");
+        } else {
+            near += 1;
+            assert!(found.reward >= greedy.reward, "{what}");
+        }
         // Every searched graph is a valid stream: it tokenises again.
         procgen3d::token_io::tokenize(&graph, Category::Cactus.default_order()).unwrap();
     }
+    assert!(
+        misses >= 2 && near >= 2,
+        "{misses} targets greedy misses, {near} it lands near"
+    );
 }
 
 #[test]

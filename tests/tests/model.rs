@@ -185,12 +185,13 @@ fn int8_agrees_with_float_on_next_slot_argmax() {
         "int8 vs float next-slot argmax agreement {rate:.4} over {total} slots; max logit error {max_err:.4}; \
          float on the int8 weights (activations and KV cache in float) {rate_w:.4}"
     );
-    // Measured 0.9814 for the int8 decoder and 0.9864 for the rounded
+    // Measured 0.9836 for the int8 decoder (0.9814 before GELU outputs took
+    // the range code, `quant::quantize_range`) and 0.9864 for the rounded
     // weights alone: on random models (128-way logits full of near-ties)
     // the per-row int8 weight format by itself flips 1.4% of the argmaxes,
     // so DESIGN's 99% cannot be met by any activation or cache scheme here
     // (see the issue note). The bounds guard the measured levels.
-    assert!(rate >= 0.978, "agreement {rate}");
+    assert!(rate >= 0.981, "agreement {rate}");
     assert!(rate_w >= 0.982, "weights-only agreement {rate_w}");
     assert!(
         rate_w >= rate - 0.002,

@@ -22,7 +22,7 @@ use super::config::{slot_outputs, slot_size, Config, Role, IMAGE_SIDE};
 use super::file::{ModelError, ModelFile};
 use super::weights::Weights;
 use crate::graph::Category;
-use crate::quant::{gemv, quantize, Kernel, Le32};
+use crate::quant::{gemv, quantize, quantize_range, Kernel, Le32};
 use crate::tokens::grammar::slot_range;
 use crate::tokens::Token;
 
@@ -541,7 +541,7 @@ impl<'m, 'w> Decoder<'m, 'w> {
             }
         }
         {
-            let qv = quantize(&f[lay.ffn..lay.ffn + ffn], &mut self.ws.i8s[..ffn]);
+            let qv = quantize_range(&f[lay.ffn..lay.ffn + ffn], &mut self.ws.i8s[..ffn]);
             let (lo, hi) = f.split_at_mut(lay.tmp);
             gemv(self.kernel, &w2, &qv, Some(b2), &mut hi[..d]);
             for k in 0..d {
@@ -591,7 +591,7 @@ impl<'m, 'w> Decoder<'m, 'w> {
         for v in &mut hi[..hh] {
             *v = gelu(*v);
         }
-        let qv = quantize(&hi[..hh], &mut self.ws.i8s[..hh]);
+        let qv = quantize_range(&hi[..hh], &mut self.ws.i8s[..hh]);
         gemv(self.kernel, &ow, &qv, Some(ob), &mut out[..n]);
         Ok(n)
     }

@@ -1,6 +1,17 @@
 //! int8 matrix–vector products (DESIGN §5): weights int8, symmetric, one f32
-//! scale per output row; activations quantised per token by absmax to int8;
-//! int32 accumulation; one float multiply per output.
+//! scale per output row; activations quantised per token to int8; int32
+//! accumulation; one float multiply per output.
+//!
+//! Activations come in two codes. [`quantize`] is DESIGN §5's absmax code,
+//! symmetric about zero, for the inputs that straddle it (LayerNorm outputs,
+//! attention outputs, embeddings). [`quantize_range`] spends the 255 levels on
+//! the vector's own `[min, max]` (a per-token offset): GELU outputs lie in
+//! `[−0.17, max]`, so the absmax code wastes half its levels on negatives
+//! nobody has; on the trained tree prior it flipped 2% of the head's argmaxes
+//! against the float reference where the range code flips 1%
+//! (`BENCHMARKS.md`, int8 inference). The offset costs one extra multiply–add
+//! per output row (`offset · scale_r · Σ_k w_rk`, with the row sums the model
+//! file already carries); the integer dot products are the same kernels.
 //!
 //! The integer dot products are exact, so every kernel — the portable scalar
 //! one and the x86-64 AVX2 and VNNI ones in [`simd`] — gives bit-identical
@@ -111,13 +122,16 @@ impl Kernel {
     }
 }
 
-/// An activation vector quantised to int8 with one scale.
+/// An activation vector quantised to int8 with one scale and one offset.
 #[derive(Debug)]
 pub struct QVec<'a> {
     /// Quantised values (±127).
     pub values: &'a mut [i8],
-    /// `x ≈ values · scale`.
+    /// `x ≈ offset + values · scale`.
     pub scale: f32,
+    /// The code's centre: 0 for [`quantize`], the midpoint of the range for
+    /// [`quantize_range`].
+    pub offset: f32,
 }
 
 /// Quantises `x` into `out` (same length) by absmax: `scale = max|x| / 127`.
@@ -130,6 +144,7 @@ pub fn quantize<'a>(x: &[f32], out: &'a mut [i8]) -> QVec<'a> {
         return QVec {
             values: &mut out[..n],
             scale: 0.0,
+            offset: 0.0,
         };
     }
     let inv = 127.0 / amax;
@@ -141,11 +156,56 @@ pub fn quantize<'a>(x: &[f32], out: &'a mut [i8]) -> QVec<'a> {
     QVec {
         values: &mut out[..n],
         scale: amax / 127.0,
+        offset: 0.0,
+    }
+}
+
+/// Quantises `x` into `out` (same length) over its own range:
+/// `offset = (max + min) / 2`, `scale = (max − min) / 254`, so the 255 codes
+/// span `[min, max]` whatever its sign. A constant vector is its offset with
+/// scale 0; a vector with any non-finite value gives zeros (scale and offset
+/// 0).
+pub fn quantize_range<'a>(x: &[f32], out: &'a mut [i8]) -> QVec<'a> {
+    let n = x.len().min(out.len());
+    let (mut lo, mut hi, mut finite) = (f32::INFINITY, f32::NEG_INFINITY, true);
+    for &v in &x[..n] {
+        finite &= v.is_finite();
+        lo = lo.min(v);
+        hi = hi.max(v);
+    }
+    if n == 0 || !finite {
+        out[..n].fill(0);
+        return QVec {
+            values: &mut out[..n],
+            scale: 0.0,
+            offset: 0.0,
+        };
+    }
+    let offset = 0.5 * lo + 0.5 * hi;
+    let half = 0.5 * hi - 0.5 * lo;
+    if half <= 0.0 {
+        out[..n].fill(0);
+        return QVec {
+            values: &mut out[..n],
+            scale: 0.0,
+            offset,
+        };
+    }
+    let inv = 127.0 / half;
+    for (o, v) in out.iter_mut().zip(&x[..n]) {
+        let q = libm::roundf((v - offset) * inv);
+        *o = q.clamp(-127.0, 127.0) as i8;
+    }
+    QVec {
+        values: &mut out[..n],
+        scale: half / 127.0,
+        offset,
     }
 }
 
 /// `y = W x (+ bias)`: integer dots through `kernel`, then one multiply by
-/// `scale_r · scale_x` per row. `y` must hold `w.rows` values; `x.values`
+/// `scale_r · scale_x` per row (and, for a vector with an offset, plus
+/// `offset · scale_r · Σ_k w_rk`). `y` must hold `w.rows` values; `x.values`
 /// must hold `w.cols`.
 pub fn gemv(kernel: Kernel, w: &QMatrix<'_>, x: &QVec<'_>, bias: Option<Le32<'_>>, y: &mut [f32]) {
     let rows = w.rows.min(y.len());
@@ -156,7 +216,11 @@ pub fn gemv(kernel: Kernel, w: &QMatrix<'_>, x: &QVec<'_>, bias: Option<Le32<'_>
         let mut acc = [0i32; 4];
         simd::dot_rows(kernel, w, r, n, &x.values[..cols], &mut acc);
         for k in 0..n {
-            let v = acc[k] as f32 * (w.scales.f32(r + k) * x.scale);
+            let scale = w.scales.f32(r + k);
+            let mut v = acc[k] as f32 * (scale * x.scale);
+            if x.offset != 0.0 {
+                v += x.offset * (scale * w.rowsum.i32(r + k) as f32);
+            }
             y[r + k] = match bias {
                 Some(b) => v + b.f32(r + k),
                 None => v,
@@ -170,4 +234,104 @@ pub fn gemv(kernel: Kernel, w: &QMatrix<'_>, x: &QVec<'_>, bias: Option<Le32<'_>
 pub fn row_sum(data: &[u8], cols: usize, r: usize) -> i32 {
     data.get(r * cols..(r + 1) * cols)
         .map_or(0, |row| row.iter().map(|&b| b as i8 as i32).sum())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{gemv, quantize, quantize_range, row_sum, Kernel, Le32, QMatrix};
+
+    /// A GELU-shaped vector: one-sided, from −0.17 to a few units.
+    fn gelu_like(out: &mut [f32; 64]) {
+        for (i, v) in out.iter_mut().enumerate() {
+            let t = i as f32 / 63.0;
+            *v = -0.17 + 3.0 * t * t * t + 0.01 * ((i * 7) % 5) as f32;
+        }
+    }
+
+    #[test]
+    fn the_range_code_reconstructs_within_half_a_step_and_halves_the_step() {
+        let mut x = [0f32; 64];
+        gelu_like(&mut x);
+        let (mut qa, mut qr) = ([0i8; 64], [0i8; 64]);
+        let a = quantize(&x, &mut qa);
+        let r = quantize_range(&x, &mut qr);
+        // [−0.17, 3.07]: absmax steps of 3.07/127, range steps of 3.24/254.
+        assert!(r.scale < 0.55 * a.scale, "{} vs {}", r.scale, a.scale);
+        for (v, q) in x.iter().zip(r.values.iter()) {
+            let back = r.offset + *q as f32 * r.scale;
+            assert!((back - v).abs() <= 0.5 * r.scale * 1.0001 + 1e-7, "{v} → {back}");
+        }
+        // Both ends of the range are codes ±127.
+        assert_eq!(r.values.iter().min(), Some(&-127));
+        assert_eq!(r.values.iter().max(), Some(&127));
+    }
+
+    #[test]
+    fn the_range_code_handles_constants_and_non_finite_values() {
+        let mut q = [5i8; 4];
+        let v = quantize_range(&[0.25; 4], &mut q);
+        assert_eq!((v.scale, v.offset), (0.0, 0.25));
+        assert_eq!(v.values, &[0; 4]);
+        for bad in [f32::NAN, f32::INFINITY, f32::NEG_INFINITY] {
+            let v = quantize_range(&[1.0, bad, 0.5, 2.0], &mut q);
+            assert_eq!((v.scale, v.offset), (0.0, 0.0));
+            assert_eq!(v.values, &[0; 4]);
+        }
+        let v = quantize_range(&[], &mut q);
+        assert!(v.values.is_empty());
+        // Extremes of f32 do not overflow the midpoint or the step.
+        let v = quantize_range(&[f32::MAX, -f32::MAX], &mut q);
+        assert!(v.scale.is_finite() && v.offset == 0.0);
+        assert_eq!(v.values, &[127, -127]);
+    }
+
+    #[test]
+    fn gemv_adds_the_offset_through_the_row_sums() {
+        // y = W x with x = offset + q·scale, against the float product of W
+        // and the dequantised vector; a constant vector (scale 0) is the
+        // offset times each row's float sum.
+        let (rows, cols) = (3usize, 64usize);
+        let mut data = [0u8; 3 * 64];
+        for (i, b) in data.iter_mut().enumerate() {
+            *b = ((i * 37 % 255) as i32 - 127) as i8 as u8;
+        }
+        let (mut scales, mut sums) = ([0u8; 12], [0u8; 12]);
+        for r in 0..rows {
+            scales[4 * r..4 * r + 4].copy_from_slice(&(0.01 * (r + 1) as f32).to_le_bytes());
+            sums[4 * r..4 * r + 4].copy_from_slice(&row_sum(&data, cols, r).to_le_bytes());
+        }
+        let w = QMatrix {
+            rows,
+            cols,
+            data: &data,
+            scales: Le32(&scales),
+            rowsum: Le32(&sums),
+        };
+        let mut x = [0f32; 64];
+        gelu_like(&mut x);
+        let mut q = [0i8; 64];
+        let mut bias3 = [0u8; 12];
+        for r in 0..rows {
+            bias3[4 * r..4 * r + 4].copy_from_slice(&0.5f32.to_le_bytes());
+        }
+        for constant in [false, true] {
+            if constant {
+                x = [0.75; 64];
+            }
+            let v = quantize_range(&x, &mut q);
+            let mut y = [0f32; 3];
+            gemv(Kernel::Scalar, &w, &v, Some(Le32(&bias3)), &mut y);
+            for (r, yr) in y.iter().enumerate() {
+                let s = 0.01 * (r + 1) as f32;
+                let exact: f32 = (0..cols)
+                    .map(|k| s * data[r * cols + k] as i8 as f32 * (v.offset + v.values[k] as f32 * v.scale))
+                    .sum::<f32>()
+                    + 0.5;
+                assert!(
+                    (yr - exact).abs() <= 1e-4 * (1.0 + exact.abs()),
+                    "row {r}: {yr} vs {exact}"
+                );
+            }
+        }
+    }
 }

@@ -159,7 +159,7 @@ mod x86 {
 
 #[cfg(test)]
 mod tests {
-    use super::super::{gemv, quantize, row_sum, Kernel, Le32, QMatrix};
+    use super::super::{gemv, quantize, quantize_range, row_sum, Kernel, Le32, QMatrix};
     use crate::rng::Rng;
 
     #[test]
@@ -188,18 +188,35 @@ mod tests {
             for v in xs.iter_mut().take(cols) {
                 *v = rng.f32() * 2.0 - 1.0;
             }
-            let mut qx = [0i8; 1024];
-            let q = quantize(&xs[..cols], &mut qx);
-            let mut reference = [0f32; 256];
-            gemv(Kernel::Scalar, &w, &q, None, &mut reference[..rows]);
-            for kernel in [Kernel::Avx2, Kernel::Vnni] {
-                if !kernel.available() {
-                    continue;
-                }
-                let mut y = [0f32; 256];
-                gemv(kernel, &w, &q, None, &mut y[..rows]);
-                for (a, b) in y[..rows].iter().zip(&reference[..rows]) {
-                    assert_eq!(a.to_bits(), b.to_bits(), "{} {rows}x{cols}", kernel.name());
+            // Both activation codes: absmax, and the range code (with an
+            // offset) on a one-sided vector like a GELU output.
+            for range in [false, true] {
+                let mut qx = [0i8; 1024];
+                let q = if range {
+                    for v in xs.iter_mut().take(cols) {
+                        *v = *v * 1.5 + 1.3;
+                    }
+                    quantize_range(&xs[..cols], &mut qx)
+                } else {
+                    quantize(&xs[..cols], &mut qx)
+                };
+                assert_eq!(q.offset != 0.0, range);
+                let mut reference = [0f32; 256];
+                gemv(Kernel::Scalar, &w, &q, None, &mut reference[..rows]);
+                for kernel in [Kernel::Avx2, Kernel::Vnni] {
+                    if !kernel.available() {
+                        continue;
+                    }
+                    let mut y = [0f32; 256];
+                    gemv(kernel, &w, &q, None, &mut y[..rows]);
+                    for (a, b) in y[..rows].iter().zip(&reference[..rows]) {
+                        assert_eq!(
+                            a.to_bits(),
+                            b.to_bits(),
+                            "{} {rows}x{cols} range {range}",
+                            kernel.name()
+                        );
+                    }
                 }
             }
         }
