@@ -66,15 +66,29 @@ pub fn eos_legal<const N: usize, const M: usize>(graph: &Graph<N, M>) -> bool {
     !graph.edges().is_empty()
 }
 
-/// Whether another edge may start: edge capacity left, and for a plant
-/// (whose every edge adds a vertex) vertex capacity too.
+/// Whether another edge may start: edge capacity left; for a plant (whose
+/// every edge adds a vertex) vertex capacity too; for a bridge whose vertex
+/// capacity is used up, two vertices not joined yet (a simple graph of `V`
+/// vertices has one unless it has all `V·(V−1)/2` edges).
 pub fn edge_legal<const N: usize, const M: usize>(graph: &Graph<N, M>) -> bool {
-    graph.edges().len() < M && (!graph.category().is_plant() || graph.nodes().len() < N)
+    let (v, e) = (graph.nodes().len(), graph.edges().len());
+    let room = if graph.category().is_plant() {
+        v < N
+    } else {
+        v < N || e < v * v.saturating_sub(1) / 2
+    };
+    e < M && room
 }
 
 /// Marks in `mask` (indexed from the slot range's start; at least the range
 /// size long) the tokens legal in slot `j` of the next edge, whose earlier
 /// slots hold `prev`. Returns how many are legal.
+///
+/// A token is legal only if the edge can still be completed after it (a
+/// lookahead over the endpoint's remaining slots), so a sampler that takes
+/// legal tokens never reaches a slot with none: for example a bridge vertex
+/// joined already to every vertex type at its own position cannot be
+/// followed by that position as the second endpoint.
 pub fn fill_mask<const N: usize, const M: usize>(
     graph: &Graph<N, M>,
     prev: &[Token],
@@ -89,71 +103,130 @@ pub fn fill_mask<const N: usize, const M: usize>(
     let len = size.min(mask.len());
     let mask = &mut mask[..len];
     let n = schema.node_attrs.len();
-    let nodes_full = graph.nodes().len() >= N;
-    let must_exist = (j < n && !graph.edges().is_empty()) || (j >= n && j < 2 * n && nodes_full);
-    if must_exist {
-        // Only values that extend the prefix of some existing vertex.
-        mask.fill(false);
-        let first = if j < n { 0 } else { n };
-        let prefix = &prev[first..j];
-        for node in graph.nodes() {
-            let key = node.key(schema);
-            if prefix_matches(schema, &key, first, prefix) {
-                // The slot's token for this vertex: its key component,
-                // offset into the slot range.
-                let (comp, _) = key_part(schema, j, range.start).unwrap_or((0, 0));
-                let idx = key[comp] as usize;
-                if idx < mask.len() {
-                    mask[idx] = true;
+    let nodes = graph.nodes();
+    // A bridge with its vertex capacity used up can only join two existing
+    // vertices not joined yet (a plant then grows no edge at all).
+    let closed = nodes.len() >= N && !graph.category().is_plant();
+    // The slot's token for a vertex: its key component, offset into the range.
+    let (comp, _) = key_part(schema, j, range.start).unwrap_or((0, 0));
+    if j < n {
+        if graph.edges().is_empty() {
+            mask.fill(true);
+        } else {
+            // The first endpoint is an existing vertex (the stream stays
+            // connected); when closed, one that still has a vertex to join.
+            mask.fill(false);
+            let mut degree = [0u16; N];
+            if closed {
+                for e in graph.edges() {
+                    for end in [e.a, e.b] {
+                        if let Some(d) = degree.get_mut(end as usize) {
+                            *d = d.saturating_add(1);
+                        }
+                    }
+                }
+            }
+            for (i, node) in nodes.iter().enumerate() {
+                let key = node.key(schema);
+                let free = !closed || (degree[i] as usize) + 1 < nodes.len();
+                if free && prefix_matches(schema, &key, 0, &prev[..j]) {
+                    if let Some(m) = mask.get_mut(key[comp] as usize) {
+                        *m = true;
+                    }
                 }
             }
         }
+    } else if j < 2 * n {
+        second_endpoint(graph, prev, j, comp, closed, mask);
     } else {
         mask.fill(true);
     }
-    if j == 2 * n - 1 && graph.category().is_plant() {
-        // The second endpoint completes here and must be a new vertex: clear
-        // the last component of every vertex that matches the prefix (this
-        // also rules out self-loops and repeated pairs).
-        let prefix = &prev[n..j];
-        let (comp, _) = key_part(schema, j, range.start).unwrap_or((0, 0));
-        for node in graph.nodes() {
-            let key = node.key(schema);
-            if prefix_matches(schema, &key, n, prefix) {
-                if let Some(m) = mask.get_mut(key[comp] as usize) {
-                    *m = false;
-                }
-            }
-        }
-    } else if j == 2 * n - 1 {
-        // The second endpoint completes here: no self-loop, no repeated pair.
-        let ka = key_of(schema, 0, &prev[..n]);
-        let a = graph.nodes().iter().position(|v| v.key(schema) == ka);
-        for (idx, m) in mask.iter_mut().enumerate() {
-            if !*m {
+    mask.iter().filter(|&&m| m).count()
+}
+
+/// [`fill_mask`] for slot `j` of the second endpoint `b`, which must differ
+/// from the first, `a` (spelt by `prev[..n]`), and not be joined to it yet;
+/// for a plant it must be new; when `closed` it must exist. A value is legal
+/// when some completion of `b`'s remaining slots is allowed.
+fn second_endpoint<const N: usize, const M: usize>(
+    graph: &Graph<N, M>,
+    prev: &[Token],
+    j: usize,
+    comp: usize,
+    closed: bool,
+    mask: &mut [bool],
+) {
+    let schema = graph.schema();
+    let n = schema.node_attrs.len();
+    let nodes = graph.nodes();
+    let plant = graph.category().is_plant();
+    let ka = key_of(schema, 0, &prev[..n.min(prev.len())]);
+    let a = nodes.iter().position(|v| v.key(schema) == ka);
+    // The vertices joined to `a`.
+    let mut joined = [false; N];
+    if let Some(a) = a {
+        for e in graph.edges() {
+            let other = if e.a as usize == a {
+                e.b
+            } else if e.b as usize == a {
+                e.a
+            } else {
                 continue;
-            }
-            let mut toks = [0 as Token; 4];
-            toks[..n - 1].copy_from_slice(&prev[n..2 * n - 1]);
-            toks[n - 1] = range.start + idx as Token;
-            let kb = key_of(schema, n, &toks[..n]);
-            if kb == ka {
-                *m = false;
-                continue;
-            }
-            if let (Some(a), Some(b)) = (a, graph.nodes().iter().position(|v| v.key(schema) == kb)) {
-                let (a, b) = (a as u16, b as u16);
-                if graph
-                    .edges()
-                    .iter()
-                    .any(|e| (e.a, e.b) == (a, b) || (e.a, e.b) == (b, a))
-                {
-                    *m = false;
-                }
+            };
+            if let Some(f) = joined.get_mut(other as usize) {
+                *f = true;
             }
         }
     }
-    mask.iter().filter(|&&m| m).count()
+    let prefix = &prev[n..j];
+    let slot_value = |key: &Key| key[comp] as usize;
+    if plant && nodes.len() >= N {
+        // No room for the new vertex a plant's edge needs.
+        mask.fill(false);
+        return;
+    }
+    if closed {
+        // Only an existing vertex other than `a`, not joined to it.
+        mask.fill(false);
+        for (i, node) in nodes.iter().enumerate() {
+            let key = node.key(schema);
+            if Some(i) != a && !joined[i] && prefix_matches(schema, &key, n, prefix) {
+                if let Some(m) = mask.get_mut(slot_value(&key)) {
+                    *m = true;
+                }
+            }
+        }
+        return;
+    }
+    // Any key but the forbidden ones: `a`'s own, and those of the vertices
+    // joined to it (for a plant, every existing vertex). A value is legal
+    // while the keys it can still complete to outnumber the forbidden ones
+    // that extend it.
+    let completions = ((j + 1)..2 * n)
+        .map(|k| slot_range(schema, k).map_or(1, |r| (r.end - r.start) as u32))
+        .fold(1u32, u32::saturating_mul);
+    let mut forbidden = [0u32; 128];
+    if prefix_matches(schema, &ka, n, prefix) {
+        if let Some(f) = forbidden.get_mut(slot_value(&ka)) {
+            *f += 1;
+        }
+    }
+    for (i, node) in nodes.iter().enumerate() {
+        if Some(i) == a || !(plant || joined[i]) {
+            continue;
+        }
+        let key = node.key(schema);
+        if prefix_matches(schema, &key, n, prefix) {
+            if let Some(f) = forbidden.get_mut(slot_value(&key)) {
+                *f += 1;
+            }
+        }
+    }
+    // A node slot holds at most 128 values (DESIGN §2); past the table no
+    // vertex has the value, so nothing is forbidden there.
+    for (i, m) in mask.iter_mut().enumerate() {
+        *m = forbidden.get(i).is_none_or(|f| *f < completions);
+    }
 }
 
 /// Appends the edge spelt by `tokens` (p tokens) to `graph`, merging
@@ -273,6 +346,99 @@ mod tests {
             append_edge(&mut g, &edge(category.schema(), 30, 40)[..p]).unwrap();
             // Four vertices of four: a bridge may still join two of them.
             assert_eq!(edge_legal(&g), !category.is_plant(), "{}", category.name());
+        }
+    }
+
+    #[test]
+    fn a_bridge_vertex_joined_to_every_type_at_its_position_is_not_offered_again() {
+        // The greedy bridge decode of validation seed 9501 joined one vertex
+        // to all nine other node types at its own position; the next edge
+        // from it spelt that position again and its last slot had no legal
+        // type. Now the position's last coordinate is ruled out one slot
+        // earlier, and every other value stays legal.
+        let category = Category::Bridge;
+        let schema = category.schema();
+        let n = schema.node_attrs.len();
+        let p = schema.tokens_per_edge();
+        let classes = schema.node_attrs[n - 1].classes().unwrap() as Token;
+        let mut g: Graph<64, 64> = Graph::new(category);
+        let a = [60, 78, 54, CATEGORICAL_BASE];
+        for t in 1..classes {
+            let mut e = [CATEGORICAL_BASE; MAX_TOKENS_PER_EDGE];
+            e[..n].copy_from_slice(&a);
+            e[n..2 * n].copy_from_slice(&[60, 78, 54, CATEGORICAL_BASE + t]);
+            append_edge(&mut g, &e[..p]).unwrap();
+        }
+        let mut prev = [0 as Token; 8];
+        prev[..n].copy_from_slice(&a);
+        prev[n..n + 2].copy_from_slice(&[60, 78]);
+        let mut mask = [false; 160];
+        assert_eq!(fill_mask(&g, &prev[..n + 2], n + 2, &mut mask), 127);
+        assert!(!mask[54] && mask[53] && mask[55]);
+        // Spelt anyway, the position leaves no type (the old dead end).
+        prev[n + 2] = 54;
+        assert_eq!(fill_mask(&g, &prev[..n + 3], n + 3, &mut mask), 0);
+        // With one type left unjoined, the position is offered again.
+        let mut h: Graph<64, 64> = Graph::new(category);
+        for e in g.edges().iter().take(classes as usize - 2) {
+            let (ka, kb) = (g.nodes()[e.a as usize].key(schema), g.nodes()[e.b as usize].key(schema));
+            let mut t = [CATEGORICAL_BASE; MAX_TOKENS_PER_EDGE];
+            for (side, k) in [ka, kb].iter().enumerate() {
+                t[side * n..side * n + 3].copy_from_slice(&[k[0] as Token, k[1] as Token, k[2] as Token]);
+                t[side * n + 3] = CATEGORICAL_BASE + k[3] as Token;
+            }
+            append_edge(&mut h, &t[..p]).unwrap();
+        }
+        assert_eq!(fill_mask(&h, &prev[..n + 2], n + 2, &mut mask), 128);
+        assert_eq!(fill_mask(&h, &prev[..n + 3], n + 3, &mut mask), 1);
+    }
+
+    /// Walks of random legal tokens, drawn to collide (the smallest legal
+    /// value half the time, as a degenerate prior might), in graphs small
+    /// enough to fill their vertex capacity: wherever an edge may start,
+    /// every slot offers a legal token, and every edge appends.
+    #[test]
+    fn legal_tokens_never_lead_to_a_slot_without_one() {
+        let mut rng = crate::rng::Rng::new(11);
+        for category in Category::ALL {
+            let schema = category.schema();
+            let p = schema.tokens_per_edge();
+            for _ in 0..60 {
+                let mut g: Graph<6, 24> = Graph::new(category);
+                while edge_legal(&g) {
+                    let mut toks = [0 as Token; MAX_TOKENS_PER_EDGE];
+                    for j in 0..p {
+                        let range = slot_range(schema, j).unwrap();
+                        let mut mask = [false; 160];
+                        let count = fill_mask(&g, &toks[..j], j, &mut mask);
+                        assert!(count > 0, "{}: slot {j} after {:?}", category.name(), &toks[..j]);
+                        let legal = |i: &usize| mask[*i];
+                        let pick = if rng.next_u32().is_multiple_of(2) {
+                            (0..160).find(legal).unwrap()
+                        } else {
+                            let k = rng.next_u32() as usize % count;
+                            (0..160).filter(legal).nth(k).unwrap()
+                        };
+                        toks[j] = range.start + pick as Token;
+                    }
+                    let before = g.nodes().len();
+                    append_edge(&mut g, &toks[..p]).unwrap();
+                    let e = g.edges()[g.edges().len() - 1];
+                    assert_ne!(e.a, e.b, "{}: a self-loop", category.name());
+                    let repeats = g
+                        .edges()
+                        .iter()
+                        .filter(|f| (f.a, f.b) == (e.a, e.b) || (f.a, f.b) == (e.b, e.a));
+                    assert_eq!(repeats.count(), 1, "{}: a repeated pair", category.name());
+                    if category.is_plant() {
+                        assert!(
+                            g.nodes().len() > before,
+                            "{}: a plant edge reaches a new vertex",
+                            category.name()
+                        );
+                    }
+                }
+            }
         }
     }
 }
