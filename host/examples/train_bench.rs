@@ -26,12 +26,12 @@ fn main() {
     };
     let mut model = FloatModel::random(Category::Tree, config, 1);
     let mut opt = AdamW::new(&model, 1e-3, 10, 100);
-    let seq = Sequence {
-        image: vec![120; 128 * 128 * 4],
-        edges: (0..63)
+    let seq = Sequence::new(
+        vec![120; 128 * 128 * 4],
+        (0..63)
             .map(|i| vec![(i * 2) as u16 % 128, 10, 20, 30, 40, 50])
             .collect(),
-    };
+    );
     let batch: Vec<Sequence> = (0..16).map(|_| seq.clone()).collect();
     let steps = 5;
     let start = Instant::now();

@@ -209,6 +209,12 @@ pub enum Command {
         /// for later resumes. Meant for a short fine-tune at the end.
         #[arg(long)]
         qat: bool,
+        /// Input noise against exposure bias: the share of edges (0–1)
+        /// whose input to the backbone has one vertex coordinate moved a
+        /// bin, the targets kept true. Not stored in checkpoints: pass it
+        /// again when resuming.
+        #[arg(long, default_value_t = 0.0)]
+        input_noise: f64,
     },
     /// Export a float checkpoint to an int8 model file.
     Export {
@@ -435,9 +441,13 @@ pub fn run(cli: Cli) -> Result<()> {
             layers,
             eos_weight,
             qat,
+            input_noise,
         } => {
             if !(eos_weight.is_finite() && eos_weight > 0.0) {
                 return Err(anyhow!("--eos-weight {eos_weight}: must be a positive number"));
+            }
+            if !(0.0..=1.0).contains(&input_noise) {
+                return Err(anyhow!("--input-noise {input_noise}: must be a share from 0 to 1"));
             }
             let category = Category::from(category);
             let base = crate::train::run::default_config(category);
@@ -469,6 +479,7 @@ pub fn run(cli: Cli) -> Result<()> {
                 stop_after,
                 eos_weight,
                 qat,
+                input_noise,
             })
         }
         Command::Reconstruct {

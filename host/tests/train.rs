@@ -33,6 +33,8 @@ fn options(out: &Path, steps: u64, resume: bool) -> TrainOptions {
         // Weighted, so the resume check covers the weighted loss too.
         eos_weight: 2.0,
         qat: false,
+        // Noisy inputs too: their draws must repeat on resume.
+        input_noise: 0.25,
     }
 }
 
@@ -111,7 +113,9 @@ fn quant_aware_steps_take_gradients_at_the_rounded_weights() {
     let base = std::env::temp_dir().join(format!("procgen3d-qat-{}", std::process::id()));
     let (a, b) = (base.join("a"), base.join("b"));
     let _ = std::fs::remove_dir_all(&base);
+    // Plain inputs: the step by hand below reads the targets.
     let mut plain = options(&a, 4, false);
+    plain.input_noise = 0.0;
     plain.stop_after = Some(2);
     train(&plain).unwrap();
     std::fs::create_dir_all(&b).unwrap();
@@ -119,6 +123,7 @@ fn quant_aware_steps_take_gradients_at_the_rounded_weights() {
     // Step 3 quantisation-aware.
     let mut qat = options(&a, 4, true);
     qat.qat = true;
+    qat.input_noise = 0.0;
     qat.stop_after = Some(3);
     train(&qat).unwrap();
     let (trained, after) = checkpoint::load(&a.join("checkpoint.safetensors")).unwrap();

@@ -38,8 +38,8 @@ pub fn sequence(category: Category, seed: u64, variant: u64) -> anyhow::Result<S
         );
         render(&mesh, &RenderOptions::random(&mut rng, 128))
     };
-    Ok(Sequence {
-        image: image.model_input().into_iter().flatten().collect(),
+    Ok(Sequence::new(
+        image.model_input().into_iter().flatten().collect(),
         edges,
-    })
+    ))
 }

@@ -10,8 +10,10 @@
 // Index loops mirror the maths (llm.c style); iterator chains would hide it.
 #![allow(clippy::needless_range_loop)]
 
+use procgen3d_core::graph::{Attr, Category};
 use procgen3d_core::model::config::{slot_outputs, Role, IMAGE_SIDE};
 use procgen3d_core::model::weights::role_id;
+use procgen3d_core::rng::Rng;
 use procgen3d_core::tokens::grammar::slot_range;
 use procgen3d_core::tokens::Token;
 
@@ -24,9 +26,62 @@ use crate::nn::FloatModel;
 pub struct Sequence {
     /// The model input image, 128×128×4 bytes.
     pub image: Vec<u8>,
-    /// Edges, p tokens each.
+    /// Edges, p tokens each: the targets.
     pub edges: Vec<Vec<Token>>,
+    /// What the backbone reads for each edge, where it differs from
+    /// `edges` (input noise, [`Sequence::jitter_inputs`]); `None`: the
+    /// edges themselves (plain teacher forcing).
+    pub inputs: Option<Vec<Vec<Token>>>,
 }
+
+impl Sequence {
+    /// A teacher-forced sequence: the backbone reads the targets.
+    pub fn new(image: Vec<u8>, edges: Vec<Vec<Token>>) -> Sequence {
+        Sequence {
+            image,
+            edges,
+            inputs: None,
+        }
+    }
+
+    /// The tokens the backbone reads for edge `t`.
+    fn input(&self, t: usize) -> &[Token] {
+        self.inputs.as_ref().map_or(&self.edges[t], |x| &x[t])
+    }
+
+    /// Input noise against exposure bias: each edge the backbone reads
+    /// has, with probability `rate`, one of its vertex coordinates moved a
+    /// bin (±1, clamped), while every target stays the true token. A greedy
+    /// decode that places a vertex a bin beside an existing one (the
+    /// bridge prior's runaways, models/bridge/card.md) then meets states
+    /// the model was trained on: it learns to continue the true graph and
+    /// to stop. The within-edge head still reads the true earlier slots.
+    pub fn jitter_inputs(&mut self, category: Category, rate: f64, rng: &mut Rng) {
+        let schema = category.schema();
+        let n = schema.node_attrs.len();
+        let coords: Vec<usize> = (0..2 * n)
+            .filter(|&j| matches!(schema.node_attrs[j % n], Attr::X | Attr::Y | Attr::Z))
+            .collect();
+        let mut inputs = self.edges.clone();
+        for e in &mut inputs {
+            if coords.is_empty() || !rng.chance(rate) {
+                continue;
+            }
+            let j = coords[rng.range(0, coords.len() as u32) as usize];
+            let up = rng.chance(0.5);
+            e[j] = match (e[j], up) {
+                (0, false) => 1,
+                (t, false) => t - 1,
+                (t, true) if t + 1 >= BINS => t - 1,
+                (t, true) => t + 1,
+            };
+        }
+        self.inputs = Some(inputs);
+    }
+}
+
+/// Bins of a continuous attribute (DESIGN §2): tokens `[0, BINS)`.
+const BINS: Token = 128;
 
 /// Gradients shaped like a model's tensors.
 pub type Grads = Vec<Vec<f32>>;
@@ -116,7 +171,7 @@ pub fn weighted_loss_and_grads(model: &FloatModel, seq: &Sequence, eos_weight: f
     let mut edge_in = scratch(e * p * sd);
     for t in 0..e {
         for j in 0..p {
-            let idx = slot_index(model, j, seq.edges[t][j]);
+            let idx = slot_index(model, j, seq.input(t)[j]);
             edge_in[(t * p + j) * sd..(t * p + j + 1) * sd]
                 .copy_from_slice(&w(Role::TokEmb(j as u8))[idx * sd..(idx + 1) * sd]);
         }
@@ -404,7 +459,7 @@ pub fn weighted_loss_and_grads(model: &FloatModel, seq: &Sequence, eos_weight: f
         }
         for t in 0..e {
             for j in 0..p {
-                let idx = slot_index(model, j, seq.edges[t][j]);
+                let idx = slot_index(model, j, seq.input(t)[j]);
                 let g = &mut grads[id(Role::TokEmb(j as u8))][idx * sd..(idx + 1) * sd];
                 for k in 0..sd {
                     g[k] += dedge[(t * p + j) * sd + k];
@@ -451,16 +506,20 @@ mod tests {
         let stream = crate::token_io::tokenize(&g, category.default_order()).unwrap();
         let p = category.schema().tokens_per_edge();
         let edges: Vec<Vec<Token>> = stream.chunks(p + 1).take(3).map(|c| c[..p].to_vec()).collect();
-        Sequence { image, edges }
+        Sequence::new(image, edges)
     }
 
     /// Finite differences on a few entries of every tensor of a tiny model
-    /// (the bridge with its `<EOS>` row weighted 3).
+    /// (the bridge with its `<EOS>` row weighted 3 and every input edge
+    /// jittered, so the inputs differ from the targets).
     #[test]
     fn whole_model_gradients_match_finite_differences() {
         for (category, eos_weight) in [(Category::Cactus, 1.0), (Category::Bridge, 3.0)] {
             let mut model = FloatModel::random(category, tiny(), 4);
-            let seq = short_sequence(category);
+            let mut seq = short_sequence(category);
+            if category == Category::Bridge {
+                seq.jitter_inputs(category, 1.0, &mut Rng::new(9));
+            }
             let loss =
                 |model: &FloatModel, grads: &mut Grads| weighted_loss_and_grads(model, &seq, eos_weight, grads).0;
             let mut grads = zero_grads(&model);
@@ -531,5 +590,47 @@ mod tests {
             eos > 0.0 && (l3 - plain as f64).abs() > 1e-4,
             "the weight moved the loss"
         );
+    }
+
+    /// Input noise moves one vertex coordinate of an input edge by one bin
+    /// (about `rate` of the edges), never a target, never another slot;
+    /// it changes the loss, and rate 0 reads the targets.
+    #[test]
+    fn input_noise_moves_one_coordinate_a_bin_and_keeps_the_targets() {
+        for category in Category::ALL {
+            let g = crate::generators::sample(category, 7).unwrap();
+            let stream = crate::token_io::tokenize(&g, category.default_order()).unwrap();
+            let p = category.schema().tokens_per_edge();
+            let edges: Vec<Vec<Token>> = stream.chunks(p + 1).map(|c| c[..p].to_vec()).collect();
+            let mut seq = Sequence::new(vec![0; 128 * 128 * 4], edges.clone());
+            seq.jitter_inputs(category, 0.5, &mut Rng::new(3));
+            assert_eq!(seq.edges, edges, "{}: targets kept", category.name());
+            let inputs = seq.inputs.as_ref().unwrap();
+            let mut moved = 0;
+            for (a, b) in edges.iter().zip(inputs) {
+                let diff: Vec<usize> = (0..p).filter(|&j| a[j] != b[j]).collect();
+                assert!(diff.len() <= 1, "{}: {a:?} -> {b:?}", category.name());
+                if let Some(&j) = diff.first() {
+                    let n = category.schema().node_attrs.len();
+                    assert!(j < 2 * n && matches!(category.schema().node_attrs[j % n], Attr::X | Attr::Y | Attr::Z));
+                    assert_eq!((a[j] as i32 - b[j] as i32).abs(), 1);
+                    assert!(b[j] < BINS);
+                    moved += 1;
+                }
+            }
+            let share = moved as f64 / edges.len() as f64;
+            assert!(
+                edges.len() < 20 || (0.3..0.7).contains(&share),
+                "{}: {share}",
+                category.name()
+            );
+        }
+        let model = FloatModel::random(Category::Bridge, tiny(), 4);
+        let mut seq = short_sequence(Category::Bridge);
+        let clean = loss_and_grads(&model, &seq, &mut zero_grads(&model)).0;
+        seq.jitter_inputs(Category::Bridge, 0.0, &mut Rng::new(3));
+        assert_eq!(loss_and_grads(&model, &seq, &mut zero_grads(&model)).0, clean);
+        seq.jitter_inputs(Category::Bridge, 1.0, &mut Rng::new(3));
+        assert_ne!(loss_and_grads(&model, &seq, &mut zero_grads(&model)).0, clean);
     }
 }

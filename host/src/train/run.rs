@@ -53,6 +53,12 @@ pub struct TrainOptions {
     /// checkpoint): each step's gradients are taken at the int8 rounding of
     /// the weights, so the exported model is the network that was trained.
     pub qat: bool,
+    /// Input noise (0: none): the share of edges whose backbone input has
+    /// one vertex coordinate moved a bin, the targets kept
+    /// ([`Sequence::jitter_inputs`]). Drawn from the step's seed, so a
+    /// resume with the same rate repeats the steps; not stored in
+    /// checkpoints (pass it again when resuming).
+    pub input_noise: f64,
 }
 
 /// The default size of a category's model (DESIGN §5's starting points,
@@ -95,6 +101,21 @@ pub fn batch_seeds(step: u64, batch: usize) -> Vec<(u64, u64)> {
 /// are added (fixed, so a step's arithmetic does not depend on the thread
 /// count: exact resume needs bit-identical steps).
 pub const GRAD_CHUNK: usize = 4;
+
+/// Sub-stream of the input-noise draws.
+const INPUT_NOISE: u64 = 0x4E01_5E5E;
+
+/// `seqs` with input noise at `rate` (unchanged at 0), the draws fixed by
+/// the step and each sequence's place in the batch.
+fn with_input_noise(mut seqs: Vec<Sequence>, category: Category, rate: f64, step: u64) -> Vec<Sequence> {
+    if rate > 0.0 {
+        for (i, s) in seqs.iter_mut().enumerate() {
+            let mut rng = Rng::derive(INPUT_NOISE ^ step, i as u64);
+            s.jitter_inputs(category, rate, &mut rng);
+        }
+    }
+    seqs
+}
 
 /// Mean loss and gradients of a batch (each sequence's `<EOS>` row weighted
 /// `eos_weight`): fixed chunks of [`GRAD_CHUNK`] sequences in parallel over
@@ -190,6 +211,7 @@ pub fn train(o: &TrainOptions) -> Result<()> {
             .par_iter()
             .map(|&(s, v)| sequence(o.category, s, v))
             .collect::<Result<_>>()?;
+        let seqs = with_input_noise(seqs, o.category, o.input_noise, opt.step);
         let (loss, grads) = batch_grads(&checkpoint::reference(&model, &opt), &seqs, o.eos_weight);
         let (lr, norm) = opt.update(&mut model, &grads);
         let rate = o.batch as f64 / t0.elapsed().as_secs_f64();
