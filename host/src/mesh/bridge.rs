@@ -3,7 +3,7 @@
 //! ribs round; cables and hangers thin), deck slabs between girders and
 //! crossbeams, and piers with footings from supports down to the ground.
 
-use std::collections::HashSet;
+use std::collections::BTreeSet;
 
 use glam::Vec3;
 use procgen3d_core::graph::{EdgeType, NodeType, ProcGraph};
@@ -50,7 +50,7 @@ pub fn bridge(graph: &ProcGraph) -> Mesh {
         sweep(mesh.part(material), &[a, b], &[r, r], &tube);
     }
     // Deck slabs: girder a–b, crossbeams a–a' and b–b', girder a'–b'.
-    let of_kind = |k: EdgeType| -> HashSet<(u16, u16)> {
+    let of_kind = |k: EdgeType| -> BTreeSet<(u16, u16)> {
         graph
             .edges()
             .iter()
@@ -100,4 +100,29 @@ pub fn bridge(graph: &ProcGraph) -> Mesh {
         cuboid(part, foot + Vec3::Y * FOOTING_HALF[1], Vec3::from(FOOTING_HALF));
     }
     mesh
+}
+
+#[cfg(test)]
+mod tests {
+    use procgen3d_core::graph::Category;
+
+    use crate::mesh::{decode, DecodeOptions};
+
+    /// The same graph decodes to the same mesh, vertex for vertex: the deck
+    /// slabs are walked in a fixed order (std's hashed sets are seeded per
+    /// instance, so a hashed walk changed the slabs from call to call).
+    #[test]
+    fn a_bridge_decodes_to_the_same_mesh_every_time() {
+        for seed in 9600..9606 {
+            let g = crate::generators::sample(Category::Bridge, seed).unwrap();
+            let first = decode(&g, &DecodeOptions::auto());
+            for _ in 0..3 {
+                let again = decode(&g, &DecodeOptions::auto());
+                assert_eq!(first.parts.len(), again.parts.len());
+                for (a, b) in first.parts.iter().zip(&again.parts) {
+                    assert!(a.positions == b.positions && a.triangles == b.triangles, "seed {seed}");
+                }
+            }
+        }
+    }
 }
