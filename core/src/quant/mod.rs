@@ -134,18 +134,23 @@ pub struct QVec<'a> {
     pub offset: f32,
 }
 
+/// The code of a vector that is `offset` everywhere: zeros at scale 0.
+fn constant(values: &mut [i8], offset: f32) -> QVec<'_> {
+    values.fill(0);
+    QVec {
+        values,
+        scale: 0.0,
+        offset,
+    }
+}
+
 /// Quantises `x` into `out` (same length) by absmax: `scale = max|x| / 127`.
 /// Zero or non-finite inputs give scale 0 (and zeros).
 pub fn quantize<'a>(x: &[f32], out: &'a mut [i8]) -> QVec<'a> {
     let amax = x.iter().fold(0.0f32, |m, v| if v.abs() > m { v.abs() } else { m });
     let n = x.len().min(out.len());
     if !(amax > 0.0 && amax.is_finite()) {
-        out[..n].fill(0);
-        return QVec {
-            values: &mut out[..n],
-            scale: 0.0,
-            offset: 0.0,
-        };
+        return constant(&mut out[..n], 0.0);
     }
     let inv = 127.0 / amax;
     for (o, v) in out.iter_mut().zip(x) {
@@ -174,22 +179,12 @@ pub fn quantize_range<'a>(x: &[f32], out: &'a mut [i8]) -> QVec<'a> {
         hi = hi.max(v);
     }
     if n == 0 || !finite {
-        out[..n].fill(0);
-        return QVec {
-            values: &mut out[..n],
-            scale: 0.0,
-            offset: 0.0,
-        };
+        return constant(&mut out[..n], 0.0);
     }
     let offset = 0.5 * lo + 0.5 * hi;
     let half = 0.5 * hi - 0.5 * lo;
     if half <= 0.0 {
-        out[..n].fill(0);
-        return QVec {
-            values: &mut out[..n],
-            scale: 0.0,
-            offset,
-        };
+        return constant(&mut out[..n], offset);
     }
     let inv = 127.0 / half;
     for (o, v) in out.iter_mut().zip(&x[..n]) {
