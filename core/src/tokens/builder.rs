@@ -23,7 +23,7 @@
 use super::grammar::slot_range;
 use super::Token;
 use crate::error::Result;
-use crate::graph::{Attr, Edge, Graph, Key, Node, Schema};
+use crate::graph::{Attr, Edge, Graph, Key, Node, Schema, BINS};
 
 /// Key component and value that token `t` in slot `j` sets (vertex slots).
 fn key_part(schema: &Schema, j: usize, t: Token) -> Option<(usize, u8)> {
@@ -205,7 +205,7 @@ fn second_endpoint<const N: usize, const M: usize>(
     let completions = ((j + 1)..2 * n)
         .map(|k| slot_range(schema, k).map_or(1, |r| (r.end - r.start) as u32))
         .fold(1u32, u32::saturating_mul);
-    let mut forbidden = [0u32; 128];
+    let mut forbidden = [0u32; BINS as usize];
     if prefix_matches(schema, &ka, n, prefix) {
         if let Some(f) = forbidden.get_mut(slot_value(&ka)) {
             *f += 1;
@@ -222,8 +222,8 @@ fn second_endpoint<const N: usize, const M: usize>(
             }
         }
     }
-    // A node slot holds at most 128 values (DESIGN §2); past the table no
-    // vertex has the value, so nothing is forbidden there.
+    // A node slot holds at most `BINS` values (DESIGN §2); past the table
+    // no vertex has the value, so nothing is forbidden there.
     for (i, m) in mask.iter_mut().enumerate() {
         *m = forbidden.get(i).is_none_or(|f| *f < completions);
     }

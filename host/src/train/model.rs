@@ -10,7 +10,7 @@
 // Index loops mirror the maths (llm.c style); iterator chains would hide it.
 #![allow(clippy::needless_range_loop)]
 
-use procgen3d_core::graph::{Attr, Category};
+use procgen3d_core::graph::{Attr, Category, BINS};
 use procgen3d_core::model::config::{slot_outputs, Role, IMAGE_SIDE};
 use procgen3d_core::model::weights::role_id;
 use procgen3d_core::rng::Rng;
@@ -79,9 +79,6 @@ impl Sequence {
         self.inputs = Some(inputs);
     }
 }
-
-/// Bins of a continuous attribute (DESIGN §2): tokens `[0, BINS)`.
-const BINS: Token = 128;
 
 /// Gradients shaped like a model's tensors.
 pub type Grads = Vec<Vec<f32>>;
