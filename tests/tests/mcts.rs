@@ -65,6 +65,7 @@ fn search_beats_greedy_decoding_on_reward() {
             "target {seed}: search reward {} IoU {} vs greedy reward {} IoU {}",
             found.reward, found.iou, greedy.reward, greedy.iou
         );
+        println!("{what}");
         if greedy.reward < 0.8 {
             misses += 1;
             assert!(found.reward > greedy.reward + 0.25 && found.iou > greedy.iou, "{what}");
