@@ -215,6 +215,20 @@ pub enum Command {
         /// again when resuming.
         #[arg(long, default_value_t = 0.0)]
         input_noise: f64,
+        /// Rollouts per step beside the batch: training pictures decoded
+        /// greedily by the model as it stands; each decode that runs past
+        /// twice its true edge count (and 16) without `<EOS>` is trained on
+        /// the stop alone, `<EOS>` from its prefix that best matches the
+        /// mask on. Costs a greedy decode each. Not stored in checkpoints:
+        /// pass it again when resuming.
+        #[arg(long, default_value_t = 0)]
+        rollouts: usize,
+        /// Train the stop alone: only the `<EOS>` row of slot 0's output
+        /// layer is updated, so every other logit, and every greedy decode
+        /// up to where it ends, stays bit-identical. For a fine-tune with
+        /// --rollouts. Not stored in checkpoints.
+        #[arg(long)]
+        stop_only: bool,
     },
     /// Export a float checkpoint to an int8 model file.
     Export {
@@ -442,6 +456,8 @@ pub fn run(cli: Cli) -> Result<()> {
             eos_weight,
             qat,
             input_noise,
+            rollouts,
+            stop_only,
         } => {
             if !(eos_weight.is_finite() && eos_weight > 0.0) {
                 return Err(anyhow!("--eos-weight {eos_weight}: must be a positive number"));
@@ -480,6 +496,8 @@ pub fn run(cli: Cli) -> Result<()> {
                 eos_weight,
                 qat,
                 input_noise,
+                rollouts,
+                stop_only,
             })
         }
         Command::Reconstruct {

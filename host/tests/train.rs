@@ -35,6 +35,10 @@ fn options(out: &Path, steps: u64, resume: bool) -> TrainOptions {
         qat: false,
         // Noisy inputs too: their draws must repeat on resume.
         input_noise: 0.25,
+        // And rollouts, decoded by the model at each step (the tiny
+        // model's decodes run away: stop sequences).
+        rollouts: 2,
+        stop_only: false,
     }
 }
 
@@ -105,6 +109,56 @@ fn batch_gradients_are_the_same_on_one_thread_and_on_many() {
 /// A quantisation-aware step is the plain step's arithmetic with the
 /// gradients taken at the int8 rounding of the weights and applied to the
 /// float ones; the checkpoint records it and a later resume keeps it on.
+/// Rollouts enter the step: the same step with and without them gives
+/// different weights (the tiny model's decodes run away).
+#[test]
+fn rollouts_enter_the_step() {
+    let base = std::env::temp_dir().join(format!("procgen3d-stop-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&base);
+    let run = |dir: &str, rollouts: usize| {
+        let mut o = options(&base.join(dir), 1, false);
+        o.rollouts = rollouts;
+        train(&o).unwrap();
+        checkpoint::load(&base.join(dir).join("checkpoint.safetensors"))
+            .unwrap()
+            .0
+    };
+    let (with, without) = (run("with", 2), run("without", 0));
+    assert!(with.tensors != without.tensors);
+    let _ = std::fs::remove_dir_all(&base);
+}
+
+/// A stop-only step moves the `<EOS>` row of slot 0's output layer and its
+/// bias, and nothing else.
+#[test]
+fn a_stop_only_step_moves_the_stop_logit_alone() {
+    use procgen3d::train::run::stop_parameters;
+    let base = std::env::temp_dir().join(format!("procgen3d-stoponly-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&base);
+    let mut o = options(&base, 2, false);
+    o.stop_after = Some(1);
+    train(&o).unwrap();
+    let (before, _) = checkpoint::load(&base.join("checkpoint.safetensors")).unwrap();
+    let mut o = options(&base, 2, true);
+    o.stop_only = true;
+    train(&o).unwrap();
+    let (after, _) = checkpoint::load(&base.join("checkpoint.safetensors")).unwrap();
+    let only = stop_parameters(&after);
+    let mut moved = 0;
+    for (t, (a, b)) in before.tensors.iter().zip(&after.tensors).enumerate() {
+        for (i, (x, y)) in a.iter().zip(b).enumerate() {
+            let listed = only.iter().any(|(u, r)| *u == t && r.contains(&i));
+            if listed {
+                moved += (x != y) as usize;
+            } else {
+                assert_eq!(x.to_bits(), y.to_bits(), "tensor {t} [{i}] moved");
+            }
+        }
+    }
+    assert!(moved > 0, "the stop logit did not move");
+    let _ = std::fs::remove_dir_all(&base);
+}
+
 #[test]
 fn quant_aware_steps_take_gradients_at_the_rounded_weights() {
     use procgen3d::nn::export::rounded_weights;
@@ -116,6 +170,7 @@ fn quant_aware_steps_take_gradients_at_the_rounded_weights() {
     // Plain inputs: the step by hand below reads the targets.
     let mut plain = options(&a, 4, false);
     plain.input_noise = 0.0;
+    plain.rollouts = 0;
     plain.stop_after = Some(2);
     train(&plain).unwrap();
     std::fs::create_dir_all(&b).unwrap();
@@ -124,6 +179,7 @@ fn quant_aware_steps_take_gradients_at_the_rounded_weights() {
     let mut qat = options(&a, 4, true);
     qat.qat = true;
     qat.input_noise = 0.0;
+    qat.rollouts = 0;
     qat.stop_after = Some(3);
     train(&qat).unwrap();
     let (trained, after) = checkpoint::load(&a.join("checkpoint.safetensors")).unwrap();

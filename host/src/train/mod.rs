@@ -1,7 +1,8 @@
 //! The trainer: hand-written forward and backward for exactly the model's
 //! layers ([`ops`], [`model`]), each checked against finite differences;
 //! AdamW with warmup and cosine decay ([`optim`]); data on the fly from the
-//! generators ([`data`]); safetensors checkpoints with exact resume
+//! generators ([`data`]); the stop trained on the model's own greedy
+//! decodes ([`rollout`]); safetensors checkpoints with exact resume
 //! ([`checkpoint`]); the training loop ([`run`]); the loss curve ([`plot`]);
 //! reused temporaries ([`scratch`]).
 
@@ -11,5 +12,6 @@ pub mod model;
 pub mod ops;
 pub mod optim;
 pub mod plot;
+pub mod rollout;
 pub mod run;
 pub mod scratch;

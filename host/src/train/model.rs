@@ -1,9 +1,10 @@
-//! The whole model's loss and gradients for one teacher-forced sequence:
+//! The whole model's loss and gradients for one sequence (teacher-forced,
+//! or the model's own decode with an expert's targets, [`super::rollout`]):
 //! the float reference's forward (prefix, BOS, edges, blocks with the prefix
 //! mask, final LayerNorm, within-edge head) with every activation kept, and
 //! the backward through it. The loss is the mean cross-entropy over every
-//! predicted slot: at decision position t (BOS, then each edge) the p slots
-//! of edge t, and at the last position `<EOS>` on slot 0 — optionally with
+//! predicted slot: at decision position t (BOS, then each edge read) the p
+//! slots of target edge t, and at the last position `<EOS>` on slot 0 — optionally with
 //! the `<EOS>` row weighted (the stop is one row among thousands; a weight
 //! w moves the learnt stop odds by about w, see `examples/eos_probe.rs`).
 
@@ -29,9 +30,14 @@ pub struct Sequence {
     /// Edges, p tokens each: the targets.
     pub edges: Vec<Vec<Token>>,
     /// What the backbone reads for each edge, where it differs from
-    /// `edges` (input noise, [`Sequence::jitter_inputs`]); `None`: the
-    /// edges themselves (plain teacher forcing).
+    /// `edges` (input noise, [`Sequence::jitter_inputs`]; the model's own
+    /// decode, [`Sequence::stop`]); `None`: the edges themselves (plain
+    /// teacher forcing).
     pub inputs: Option<Vec<Vec<Token>>>,
+    /// A stop sequence ([`Sequence::stop`]): `edges` is empty and every
+    /// position trains only the stop decision, `<EOS>` from this many
+    /// edges on, anything else before.
+    pub stop_at: Option<usize>,
 }
 
 impl Sequence {
@@ -41,12 +47,36 @@ impl Sequence {
             image,
             edges,
             inputs: None,
+            stop_at: None,
         }
+    }
+
+    /// A stop sequence: the backbone reads `inputs` (the model's own
+    /// decode of `image`, [`super::rollout`]) and at each position (BOS,
+    /// then each edge read) learns only whether to end the stream: to go on
+    /// while fewer than `stop_at` edges are read (the true graph's edge
+    /// count), to emit `<EOS>` from there on. Teacher forcing shows the
+    /// model only true prefixes; this shows it its own.
+    pub fn stop(image: Vec<u8>, inputs: Vec<Vec<Token>>, stop_at: usize) -> Sequence {
+        Sequence {
+            image,
+            edges: Vec::new(),
+            inputs: Some(inputs),
+            stop_at: Some(stop_at),
+        }
+    }
+
+    /// How many edges the backbone reads.
+    pub fn reads(&self) -> usize {
+        self.inputs.as_ref().map_or(self.edges.len(), Vec::len)
     }
 
     /// The tokens the backbone reads for edge `t`.
     fn input(&self, t: usize) -> &[Token] {
-        self.inputs.as_ref().map_or(&self.edges[t], |x| &x[t])
+        match &self.inputs {
+            Some(x) => &x[t],
+            None => &self.edges[t],
+        }
     }
 
     /// Input noise against exposure bias: each edge the backbone reads
@@ -124,7 +154,8 @@ pub fn weighted_loss_and_grads(model: &FloatModel, seq: &Sequence, eos_weight: f
     let schema = model.category.schema();
     let p = schema.tokens_per_edge();
     let sd = c.slot_dim as usize;
-    let e = seq.edges.len().min(c.max_edges as usize);
+    // Edges the backbone reads (each a decision position after BOS).
+    let e = seq.reads().min(c.max_edges as usize);
     let t_len = prefix + 1 + e;
     let layers = c.layers as usize;
     let id = |r: Role| role_id(r, p, layers);
@@ -238,18 +269,25 @@ pub fn weighted_loss_and_grads(model: &FloatModel, seq: &Sequence, eos_weight: f
     let mut hf = scratch(dec * d);
     let hfs = layernorm_fwd(hdec, w(Role::LnfG), w(Role::LnfB), dec, d, &mut hf);
 
-    // Head rows: (decision position, slot, target index).
-    let mut rows: Vec<(usize, usize, usize)> = Vec::new();
+    // Head rows: (decision position, slot, target).
+    let mut rows: Vec<(usize, usize, Target)> = Vec::new();
+    let eos = slot_outputs(model.category, 0) - 1;
     for i in 0..dec {
-        if i < e {
-            for j in 0..p {
-                rows.push((i, j, slot_index(model, j, seq.edges[i][j])));
+        match seq.stop_at {
+            Some(m) if i < m => rows.push((i, 0, Target::Not(eos))),
+            Some(_) => rows.push((i, 0, Target::Is(eos))),
+            None if i < seq.edges.len() => {
+                for j in 0..p {
+                    rows.push((i, j, Target::Is(slot_index(model, j, seq.edges[i][j]))));
+                }
             }
-        } else {
-            rows.push((i, 0, slot_outputs(model.category, 0) - 1)); // <EOS>
+            None => rows.push((i, 0, Target::Is(eos))),
         }
     }
     let r = rows.len();
+    if r == 0 {
+        return (0.0, 0);
+    }
     let mut xh = scratch(r * d);
     for (n, &(i, j, _)) in rows.iter().enumerate() {
         let row = &mut xh[n * d..(n + 1) * d];
@@ -269,9 +307,8 @@ pub fn weighted_loss_and_grads(model: &FloatModel, seq: &Sequence, eos_weight: f
     let mut u = scratch(r * hh);
     gelu_fwd(&upre, &mut u);
     let count = r;
-    let eos = slot_outputs(model.category, 0) - 1;
     let weight = |n: usize| {
-        if rows[n].1 == 0 && rows[n].2 == eos {
+        if seq.stop_at.is_none() && rows[n].1 == 0 && rows[n].2 == Target::Is(eos) {
             eos_weight
         } else {
             1.0
@@ -301,7 +338,7 @@ pub fn weighted_loss_and_grads(model: &FloatModel, seq: &Sequence, eos_weight: f
             v,
             &mut logits,
         );
-        let targets: Vec<(usize, f32)> = members.iter().map(|&n| (rows[n].2, weight(n))).collect();
+        let targets: Vec<(Target, f32)> = members.iter().map(|&n| (rows[n].2, weight(n))).collect();
         let group: f32 = targets.iter().map(|t| t.1).sum();
         let mut dl = zeros(m * v);
         // cross_entropy averages over its rows' weight; rescale to the
@@ -508,14 +545,18 @@ mod tests {
 
     /// Finite differences on a few entries of every tensor of a tiny model
     /// (the bridge with its `<EOS>` row weighted 3 and every input edge
-    /// jittered, so the inputs differ from the targets).
+    /// jittered, so the inputs differ from the targets; the tree as a stop
+    /// sequence, whose rows are "go on" twice, then `<EOS>` twice).
     #[test]
     fn whole_model_gradients_match_finite_differences() {
-        for (category, eos_weight) in [(Category::Cactus, 1.0), (Category::Bridge, 3.0)] {
+        for (category, eos_weight) in [(Category::Cactus, 1.0), (Category::Bridge, 3.0), (Category::Tree, 1.0)] {
             let mut model = FloatModel::random(category, tiny(), 4);
             let mut seq = short_sequence(category);
             if category == Category::Bridge {
                 seq.jitter_inputs(category, 1.0, &mut Rng::new(9));
+            }
+            if category == Category::Tree {
+                seq = Sequence::stop(seq.image, seq.edges, 2);
             }
             let loss =
                 |model: &FloatModel, grads: &mut Grads| weighted_loss_and_grads(model, &seq, eos_weight, grads).0;
@@ -587,6 +628,43 @@ mod tests {
             eos > 0.0 && (l3 - plain as f64).abs() > 1e-4,
             "the weight moved the loss"
         );
+    }
+
+    /// A stop sequence's loss is the mean over its positions of −log(1 − p)
+    /// before `stop_at` and −log p from it on, p the `<EOS>` probability
+    /// that the float reference decoder gives on the same inputs.
+    #[test]
+    fn a_stop_sequence_trains_the_stop_on_the_inputs_it_reads() {
+        let model = FloatModel::random(Category::Pine, tiny(), 4);
+        let seq = short_sequence(Category::Pine);
+        let inputs = seq.edges.clone();
+        let mut dec = crate::nn::reference::FloatDecoder::new(&model);
+        dec.encode_image(&seq.image);
+        let mut p_eos = Vec::new();
+        for t in 0..=inputs.len() {
+            let logits = dec.slot_logits(0, &[]);
+            let max = logits.iter().fold(f32::NEG_INFINITY, |a, &b| a.max(b)) as f64;
+            let sum: f64 = logits.iter().map(|&x| (x as f64 - max).exp()).sum();
+            p_eos.push((logits[logits.len() - 1] as f64 - max).exp() / sum);
+            if t < inputs.len() {
+                dec.push_edge(&inputs[t]);
+            }
+        }
+        for stop_at in [0, 2, 4] {
+            let stop = Sequence::stop(seq.image.clone(), inputs.clone(), stop_at);
+            let (loss, rows) = loss_and_grads(&model, &stop, &mut zero_grads(&model));
+            assert_eq!(rows, inputs.len() + 1);
+            let want: f64 = p_eos
+                .iter()
+                .enumerate()
+                .map(|(t, &p)| if t < stop_at { -(1.0 - p).ln() } else { -p.ln() })
+                .sum::<f64>()
+                / rows as f64;
+            assert!(
+                (loss as f64 - want).abs() < 1e-4,
+                "stop at {stop_at}: {loss} against {want}"
+            );
+        }
     }
 
     /// Input noise moves one vertex coordinate of an input edge by one bin

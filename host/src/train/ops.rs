@@ -339,10 +339,21 @@ pub fn attention_bwd(qkv: &[f32], probs: &[f32], dout: &[f32], n: usize, d: usiz
     }
 }
 
+/// What one row of logits is trained towards.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Target {
+    /// This class: loss −log pₜ.
+    Is(usize),
+    /// Any class but this one: loss −log(1 − pₜ), the "do not stop yet" of
+    /// an on-policy stop sequence (its gradient is p − q, with q the
+    /// softmax renormalised without class t).
+    Not(usize),
+}
+
 /// Weighted mean cross-entropy of `logits[n×v]`: row i has target
 /// `targets[i].0` and weight `targets[i].1` (0 leaves the row out). Returns
 /// Σ wᵢ·CEᵢ / Σ wᵢ and writes its gradient into `dlogits`.
-pub fn cross_entropy(logits: &[f32], targets: &[(usize, f32)], v: usize, dlogits: &mut [f32]) -> f32 {
+pub fn cross_entropy(logits: &[f32], targets: &[(Target, f32)], v: usize, dlogits: &mut [f32]) -> f32 {
     let total: f32 = targets.iter().map(|t| t.1).sum();
     let total = if total > 0.0 { total } else { 1.0 };
     let mut loss = 0.0;
@@ -354,10 +365,26 @@ pub fn cross_entropy(logits: &[f32], targets: &[(usize, f32)], v: usize, dlogits
         let row = &logits[i * v..(i + 1) * v];
         let max = row.iter().cloned().fold(f32::NEG_INFINITY, f32::max);
         let sum: f32 = row.iter().map(|x| exp_fast(x - max)).sum();
-        loss += -(row[t] - max - sum.ln()) * w;
-        for k in 0..v {
-            let p = exp_fast(row[k] - max) / sum;
-            dlogits[i * v + k] = w * (p - if k == t { 1.0 } else { 0.0 }) / total;
+        let grad = &mut dlogits[i * v..(i + 1) * v];
+        match t {
+            Target::Is(t) => {
+                loss += -(row[t] - max - sum.ln()) * w;
+                for k in 0..v {
+                    let p = exp_fast(row[k] - max) / sum;
+                    grad[k] = w * (p - if k == t { 1.0 } else { 0.0 }) / total;
+                }
+            }
+            Target::Not(t) => {
+                // The mass off class t, summed without it (no 1 − pₜ
+                // cancellation when pₜ is near 1).
+                let rest: f32 = (0..v).filter(|&k| k != t).map(|k| exp_fast(row[k] - max)).sum();
+                loss += -(rest.ln() - sum.ln()) * w;
+                for k in 0..v {
+                    let e = exp_fast(row[k] - max);
+                    let q = if k == t { 0.0 } else { e / rest };
+                    grad[k] = w * (e / sum - q) / total;
+                }
+            }
         }
     }
     loss / total
@@ -516,12 +543,18 @@ mod tests {
             dot(&o, &r)
         });
         let v = 7;
-        let mut logits = randv(&mut rng, 4 * v, 2.0);
-        let targets = [(1, 1.0), (3, 0.0), (6, 2.5), (0, 1.0)];
-        let mut dl = vec![0.0; 4 * v];
+        let targets = [
+            (Target::Is(1), 1.0),
+            (Target::Is(3), 0.0),
+            (Target::Not(6), 2.5),
+            (Target::Is(0), 1.0),
+            (Target::Not(2), 1.0),
+        ];
+        let mut logits = randv(&mut rng, 5 * v, 2.0);
+        let mut dl = vec![0.0; 5 * v];
         cross_entropy(&logits, &targets, v, &mut dl);
         check("cross entropy", &mut logits, &dl, &|l| {
-            let mut tmp = vec![0.0; 4 * v];
+            let mut tmp = vec![0.0; 5 * v];
             cross_entropy(l, &targets, v, &mut tmp) as f64
         });
     }

@@ -10,8 +10,9 @@ use std::time::Instant;
 use anyhow::{Context, Result};
 use indicatif::{ProgressBar, ProgressStyle};
 use procgen3d_core::graph::Category;
-use procgen3d_core::model::config::Config;
+use procgen3d_core::model::config::{Config, Role};
 use procgen3d_core::model::file::Provenance;
+use procgen3d_core::model::weights::role_id;
 use procgen3d_core::rng::Rng;
 use rayon::prelude::*;
 
@@ -59,6 +60,17 @@ pub struct TrainOptions {
     /// resume with the same rate repeats the steps; not stored in
     /// checkpoints (pass it again when resuming).
     pub input_noise: f64,
+    /// Rollouts per step (0: none), beside the batch: training pictures
+    /// decoded greedily by the model as it stands; each decode that runs
+    /// away becomes a stop sequence ([`super::rollout`]). Their seeds
+    /// continue the batch's draw; not stored in checkpoints (pass it again
+    /// when resuming).
+    pub rollouts: usize,
+    /// Train the stop alone: only the `<EOS>` row of slot 0's output layer
+    /// (its weights and bias) is updated, so every other logit — and every
+    /// greedy decode up to where it stops — stays bit-identical. Not stored
+    /// in checkpoints.
+    pub stop_only: bool,
 }
 
 /// The default size of a category's model (DESIGN §5's starting points,
@@ -117,27 +129,72 @@ fn with_input_noise(mut seqs: Vec<Sequence>, category: Category, rate: f64, step
     seqs
 }
 
+/// The parameters of the stop logit alone: the `<EOS>` row of slot 0's
+/// output weights (`[outputs × head hidden]`) and its bias.
+pub fn stop_parameters(model: &FloatModel) -> Vec<(usize, std::ops::Range<usize>)> {
+    let p = model.category.schema().tokens_per_edge();
+    let layers = model.config.layers as usize;
+    let v = procgen3d_core::model::config::slot_outputs(model.category, 0);
+    let hh = model.config.head_hidden as usize;
+    vec![
+        (role_id(Role::OutW(0), p, layers), (v - 1) * hh..v * hh),
+        (role_id(Role::OutB(0), p, layers), v - 1..v),
+    ]
+}
+
+/// The stop sequences of those pictures `seeds` (seed, variant) whose
+/// greedy decode runs away, decoded by the int8 export of `model` — the
+/// network the evaluation decodes.
+fn stop_sequences(model: &FloatModel, category: Category, seeds: &[(u64, u64)], step: u64) -> Result<Vec<Sequence>> {
+    let bytes = crate::nn::export::export(
+        model,
+        Provenance {
+            seed_lo: 0,
+            seed_hi: 0,
+            steps: step,
+            commit: "training",
+        },
+    )?;
+    let int8 = procgen3d_core::model::Model::load(&bytes, Some(category))
+        .map_err(|e| anyhow::anyhow!("the training model's own export: {e}"))?;
+    seeds
+        .par_iter()
+        .map(|&(s, v)| {
+            let truth = sequence(category, s, v)?;
+            let m = truth.edges.len();
+            super::rollout::stop_sequence(&int8, truth.image, category, m)
+        })
+        .filter_map(Result::transpose)
+        .collect()
+}
+
 /// Mean loss and gradients of a batch (each sequence's `<EOS>` row weighted
-/// `eos_weight`): fixed chunks of [`GRAD_CHUNK`] sequences in parallel over
-/// all cores, each accumulated in order into its own buffer, then the chunks
-/// summed in batch order.
+/// `eos_weight`): [`batch_losses_and_grads`], its losses averaged.
 pub fn batch_grads(model: &FloatModel, seqs: &[Sequence], eos_weight: f32) -> (f32, Grads) {
-    let parts: Vec<(f32, Grads)> = seqs
+    let (losses, grads) = batch_losses_and_grads(model, seqs, eos_weight);
+    (losses.iter().sum::<f32>() / seqs.len().max(1) as f32, grads)
+}
+
+/// Each sequence's loss and the gradients of their mean: fixed chunks of
+/// [`GRAD_CHUNK`] sequences in parallel over all cores, each accumulated in
+/// order into its own buffer, then the chunks summed in batch order.
+pub fn batch_losses_and_grads(model: &FloatModel, seqs: &[Sequence], eos_weight: f32) -> (Vec<f32>, Grads) {
+    let parts: Vec<(Vec<f32>, Grads)> = seqs
         .par_chunks(GRAD_CHUNK)
         .map(|chunk| {
             let mut g = zero_grads(model);
-            let mut loss = 0.0;
-            for s in chunk {
-                loss += weighted_loss_and_grads(model, s, eos_weight, &mut g).0;
-            }
-            (loss, g)
+            let losses = chunk
+                .iter()
+                .map(|s| weighted_loss_and_grads(model, s, eos_weight, &mut g).0)
+                .collect();
+            (losses, g)
         })
         .collect();
     let n = seqs.len().max(1) as f32;
     let mut parts = parts.into_iter();
-    let (mut loss, mut grads) = parts.next().unwrap_or_else(|| (0.0, zero_grads(model)));
+    let (mut losses, mut grads) = parts.next().unwrap_or_else(|| (Vec::new(), zero_grads(model)));
     for (l, g) in parts {
-        loss += l;
+        losses.extend(l);
         for (a, b) in grads.iter_mut().zip(g) {
             for (x, y) in a.iter_mut().zip(b) {
                 *x += y;
@@ -147,7 +204,7 @@ pub fn batch_grads(model: &FloatModel, seqs: &[Sequence], eos_weight: f32) -> (f
     for g in grads.iter_mut().flatten() {
         *g /= n;
     }
-    (loss / n, grads)
+    (losses, grads)
 }
 
 /// Validation loss on the first `n` validation seeds (their own pictures).
@@ -211,9 +268,17 @@ pub fn train(o: &TrainOptions) -> Result<()> {
             .par_iter()
             .map(|&(s, v)| sequence(o.category, s, v))
             .collect::<Result<_>>()?;
-        let seqs = with_input_noise(seqs, o.category, o.input_noise, opt.step);
-        let (loss, grads) = batch_grads(&checkpoint::reference(&model, &opt), &seqs, o.eos_weight);
-        let (lr, norm) = opt.update(&mut model, &grads);
+        let mut seqs = with_input_noise(seqs, o.category, o.input_noise, opt.step);
+        if o.rollouts > 0 {
+            let extra = &batch_seeds(opt.step, o.batch + o.rollouts)[o.batch..];
+            seqs.extend(stop_sequences(&model, o.category, extra, opt.step)?);
+        }
+        let (losses, grads) = batch_losses_and_grads(&checkpoint::reference(&model, &opt), &seqs, o.eos_weight);
+        // The log's loss is the batch's own (teacher-forced), comparable
+        // from step to step whatever the rollouts added.
+        let loss = losses[..o.batch.min(losses.len())].iter().sum::<f32>() / o.batch.max(1) as f32;
+        let only = o.stop_only.then(|| stop_parameters(&model));
+        let (lr, norm) = opt.update_only(&mut model, &grads, only.as_deref());
         let rate = o.batch as f64 / t0.elapsed().as_secs_f64();
         let done = opt.step == stop || opt.step.is_multiple_of(o.every);
         let val = if done {
