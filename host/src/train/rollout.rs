@@ -1,6 +1,8 @@
-//! Training the stop on the model's own decodes: a greedy int8 decode of a
-//! training picture is what the backbone reads, and at every position the
-//! only target is whether the stream should end there ([`Sequence::stop`]):
+//! Training the stop on the model's own decodes: a training picture is
+//! decoded greedily by the model as it stands, and a decode that runs away
+//! (no `<EOS>` by twice the true edge count and 16 more) becomes a stop
+//! sequence ([`Sequence::stop`]): the backbone reads the decode, and at
+//! every position the only target is whether the stream should end there —
 //! go on before the prefix whose silhouette best matches the picture's
 //! mask, `<EOS>` from there on.
 //!
@@ -22,6 +24,7 @@
 //! (2.42 → 5.04 ×10⁻³, recall 0.44 → 0.34). The silhouette IoU against the
 //! mask — the figure the search itself climbs — measures a prefix of any
 //! shape: the first prefix within [`IOU_SLACK`] of the best is the stop.
+
 use procgen3d_core::graph::{Category, ProcGraph, MAX_NODES};
 use procgen3d_core::mcts::{mask_from_image, MASK_SIDE, MASK_WORDS};
 use procgen3d_core::model::{Decoder, Model, ModelError};
@@ -118,8 +121,9 @@ pub fn best_stop(ious: &[f32]) -> usize {
 }
 
 /// Edges a decode may reach before it counts as a runaway: twice the true
-/// graph's and 16 more (the bridge prior's decodes that stop average 1.6
-/// times the true count), within the model's positions.
+/// graph's and 16 more, within the model's positions (5 of the first 12
+/// validation decodes of the step-9,300 bridge prior passed it, the edge
+/// limit's runaways and long decodes that would have stopped later).
 pub fn runaway_cap(model: &Model, true_edges: usize) -> usize {
     (2 * true_edges + 16).min(model.config().max_edges as usize)
 }
