@@ -106,9 +106,6 @@ fn batch_gradients_are_the_same_on_one_thread_and_on_many() {
     assert!(g1.iter().flatten().any(|&x| x != 0.0));
 }
 
-/// A quantisation-aware step is the plain step's arithmetic with the
-/// gradients taken at the int8 rounding of the weights and applied to the
-/// float ones; the checkpoint records it and a later resume keeps it on.
 /// Rollouts enter the step: the same step with and without them gives
 /// different weights (the tiny model's decodes run away).
 #[test]
@@ -159,6 +156,9 @@ fn a_stop_only_step_moves_the_stop_logit_alone() {
     let _ = std::fs::remove_dir_all(&base);
 }
 
+/// A quantisation-aware step is the plain step's arithmetic with the
+/// gradients taken at the int8 rounding of the weights and applied to the
+/// float ones; the checkpoint records it and a later resume keeps it on.
 #[test]
 fn quant_aware_steps_take_gradients_at_the_rounded_weights() {
     use procgen3d::nn::export::rounded_weights;

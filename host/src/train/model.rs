@@ -1,12 +1,14 @@
 //! The whole model's loss and gradients for one sequence (teacher-forced,
-//! or the model's own decode with an expert's targets, [`super::rollout`]):
-//! the float reference's forward (prefix, BOS, edges, blocks with the prefix
+//! or a stop sequence over the model's own decode, [`super::rollout`]): the
+//! float reference's forward (prefix, BOS, edges, blocks with the prefix
 //! mask, final LayerNorm, within-edge head) with every activation kept, and
 //! the backward through it. The loss is the mean cross-entropy over every
 //! predicted slot: at decision position t (BOS, then each edge read) the p
-//! slots of target edge t, and at the last position `<EOS>` on slot 0 — optionally with
-//! the `<EOS>` row weighted (the stop is one row among thousands; a weight
-//! w moves the learnt stop odds by about w, see `examples/eos_probe.rs`).
+//! slots of target edge t, and at the last position `<EOS>` on slot 0 —
+//! optionally with the `<EOS>` row weighted (the stop is one row among
+//! thousands; a weight w moves the learnt stop odds by about w, see
+//! `examples/eos_probe.rs`). A stop sequence has one row per position, on
+//! slot 0 only: "not `<EOS>`", then `<EOS>`.
 
 // Index loops mirror the maths (llm.c style); iterator chains would hide it.
 #![allow(clippy::needless_range_loop)]
@@ -54,9 +56,9 @@ impl Sequence {
     /// A stop sequence: the backbone reads `inputs` (the model's own
     /// decode of `image`, [`super::rollout`]) and at each position (BOS,
     /// then each edge read) learns only whether to end the stream: to go on
-    /// while fewer than `stop_at` edges are read (the true graph's edge
-    /// count), to emit `<EOS>` from there on. Teacher forcing shows the
-    /// model only true prefixes; this shows it its own.
+    /// while fewer than `stop_at` edges are read, to emit `<EOS>` from there
+    /// on. Teacher forcing shows the model only true prefixes; this shows
+    /// it its own.
     pub fn stop(image: Vec<u8>, inputs: Vec<Vec<Token>>, stop_at: usize) -> Sequence {
         Sequence {
             image,
@@ -284,10 +286,8 @@ pub fn weighted_loss_and_grads(model: &FloatModel, seq: &Sequence, eos_weight: f
             None => rows.push((i, 0, Target::Is(eos))),
         }
     }
+    // Every position has a row (the last at least `<EOS>`), so r ≥ 1.
     let r = rows.len();
-    if r == 0 {
-        return (0.0, 0);
-    }
     let mut xh = scratch(r * d);
     for (n, &(i, j, _)) in rows.iter().enumerate() {
         let row = &mut xh[n * d..(n + 1) * d];
