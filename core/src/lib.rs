@@ -31,6 +31,10 @@
 #![deny(unsafe_code)]
 #![warn(missing_docs)]
 
+// Unit tests may print and read the environment; the library never does.
+#[cfg(test)]
+extern crate std;
+
 pub mod camera;
 pub mod crc;
 pub mod error;

@@ -129,6 +129,14 @@ pub enum Command {
         /// Output form JSON (node_xyz, reaction_forces, edges, iterations_t).
         #[arg(long)]
         out: PathBuf,
+        /// Most sweeps, as compas_cem's `tmax` (default: the file's, else 100).
+        #[arg(long)]
+        tmax: Option<usize>,
+        /// Convergence threshold on the summed node displacement of a sweep,
+        /// checked from the second sweep (t = 1) on, as compas_cem's `eta`
+        /// (default: the file's, else 1e-6).
+        #[arg(long)]
+        eta: Option<f64>,
     },
     /// Reconstruct a procedural graph and its asset from a picture.
     Reconstruct {
@@ -441,7 +449,12 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Mesh { graph, out, leafy } => commands::mesh(&graph, &out, leafy),
         Command::Gallery { out, per_category } => commands::gallery(&out, per_category),
         Command::Silhouette { graph, out, size } => commands::silhouette(&graph, &out, size),
-        Command::Cem { topology, out } => commands::cem(&topology, &out),
+        Command::Cem {
+            topology,
+            out,
+            tmax,
+            eta,
+        } => commands::cem(&topology, &out, tmax, eta),
         Command::Train {
             category,
             out,

@@ -67,6 +67,12 @@ pub fn render(graph: &Path, out: &Path, mask: Option<&Path>, leafy: bool, size: 
 /// `procgen3d mesh`.
 pub fn mesh(graph: &Path, out: &Path, leafy: bool) -> Result<()> {
     let file = read_graph(graph)?;
+    if file.graph.edges().is_empty() {
+        anyhow::bail!(
+            "{}: the graph has no edge, so there is no asset to build",
+            graph.display()
+        );
+    }
     write_mesh(out, &decode(&file.graph, &decode_options(leafy)))
 }
 
@@ -149,9 +155,15 @@ pub fn bench(samples: u64) -> Result<()> {
 }
 
 /// `procgen3d cem`.
-pub fn cem(topology: &Path, out: &Path) -> Result<()> {
+pub fn cem(topology: &Path, out: &Path, tmax: Option<usize>, eta: Option<f64>) -> Result<()> {
+    use crate::cem::json::{output_json, parse_problem};
     let text = std::fs::read_to_string(topology).with_context(|| format!("cannot read {}", topology.display()))?;
-    let form = crate::cem::json::solve_json(&text).map_err(|e| anyhow::anyhow!("{}: {e:#}", topology.display()))?;
+    let named = |e: anyhow::Error| anyhow::anyhow!("{}: {e:#}", topology.display());
+    let mut problem = parse_problem(&text).map_err(named)?;
+    problem.options.tmax = tmax.unwrap_or(problem.options.tmax);
+    problem.options.eta = eta.unwrap_or(problem.options.eta);
+    let solved = crate::cem::solve(&problem.topology, &problem.options).map_err(|e| named(e.into()))?;
+    let form = output_json(&problem, &solved);
     if let Some(zero) = form["zero_residual_nodes"].as_array().filter(|z| !z.is_empty()) {
         eprintln!(
             "warning: {}: zero residual at nodes {zero:?}: the form is degenerate there",
@@ -246,17 +258,11 @@ fn model_bench() -> Result<()> {
     let data: Vec<u8> = (0..rows * cols).map(|_| rng.next_u32() as u8).collect();
     let scales: Vec<u8> = (0..rows).flat_map(|_| 0.01f32.to_le_bytes()).collect();
     let rowsum: Vec<u8> = (0..rows).flat_map(|r| row_sum(&data, cols, r).to_le_bytes()).collect();
-    let w = QMatrix {
-        rows,
-        cols,
-        data: &data,
-        scales: Le32(&scales),
-        rowsum: Le32(&rowsum),
-    };
+    let w = QMatrix::new(rows, cols, &data, Le32(&scales), Le32(&rowsum)).map_err(|e| anyhow::anyhow!("{e}"))?;
     let x: Vec<f32> = (0..cols).map(|_| rng.f32() - 0.5).collect();
     let mut qx = vec![0i8; cols];
     let mut y = vec![0f32; rows];
-    for kernel in [Kernel::Scalar, Kernel::Avx2, Kernel::Vnni] {
+    for kernel in Kernel::ALL {
         if !kernel.available() {
             println!("| int8 GEMV 256×1024 | {} | not available on this CPU |", kernel.name());
             continue;

@@ -4,11 +4,13 @@
 //! `firmware-sim/assets/`). A test compares what the code produces with the
 //! committed file and fails on any difference; run the suite with
 //! `UPDATE_GOLDEN=1` to rewrite them after an intended change, then review
-//! the diff before committing.
+//! the diff before committing. Under `CI=true` a rewrite is refused: CI
+//! only ever compares.
 
 use std::path::{Path, PathBuf};
 
 use procgen3d_core::graph::Category;
+use procgen3d_core::quant::Kernel;
 
 /// The workspace root.
 pub fn root() -> PathBuf {
@@ -28,6 +30,10 @@ pub fn example_graph(category: Category) -> PathBuf {
 pub fn check_golden(path: &str, actual: &[u8]) {
     let full = root().join(path);
     if std::env::var_os("UPDATE_GOLDEN").is_some() {
+        assert!(
+            !is_ci(),
+            "UPDATE_GOLDEN is set under CI=true: golden files are compared in CI, never rewritten"
+        );
         std::fs::create_dir_all(full.parent().expect("golden files sit in a folder")).expect("create golden folder");
         std::fs::write(&full, actual).expect("write golden file");
         return;
@@ -50,4 +56,30 @@ pub fn target_binary(profile: &str, name: &str) -> PathBuf {
         .map(PathBuf::from)
         .unwrap_or_else(|| root().join("target"));
     target.join(profile).join(name)
+}
+
+/// Whether the tests run in CI (`CI=true`, as `.ci/run` and most CI
+/// services set it).
+pub fn is_ci() -> bool {
+    std::env::var("CI").is_ok_and(|v| v == "true" || v == "1")
+}
+
+/// The SIMD kernels to compare with the scalar one: those this CPU runs.
+/// Each kernel it lacks is reported on standard error, and with
+/// `PROCGEN3D_REQUIRE_KERNELS=all` (set by `.ci/run`) a lacking one fails the
+/// calling test, so no encoding goes untested unnoticed.
+pub fn simd_kernels() -> Vec<Kernel> {
+    let missing: Vec<&str> = Kernel::ALL[1..]
+        .iter()
+        .filter(|k| !k.available())
+        .map(|k| k.name())
+        .collect();
+    if !missing.is_empty() {
+        eprintln!("SIMD kernels not on this CPU, not tested: {}", missing.join(", "));
+        assert!(
+            std::env::var("PROCGEN3D_REQUIRE_KERNELS").as_deref() != Ok("all"),
+            "PROCGEN3D_REQUIRE_KERNELS=all, but this CPU lacks {missing:?}"
+        );
+    }
+    Kernel::ALL[1..].iter().copied().filter(|k| k.available()).collect()
 }

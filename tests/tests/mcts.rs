@@ -93,9 +93,17 @@ fn search_is_deterministic_across_runs_and_kernels() {
     let (b, ob) = run(&model, &img, &method, 5, Kernel::detect());
     let (c, oc) = run(&model, &img, &method, 5, Kernel::Scalar);
     assert_eq!(a, b);
-    assert_eq!(a, c, "scalar and {} kernels disagree", Kernel::detect().name());
     assert_eq!(oa, ob);
+    assert_eq!(a, c, "scalar and {} kernels disagree", Kernel::detect().name());
     assert_eq!(oa, oc);
+    for kernel in procgen3d_tests::simd_kernels() {
+        assert_eq!(
+            run(&model, &img, &method, 5, kernel),
+            (c.clone(), oc),
+            "{}",
+            kernel.name()
+        );
+    }
     let (d, _) = run(&model, &img, &method, 6, Kernel::detect());
     assert_ne!(a, d, "another seed should search differently");
 }

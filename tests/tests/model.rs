@@ -110,6 +110,16 @@ fn model_file_errors_are_typed() {
     fm2.config.layers = 3;
     let b2 = export(&fm2, PROVENANCE).unwrap();
     assert!(matches!(err(&b2, None), ModelError::BadShape(_)));
+    // Row sums that do not match the weights, under a valid CRC.
+    let original: procgen3d_core::model::file::ModelFile<'_> = postcard::from_bytes(&bytes).unwrap();
+    let t = original.tensors.iter().position(|t| !t.rowsum.is_empty()).unwrap();
+    let mut sums = original.tensors[t].rowsum.to_vec();
+    sums[0] ^= 1;
+    let mut file = original.clone();
+    file.tensors[t].rowsum = &sums;
+    file.crc = procgen3d_core::model::file::tensors_crc(&file.tensors);
+    let forged = postcard::to_stdvec(&file).unwrap();
+    assert_eq!(err(&forged, None), ModelError::BadRowSum(file.tensors[t].id));
     let mut fm3 = fm.clone();
     fm3.config.heads = 5; // 64 is not divisible by 5
     let b3 = export(&fm3, PROVENANCE).unwrap();
@@ -207,11 +217,9 @@ fn every_kernel_decodes_bit_identically() {
     let model = Model::load(&bytes, None).unwrap();
     let img = image(Category::Pine, 3);
     let reference = generate(&model, &img, &SamplerConfig::SEARCH, 7, Kernel::Scalar);
-    for kernel in [Kernel::Avx2, Kernel::Vnni] {
-        if kernel.available() {
-            let got = generate(&model, &img, &SamplerConfig::SEARCH, 7, kernel);
-            assert_eq!(got.1, reference.1, "{}", kernel.name());
-        }
+    for kernel in procgen3d_tests::simd_kernels() {
+        let got = generate(&model, &img, &SamplerConfig::SEARCH, 7, kernel);
+        assert_eq!(got.1, reference.1, "{}", kernel.name());
     }
     assert!(!reference.1.is_empty());
 }

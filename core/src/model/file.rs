@@ -4,7 +4,8 @@
 //!
 //! Loading checks, in order: the postcard structure, magic, version, the
 //! configuration, the category (when one is expected), every tensor's id,
-//! shape and byte lengths against the layout, and the CRC. Each failure is a
+//! shape and byte lengths against the layout, the CRC, and every int8
+//! tensor's row sums against its weights. Each failure is a
 //! [`ModelError`]; nothing panics on any input.
 
 use heapless::Vec;
@@ -107,6 +108,9 @@ pub enum ModelError {
     },
     /// A tensor is missing, extra, or has the wrong shape or byte length.
     BadShape(u16),
+    /// An int8 tensor's stored row sums are not the sums of its rows (the
+    /// VNNI kernel would then disagree with the scalar one).
+    BadRowSum(u16),
     /// The checksum does not match.
     BadCrc {
         /// Stored.
@@ -136,6 +140,7 @@ impl core::fmt::Display for ModelError {
                 write!(f, "the model is for {}, not {}", found.name(), expected.name())
             }
             ModelError::BadShape(id) => write!(f, "tensor {id} is missing or has the wrong shape"),
+            ModelError::BadRowSum(id) => write!(f, "tensor {id}'s stored row sums do not match its weights"),
             ModelError::BadCrc { stored, computed } => {
                 write!(
                     f,
@@ -220,6 +225,14 @@ pub fn parse(bytes: &[u8], expected: Option<Category>) -> Result<ModelFile<'_>, 
             stored: file.crc,
             computed,
         });
+    }
+    for t in file.tensors.iter().filter(|t| t.kind == TensorKind::Int8) {
+        let cols = t.cols as usize;
+        let stored = crate::quant::Le32(t.rowsum);
+        let ok = (0..t.rows as usize).all(|r| stored.i32(r) == crate::quant::row_sum(t.data, cols, r));
+        if !ok {
+            return Err(ModelError::BadRowSum(t.id));
+        }
     }
     Ok(file)
 }

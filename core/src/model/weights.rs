@@ -65,24 +65,12 @@ impl<'a> Weights<'a> {
         self.tensors.get(role_id(role, self.p, self.layers))
     }
 
-    /// An int8 matrix (empty if the role is not one; the loader checked the layout).
+    /// An int8 matrix (empty if the role is missing or its bytes do not fit
+    /// its shape; the loader checked both, so neither happens for a parsed file).
     pub fn q(&self, role: Role) -> QMatrix<'a> {
-        match self.get(role) {
-            Some(t) => QMatrix {
-                rows: t.rows as usize,
-                cols: t.cols as usize,
-                data: t.data,
-                scales: Le32(t.scales),
-                rowsum: Le32(t.rowsum),
-            },
-            None => QMatrix {
-                rows: 0,
-                cols: 0,
-                data: &[],
-                scales: Le32(&[]),
-                rowsum: Le32(&[]),
-            },
-        }
+        self.get(role)
+            .and_then(|t| QMatrix::new(t.rows as usize, t.cols as usize, t.data, Le32(t.scales), Le32(t.rowsum)).ok())
+            .unwrap_or(QMatrix::empty())
     }
 
     /// An f32 tensor.

@@ -7,29 +7,30 @@
 pub struct Features {
     /// AVX2 with OS support.
     pub avx2: bool,
-    /// 256-bit `vpdpbusd`: AVX-VNNI, or AVX-512 VNNI with AVX-512 VL.
-    pub vnni256: bool,
-    /// Which encoding `vnni256` uses: AVX-VNNI (VEX) rather than AVX-512.
+    /// 256-bit `vpdpbusd` in its VEX encoding (AVX-VNNI) with OS support.
     pub avx_vnni: bool,
+    /// 256-bit `vpdpbusd` in its EVEX encoding (AVX-512 F, VL and VNNI) with
+    /// OS support for the AVX-512 state.
+    pub avx512_vnni: bool,
 }
 
 /// The features, detected once and cached (`cpuid` can cost microseconds
 /// under a hypervisor, far too much to repeat per dot product).
 pub fn features() -> Features {
     use core::sync::atomic::{AtomicU8, Ordering};
-    // Bit 7: detected; bits 0–2: avx2, vnni256, avx_vnni.
+    // Bit 7: detected; bits 0–2: avx2, avx_vnni, avx512_vnni.
     static CACHE: AtomicU8 = AtomicU8::new(0);
     let c = CACHE.load(Ordering::Relaxed);
     if c & 0x80 != 0 {
         return Features {
             avx2: c & 1 != 0,
-            vnni256: c & 2 != 0,
-            avx_vnni: c & 4 != 0,
+            avx_vnni: c & 2 != 0,
+            avx512_vnni: c & 4 != 0,
         };
     }
     let f = detect();
     CACHE.store(
-        0x80 | f.avx2 as u8 | (f.vnni256 as u8) << 1 | (f.avx_vnni as u8) << 2,
+        0x80 | f.avx2 as u8 | (f.avx_vnni as u8) << 1 | (f.avx512_vnni as u8) << 2,
         Ordering::Relaxed,
     );
     f
@@ -64,8 +65,8 @@ fn detect() -> Features {
     let evex_vnni = os_avx512 && avx512f && avx512vl && avx512vnni;
     Features {
         avx2,
-        vnni256: avx2 && (avx_vnni || evex_vnni),
-        avx_vnni: avx2 && avx_vnni,
+        avx_vnni,
+        avx512_vnni: evex_vnni,
     }
 }
 

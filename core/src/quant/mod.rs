@@ -63,18 +63,120 @@ impl<'a> Le32<'a> {
 }
 
 /// A row-major int8 matrix with one scale per row, borrowed from a model file.
+///
+/// The fields are private so that the shape invariant the SIMD kernels rely
+/// on — `data.len() == rows · cols`, at least `rows` scales and row sums —
+/// is checked once, in [`QMatrix::new`], and holds for every value of the
+/// type.
 #[derive(Clone, Copy, Debug)]
 pub struct QMatrix<'a> {
+    rows: usize,
+    cols: usize,
+    data: &'a [u8],
+    scales: Le32<'a>,
+    rowsum: Le32<'a>,
+}
+
+/// Why bytes do not make a [`QMatrix`] of the asked shape.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ShapeError {
+    /// `rows · cols` overflows `usize`.
+    Overflow,
+    /// `data` does not hold exactly `rows · cols` bytes.
+    Data {
+        /// Bytes the shape needs.
+        expected: usize,
+        /// Bytes given.
+        found: usize,
+    },
+    /// Fewer than `rows` scales.
+    Scales,
+    /// Fewer than `rows` row sums.
+    RowSums,
+}
+
+impl core::fmt::Display for ShapeError {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match self {
+            ShapeError::Overflow => write!(f, "rows × cols overflows"),
+            ShapeError::Data { expected, found } => {
+                write!(f, "int8 matrix needs {expected} bytes, has {found}")
+            }
+            ShapeError::Scales => write!(f, "fewer scales than rows"),
+            ShapeError::RowSums => write!(f, "fewer row sums than rows"),
+        }
+    }
+}
+
+impl<'a> QMatrix<'a> {
+    /// A `rows × cols` matrix over `data` (row-major int8 as bytes), one f32
+    /// scale and one i32 row sum (`Σ_j w_rj`, the VNNI kernel's offset
+    /// correction) per row; refuses bytes that do not fit the shape.
+    pub fn new(
+        rows: usize,
+        cols: usize,
+        data: &'a [u8],
+        scales: Le32<'a>,
+        rowsum: Le32<'a>,
+    ) -> Result<QMatrix<'a>, ShapeError> {
+        let expected = rows.checked_mul(cols).ok_or(ShapeError::Overflow)?;
+        if data.len() != expected {
+            return Err(ShapeError::Data {
+                expected,
+                found: data.len(),
+            });
+        }
+        if scales.len() < rows {
+            return Err(ShapeError::Scales);
+        }
+        if rowsum.len() < rows {
+            return Err(ShapeError::RowSums);
+        }
+        Ok(QMatrix {
+            rows,
+            cols,
+            data,
+            scales,
+            rowsum,
+        })
+    }
+
+    /// The 0 × 0 matrix (what a missing tensor reads as).
+    pub const fn empty() -> QMatrix<'static> {
+        QMatrix {
+            rows: 0,
+            cols: 0,
+            data: &[],
+            scales: Le32(&[]),
+            rowsum: Le32(&[]),
+        }
+    }
+
     /// Rows (outputs).
-    pub rows: usize,
+    pub fn rows(&self) -> usize {
+        self.rows
+    }
+
     /// Columns (inputs).
-    pub cols: usize,
-    /// `rows × cols` int8 weights stored as bytes.
-    pub data: &'a [u8],
-    /// One f32 scale per row.
-    pub scales: Le32<'a>,
-    /// `Σ_j w_rj` per row as i32 (the VNNI kernel's offset correction).
-    pub rowsum: Le32<'a>,
+    pub fn cols(&self) -> usize {
+        self.cols
+    }
+
+    /// Row `r`'s weights as bytes (empty past the last row).
+    pub fn row(&self, r: usize) -> &'a [u8] {
+        let data: &'a [u8] = self.data;
+        data.get(r * self.cols..(r + 1) * self.cols).unwrap_or(&[])
+    }
+
+    /// Row `r`'s scale.
+    pub fn scale(&self, r: usize) -> f32 {
+        self.scales.f32(r)
+    }
+
+    /// Row `r`'s stored sum `Σ_j w_rj`.
+    pub fn rowsum(&self, r: usize) -> i32 {
+        self.rowsum.i32(r)
+    }
 }
 
 /// Which dot-product kernel runs.
@@ -84,17 +186,25 @@ pub enum Kernel {
     Scalar,
     /// AVX2 `maddubs` with the sign trick.
     Avx2,
-    /// `vpdpbusd` on 256-bit vectors (AVX-VNNI or AVX-512 VNNI + VL) with the
-    /// +128 activation offset and the 128·rowsum correction.
-    Vnni,
+    /// `vpdpbusd` on 256-bit vectors in its AVX-VNNI (VEX) encoding, with
+    /// the +128 activation offset and the 128·rowsum correction.
+    VnniVex,
+    /// The same instruction in its AVX-512 VNNI + VL (EVEX) encoding.
+    VnniEvex,
 }
 
 impl Kernel {
-    /// The fastest kernel this CPU supports.
+    /// Every kernel, the scalar reference first.
+    pub const ALL: [Kernel; 4] = [Kernel::Scalar, Kernel::Avx2, Kernel::VnniVex, Kernel::VnniEvex];
+
+    /// The fastest kernel this CPU supports (the VEX encoding where both
+    /// VNNI encodings exist: same instruction, shorter code).
     pub fn detect() -> Kernel {
         let f = cpu::features();
-        if f.vnni256 {
-            Kernel::Vnni
+        if f.avx2 && f.avx_vnni {
+            Kernel::VnniVex
+        } else if f.avx2 && f.avx512_vnni {
+            Kernel::VnniEvex
         } else if f.avx2 {
             Kernel::Avx2
         } else {
@@ -108,7 +218,8 @@ impl Kernel {
         match self {
             Kernel::Scalar => true,
             Kernel::Avx2 => f.avx2,
-            Kernel::Vnni => f.vnni256,
+            Kernel::VnniVex => f.avx2 && f.avx_vnni,
+            Kernel::VnniEvex => f.avx2 && f.avx512_vnni,
         }
     }
 
@@ -117,7 +228,8 @@ impl Kernel {
         match self {
             Kernel::Scalar => "scalar",
             Kernel::Avx2 => "avx2",
-            Kernel::Vnni => "vnni",
+            Kernel::VnniVex => "vnni-vex",
+            Kernel::VnniEvex => "vnni-evex",
         }
     }
 }
@@ -200,8 +312,9 @@ pub fn quantize_range<'a>(x: &[f32], out: &'a mut [i8]) -> QVec<'a> {
 
 /// `y = W x (+ bias)`: integer dots through `kernel`, then one multiply by
 /// `scale_r · scale_x` per row (and, for a vector with an offset, plus
-/// `offset · scale_r · Σ_k w_rk`). `y` must hold `w.rows` values; `x.values`
-/// must hold `w.cols`.
+/// `offset · scale_r · Σ_k w_rk`). Computes `min(w.rows, y.len())` rows over
+/// the first `min(w.cols, x.values.len())` columns, so no length mismatch can
+/// reach past either buffer.
 pub fn gemv(kernel: Kernel, w: &QMatrix<'_>, x: &QVec<'_>, bias: Option<Le32<'_>>, y: &mut [f32]) {
     let rows = w.rows.min(y.len());
     let cols = w.cols.min(x.values.len());
@@ -211,10 +324,10 @@ pub fn gemv(kernel: Kernel, w: &QMatrix<'_>, x: &QVec<'_>, bias: Option<Le32<'_>
         let mut acc = [0i32; 4];
         simd::dot_rows(kernel, w, r, n, &x.values[..cols], &mut acc);
         for k in 0..n {
-            let scale = w.scales.f32(r + k);
+            let scale = w.scale(r + k);
             let mut v = acc[k] as f32 * (scale * x.scale);
             if x.offset != 0.0 {
-                v += x.offset * (scale * w.rowsum.i32(r + k) as f32);
+                v += x.offset * (scale * w.rowsum(r + k) as f32);
             }
             y[r + k] = match bias {
                 Some(b) => v + b.f32(r + k),
@@ -225,7 +338,7 @@ pub fn gemv(kernel: Kernel, w: &QMatrix<'_>, x: &QVec<'_>, bias: Option<Le32<'_>
     }
 }
 
-/// Row sum `r` of an int8 matrix (for [`QMatrix::rowsum`]).
+/// Row sum `r` of an int8 matrix (for [`QMatrix::new`]'s row sums).
 pub fn row_sum(data: &[u8], cols: usize, r: usize) -> i32 {
     data.get(r * cols..(r + 1) * cols)
         .map_or(0, |row| row.iter().map(|&b| b as i8 as i32).sum())
@@ -295,13 +408,7 @@ mod tests {
             scales[4 * r..4 * r + 4].copy_from_slice(&(0.01 * (r + 1) as f32).to_le_bytes());
             sums[4 * r..4 * r + 4].copy_from_slice(&row_sum(&data, cols, r).to_le_bytes());
         }
-        let w = QMatrix {
-            rows,
-            cols,
-            data: &data,
-            scales: Le32(&scales),
-            rowsum: Le32(&sums),
-        };
+        let w = QMatrix::new(rows, cols, &data, Le32(&scales), Le32(&sums)).unwrap();
         let mut x = [0f32; 64];
         gelu_like(&mut x);
         let mut q = [0i8; 64];

@@ -3,43 +3,65 @@
 //! vector. The scalar loop is the reference; the x86-64 kernels are small
 //! `unsafe` blocks behind run-time feature checks, and the tests compare them
 //! with the scalar one bit for bit.
+//!
+//! Memory safety rests on two checks, both in safe code: [`QMatrix::new`]
+//! (every matrix holds exactly `rows · cols` bytes) and the clamping at the
+//! top of [`dot_rows`] (the rows asked for exist and the activation vector is
+//! no longer than a row). Every SIMD load then lies inside `x` or inside one
+//! row of the matrix, as each SAFETY comment spells out.
 
 use super::{Kernel, QMatrix};
 
-/// Dots rows `r..r + n` (n ≤ 4) of `w` with `x` into `acc[..n]`.
+/// Dots rows `r..r + n` of `w` with `x` into `acc[..n]`. `n` is clamped to
+/// 4 and to the rows that exist, `x` to the row length; `acc` entries past
+/// the clamped `n` are zero.
 pub fn dot_rows(kernel: Kernel, w: &QMatrix<'_>, r: usize, n: usize, x: &[i8], acc: &mut [i32; 4]) {
-    let cols = x.len();
+    *acc = [0; 4];
+    let n = n.min(4).min(w.rows().saturating_sub(r));
+    let x = &x[..x.len().min(w.cols())];
+    if n == 0 {
+        return;
+    }
     #[cfg(target_arch = "x86_64")]
     {
-        let simd_cols = cols / 32 * 32;
+        // From here: r + 4 ≤ rows when n == 4, and x.len() ≤ cols.
+        let simd_cols = x.len() / 32 * 32;
         if simd_cols > 0 && n == 4 && kernel.available() {
+            let rows = [w.row(r), w.row(r + 1), w.row(r + 2), w.row(r + 3)];
             match kernel {
-                Kernel::Avx2 => {
-                    x86::avx2_rows4(w, r, x, simd_cols, acc);
-                    tail(w, r, n, x, simd_cols, acc);
-                    return;
-                }
-                Kernel::Vnni => {
-                    x86::vnni_rows4(w, r, x, simd_cols, acc);
-                    tail(w, r, n, x, simd_cols, acc);
-                    return;
-                }
+                Kernel::Avx2 => x86::avx2_rows4(&rows, x, simd_cols, acc),
+                Kernel::VnniVex => x86::vnni_rows4(&rows, x, simd_cols, acc, true),
+                Kernel::VnniEvex => x86::vnni_rows4(&rows, x, simd_cols, acc, false),
                 Kernel::Scalar => {}
+            }
+            if kernel != Kernel::Scalar {
+                // The VNNI offset correction over the SIMD columns: the
+                // stored row sum when they are the whole row, else recounted.
+                if matches!(kernel, Kernel::VnniVex | Kernel::VnniEvex) {
+                    for (k, a) in acc.iter_mut().enumerate() {
+                        let part = if simd_cols == w.cols() {
+                            w.rowsum(r + k)
+                        } else {
+                            rows[k][..simd_cols].iter().map(|&b| b as i8 as i32).sum()
+                        };
+                        *a = a.wrapping_sub(part.wrapping_mul(128));
+                    }
+                }
+                tail(w, r, n, x, simd_cols, acc);
+                return;
             }
         }
     }
     let _ = kernel;
-    *acc = [0; 4];
     tail(w, r, n, x, 0, acc);
 }
 
-/// Scalar dots over columns `from..`, added to `acc`.
+/// Scalar dots over columns `from..x.len()`, added to `acc`.
 fn tail(w: &QMatrix<'_>, r: usize, n: usize, x: &[i8], from: usize, acc: &mut [i32; 4]) {
-    let cols = x.len();
     for (k, a) in acc.iter_mut().enumerate().take(n) {
-        let row = &w.data[(r + k) * w.cols..(r + k) * w.cols + cols];
+        let row = w.row(r + k);
         let mut s = 0i32;
-        for (wb, xb) in row[from..].iter().zip(&x[from..]) {
+        for (wb, xb) in row.iter().zip(x).skip(from) {
             s += (*wb as i8 as i32) * (*xb as i32);
         }
         *a += s;
@@ -51,34 +73,46 @@ fn tail(w: &QMatrix<'_>, r: usize, n: usize, x: &[i8], from: usize, acc: &mut [i
 mod x86 {
     use core::arch::x86_64::*;
 
-    use super::QMatrix;
+    /// Four rows of weights, each at least `cols` bytes long.
+    type Rows<'a> = [&'a [u8]; 4];
 
     fn hsum(v: __m256i) -> i32 {
         let mut out = [0i32; 8];
-        // SAFETY: storing a 256-bit vector into a 32-byte array.
+        // SAFETY: an unaligned store of 32 bytes into a 32-byte array.
         unsafe { _mm256_storeu_si256(out.as_mut_ptr() as *mut __m256i, v) };
         out.iter().fold(0i32, |a, b| a.wrapping_add(*b))
     }
 
+    /// The bounds every kernel's loads stay within: `cols` is a multiple of
+    /// 32 no longer than `x` and than any row. Checked here, in safe code,
+    /// so a wrong caller gets zeros instead of a wild read.
+    fn in_bounds(rows: &Rows<'_>, x: &[i8], cols: usize) -> bool {
+        cols.is_multiple_of(32) && cols <= x.len() && rows.iter().all(|row| cols <= row.len())
+    }
+
     /// AVX2: |w| (u8) × sign(w)·x (i8) with `maddubs` (pair sums ≤ 32 512,
     /// so no saturation), widened with `madd` by ones.
-    pub fn avx2_rows4(w: &QMatrix<'_>, r: usize, x: &[i8], cols: usize, acc: &mut [i32; 4]) {
-        // SAFETY: the caller checked AVX2 at run time; every load reads 32
-        // bytes inside `x[..cols]` or inside row `r + k` of `w.data` (cols is
-        // a multiple of 32 and at most the row length).
-        unsafe { avx2_impl(w, r, x, cols, acc) }
+    pub fn avx2_rows4(rows: &Rows<'_>, x: &[i8], cols: usize, acc: &mut [i32; 4]) {
+        if !(in_bounds(rows, x, cols) && super::Kernel::Avx2.available()) {
+            return;
+        }
+        // SAFETY: AVX2 was checked at run time just above, and `in_bounds`
+        // holds, so every 32-byte load at j < cols (j a multiple of 32) is
+        // inside `x` and inside each row.
+        unsafe { avx2_impl(rows, x, cols, acc) }
     }
 
     #[target_feature(enable = "avx2")]
-    unsafe fn avx2_impl(w: &QMatrix<'_>, r: usize, x: &[i8], cols: usize, acc: &mut [i32; 4]) {
+    unsafe fn avx2_impl(rows: &Rows<'_>, x: &[i8], cols: usize, acc: &mut [i32; 4]) {
         let ones = _mm256_set1_epi16(1);
         let mut sums = [_mm256_setzero_si256(); 4];
         let mut j = 0;
         while j < cols {
+            // SAFETY: j + 32 ≤ cols ≤ x.len() (`in_bounds`).
             let xv = unsafe { _mm256_loadu_si256(x.as_ptr().add(j) as *const __m256i) };
-            for (k, s) in sums.iter_mut().enumerate() {
-                let p = unsafe { w.data.as_ptr().add((r + k) * w.cols + j) } as *const __m256i;
-                let wv = unsafe { _mm256_loadu_si256(p) };
+            for (row, s) in rows.iter().zip(sums.iter_mut()) {
+                // SAFETY: j + 32 ≤ cols ≤ row.len() (`in_bounds`).
+                let wv = unsafe { _mm256_loadu_si256(row.as_ptr().add(j) as *const __m256i) };
                 let aw = _mm256_sign_epi8(wv, wv); // |w| (−128 stays 0x80 = 128 as u8)
                 let sx = _mm256_sign_epi8(xv, wv); // x·sign(w)
                 let prod = _mm256_maddubs_epi16(aw, sx);
@@ -91,42 +125,40 @@ mod x86 {
         }
     }
 
-    /// VNNI: `vpdpbusd` of (x + 128) as u8 with w as i8, minus 128·rowsum(w).
-    pub fn vnni_rows4(w: &QMatrix<'_>, r: usize, x: &[i8], cols: usize, acc: &mut [i32; 4]) {
-        let f = super::super::cpu::features();
-        // SAFETY: the caller checked vnni256 at run time (one of the two
-        // encodings is present); loads are in bounds as for AVX2.
-        unsafe {
-            if f.avx_vnni {
-                vnni_vex(w, r, x, cols, acc)
-            } else {
-                vnni_evex(w, r, x, cols, acc)
-            }
+    /// VNNI: `vpdpbusd` of (x + 128) as u8 with w as i8, in the VEX (`vex`)
+    /// or EVEX encoding. The caller removes the 128·Σw offset.
+    pub fn vnni_rows4(rows: &Rows<'_>, x: &[i8], cols: usize, acc: &mut [i32; 4], vex: bool) {
+        let kernel = if vex {
+            super::Kernel::VnniVex
+        } else {
+            super::Kernel::VnniEvex
+        };
+        if !(in_bounds(rows, x, cols) && kernel.available()) {
+            return;
         }
-        // The offset added 128·Σ_{j<cols} w_rj; remove it (row sums over the
-        // SIMD part only, the scalar tail adds its own exact products).
-        for (k, a) in acc.iter_mut().enumerate() {
-            let row = &w.data[(r + k) * w.cols..(r + k) * w.cols + cols];
-            let part: i32 = if cols == w.cols && w.rowsum.len() > r + k {
-                w.rowsum.i32(r + k)
+        // SAFETY: the encoding's features were checked at run time just
+        // above, and `in_bounds` holds, so loads are in bounds as for AVX2.
+        unsafe {
+            if vex {
+                vnni_vex(rows, x, cols, acc)
             } else {
-                row.iter().map(|&b| b as i8 as i32).sum()
-            };
-            *a = a.wrapping_sub(part.wrapping_mul(128));
+                vnni_evex(rows, x, cols, acc)
+            }
         }
     }
 
     #[target_feature(enable = "avx2,avxvnni")]
-    unsafe fn vnni_vex(w: &QMatrix<'_>, r: usize, x: &[i8], cols: usize, acc: &mut [i32; 4]) {
+    unsafe fn vnni_vex(rows: &Rows<'_>, x: &[i8], cols: usize, acc: &mut [i32; 4]) {
         let off = _mm256_set1_epi8(-128);
         let mut sums = [_mm256_setzero_si256(); 4];
         let mut j = 0;
         while j < cols {
+            // SAFETY: j + 32 ≤ cols ≤ x.len() (`in_bounds`).
             let xv = unsafe { _mm256_loadu_si256(x.as_ptr().add(j) as *const __m256i) };
             let xu = _mm256_xor_si256(xv, off); // x + 128 as u8
-            for (k, s) in sums.iter_mut().enumerate() {
-                let p = unsafe { w.data.as_ptr().add((r + k) * w.cols + j) } as *const __m256i;
-                let wv = unsafe { _mm256_loadu_si256(p) };
+            for (row, s) in rows.iter().zip(sums.iter_mut()) {
+                // SAFETY: j + 32 ≤ cols ≤ row.len() (`in_bounds`).
+                let wv = unsafe { _mm256_loadu_si256(row.as_ptr().add(j) as *const __m256i) };
                 *s = _mm256_dpbusd_avx_epi32(*s, xu, wv);
             }
             j += 32;
@@ -137,16 +169,17 @@ mod x86 {
     }
 
     #[target_feature(enable = "avx2,avx512f,avx512vl,avx512vnni")]
-    unsafe fn vnni_evex(w: &QMatrix<'_>, r: usize, x: &[i8], cols: usize, acc: &mut [i32; 4]) {
+    unsafe fn vnni_evex(rows: &Rows<'_>, x: &[i8], cols: usize, acc: &mut [i32; 4]) {
         let off = _mm256_set1_epi8(-128);
         let mut sums = [_mm256_setzero_si256(); 4];
         let mut j = 0;
         while j < cols {
+            // SAFETY: j + 32 ≤ cols ≤ x.len() (`in_bounds`).
             let xv = unsafe { _mm256_loadu_si256(x.as_ptr().add(j) as *const __m256i) };
             let xu = _mm256_xor_si256(xv, off);
-            for (k, s) in sums.iter_mut().enumerate() {
-                let p = unsafe { w.data.as_ptr().add((r + k) * w.cols + j) } as *const __m256i;
-                let wv = unsafe { _mm256_loadu_si256(p) };
+            for (row, s) in rows.iter().zip(sums.iter_mut()) {
+                // SAFETY: j + 32 ≤ cols ≤ row.len() (`in_bounds`).
+                let wv = unsafe { _mm256_loadu_si256(row.as_ptr().add(j) as *const __m256i) };
                 *s = _mm256_dpbusd_epi32(*s, xu, wv);
             }
             j += 32;
@@ -162,8 +195,28 @@ mod tests {
     use super::super::{gemv, quantize, quantize_range, row_sum, Kernel, Le32, QMatrix};
     use crate::rng::Rng;
 
+    /// The SIMD kernels this CPU runs, each one it lacks reported on
+    /// standard error; with `PROCGEN3D_REQUIRE_KERNELS=all` (CI) a missing
+    /// one fails the test instead, so no encoding goes untested unnoticed.
+    fn simd_kernels() -> std::vec::Vec<Kernel> {
+        let missing: std::vec::Vec<_> = Kernel::ALL[1..]
+            .iter()
+            .filter(|k| !k.available())
+            .map(|k| k.name())
+            .collect();
+        if !missing.is_empty() {
+            std::eprintln!("SIMD kernels not on this CPU, not tested: {}", missing.join(", "));
+            assert!(
+                std::env::var("PROCGEN3D_REQUIRE_KERNELS").as_deref() != Ok("all"),
+                "PROCGEN3D_REQUIRE_KERNELS=all but this CPU lacks {missing:?}"
+            );
+        }
+        Kernel::ALL[1..].iter().copied().filter(|k| k.available()).collect()
+    }
+
     #[test]
     fn simd_kernels_equal_scalar_bit_for_bit() {
+        let kernels = simd_kernels();
         let mut rng = Rng::new(3);
         for &(rows, cols) in &[(4usize, 32usize), (8, 64), (13, 100), (64, 256), (7, 31), (256, 1024)] {
             let mut data = [0u8; 256 * 1024];
@@ -177,13 +230,7 @@ mod tests {
                 scales[4 * r..4 * r + 4].copy_from_slice(&(0.001 + rng.f32() * 0.01).to_le_bytes());
                 rowsum[4 * r..4 * r + 4].copy_from_slice(&row_sum(data, cols, r).to_le_bytes());
             }
-            let w = QMatrix {
-                rows,
-                cols,
-                data,
-                scales: Le32(&scales[..4 * rows]),
-                rowsum: Le32(&rowsum[..4 * rows]),
-            };
+            let w = QMatrix::new(rows, cols, data, Le32(&scales[..4 * rows]), Le32(&rowsum[..4 * rows])).unwrap();
             let mut xs = [0f32; 1024];
             for v in xs.iter_mut().take(cols) {
                 *v = rng.f32() * 2.0 - 1.0;
@@ -203,10 +250,7 @@ mod tests {
                 assert_eq!(q.offset != 0.0, range);
                 let mut reference = [0f32; 256];
                 gemv(Kernel::Scalar, &w, &q, None, &mut reference[..rows]);
-                for kernel in [Kernel::Avx2, Kernel::Vnni] {
-                    if !kernel.available() {
-                        continue;
-                    }
+                for &kernel in &kernels {
                     let mut y = [0f32; 256];
                     gemv(kernel, &w, &q, None, &mut y[..rows]);
                     for (a, b) in y[..rows].iter().zip(&reference[..rows]) {
@@ -219,6 +263,44 @@ mod tests {
                     }
                 }
             }
+        }
+    }
+
+    #[test]
+    fn short_or_mismatched_buffers_are_refused_or_clamped() {
+        let data = [1u8; 64];
+        let four = [0u8; 16];
+        // A matrix whose bytes do not fit its shape cannot be built.
+        assert_eq!(
+            QMatrix::new(4, 32, &data[..100 % 64], Le32(&four), Le32(&four)).unwrap_err(),
+            super::super::ShapeError::Data {
+                expected: 128,
+                found: 36
+            }
+        );
+        assert_eq!(
+            QMatrix::new(usize::MAX, 2, &data, Le32(&four), Le32(&four)).unwrap_err(),
+            super::super::ShapeError::Overflow
+        );
+        assert_eq!(
+            QMatrix::new(2, 32, &data, Le32(&four[..4]), Le32(&four)).unwrap_err(),
+            super::super::ShapeError::Scales
+        );
+        // Asking for rows past the end, or with a longer vector than a row,
+        // reads only what exists, for every kernel.
+        let w = QMatrix::new(2, 32, &data, Le32(&four), Le32(&four)).unwrap();
+        let x = [1i8; 96];
+        for kernel in Kernel::ALL {
+            let mut acc = [7; 4];
+            super::dot_rows(kernel, &w, 1, 4, &x, &mut acc);
+            assert_eq!(acc, [32, 0, 0, 0], "{}", kernel.name());
+            super::dot_rows(kernel, &w, 5, 4, &x, &mut acc);
+            assert_eq!(acc, [0; 4]);
+            let mut y = [0f32; 8];
+            let mut q = [0i8; 96];
+            let v = quantize(&[1.0; 96], &mut q);
+            gemv(kernel, &w, &v, None, &mut y);
+            assert_eq!(y[2..], [0.0; 6]);
         }
     }
 
