@@ -199,7 +199,7 @@ fn bad_token_stream_is_refused_without_output() {
 fn cem_solves_a_reference_file_and_refuses_bad_input() {
     let dir = scratch("cem");
     let out = dir.join("form.json");
-    let reference = root().join("../shared/reference/cem/upstream_02_braced_tower_2d.json");
+    let reference = root().join("tests/data/cem/upstream_02_braced_tower_2d.json");
     let run = procgen3d(&["cem", reference.to_str().unwrap(), "--out", out.to_str().unwrap()]);
     assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
     let form: serde_json::Value = serde_json::from_slice(&std::fs::read(&out).unwrap()).unwrap();

@@ -1,4 +1,4 @@
-//! The CEM solver against every reference case in `shared/reference/cem/`
+//! The CEM solver against every reference case in `tests/data/cem/`
 //! (solved by compas_cem 0.8.6): positions, reactions and edge forces within
 //! 1e-9, and the same iteration count. A missing reference folder fails the
 //! test rather than skipping it.
@@ -21,7 +21,7 @@ fn close(a: &Value, b: &Value, what: &str) {
 
 #[test]
 fn solver_reproduces_every_reference_case() {
-    let dir = root().join("../shared/reference/cem");
+    let dir = root().join("tests/data/cem");
     let mut files: Vec<_> = std::fs::read_dir(&dir)
         .unwrap_or_else(|e| panic!("cannot read {}: {e}", dir.display()))
         .map(|e| e.unwrap().path())

@@ -1,5 +1,5 @@
 //! The JSON form of CEM problems and solutions, as in the reference files of
-//! `shared/reference/cem/`: an `input` object in (nodes with key, xyz, load
+//! `tests/data/cem/` (solved by compas_cem): an `input` object in (nodes with key, xyz, load
 //! and support flag; trail edges with signed length and optional plane;
 //! deviation edges with signed force; the auxiliary-trail switch), and an
 //! `output` object out (`node_xyz`, `reaction_forces`, `edges[]` with force
@@ -85,31 +85,35 @@ pub struct Problem {
 }
 
 /// Reads shifts as `{ "key": shift }`, `[[key, shift]]` or
-/// `[{ "key": k, "shift": s }]`.
-fn shifts(value: &Value) -> Result<Vec<(i64, usize)>> {
+/// `[{ "key": k, "shift": s }]`; a shift is a non-negative integer.
+fn shifts(value: &Value) -> Result<Vec<(i64, u64)>> {
     let num = |v: &Value| -> Result<i64> {
         v.as_i64()
             .or_else(|| v.as_str().and_then(|s| s.parse().ok()))
             .ok_or_else(|| anyhow!("not an integer: {v}"))
     };
+    let shift = |v: &Value| -> Result<u64> {
+        let s = num(v)?;
+        u64::try_from(s).map_err(|_| anyhow!("shift_trail_calls: shift {s} is negative (sequences start at 0)"))
+    };
     let mut out = Vec::new();
     match value {
         Value::Object(map) => {
             for (k, v) in map {
-                out.push((k.parse().with_context(|| format!("shift key `{k}`"))?, num(v)? as usize));
+                out.push((k.parse().with_context(|| format!("shift key `{k}`"))?, shift(v)?));
             }
         }
         Value::Array(items) => {
             for item in items {
                 match item {
-                    Value::Array(pair) if pair.len() == 2 => out.push((num(&pair[0])?, num(&pair[1])? as usize)),
+                    Value::Array(pair) if pair.len() == 2 => out.push((num(&pair[0])?, shift(&pair[1])?)),
                     Value::Object(o) => {
                         let key = o
                             .get("key")
                             .or_else(|| o.get("node"))
                             .ok_or_else(|| anyhow!("shift without `key`"))?;
                         let s = o.get("shift").ok_or_else(|| anyhow!("shift without `shift`"))?;
-                        out.push((num(key)?, num(s)? as usize));
+                        out.push((num(key)?, shift(s)?));
                     }
                     _ => bail!("unreadable shift entry {item}"),
                 }

@@ -48,5 +48,5 @@ pub mod json;
 mod solve;
 mod topology;
 
-pub use solve::{max_nodal_residual, solve, Form, SolveError, SolveOptions};
+pub use solve::{max_nodal_residual, solve, Form, SolveError, SolveOptions, MAX_TMAX};
 pub use topology::{DeviationEdge, Node, Plane, Topology, TopologyError, TrailEdge};

@@ -56,7 +56,19 @@ pub enum SolveError {
     /// A position or force became NaN or infinite.
     #[error("the form became non-finite at sweep {0}")]
     NonFinite(usize),
+    /// `tmax` outside 1..=[`MAX_TMAX`], or `eta` negative or not finite.
+    #[error("solver settings out of range: tmax {tmax} (1 to {MAX_TMAX}), eta {eta:e} (finite, ≥ 0)")]
+    BadOptions {
+        /// Sweeps asked for.
+        tmax: usize,
+        /// Threshold asked for.
+        eta: f64,
+    },
 }
+
+/// Most sweeps a solve may run: compas_cem's cases need tens to hundreds;
+/// the cap keeps a typo from running for hours.
+pub const MAX_TMAX: usize = 1_000_000;
 
 fn unit(v: DVec3) -> DVec3 {
     let l = v.length();
@@ -70,9 +82,14 @@ fn unit(v: DVec3) -> DVec3 {
 /// Solves `topology`. Converging after more than one sweep is required when
 /// `tmax > 1`.
 pub fn solve(topology: &Topology, opts: &SolveOptions) -> Result<Form, SolveError> {
+    if !((1..=MAX_TMAX).contains(&opts.tmax) && opts.eta.is_finite() && opts.eta >= 0.0) {
+        return Err(SolveError::BadOptions {
+            tmax: opts.tmax,
+            eta: opts.eta,
+        });
+    }
     let n = topology.nodes.len();
     let seq = topology.sequences();
-    let k_count = topology.sequence_count();
     // Per node: next node on its trail and the trail edge leading there.
     let mut next: Vec<Option<(usize, usize)>> = vec![None; n];
     let mut edge_of = std::collections::HashMap::new();
@@ -92,16 +109,16 @@ pub fn solve(topology: &Topology, opts: &SolveOptions) -> Result<Form, SolveErro
         devs[e.u].push((e.v, e.force, direct));
         devs[e.v].push((e.u, e.force, direct));
     }
-    // The visiting order of one sweep: (sequence, trail) → node.
-    let mut order = Vec::with_capacity(n);
-    for k in 0..k_count {
-        for (t, trail) in topology.trails.iter().enumerate() {
-            let shift = topology.shifts[t];
-            if k >= shift && k - shift < trail.len() {
-                order.push(trail[k - shift]);
-            }
+    // The visiting order of one sweep: by sequence, then by trail — sorted
+    // rather than counted through, so a shift's empty sequences cost nothing.
+    let mut order: Vec<(usize, usize, usize)> = Vec::with_capacity(n);
+    for (t, trail) in topology.trails.iter().enumerate() {
+        for (i, &node) in trail.iter().enumerate() {
+            order.push((topology.shifts[t] + i, t, node));
         }
     }
+    order.sort_unstable();
+    let order: Vec<usize> = order.into_iter().map(|(_, _, node)| node).collect();
     let origin: Vec<bool> = {
         let mut o = vec![false; n];
         for t in &topology.trails {
@@ -116,7 +133,7 @@ pub fn solve(topology: &Topology, opts: &SolveOptions) -> Result<Form, SolveErro
     let mut r_in = vec![DVec3::ZERO; n];
     let mut zero = Vec::new();
     let mut residual = 0.0;
-    for t in 0..opts.tmax.max(1) {
+    for t in 0..opts.tmax {
         let prev = x.clone();
         zero.clear();
         for &node in &order {
@@ -352,6 +369,82 @@ mod tests {
             err(vec![s(0), bad], vec![(0, 1, 1.0, None)], vec![]),
             TopologyError::NonFinite(1)
         );
+    }
+
+    #[test]
+    fn cycles_duplicates_and_out_of_range_values_are_refused() {
+        let n = |k| node(k, [k as f64, 1.0, 0.0], [0.0, 0.0, -1.0], false);
+        let s = |k| node(k, [k as f64, 0.0, 0.0], [0.0; 3], true);
+        let new = |nodes, trails: Vec<(i64, i64, f64, Option<crate::cem::Plane>)>, devs, aux| {
+            Topology::new(nodes, trails, devs, aux)
+        };
+        // A trail cycle through a support: the closing edge would carry no force.
+        assert_eq!(
+            new(
+                vec![s(0), n(1), n(2)],
+                vec![(0, 1, -1.0, None), (1, 2, -1.0, None), (2, 0, -1.0, None)],
+                vec![],
+                false
+            )
+            .unwrap_err(),
+            TopologyError::SupportInsideTrail(0)
+        );
+        // The same trail edge twice, either way round, or a deviation edge
+        // over a trail edge.
+        for (trails, devs) in [
+            (vec![(0, 1, -1.0, None), (1, 0, -1.0, None)], vec![]),
+            (vec![(0, 1, -1.0, None)], vec![(1, 0, 0.5)]),
+        ] {
+            assert_eq!(
+                new(vec![s(0), n(1)], trails, devs, false).unwrap_err(),
+                TopologyError::DuplicateEdge { u: 1, v: 0 }
+            );
+        }
+        assert_eq!(
+            new(vec![s(0), n(1)], vec![(0, 1, f64::NAN, None)], vec![], false).unwrap_err(),
+            TopologyError::NonFiniteEdge { u: 0, v: 1 }
+        );
+        // An auxiliary support's key would overflow.
+        assert_eq!(
+            new(
+                vec![s(0), n(1), n(i64::MAX)],
+                vec![(0, 1, -1.0, None)],
+                vec![(1, i64::MAX, 0.5)],
+                true
+            )
+            .unwrap_err(),
+            TopologyError::KeyOverflow(i64::MAX)
+        );
+        // Shifts: a huge one is refused, a large legal one solves at once.
+        let mut t = quick_start();
+        assert_eq!(
+            t.shift_trail(2, u64::MAX).unwrap_err(),
+            TopologyError::ShiftTooLarge {
+                key: 2,
+                shift: u64::MAX
+            }
+        );
+        t.shift_trail(2, 1_000_000_000).unwrap();
+        let form = solve(&t, &SolveOptions::default()).unwrap();
+        assert!(max_nodal_residual(&t, &form) < 1e-5);
+        // Solver settings out of range.
+        for (tmax, eta) in [(0, 1e-6), (MAX_TMAX + 1, 1e-6), (10, f64::NAN), (10, -1.0)] {
+            assert!(matches!(
+                solve(&quick_start(), &SolveOptions { tmax, eta }),
+                Err(SolveError::BadOptions { .. })
+            ));
+        }
+    }
+
+    #[test]
+    fn the_stop_is_checked_from_the_second_sweep_as_compas_cem_does() {
+        // All edges direct: the second sweep (t = 1) repeats the first, so
+        // the solve stops there; with tmax = 1 only the first sweep runs and
+        // nothing is checked; tmax = 2 is the least that converges.
+        let t = quick_start();
+        assert_eq!(solve(&t, &SolveOptions { tmax: 1, eta: 1e-6 }).unwrap().iterations, 0);
+        assert_eq!(solve(&t, &SolveOptions { tmax: 2, eta: 1e-6 }).unwrap().iterations, 1);
+        assert_eq!(solve(&t, &SolveOptions::default()).unwrap().iterations, 1);
     }
 
     #[test]

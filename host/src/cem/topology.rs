@@ -83,6 +83,46 @@ pub enum TopologyError {
     /// A value is NaN or infinite.
     #[error("node {0} has a non-finite position or load")]
     NonFinite(i64),
+    /// A trail length or deviation force is NaN or infinite.
+    #[error("edge {u}-{v} has a non-finite length or force")]
+    NonFiniteEdge {
+        /// First key.
+        u: i64,
+        /// Second key.
+        v: i64,
+    },
+    /// Two edges (trail or deviation) join the same two nodes.
+    #[error("edge {u}-{v} appears twice (as trail or deviation edges)")]
+    DuplicateEdge {
+        /// First key.
+        u: i64,
+        /// Second key.
+        v: i64,
+    },
+    /// A support has two trail edges: it would sit inside a trail (or close
+    /// a cycle of trail edges) instead of ending one.
+    #[error("support {0} has two trail edges; a support must end its trail")]
+    SupportInsideTrail(i64),
+    /// A trail edge is on no trail: it closes a cycle of trail edges.
+    #[error("trail edge {u}-{v} closes a cycle of trail edges")]
+    TrailCycle {
+        /// First key.
+        u: i64,
+        /// Second key.
+        v: i64,
+    },
+    /// An auxiliary support needs a key above the largest, which would
+    /// overflow `i64`.
+    #[error("no key is left for an auxiliary support (the largest node key is {0})")]
+    KeyOverflow(i64),
+    /// A shift so large that the trail's sequences overflow.
+    #[error("shift_trail: shift {shift} of the trail from node {key} is too large")]
+    ShiftTooLarge {
+        /// The origin's key.
+        key: i64,
+        /// The shift asked for.
+        shift: u64,
+    },
 }
 
 /// Nodes and edges, with the trails and sequences derived from them.
@@ -134,14 +174,28 @@ impl Topology {
                 _ => Err(TopologyError::UnknownNode { u, v }),
             }
         };
+        // compas keeps one edge per node pair; a second one would silently
+        // replace the first there and double-count here, so it is refused.
+        let mut pairs = std::collections::HashSet::new();
+        let mut check = |u: i64, v: i64, value: f64, finite_plane: bool| -> Result<(usize, usize), TopologyError> {
+            let (a, b) = lookup(u, v)?;
+            if !(value.is_finite() && finite_plane) {
+                return Err(TopologyError::NonFiniteEdge { u, v });
+            }
+            if !pairs.insert((a.min(b), a.max(b))) {
+                return Err(TopologyError::DuplicateEdge { u, v });
+            }
+            Ok((a, b))
+        };
         let mut trails = Vec::new();
         for (u, v, length, plane) in trail_edges {
-            let (u, v) = lookup(u, v)?;
+            let finite = plane.is_none_or(|p| p.origin.is_finite() && p.normal.is_finite());
+            let (u, v) = check(u, v, length, finite)?;
             trails.push(TrailEdge { u, v, length, plane });
         }
         let mut devs = Vec::new();
         for (u, v, force) in deviation_edges {
-            let (u, v) = lookup(u, v)?;
+            let (u, v) = check(u, v, force, true)?;
             devs.push(DeviationEdge { u, v, force });
         }
         let mut t = Topology {
@@ -173,7 +227,8 @@ impl Topology {
             let orphans: Vec<usize> = (0..self.nodes.len()).filter(|&i| nb[i].is_empty()).collect();
             let step = AUX_DIRECTION / AUX_DIRECTION.length() * AUX_LENGTH;
             for n in orphans {
-                let key = self.nodes.iter().map(|n| n.key).max().unwrap_or(-1) + 1;
+                let largest = self.nodes.iter().map(|n| n.key).max().unwrap_or(-1);
+                let key = largest.checked_add(1).ok_or(TopologyError::KeyOverflow(largest))?;
                 let xyz = self.nodes[n].xyz + step;
                 self.nodes.push(Node {
                     key,
@@ -195,6 +250,9 @@ impl Topology {
         for (i, list) in nb.iter().enumerate() {
             if list.len() > 2 {
                 return Err(TopologyError::Branching(self.nodes[i].key));
+            }
+            if list.len() == 2 && self.nodes[i].is_support {
+                return Err(TopologyError::SupportInsideTrail(self.nodes[i].key));
             }
         }
         let mut on_trail = vec![false; self.nodes.len()];
@@ -227,18 +285,43 @@ impl Topology {
                 });
             }
         }
+        // Every trail edge must link two consecutive nodes of one trail; one
+        // that does not closes a cycle and would carry no force.
+        let mut used = std::collections::HashSet::new();
+        for trail in &self.trails {
+            for w in trail.windows(2) {
+                used.insert((w[0].min(w[1]), w[0].max(w[1])));
+            }
+        }
+        if let Some(e) = self
+            .trail_edges
+            .iter()
+            .find(|e| !used.contains(&(e.u.min(e.v), e.u.max(e.v))))
+        {
+            return Err(TopologyError::TrailCycle {
+                u: self.nodes[e.u].key,
+                v: self.nodes[e.v].key,
+            });
+        }
         Ok(())
     }
 
     /// Shifts the trail whose origin has `key` so its nodes' sequences start
-    /// at `shift`.
-    pub fn shift_trail(&mut self, key: i64, shift: usize) -> Result<(), TopologyError> {
+    /// at `shift` (any shift whose sequences fit `u32`; nothing iterates
+    /// over empty sequences, so a large one costs nothing).
+    pub fn shift_trail(&mut self, key: i64, shift: u64) -> Result<(), TopologyError> {
         let t = self
             .trails
             .iter()
             .position(|t| self.nodes[t[0]].key == key)
             .ok_or(TopologyError::NotAnOrigin(key))?;
-        self.shifts[t] = shift;
+        let fits = shift
+            .checked_add(self.trails[t].len() as u64)
+            .is_some_and(|end| end <= u32::MAX as u64);
+        if !fits {
+            return Err(TopologyError::ShiftTooLarge { key, shift });
+        }
+        self.shifts[t] = shift as usize;
         Ok(())
     }
 
