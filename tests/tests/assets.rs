@@ -38,6 +38,111 @@ fn every_part_is_closed_and_outward() {
     }
 }
 
+/// A closedness check written apart from the decoder's own
+/// ([`closed_and_outward`] works on vertex indices): vertices are welded by
+/// their exact position first, so two solids that share faces, edges or a
+/// ring (which no index check sees) fail. Then every directed edge of a
+/// part must be used once and its reverse once (closed, consistently
+/// wound), no triangle may be degenerate after welding, and each welded
+/// piece must enclose positive volume (wound outward).
+fn welded_closed(part: &procgen3d::mesh::Part) -> Result<(), String> {
+    use std::collections::HashMap;
+    let mut id: HashMap<[u32; 3], u32> = HashMap::new();
+    let welded: Vec<u32> = part
+        .positions
+        .iter()
+        .map(|p| {
+            let n = id.len() as u32;
+            *id.entry(p.to_array().map(f32::to_bits)).or_insert(n)
+        })
+        .collect();
+    let mut uses: HashMap<(u32, u32), u32> = HashMap::new();
+    for t in &part.triangles {
+        let w = t.map(|i| welded[i as usize]);
+        if w[0] == w[1] || w[1] == w[2] || w[0] == w[2] {
+            return Err(format!("triangle {t:?} is degenerate after welding"));
+        }
+        for k in 0..3 {
+            *uses.entry((w[k], w[(k + 1) % 3])).or_default() += 1;
+        }
+    }
+    for (&(a, b), &n) in &uses {
+        let back = uses.get(&(b, a)).copied().unwrap_or(0);
+        if n != 1 || back != 1 {
+            return Err(format!(
+                "welded edge {a}->{b} is used {n} times, its reverse {back} times"
+            ));
+        }
+    }
+    let mut up: Vec<u32> = (0..id.len() as u32).collect();
+    fn root(up: &mut [u32], mut x: u32) -> u32 {
+        while up[x as usize] != x {
+            up[x as usize] = up[up[x as usize] as usize];
+            x = up[x as usize];
+        }
+        x
+    }
+    for t in &part.triangles {
+        let r = root(&mut up, welded[t[0] as usize]);
+        for &v in &t[1..] {
+            let q = root(&mut up, welded[v as usize]);
+            up[q as usize] = r;
+        }
+    }
+    let mut volume: HashMap<u32, f64> = HashMap::new();
+    for t in &part.triangles {
+        let [a, b, c] = t.map(|i| part.positions[i as usize].as_dvec3());
+        *volume.entry(root(&mut up, welded[t[0] as usize])).or_default() += a.dot(b.cross(c)) / 6.0;
+    }
+    match volume.values().find(|&&v| v <= 0.0) {
+        Some(v) => Err(format!("a welded piece has volume {v:e}")),
+        None => Ok(()),
+    }
+}
+
+/// Checks every part of seed `seed`'s decoded asset with [`welded_closed`].
+fn assert_welded_closed(category: Category, seed: u64) {
+    let graph = procgen3d::generators::sample(category, seed).unwrap();
+    let mesh = decode(&graph, &DecodeOptions::auto());
+    assert!(mesh.triangle_count() > 0, "{} seed {seed}: empty mesh", category.name());
+    for part in &mesh.parts {
+        welded_closed(part)
+            .unwrap_or_else(|e| panic!("{} seed {seed}, {}: {e}", category.name(), part.material.name()));
+    }
+}
+
+/// 200 fixed seeds of every category (the test split's first 200, which
+/// hold bridge 9601, once decoded with coincident caps), plus one seed drawn
+/// afresh each run and printed, so a failure names what to rerun.
+#[test]
+fn every_part_of_200_assets_per_category_is_closed_when_welded() {
+    let extra = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_nanos() as u64 % 9_600);
+    eprintln!("welded closedness: seeds 9600..9800 and train seed {extra}");
+    for category in Category::ALL {
+        for seed in (9600..9800).chain([extra]) {
+            assert_welded_closed(category, seed);
+        }
+    }
+}
+
+#[test]
+fn the_welded_checker_rejects_coincident_solids() {
+    let graph = procgen3d::generators::sample(Category::Cactus, 3).unwrap();
+    let mesh = decode(&graph, &DecodeOptions::auto());
+    let mut part = mesh.parts[0].clone();
+    assert!(welded_closed(&part).is_ok());
+    // A copy of the whole part on top of itself: closed by indices, but
+    // every welded edge is used twice.
+    let n = part.positions.len() as u32;
+    part.positions.extend_from_within(..);
+    let copies: Vec<[u32; 3]> = part.triangles.iter().map(|t| t.map(|i| i + n)).collect();
+    part.triangles.extend(copies);
+    assert!(closed_and_outward(&part).is_ok());
+    assert!(welded_closed(&part).unwrap_err().contains("used 2 times"));
+}
+
 #[test]
 fn the_checker_rejects_open_and_inverted_meshes() {
     let s = dataset::sample(Category::Cactus, 5, 32).unwrap();

@@ -31,6 +31,11 @@ fn extension(path: &Path) -> String {
 
 /// Writes `mesh` to `path` as GLB, OBJ or PLY by extension.
 pub fn write_mesh(path: &Path, mesh: &Mesh) -> Result<()> {
+    // An empty scene is no asset: glTF validators reject a node without a
+    // mesh, and an OBJ or PLY of nothing would only look like success.
+    if mesh.parts.iter().all(|p| p.triangles.is_empty()) {
+        bail!("{}: the mesh has no triangle, so no asset is written", path.display());
+    }
     let ext = extension(path);
     match ext.as_str() {
         "glb" => write_atomic(path, &glb(mesh)),

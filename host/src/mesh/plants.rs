@@ -102,6 +102,7 @@ pub fn cactus(graph: &ProcGraph, rng: &mut Rng) -> Mesh {
             radial: &radial,
             flatten,
             cap_bulge: 0.5,
+            phase: 0.0,
         };
         let part = mesh.part(Material::CactusSkin);
         let rings = sweep(part, &pts, &rad, &tube);
@@ -176,6 +177,7 @@ fn bark(graph: &ProcGraph, pipe: PipeRule, seed: u32) -> (Mesh, Rooted, Vec<f32>
             radial: &radial,
             flatten: None,
             cap_bulge: 0.3,
+            phase: 0.0,
         };
         sweep(part, &pts, &rad, &tube);
     }

@@ -16,6 +16,11 @@ pub struct Tube<'a> {
     pub flatten: Option<(Vec3, f32)>,
     /// How far the end caps bulge, in radii (0 = flat).
     pub cap_bulge: f32,
+    /// Angle of each ring's vertex 0 about the axis, in radians. Tubes that
+    /// meet at a node with the same radius and a shared perpendicular would
+    /// otherwise put ring vertices at the very same point there, joining
+    /// two closed solids at an edge; distinct phases keep them apart.
+    pub phase: f32,
 }
 
 /// A ring of a swept tube: its centre, radius and first vertex index.
@@ -64,7 +69,7 @@ pub fn sweep(part: &mut Part, points: &[Vec3], radii: &[f32], shape: &Tube<'_>) 
         };
         let first = part.positions.len() as u32;
         for k in 0..sides {
-            let a = std::f32::consts::TAU * k as f32 / sides as f32;
+            let a = std::f32::consts::TAU * k as f32 / sides as f32 + shape.phase;
             let rr = r * (shape.radial)(i, k);
             part.vertex(c + (u * a.cos() + v * a.sin()) * rr);
         }
