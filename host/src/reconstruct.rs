@@ -38,35 +38,70 @@ pub struct Input {
 /// few stray pixels up to the whole frame.
 pub const MIN_MASK_PIXELS: u64 = 16;
 
+/// Largest side of an input image, in pixels.
+pub const MAX_SIDE: u32 = 16384;
+
+/// Largest decoded image, in bytes (the `image` crate's default allocation
+/// limit): a header that promises more is refused before any pixel is read.
+pub const MAX_DECODED_BYTES: u64 = 512 << 20;
+
 /// Loads an image and its mask and frames them for the model.
 pub fn prepare(image_path: &Path, mask_path: Option<&Path>) -> Result<Input> {
-    let img = image::open(image_path)
-        .with_context(|| format!("{}: cannot read the image (PNG or JPEG expected)", image_path.display()))?;
+    let image =
+        std::fs::read(image_path).with_context(|| format!("{}: cannot read the image", image_path.display()))?;
+    let mask = match mask_path {
+        Some(m) => Some(std::fs::read(m).with_context(|| format!("{}: cannot read the mask", m.display()))?),
+        None => None,
+    };
+    let image_name = image_path.display().to_string();
+    let mask_name = mask_path.map(|m| m.display().to_string());
+    prepare_bytes(
+        (&image_name, &image),
+        mask.as_deref()
+            .zip(mask_name.as_deref())
+            .map(|(bytes, name)| (name, bytes)),
+    )
+}
+
+/// Decodes a PNG or JPEG from bytes (the format from its signature, not a
+/// file name), within [`MAX_SIDE`] and [`MAX_DECODED_BYTES`].
+fn decode_image(name: &str, bytes: &[u8], what: &str) -> Result<DynamicImage> {
+    let mut reader = image::ImageReader::new(std::io::Cursor::new(bytes))
+        .with_guessed_format()
+        .with_context(|| format!("{name}: cannot read the {what}"))?;
+    let mut limits = image::Limits::default();
+    limits.max_image_width = Some(MAX_SIDE);
+    limits.max_image_height = Some(MAX_SIDE);
+    limits.max_alloc = Some(MAX_DECODED_BYTES);
+    reader.limits(limits);
+    reader.decode().with_context(|| {
+        format!("{name}: cannot read the {what} (PNG or JPEG expected, at most {MAX_SIDE} pixels a side)")
+    })
+}
+
+/// [`prepare`] on bytes in memory: `(name, bytes)` of the image and of the
+/// optional mask, the names only for messages. The path every `reconstruct`
+/// takes, and the one the image fuzz target drives.
+pub fn prepare_bytes(image: (&str, &[u8]), mask: Option<(&str, &[u8])>) -> Result<Input> {
+    let (image_name, image_bytes) = image;
+    let img = decode_image(image_name, image_bytes, "image")?;
     let (w, h) = img.dimensions();
-    if w == 0 || h == 0 || w > 16384 || h > 16384 {
-        bail!(
-            "{}: image size {w}×{h} is not supported (1 to 16384 pixels a side)",
-            image_path.display()
-        );
+    if w == 0 || h == 0 {
+        bail!("{image_name}: image size {w}×{h} is not supported (1 to {MAX_SIDE} pixels a side)");
     }
-    let mask: GrayImage = match mask_path {
-        Some(m) => {
-            let mi = image::open(m).with_context(|| format!("{}: cannot read the mask", m.display()))?;
+    let mask_source = mask.map_or(image_name, |(name, _)| name);
+    let mask: GrayImage = match mask {
+        Some((name, bytes)) => {
+            let mi = decode_image(name, bytes, "mask")?;
             if mi.dimensions() != (w, h) {
-                bail!(
-                    "{}: mask is {}×{}, the image is {w}×{h}",
-                    m.display(),
-                    mi.width(),
-                    mi.height()
-                );
+                bail!("{name}: mask is {}×{}, the image is {w}×{h}", mi.width(), mi.height());
             }
             mi.to_luma8()
         }
         None => {
             if !img.color().has_alpha() {
                 bail!(
-                    "{}: no mask: give the object's mask as the image's alpha channel, or as a separate image with --mask MASK.png (white = object)",
-                    image_path.display()
+                    "{image_name}: no mask: give the object's mask as the image's alpha channel, or as a separate image with --mask MASK.png (white = object)"
                 );
             }
             let rgba = img.to_rgba8();
@@ -82,15 +117,11 @@ pub fn prepare(image_path: &Path, mask_path: Option<&Path>) -> Result<Input> {
         }
     }
     if x0 == u32::MAX {
-        bail!(
-            "{}: the mask is empty (no pixel ≥ 128): nothing to reconstruct",
-            mask_path.unwrap_or(image_path).display()
-        );
+        bail!("{mask_source}: the mask is empty (no pixel ≥ 128): nothing to reconstruct");
     }
     if area < MIN_MASK_PIXELS {
         bail!(
-            "{}: the mask covers only {area} pixel(s), too little of an object to reconstruct (at least {MIN_MASK_PIXELS})",
-            mask_path.unwrap_or(image_path).display()
+            "{mask_source}: the mask covers only {area} pixel(s), too little of an object to reconstruct (at least {MIN_MASK_PIXELS})"
         );
     }
     // Bounding square of the mask with a 5% margin, centred on the mask.
@@ -132,6 +163,16 @@ pub fn prepare(image_path: &Path, mask_path: Option<&Path>) -> Result<Input> {
         } else {
             rgba.extend_from_slice(&[0, 0, 0, 0]);
         }
+    }
+    // Framing blows the mask's bounding square up or down to 128×128: a
+    // mask spread thin (a 1-pixel strip, a few far-apart pixels) can vanish
+    // in the resize. The model would then search for nothing and report an
+    // overlap of 0, so the framed mask is checked as the original was.
+    let framed = out_mask.iter().filter(|&&on| on).count() as u64;
+    if framed < MIN_MASK_PIXELS {
+        bail!(
+            "{mask_source}: the mask covers {framed} pixel(s) of the 128×128 frame after cropping to its bounding square and resizing (at least {MIN_MASK_PIXELS}): the object is too thin or too scattered to reconstruct"
+        );
     }
     Ok(Input {
         rgba,

@@ -217,6 +217,125 @@ fn cem_solves_a_reference_file_and_refuses_bad_input() {
 }
 
 #[test]
+fn cem_refuses_invalid_topologies_and_takes_tmax_and_eta() {
+    let dir = scratch("cem-invalid");
+    let out = dir.join("form.json");
+    let cases = [
+        (
+            "cycle",
+            r#"{"nodes": [{"key": 0, "xyz": [0, 0, 0], "is_support": true}, {"key": 1, "xyz": [1, 0, 0], "load": [0, 0, -1]}, {"key": 2, "xyz": [2, 0, 0]}],
+                "trail_edges": [{"u": 0, "v": 1, "length": -1}, {"u": 1, "v": 2, "length": -1}, {"u": 2, "v": 0, "length": -1}]}"#,
+            "support 0 has two trail edges",
+        ),
+        (
+            "duplicate",
+            r#"{"nodes": [{"key": 0, "xyz": [0, 0, 0], "is_support": true}, {"key": 1, "xyz": [1, 0, 0], "load": [0, 0, -1]}],
+                "trail_edges": [{"u": 0, "v": 1, "length": -1}, {"u": 0, "v": 1, "length": -1}]}"#,
+            "appears twice",
+        ),
+        (
+            "negative_shift",
+            r#"{"nodes": [{"key": 0, "xyz": [0, 0, 0], "is_support": true}, {"key": 1, "xyz": [1, 0, 0], "load": [0, 0, -1]}],
+                "trail_edges": [{"u": 0, "v": 1, "length": -1}], "shift_trail_calls": {"1": -1}}"#,
+            "shift -1 is negative",
+        ),
+        (
+            "key_overflow",
+            r#"{"nodes": [{"key": 0, "xyz": [0, 0, 0], "is_support": true}, {"key": 1, "xyz": [1, 0, 0], "load": [0, 0, -1]},
+                          {"key": 9223372036854775807, "xyz": [1, 1, 0]}],
+                "trail_edges": [{"u": 0, "v": 1, "length": -1}], "deviation_edges": [{"u": 1, "v": 9223372036854775807, "force": 0.5}],
+                "auxiliary_trails": true}"#,
+            "no key is left",
+        ),
+    ];
+    for (name, json, want) in cases {
+        let file = dir.join(format!("{name}.json"));
+        std::fs::write(&file, json).unwrap();
+        let run = procgen3d(&["cem", file.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+        assert!(!run.status.success(), "{name} accepted");
+        let err = String::from_utf8_lossy(&run.stderr);
+        assert!(
+            err.contains(&format!("{name}.json")) && err.contains(want),
+            "{name}: {err}"
+        );
+        assert!(!out.exists(), "{name} left an output");
+    }
+    // A shift of 10¹² solves (no sweep counts through empty sequences).
+    let far = dir.join("far_shift.json");
+    std::fs::write(
+        &far,
+        r#"{"nodes": [{"key": 0, "xyz": [0, 0, 0], "is_support": true}, {"key": 1, "xyz": [1, 0, 0], "load": [0, 0, -1]},
+                      {"key": 2, "xyz": [3, 0, 0], "is_support": true}, {"key": 3, "xyz": [2, 0, 0], "load": [0, 0, -1]}],
+            "trail_edges": [{"u": 0, "v": 1, "length": -1}, {"u": 2, "v": 3, "length": -1}],
+            "deviation_edges": [{"u": 1, "v": 3, "force": -1}], "shift_trail_calls": {"3": 1000000000000}}"#,
+    )
+    .unwrap();
+    let run = procgen3d(&["cem", far.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
+    std::fs::remove_file(&out).unwrap();
+    // The cable-stayed case needs 137 sweeps: --tmax 100 fails, --tmax 500
+    // solves it (bare input, so the file's own call does not set tmax).
+    let case: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(root().join("tests/data/cem/indirect_01_cable_stayed.json")).unwrap())
+            .unwrap();
+    let bare = dir.join("cable_stayed_input.json");
+    std::fs::write(&bare, case["input"].to_string()).unwrap();
+    let run = procgen3d(&["cem", bare.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    assert!(!run.status.success());
+    assert!(String::from_utf8_lossy(&run.stderr).contains("no convergence after 100 sweeps"));
+    assert!(!out.exists());
+    let run = procgen3d(&[
+        "cem",
+        bare.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--tmax",
+        "500",
+    ]);
+    assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
+    let form: serde_json::Value = serde_json::from_slice(&std::fs::read(&out).unwrap()).unwrap();
+    assert_eq!(form["iterations_t"], 137);
+    // A looser eta stops sooner; a nonsense one is refused.
+    let run = procgen3d(&[
+        "cem",
+        bare.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--tmax",
+        "500",
+        "--eta",
+        "1e-2",
+    ]);
+    assert!(run.status.success());
+    let loose: serde_json::Value = serde_json::from_slice(&std::fs::read(&out).unwrap()).unwrap();
+    assert!(loose["iterations_t"].as_u64().unwrap() < 137);
+    std::fs::remove_file(&out).unwrap();
+    let run = procgen3d(&[
+        "cem",
+        bare.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--tmax",
+        "0",
+    ]);
+    assert!(String::from_utf8_lossy(&run.stderr).contains("solver settings out of range"));
+    assert!(!run.status.success() && !out.exists());
+}
+
+#[test]
+fn mesh_refuses_an_edgeless_graph() {
+    let dir = scratch("mesh-empty");
+    let graph = dir.join("empty.json");
+    std::fs::write(&graph, r#"{"category": "cactus", "nodes": [], "edges": []}"#).unwrap();
+    let out = dir.join("empty.glb");
+    let run = procgen3d(&["mesh", graph.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    assert!(!run.status.success());
+    let err = String::from_utf8_lossy(&run.stderr);
+    assert!(err.contains("empty.json") && err.contains("no edge"), "{err}");
+    assert!(!out.exists());
+}
+
+#[test]
 fn silhouette_writes_a_mask() {
     let dir = scratch("silhouette");
     let out = dir.join("mask.png");
@@ -354,6 +473,46 @@ fn reconstruct_runs_and_refuses_bad_input() {
     let mut img = image::RgbaImage::new(32, 32);
     img.put_pixel(5, 5, image::Rgba([0, 255, 0, 255]));
     img.save(&speck).unwrap();
+    // Masks that pass the size check but vanish when framed: thin strips,
+    // and 16 pixels in the corners of a large picture.
+    let mut thin = Vec::new();
+    for (name, w, h) in [
+        ("strip_1x5000", 1, 5000),
+        ("strip_5000x1", 5000, 1),
+        ("strip_4x5000", 4, 5000),
+    ] {
+        let path = dir.join(format!("{name}.png"));
+        image::RgbaImage::from_pixel(w, h, image::Rgba([90, 160, 60, 255]))
+            .save(&path)
+            .unwrap();
+        thin.push(path);
+    }
+    let corners = dir.join("corners_2000.png");
+    let mut img = image::RgbaImage::new(2000, 2000);
+    for (x, y) in [(0, 0), (1999, 0), (0, 1999), (1999, 1999)] {
+        for (dx, dy) in [(0, 0), (1, 0), (0, 1), (1, 1)] {
+            let (px, py) = (if x == 0 { dx } else { x - dx }, if y == 0 { dy } else { y - dy });
+            img.put_pixel(px, py, image::Rgba([255, 255, 255, 255]));
+        }
+    }
+    img.save(&corners).unwrap();
+    thin.push(corners);
+    for path in &thin {
+        let r = run(&[
+            path.to_str().unwrap(),
+            "--model",
+            model.to_str().unwrap(),
+            "--out-mesh",
+            dir.join("never.glb").to_str().unwrap(),
+        ]);
+        assert!(!r.status.success(), "accepted {}", path.display());
+        let err = String::from_utf8_lossy(&r.stderr);
+        assert!(
+            err.contains(&format!("{}: the mask covers", path.display())) && err.contains("after cropping"),
+            "{err}"
+        );
+        assert!(!dir.join("never.glb").exists());
+    }
     let corrupt = dir.join("corrupt.pg3d");
     std::fs::write(&corrupt, b"PG3D\x01garbage").unwrap();
     let out = dir.join("never.glb");

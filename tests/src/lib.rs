@@ -65,9 +65,11 @@ pub fn is_ci() -> bool {
 }
 
 /// The SIMD kernels to compare with the scalar one: those this CPU runs.
-/// Each kernel it lacks is reported on standard error, and with
-/// `PROCGEN3D_REQUIRE_KERNELS=all` (set by `.ci/run`) a lacking one fails the
-/// calling test, so no encoding goes untested unnoticed.
+/// Each kernel it lacks is reported on standard error.
+/// `PROCGEN3D_REQUIRE_KERNELS` (set by `.ci/run` from the CPU's own flags)
+/// names kernels that must run — `all`, or a comma list like
+/// `avx2,vnni-vex` — so a kernel the code fails to detect, or a machine
+/// without one, fails the calling test instead of passing untested.
 pub fn simd_kernels() -> Vec<Kernel> {
     let missing: Vec<&str> = Kernel::ALL[1..]
         .iter()
@@ -76,9 +78,12 @@ pub fn simd_kernels() -> Vec<Kernel> {
         .collect();
     if !missing.is_empty() {
         eprintln!("SIMD kernels not on this CPU, not tested: {}", missing.join(", "));
+    }
+    let required = std::env::var("PROCGEN3D_REQUIRE_KERNELS").unwrap_or_default();
+    for name in &missing {
         assert!(
-            std::env::var("PROCGEN3D_REQUIRE_KERNELS").as_deref() != Ok("all"),
-            "PROCGEN3D_REQUIRE_KERNELS=all, but this CPU lacks {missing:?}"
+            required != "all" && !required.split(',').any(|r| r.trim() == *name),
+            "PROCGEN3D_REQUIRE_KERNELS={required}, but kernel {name} does not run here"
         );
     }
     Kernel::ALL[1..].iter().copied().filter(|k| k.available()).collect()

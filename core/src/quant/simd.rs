@@ -196,19 +196,24 @@ mod tests {
     use crate::rng::Rng;
 
     /// The SIMD kernels this CPU runs, each one it lacks reported on
-    /// standard error; with `PROCGEN3D_REQUIRE_KERNELS=all` (CI) a missing
-    /// one fails the test instead, so no encoding goes untested unnoticed.
+    /// standard error. `PROCGEN3D_REQUIRE_KERNELS` (set by `.ci/run` from
+    /// the CPU's own flags) names kernels that must run — `all`, or a comma
+    /// list like `avx2,vnni-vex` — so a kernel this code fails to detect, or
+    /// a machine without one, fails the test instead of passing untested.
     fn simd_kernels() -> std::vec::Vec<Kernel> {
-        let missing: std::vec::Vec<_> = Kernel::ALL[1..]
+        let missing: std::vec::Vec<&str> = Kernel::ALL[1..]
             .iter()
             .filter(|k| !k.available())
             .map(|k| k.name())
             .collect();
         if !missing.is_empty() {
             std::eprintln!("SIMD kernels not on this CPU, not tested: {}", missing.join(", "));
+        }
+        let required = std::env::var("PROCGEN3D_REQUIRE_KERNELS").unwrap_or_default();
+        for name in &missing {
             assert!(
-                std::env::var("PROCGEN3D_REQUIRE_KERNELS").as_deref() != Ok("all"),
-                "PROCGEN3D_REQUIRE_KERNELS=all but this CPU lacks {missing:?}"
+                required != "all" && !required.split(',').any(|r| r.trim() == *name),
+                "PROCGEN3D_REQUIRE_KERNELS={required}, but kernel {name} does not run here"
             );
         }
         Kernel::ALL[1..].iter().copied().filter(|k| k.available()).collect()

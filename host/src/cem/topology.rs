@@ -307,7 +307,7 @@ impl Topology {
     }
 
     /// Shifts the trail whose origin has `key` so its nodes' sequences start
-    /// at `shift` (any shift whose sequences fit `u32`; nothing iterates
+    /// at `shift` (any shift whose sequences fit `usize`: nothing iterates
     /// over empty sequences, so a large one costs nothing).
     pub fn shift_trail(&mut self, key: i64, shift: u64) -> Result<(), TopologyError> {
         let t = self
@@ -315,13 +315,11 @@ impl Topology {
             .iter()
             .position(|t| self.nodes[t[0]].key == key)
             .ok_or(TopologyError::NotAnOrigin(key))?;
-        let fits = shift
-            .checked_add(self.trails[t].len() as u64)
-            .is_some_and(|end| end <= u32::MAX as u64);
-        if !fits {
-            return Err(TopologyError::ShiftTooLarge { key, shift });
+        let start = usize::try_from(shift).ok();
+        match start.filter(|s| s.checked_add(self.trails[t].len()).is_some()) {
+            Some(start) => self.shifts[t] = start,
+            None => return Err(TopologyError::ShiftTooLarge { key, shift }),
         }
-        self.shifts[t] = shift as usize;
         Ok(())
     }
 
