@@ -155,12 +155,38 @@ fn degenerate_shapes_never_panic() {
     assert_eq!(m.count(), 0, "NaN, infinite, absurd and off-screen shapes draw nothing");
     fill_capsule(&mut m, c, 1e12, c, 1e12);
     assert_eq!(m.count(), 256 * 256, "a huge radius covers the image");
-    // Behind the camera: a graph through the eye draws only what is in front.
-    let mut g = procgen3d::generators::sample(Category::Tree, 1).unwrap();
-    for n in g.nodes_mut() {
-        n.pos[2] += 5.0;
-    }
+    // Behind the camera: a tree moved wholly behind the eye draws nothing;
+    // one laid along the view axis through the eye draws only its part in
+    // front, some pixels but not the whole image.
+    let cam = procgen3d_core::camera::Camera::canonical();
+    let tree = procgen3d::generators::sample(Category::Tree, 1).unwrap();
     let mut drawer = Box::new(Silhouette::<MAX_NODES>::new());
-    m.clear();
-    drawer.draw_graph(&g, &mut m);
+    for behind in [true, false] {
+        let mut g = tree.clone();
+        for n in g.nodes_mut() {
+            if behind {
+                n.pos[2] += 5.0;
+            } else {
+                n.pos = [n.pos[0], -0.3, n.pos[1] * 4.0];
+            }
+        }
+        let in_front = g
+            .nodes()
+            .iter()
+            .filter(|n| cam.project(glam::Vec3::from(n.pos)).is_some())
+            .count();
+        m.clear();
+        drawer.draw_graph(&g, &mut m);
+        if behind {
+            assert_eq!(in_front, 0);
+            assert_eq!(m.count(), 0, "a graph behind the eye drew {} pixels", m.count());
+        } else {
+            assert!(
+                in_front > 0 && in_front < g.nodes().len(),
+                "{in_front} of {}",
+                g.nodes().len()
+            );
+            assert!(m.count() > 0 && m.count() < 256 * 256, "{} pixels", m.count());
+        }
+    }
 }

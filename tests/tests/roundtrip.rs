@@ -7,6 +7,7 @@ use std::collections::BTreeMap;
 use procgen3d_core::graph::{dequantize, dequantize_coord, Category, Edge, Key, Node, ProcGraph};
 use procgen3d_core::tokens::{Order, ProcCodec, Token, Vocab};
 use proptest::prelude::*;
+use proptest::test_runner::{RngSeed, TestCaseError, TestRunner};
 
 /// A random connected graph: distinct quantised vertices, each a jittered
 /// point inside its bin; a random spanning tree, plus extra edges (cycles)
@@ -142,73 +143,122 @@ fn edge_set(g: &ProcGraph) -> BTreeMap<(Key, Key, u8, u8, u8), usize> {
     set
 }
 
+/// Tokenise then detokenise: the same graph up to quantisation, a
+/// canonical stream, and every edge after the first starting at a vertex an
+/// earlier edge reached.
+fn round_trip_holds(case: Case) -> Result<(), TestCaseError> {
+    let Case { category, order, graph } = case;
+    let stream = encode(&graph, order);
+    let vocab = Vocab::of_category(category);
+    let p = vocab.tokens_per_edge;
+    prop_assert_eq!(stream.len(), graph.edges().len() * (p + 1));
+    prop_assert_eq!(*stream.last().unwrap(), vocab.eos());
+
+    let mut codec = Box::new(ProcCodec::new());
+    let mut back = Box::new(ProcGraph::new(category));
+    codec
+        .decode(category, &stream, &mut back)
+        .expect("encoded streams decode");
+
+    prop_assert_eq!(back.nodes().len(), graph.nodes().len());
+    prop_assert_eq!(edge_set(&back), edge_set(&graph));
+    let schema = category.schema();
+    for n in back.nodes() {
+        let original = graph.nodes().iter().find(|m| m.key(schema) == n.key(schema));
+        prop_assert!(original.is_some(), "decoded vertex {:?} has no original", n);
+        let original = original.unwrap();
+        for axis in 0..3 {
+            prop_assert!((n.pos[axis] - original.pos[axis]).abs() <= 1.0 / 128.0 + 1e-6);
+        }
+        if schema.has_radius() {
+            prop_assert!((n.radius - original.radius).abs() <= schema.radius_max / 256.0 + 1e-6);
+        }
+    }
+    // Canonical: the decoded graph gives the same stream.
+    prop_assert_eq!(encode(&back, order), stream.clone());
+
+    let n_attrs = schema.node_attrs.len();
+    let mut seen: Vec<&[Token]> = Vec::new();
+    for (i, edge) in stream.chunks(p + 1).enumerate() {
+        let (a, b) = (&edge[..n_attrs], &edge[n_attrs..2 * n_attrs]);
+        prop_assert!(i == 0 || seen.contains(&a), "edge {} starts at an unreached vertex", i);
+        seen.push(a);
+        seen.push(b);
+    }
+    Ok(())
+}
+
+/// Arbitrary graphs (vertices may collide after quantisation): encoding is
+/// a projection, `encode(decode(encode(G))) == encode(G)`.
+fn encoding_projects(case: Case, squash: u32) -> Result<(), TestCaseError> {
+    let Case {
+        category,
+        order,
+        mut graph,
+    } = case;
+    // Squash coordinates so that many vertices share a bin.
+    for n in graph.nodes_mut() {
+        for v in &mut n.pos {
+            *v = (*v * squash as f32).round() / squash as f32;
+        }
+    }
+    let mut codec = Box::new(ProcCodec::new());
+    let mut out = vec![0; graph.edges().len() * 12 + 1];
+    match codec.encode(&graph, order, &mut out) {
+        Ok(n) => {
+            let stream = out[..n].to_vec();
+            let mut back = Box::new(ProcGraph::new(category));
+            codec
+                .decode(category, &stream, &mut back)
+                .expect("encoded streams decode");
+            prop_assert_eq!(encode(&back, order), stream);
+        }
+        // Every edge may collapse into a self-loop.
+        Err(e) => prop_assert_eq!(e, procgen3d_core::Error::EmptyGraph),
+    }
+    Ok(())
+}
+
+/// Fixed seeds: the same 400 cases on every run and machine.
+fn fixed(seed: u64) -> ProptestConfig {
+    ProptestConfig {
+        cases: 400,
+        rng_seed: RngSeed::Fixed(seed),
+        failure_persistence: None,
+        ..ProptestConfig::default()
+    }
+}
+
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 400, ..ProptestConfig::default() })]
+    #![proptest_config(fixed(0x5eed_0001))]
 
     #[test]
     fn tokenise_detokenise_is_identity_up_to_quantisation(case in case()) {
-        let Case { category, order, graph } = case;
-        let stream = encode(&graph, order);
-        let vocab = Vocab::of_category(category);
-        let p = vocab.tokens_per_edge;
-        prop_assert_eq!(stream.len(), graph.edges().len() * (p + 1));
-        prop_assert_eq!(*stream.last().unwrap(), vocab.eos());
-
-        let mut codec = Box::new(ProcCodec::new());
-        let mut back = Box::new(ProcGraph::new(category));
-        codec.decode(category, &stream, &mut back).expect("encoded streams decode");
-
-        prop_assert_eq!(back.nodes().len(), graph.nodes().len());
-        prop_assert_eq!(edge_set(&back), edge_set(&graph));
-        let schema = category.schema();
-        for n in back.nodes() {
-            let original = graph.nodes().iter().find(|m| m.key(schema) == n.key(schema));
-            prop_assert!(original.is_some(), "decoded vertex {:?} has no original", n);
-            let original = original.unwrap();
-            for axis in 0..3 {
-                prop_assert!((n.pos[axis] - original.pos[axis]).abs() <= 1.0 / 128.0 + 1e-6);
-            }
-            if schema.has_radius() {
-                prop_assert!((n.radius - original.radius).abs() <= schema.radius_max / 256.0 + 1e-6);
-            }
-        }
-        // Canonical: the decoded graph gives the same stream.
-        prop_assert_eq!(encode(&back, order), stream.clone());
-
-        // Prefix-connected: every edge after the first starts at a vertex an
-        // earlier edge reached.
-        let n_attrs = schema.node_attrs.len();
-        let mut seen: Vec<&[Token]> = Vec::new();
-        for (i, edge) in stream.chunks(p + 1).enumerate() {
-            let (a, b) = (&edge[..n_attrs], &edge[n_attrs..2 * n_attrs]);
-            prop_assert!(i == 0 || seen.contains(&a), "edge {} starts at an unreached vertex", i);
-            seen.push(a);
-            seen.push(b);
-        }
+        round_trip_holds(case)?;
     }
 
-    /// Arbitrary graphs (vertices may collide after quantisation): encoding
-    /// is a projection, `encode(decode(encode(G))) == encode(G)`.
     #[test]
     fn encoding_is_a_projection(case in case(), squash in 1u32..40) {
-        let Case { category, order, mut graph } = case;
-        // Squash coordinates so that many vertices share a bin.
-        for n in graph.nodes_mut() {
-            for v in &mut n.pos {
-                *v = (*v * squash as f32).round() / squash as f32;
-            }
-        }
-        let mut codec = Box::new(ProcCodec::new());
-        let mut out = vec![0; graph.edges().len() * 12 + 1];
-        match codec.encode(&graph, order, &mut out) {
-            Ok(n) => {
-                let stream = out[..n].to_vec();
-                let mut back = Box::new(ProcGraph::new(category));
-                codec.decode(category, &stream, &mut back).expect("encoded streams decode");
-                prop_assert_eq!(encode(&back, order), stream);
-            }
-            // Every edge may collapse into a self-loop.
-            Err(e) => prop_assert_eq!(e, procgen3d_core::Error::EmptyGraph),
-        }
+        encoding_projects(case, squash)?;
     }
+}
+
+/// Both properties on 100 cases from a seed drawn afresh each run, printed
+/// so that a failure can be replayed with `fixed(seed)`.
+#[test]
+fn both_properties_hold_on_a_fresh_seed() {
+    let seed = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(1, |d| d.as_nanos() as u64);
+    eprintln!("round-trip properties on fresh seed {seed:#x}");
+    let config = ProptestConfig {
+        cases: 100,
+        ..fixed(seed)
+    };
+    TestRunner::new(config.clone())
+        .run(&case(), round_trip_holds)
+        .unwrap_or_else(|e| panic!("seed {seed:#x}: {e}"));
+    TestRunner::new(config)
+        .run(&(case(), 1u32..40), |(c, squash)| encoding_projects(c, squash))
+        .unwrap_or_else(|e| panic!("seed {seed:#x}: {e}"));
 }
