@@ -14,7 +14,8 @@ seconds=${2:-1800}
 corpus=corpus/$target
 mkdir -p "$corpus"
 case $target in
-  model_loader) ;;
+  model_loader)
+    (cd .. && cargo run --quiet --release -p procgen3d --example random_model -- cactus "fuzz/$corpus/tiny.pg3d" 16 1) ;;
   token_stream) for f in ../tests/golden/*.tokens; do cp "$f" "$corpus/"; done ;;
   graph_json) cp ../examples/graphs/*.json "$corpus/" ;;
   cem_json) cp ../tests/data/cem/*.json "$corpus/" ;;

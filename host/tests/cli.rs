@@ -280,46 +280,29 @@ fn cem_refuses_invalid_topologies_and_takes_tmax_and_eta() {
             .unwrap();
     let bare = dir.join("cable_stayed_input.json");
     std::fs::write(&bare, case["input"].to_string()).unwrap();
-    let run = procgen3d(&["cem", bare.to_str().unwrap(), "--out", out.to_str().unwrap()]);
-    assert!(!run.status.success());
-    assert!(String::from_utf8_lossy(&run.stderr).contains("no convergence after 100 sweeps"));
+    let solve = |extra: &[&str]| {
+        let _ = std::fs::remove_file(&out);
+        let run = procgen3d(&[&["cem", bare.to_str().unwrap(), "--out", out.to_str().unwrap()], extra].concat());
+        let form = run
+            .status
+            .success()
+            .then(|| serde_json::from_slice::<serde_json::Value>(&std::fs::read(&out).unwrap()).unwrap());
+        (form, String::from_utf8_lossy(&run.stderr).into_owned())
+    };
+    let (form, err) = solve(&[]);
+    assert!(
+        form.is_none() && err.contains("no convergence after 100 sweeps"),
+        "{err}"
+    );
     assert!(!out.exists());
-    let run = procgen3d(&[
-        "cem",
-        bare.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-        "--tmax",
-        "500",
-    ]);
-    assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
-    let form: serde_json::Value = serde_json::from_slice(&std::fs::read(&out).unwrap()).unwrap();
-    assert_eq!(form["iterations_t"], 137);
-    // A looser eta stops sooner; a nonsense one is refused.
-    let run = procgen3d(&[
-        "cem",
-        bare.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-        "--tmax",
-        "500",
-        "--eta",
-        "1e-2",
-    ]);
-    assert!(run.status.success());
-    let loose: serde_json::Value = serde_json::from_slice(&std::fs::read(&out).unwrap()).unwrap();
-    assert!(loose["iterations_t"].as_u64().unwrap() < 137);
-    std::fs::remove_file(&out).unwrap();
-    let run = procgen3d(&[
-        "cem",
-        bare.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-        "--tmax",
-        "0",
-    ]);
-    assert!(String::from_utf8_lossy(&run.stderr).contains("solver settings out of range"));
-    assert!(!run.status.success() && !out.exists());
+    let (form, err) = solve(&["--tmax", "500"]);
+    assert_eq!(form.expect(&err)["iterations_t"], 137);
+    // A looser eta stops sooner; a nonsense tmax is refused.
+    let (loose, err) = solve(&["--tmax", "500", "--eta", "1e-2"]);
+    assert!(loose.expect(&err)["iterations_t"].as_u64().unwrap() < 137);
+    let (form, err) = solve(&["--tmax", "0"]);
+    assert!(form.is_none() && err.contains("solver settings out of range"), "{err}");
+    assert!(!out.exists());
 }
 
 #[test]

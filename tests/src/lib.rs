@@ -64,27 +64,21 @@ pub fn is_ci() -> bool {
     std::env::var("CI").is_ok_and(|v| v == "true" || v == "1")
 }
 
-/// The SIMD kernels to compare with the scalar one: those this CPU runs.
-/// Each kernel it lacks is reported on standard error.
-/// `PROCGEN3D_REQUIRE_KERNELS` (set by `.ci/run` from the CPU's own flags)
-/// names kernels that must run — `all`, or a comma list like
+/// The SIMD kernels to compare with the scalar one: those this CPU runs,
+/// printed. `PROCGEN3D_REQUIRE_KERNELS` (set by `.ci/run` from the CPU's own
+/// flags) names kernels that must run — `all`, or a comma list like
 /// `avx2,vnni-vex` — so a kernel the code fails to detect, or a machine
 /// without one, fails the calling test instead of passing untested.
 pub fn simd_kernels() -> Vec<Kernel> {
-    let missing: Vec<&str> = Kernel::ALL[1..]
-        .iter()
-        .filter(|k| !k.available())
-        .map(|k| k.name())
-        .collect();
-    if !missing.is_empty() {
-        eprintln!("SIMD kernels not on this CPU, not tested: {}", missing.join(", "));
-    }
     let required = std::env::var("PROCGEN3D_REQUIRE_KERNELS").unwrap_or_default();
-    for name in &missing {
-        assert!(
-            required != "all" && !required.split(',').any(|r| r.trim() == *name),
-            "PROCGEN3D_REQUIRE_KERNELS={required}, but kernel {name} does not run here"
-        );
+    match procgen3d_core::quant::simd_kernels_under_test(&required) {
+        Ok(run) => {
+            eprintln!("SIMD kernels tested: {run:?}");
+            run.to_vec()
+        }
+        Err(k) => panic!(
+            "PROCGEN3D_REQUIRE_KERNELS={required}, but kernel {} does not run here",
+            k.name()
+        ),
     }
-    Kernel::ALL[1..].iter().copied().filter(|k| k.available()).collect()
 }

@@ -234,6 +234,24 @@ impl Kernel {
     }
 }
 
+/// The SIMD kernels a test run compares with the scalar one: those this
+/// CPU runs, or `Err` with the first kernel that `required` names (`all`,
+/// or a comma list of [`Kernel::name`]s) but this CPU does not run. Test
+/// harnesses read `required` from `PROCGEN3D_REQUIRE_KERNELS`, so that no
+/// kernel goes untested unnoticed.
+pub fn simd_kernels_under_test(required: &str) -> Result<heapless::Vec<Kernel, 3>, Kernel> {
+    let mut run = heapless::Vec::new();
+    for kernel in Kernel::ALL.into_iter().skip(1) {
+        if kernel.available() {
+            // Three SIMD kernels, three slots.
+            let _ = run.push(kernel);
+        } else if required == "all" || required.split(',').any(|r| r.trim() == kernel.name()) {
+            return Err(kernel);
+        }
+    }
+    Ok(run)
+}
+
 /// An activation vector quantised to int8 with one scale and one offset.
 #[derive(Debug)]
 pub struct QVec<'a> {

@@ -195,28 +195,19 @@ mod tests {
     use super::super::{gemv, quantize, quantize_range, row_sum, Kernel, Le32, QMatrix};
     use crate::rng::Rng;
 
-    /// The SIMD kernels this CPU runs, each one it lacks reported on
-    /// standard error. `PROCGEN3D_REQUIRE_KERNELS` (set by `.ci/run` from
-    /// the CPU's own flags) names kernels that must run — `all`, or a comma
-    /// list like `avx2,vnni-vex` — so a kernel this code fails to detect, or
-    /// a machine without one, fails the test instead of passing untested.
+    /// The SIMD kernels to test, as `tests/src/lib.rs` picks them.
     fn simd_kernels() -> std::vec::Vec<Kernel> {
-        let missing: std::vec::Vec<&str> = Kernel::ALL[1..]
-            .iter()
-            .filter(|k| !k.available())
-            .map(|k| k.name())
-            .collect();
-        if !missing.is_empty() {
-            std::eprintln!("SIMD kernels not on this CPU, not tested: {}", missing.join(", "));
-        }
         let required = std::env::var("PROCGEN3D_REQUIRE_KERNELS").unwrap_or_default();
-        for name in &missing {
-            assert!(
-                required != "all" && !required.split(',').any(|r| r.trim() == *name),
-                "PROCGEN3D_REQUIRE_KERNELS={required}, but kernel {name} does not run here"
-            );
+        match super::super::simd_kernels_under_test(&required) {
+            Ok(run) => {
+                std::eprintln!("SIMD kernels tested: {:?}", run);
+                run.to_vec()
+            }
+            Err(k) => panic!(
+                "PROCGEN3D_REQUIRE_KERNELS={required}, but kernel {} does not run here",
+                k.name()
+            ),
         }
-        Kernel::ALL[1..].iter().copied().filter(|k| k.available()).collect()
     }
 
     #[test]
