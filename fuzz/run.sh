@@ -3,7 +3,7 @@
 # the repository's own files (fuzz/seeds/ holds small pictures for the image
 # path), and prints libFuzzer's final statistics.
 #   fuzz/run.sh TARGET [SECONDS]
-# Targets: model_loader token_stream graph_json cem_json image_mask.
+# Targets: model_loader token_stream graph_json cem_json image_mask bank_loader.
 # Needs cargo-fuzz (`cargo install cargo-fuzz`); RUSTC_BOOTSTRAP lets the
 # stable toolchain build with the sanitizer flags cargo-fuzz passes. Built
 # optimised with debug assertions (-a), so an integer overflow is a crash.
@@ -16,6 +16,8 @@ mkdir -p "$corpus"
 case $target in
   model_loader)
     (cd .. && cargo run --quiet --release -p procgen3d --example random_model -- cactus "fuzz/$corpus/tiny.pg3d" 16 1) ;;
+  bank_loader)
+    (cd .. && cargo run --quiet --release -p procgen3d -- bank --category cactus --count 4 --side 16 --out "fuzz/$corpus/small.pgbk") ;;
   token_stream) for f in ../tests/golden/*.tokens; do cp "$f" "$corpus/"; done ;;
   graph_json) cp ../examples/graphs/*.json "$corpus/" ;;
   cem_json) cp ../tests/data/cem/*.json "$corpus/" ;;

@@ -21,6 +21,8 @@
 //! * [`raster`] — silhouettes into bitmasks and the overlap reward.
 //! * [`mcts`] — Monte Carlo Tree Search over the prior, rewarded by overlap.
 //! * [`reconstruct`] — image in, graph out, with or without search.
+//! * [`retrieval`] — the training sample with the nearest mask, from a bank
+//!   borrowed zero-copy from its file.
 //! * [`tokens`] — the paper's edge tokens: vocabulary, DFS/BFS traversal,
 //!   the flat stream `S(G) = e1 <&> e2 … EOS`, detokenisation and the per-slot
 //!   grammar that keeps every sampled sequence decodable.
@@ -44,6 +46,7 @@ pub mod model;
 pub mod quant;
 pub mod raster;
 pub mod reconstruct;
+pub mod retrieval;
 pub mod rng;
 pub mod sample;
 pub mod tokens;

@@ -122,6 +122,22 @@ pub enum Command {
         #[arg(long, default_value_t = 128)]
         size: u32,
     },
+    /// Build a retrieval bank: the first training samples' reduced masks
+    /// and token streams, for `eval --bank-file` and the core's retrieval.
+    Bank {
+        /// Category.
+        #[arg(long, value_enum)]
+        category: CategoryArg,
+        /// Training samples, from seed 0.
+        #[arg(long, default_value_t = 2000)]
+        count: usize,
+        /// Side of the reduced masks (8 to 128, a power of two).
+        #[arg(long, default_value_t = crate::bank::DEFAULT_SIDE)]
+        side: usize,
+        /// Output bank file.
+        #[arg(long)]
+        out: PathBuf,
+    },
     /// Solve a CEM topology (the `input` of a reference file, or a bare input object).
     Cem {
         /// Topology JSON.
@@ -273,6 +289,13 @@ pub enum Command {
         /// Training samples in the retrieval bank.
         #[arg(long, default_value_t = 2000)]
         bank: usize,
+        /// Side of the bank's reduced masks (8 to 128, a power of two).
+        #[arg(long, default_value_t = crate::bank::DEFAULT_SIDE)]
+        bank_side: usize,
+        /// Read the retrieval bank from this file (from `procgen3d bank`)
+        /// instead of building it.
+        #[arg(long)]
+        bank_file: Option<PathBuf>,
         /// Output folder: report.md, results.csv, grid.png.
         #[arg(long)]
         report: PathBuf,
@@ -449,6 +472,21 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Mesh { graph, out, leafy } => commands::mesh(&graph, &out, leafy),
         Command::Gallery { out, per_category } => commands::gallery(&out, per_category),
         Command::Silhouette { graph, out, size } => commands::silhouette(&graph, &out, size),
+        Command::Bank {
+            category,
+            count,
+            side,
+            out,
+        } => {
+            let bytes = crate::bank::build(Category::from(category), count, side)?;
+            crate::fsio::write_atomic(&out, &bytes)?;
+            println!(
+                "{}: {count} samples, masks {side}², {} bytes",
+                out.display(),
+                bytes.len()
+            );
+            Ok(())
+        }
         Command::Cem {
             topology,
             out,
@@ -572,6 +610,8 @@ pub fn run(cli: Cli) -> Result<()> {
             baseline,
             model,
             bank,
+            bank_side,
+            bank_file,
             report,
         } => {
             use crate::eval::Method;
@@ -595,6 +635,8 @@ pub fn run(cli: Cli) -> Result<()> {
                 model: model.unwrap_or_else(|| crate::reconstruct::default_model(category)),
                 report: report.clone(),
                 bank,
+                bank_side,
+                bank_file,
                 grid_rows: 8,
                 mcts: search.apply(crate::reconstruct::mcts_config(category)),
             };

@@ -18,6 +18,7 @@
 //! * [`imageio`], [`noise`] — PNG output and deterministic noise.
 //! * [`cli`] — the `procgen3d` command line.
 
+pub mod bank;
 pub mod cem;
 pub mod cli;
 pub mod commands;

@@ -676,3 +676,72 @@ fn train_takes_sizes_an_eos_weight_and_qat_and_refuses_impossible_ones() {
     assert!(opt.quant_aware, "--qat is recorded in the checkpoint");
     assert!(out.join("model.pg3d").exists());
 }
+
+#[test]
+fn a_bank_file_is_built_read_by_eval_and_refused_when_damaged() {
+    let dir = scratch("bank");
+    let model = tiny_model(&dir, "cactus.pg3d", "cactus", Some(40.0));
+    let bank = dir.join("cactus.pgbk");
+    let run = procgen3d(&[
+        "bank",
+        "--category",
+        "cactus",
+        "--count",
+        "6",
+        "--side",
+        "32",
+        "--out",
+        bank.to_str().unwrap(),
+    ]);
+    assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
+    assert!(String::from_utf8_lossy(&run.stdout).contains("6 samples, masks 32²"));
+    let eval = |bank_file: &Path, report: &Path| {
+        procgen3d(&[
+            "eval",
+            "--category",
+            "cactus",
+            "--limit",
+            "2",
+            "--baseline",
+            "retrieval",
+            "--model",
+            model.to_str().unwrap(),
+            "--bank-file",
+            bank_file.to_str().unwrap(),
+            "--report",
+            report.to_str().unwrap(),
+        ])
+    };
+    let report = dir.join("report");
+    let ok = eval(&bank, &report);
+    assert!(ok.status.success(), "{}", String::from_utf8_lossy(&ok.stderr));
+    assert!(String::from_utf8_lossy(&ok.stdout).contains("| retrieval |"));
+    // A damaged bank, or one of another category, is named and refused.
+    let mut bytes = std::fs::read(&bank).unwrap();
+    let n = bytes.len();
+    bytes[n - 10] ^= 0x40;
+    let damaged = dir.join("damaged.pgbk");
+    std::fs::write(&damaged, &bytes).unwrap();
+    let pine = dir.join("pine.pgbk");
+    let run = procgen3d(&[
+        "bank",
+        "--category",
+        "pine",
+        "--count",
+        "2",
+        "--out",
+        pine.to_str().unwrap(),
+    ]);
+    assert!(run.status.success());
+    for (file, want) in [(&damaged, "corrupt"), (&pine, "the bank is for pine, not cactus")] {
+        let report = dir.join("never");
+        let r = eval(file, &report);
+        assert!(!r.status.success());
+        let err = String::from_utf8_lossy(&r.stderr);
+        assert!(
+            err.contains(file.file_name().unwrap().to_str().unwrap()) && err.contains(want),
+            "{err}"
+        );
+        assert!(!report.join("report.md").exists());
+    }
+}

@@ -11,7 +11,9 @@
 //! search of [`procgen3d_core::mcts`]), **prior** (the model sampled with
 //! no picture at all: an all-zero input, top-k 50 / top-p 0.95) and
 //! **retrieval** (the training sample whose mask has the highest IoU with
-//! the input's, from a bank of the first `bank` training seeds).
+//! the input's, from a [`crate::bank`] of the first `bank` training seeds
+//! with masks reduced to `bank_side`², or from a bank file; the graph is the
+//! sample's token stream detokenised, on the token grid as every method's).
 //! Every method's time is its own single-threaded work per sample (samples
 //! run in parallel, one per core); the retrieval bank is built once and not
 //! counted.
@@ -32,6 +34,7 @@ use procgen3d_core::mcts::MctsConfig;
 use procgen3d_core::model::Model;
 use procgen3d_core::quant::Kernel;
 use procgen3d_core::reconstruct::Method as CoreMethod;
+use procgen3d_core::retrieval::Bank;
 use procgen3d_core::sample::{SamplerConfig, Stop};
 use rayon::prelude::*;
 
@@ -86,8 +89,12 @@ pub struct EvalOptions {
     pub model: PathBuf,
     /// Output folder (report.md, results.csv, grid.png).
     pub report: PathBuf,
-    /// Training seeds in the retrieval bank.
+    /// Training seeds in the retrieval bank (when it is built, not read).
     pub bank: usize,
+    /// Reduced-mask side of a built bank.
+    pub bank_side: usize,
+    /// A bank file to read instead of building one.
+    pub bank_file: Option<PathBuf>,
     /// Rows of the picture grid.
     pub grid_rows: usize,
     /// Search settings of "w/ MCTS".
@@ -208,51 +215,6 @@ fn score(pred: &ProcGraph, pred_asset: &Asset, gt: &Truth) -> Metrics {
     }
 }
 
-/// Masks of the first `n` training samples, as bit words, for retrieval.
-struct Bank {
-    seeds: Vec<u64>,
-    masks: Vec<Vec<u64>>,
-}
-
-fn words(mask: &[bool]) -> Vec<u64> {
-    let mut w = vec![0u64; mask.len().div_ceil(64)];
-    for (i, &m) in mask.iter().enumerate() {
-        if m {
-            w[i / 64] |= 1 << (i % 64);
-        }
-    }
-    w
-}
-
-impl Bank {
-    fn build(category: Category, n: usize) -> Result<Bank> {
-        let seeds: Vec<u64> = Split::Train.seeds().take(n).collect();
-        let masks = seeds
-            .par_iter()
-            .map(|&s| Ok(words(&dataset::sample(category, s, RENDER_SIDE)?.image.mask())))
-            .collect::<Result<Vec<_>>>()?;
-        Ok(Bank { seeds, masks })
-    }
-
-    /// The seed whose mask has the highest IoU with `mask` (first on ties).
-    fn nearest(&self, mask: &[bool]) -> Option<u64> {
-        let q = words(mask);
-        let mut best = (f64::NEG_INFINITY, None);
-        for (seed, m) in self.seeds.iter().zip(&self.masks) {
-            let (mut i, mut u) = (0u32, 0u32);
-            for (a, b) in q.iter().zip(m) {
-                i += (a & b).count_ones();
-                u += (a | b).count_ones();
-            }
-            let iou = if u == 0 { 0.0 } else { i as f64 / u as f64 };
-            if iou > best.0 {
-                best = (iou, Some(*seed));
-            }
-        }
-        best.1
-    }
-}
-
 /// One seed's results: per method, the graph's render and its scores.
 struct SeedResult {
     seed: u64,
@@ -268,7 +230,7 @@ fn reconstruct_one(
     mcts: &MctsConfig,
     category: Category,
     model: &Model<'_>,
-    bank: Option<&Bank>,
+    bank: Option<&Bank<'_>>,
     gt: &Truth,
     seed: u64,
 ) -> Result<(Box<ProcGraph>, f64, Option<Stop>)> {
@@ -287,20 +249,11 @@ fn reconstruct_one(
         )?,
         Method::Retrieval => {
             let bank = bank.context("retrieval needs its bank")?;
-            let nearest = bank
-                .nearest(&gt.mask_of_input())
-                .context("the retrieval bank is empty")?;
-            (crate::generators::sample(category, nearest)?, None)
+            let nearest = crate::bank::nearest(bank, &gt.input).context("the retrieval bank is empty")?;
+            (crate::bank::graph(bank, nearest.index)?, None)
         }
     };
     Ok((graph, start.elapsed().as_secs_f64(), stop))
-}
-
-impl Truth {
-    /// The mask the model sees (channel 3 of its input).
-    fn mask_of_input(&self) -> Vec<bool> {
-        self.input.chunks_exact(4).map(|p| p[3] >= 128).collect()
-    }
 }
 
 /// Runs the evaluation and writes the report; returns the mean metrics per
@@ -312,11 +265,20 @@ pub fn run(o: &EvalOptions) -> Result<Vec<Summary>> {
     let bytes = std::fs::read(&o.model).with_context(|| format!("{}: cannot read the model", o.model.display()))?;
     let model = Model::load(&bytes, Some(o.category)).map_err(|e| anyhow::anyhow!("{}: {e}", o.model.display()))?;
     let seeds: Vec<u64> = o.split.seeds().take(o.limit).collect();
-    let bank = if o.methods.contains(&Method::Retrieval) {
-        eprintln!("building the retrieval bank: {} training samples", o.bank);
-        Some(Bank::build(o.category, o.bank)?)
-    } else {
-        None
+    let bank_bytes = match (&o.bank_file, o.methods.contains(&Method::Retrieval)) {
+        (_, false) => None,
+        (Some(path), true) => Some(crate::bank::read(path, o.category)?),
+        (None, true) => {
+            eprintln!(
+                "building the retrieval bank: {} training samples, masks {}²",
+                o.bank, o.bank_side
+            );
+            Some(crate::bank::build(o.category, o.bank, o.bank_side)?)
+        }
+    };
+    let bank = match &bank_bytes {
+        Some(b) => Some(Bank::parse(b, Some(o.category)).map_err(|e| anyhow::anyhow!("the retrieval bank: {e}"))?),
+        None => None,
     };
     let bar = ProgressBar::new(seeds.len() as u64);
     bar.set_style(

@@ -1,0 +1,91 @@
+//! Retrieval banks: building and reading the files that
+//! [`procgen3d_core::retrieval::Bank`] borrows (`procgen3d bank` writes one;
+//! `eval --bank-file` reads it).
+//!
+//! A bank holds the first `count` training samples of a category: each
+//! sample's rendered model input reduced to a `side × side` mask with
+//! [`reduce_input`], and its token stream in the category's default order.
+
+use std::path::Path;
+
+use anyhow::{anyhow, bail, Context, Result};
+use procgen3d_core::graph::{Category, ProcGraph};
+use procgen3d_core::retrieval::{bank_crc, reduce_input, words_for, Bank, BankFile, BANK_MAGIC, BANK_VERSION};
+use procgen3d_core::tokens::Token;
+use rayon::prelude::*;
+
+use crate::dataset::{self, Split};
+use crate::eval::RENDER_SIDE;
+
+/// The reduced-mask side banks are built with unless told otherwise: the
+/// full model input, so retrieval compares the very masks it always did
+/// (see BENCHMARKS.md for what smaller sides cost in retrieval quality).
+pub const DEFAULT_SIDE: usize = 128;
+
+/// One sample's bank entry: reduced mask words and tokens.
+fn entry(category: Category, seed: u64, side: usize) -> Result<(Vec<u64>, Vec<u8>)> {
+    let s = dataset::sample(category, seed, RENDER_SIDE)?;
+    let input: Vec<u8> = s.image.model_input().into_iter().flatten().collect();
+    let mut mask = vec![0u64; words_for(side)];
+    reduce_input(&input, side, &mut mask)
+        .ok_or_else(|| anyhow!("mask side {side} is not a power of two from 8 to 128"))?;
+    let stream = crate::token_io::tokenize(&s.graph, category.default_order())
+        .map_err(|e| anyhow!("training seed {seed}: {e}"))?;
+    let tokens = stream
+        .iter()
+        .map(|&t| u8::try_from(t).map_err(|_| anyhow!("training seed {seed}: token {t} does not fit a byte")))
+        .collect::<Result<Vec<u8>>>()?;
+    Ok((mask, tokens))
+}
+
+/// The bank file of the first `count` training samples of `category`, masks
+/// reduced to `side × side`.
+pub fn build(category: Category, count: usize, side: usize) -> Result<Vec<u8>> {
+    if !(side.is_power_of_two() && (8..=128).contains(&side)) {
+        bail!("--side {side}: must be 8, 16, 32, 64 or 128");
+    }
+    let seeds: Vec<u64> = Split::Train.seeds().take(count).collect();
+    let entries = seeds
+        .par_iter()
+        .map(|&s| entry(category, s, side))
+        .collect::<Result<Vec<_>>>()?;
+    let (mut masks, mut offsets, mut tokens) = (Vec::new(), Vec::new(), Vec::new());
+    offsets.extend_from_slice(&0u32.to_le_bytes());
+    for (mask, stream) in &entries {
+        masks.extend(mask.iter().flat_map(|w| w.to_le_bytes()));
+        tokens.extend_from_slice(stream);
+        offsets.extend_from_slice(&(tokens.len() as u32).to_le_bytes());
+    }
+    let file = BankFile {
+        magic: BANK_MAGIC,
+        version: BANK_VERSION,
+        category,
+        side: side as u16,
+        count: entries.len() as u32,
+        masks: &masks,
+        offsets: &offsets,
+        tokens: &tokens,
+        crc: bank_crc(&masks, &offsets, &tokens),
+    };
+    Ok(postcard::to_stdvec(&file)?)
+}
+
+/// Reads a bank file of `category`; the error names the file.
+pub fn read(path: &Path, category: Category) -> Result<Vec<u8>> {
+    let bytes = std::fs::read(path).with_context(|| format!("{}: cannot read the bank", path.display()))?;
+    Bank::parse(&bytes, Some(category)).map_err(|e| anyhow!("{}: {e}", path.display()))?;
+    Ok(bytes)
+}
+
+/// The graph of bank sample `index`.
+pub fn graph(bank: &Bank<'_>, index: usize) -> Result<Box<ProcGraph>> {
+    let stream: Vec<Token> = bank.tokens(index).iter().map(|&t| t as Token).collect();
+    crate::token_io::detokenize(bank.category(), &stream).map_err(|e| anyhow!("bank sample {index}: {e}"))
+}
+
+/// The bank sample nearest to a model input (128×128×4 bytes), and its IoU.
+pub fn nearest(bank: &Bank<'_>, input: &[u8]) -> Option<procgen3d_core::retrieval::Match> {
+    let mut query = vec![0u64; words_for(bank.side())];
+    reduce_input(input, bank.side(), &mut query)?;
+    bank.nearest(&query, None)
+}
