@@ -607,11 +607,12 @@ fn eval_scores_every_method_and_counts_the_stops() {
         let csv = std::fs::read_to_string(report.join("results.csv")).unwrap();
         let lines: Vec<&str> = csv.lines().collect();
         assert_eq!(lines.len(), 1 + 2 * 4, "{csv}");
-        assert!(lines[0].ends_with(",edges,stop"));
+        assert!(lines[0].ends_with(",edges,stop,valid_bridge"));
         let greedy: Vec<&str> = lines.iter().filter(|l| l.contains(",w/o MCTS,")).copied().collect();
         assert_eq!(greedy.len(), 2);
         for l in greedy {
-            assert!(l.ends_with(&format!(",{edges},{stop}")), "{l}");
+            // Cacti leave the bridge column empty.
+            assert!(l.ends_with(&format!(",{edges},{stop},")), "{l}");
         }
         assert!(report.join("grid.png").exists());
     }

@@ -120,3 +120,17 @@ fn bridges_carry_types_forces_and_cem_roles() {
         assert!(kinds.contains(&(k as u8)), "no {k:?} in 40 bridges");
     }
 }
+
+/// The generator's bridges are what the grammar lets the model decode: one
+/// connected structure on at least two supports, every member a force and
+/// CEM role its type admits (`EdgeType::admits` is read off the generator;
+/// this keeps the two in step), over 300 training and 100 test seeds.
+#[test]
+fn every_generated_bridge_is_a_valid_structure() {
+    use procgen3d_core::graph::BridgeStructure;
+    for seed in (0..300).chain(9600..9700) {
+        let g = sample(Category::Bridge, seed).unwrap();
+        let s = BridgeStructure::of(&g);
+        assert!(s.is_valid(), "bridge seed {seed}: {s:?}");
+    }
+}

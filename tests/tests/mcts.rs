@@ -146,3 +146,39 @@ fn an_arena_too_small_or_an_empty_mask_is_not_a_panic() {
     assert_eq!(outcome.iou, 0.0);
     assert!(graph.edges().len() <= small(48).max_edges as usize);
 }
+
+/// Every bridge the product reconstructs is a bridge: one connected
+/// structure on at least two supports, every member's force and CEM role
+/// admitted by its type. Checked on the shipped bridge prior (greedy and
+/// with the search) for four test pictures, and on a random prior whose
+/// `<EOS>` bias is pinned high, which would end each decode as early as the
+/// grammar lets it: it must still stand on two supports.
+#[test]
+fn every_reconstructed_bridge_stands_on_two_supports() {
+    use procgen3d_core::graph::BridgeStructure;
+    use procgen3d_core::model::config::Role;
+    use procgen3d_core::sample::Stop;
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../models/bridge/model.pg3d");
+    let bytes = std::fs::read(path).unwrap_or_else(|e| panic!("{path}: {e}"));
+    let model = Model::load(&bytes, Some(Category::Bridge)).unwrap();
+    let mcts = Method::Mcts(MctsConfig::for_category(Category::Bridge));
+    for seed in 9600..9604 {
+        let img = image(Category::Bridge, seed);
+        for method in [Method::Prior(SamplerConfig::GREEDY), mcts] {
+            let (graph, outcome) = run(&model, &img, &method, 1, Kernel::detect());
+            let s = BridgeStructure::of(&graph);
+            assert!(s.is_valid(), "seed {seed} {method:?}: {s:?}, {outcome:?}");
+        }
+    }
+    let mut eager = FloatModel::random(Category::Bridge, small(64), 21);
+    *eager.get_mut(Role::OutB(0)).last_mut().unwrap() = 40.0;
+    let bytes = export(&eager, PROVENANCE).unwrap();
+    let model = Model::load(&bytes, Some(Category::Bridge)).unwrap();
+    for seed in 9600..9603 {
+        let img = image(Category::Bridge, seed);
+        let (graph, outcome) = run(&model, &img, &Method::Prior(SamplerConfig::GREEDY), 0, Kernel::detect());
+        let s = BridgeStructure::of(&graph);
+        assert_eq!(outcome.stop, Some(Stop::Eos), "seed {seed}");
+        assert!(s.is_valid() && s.supports == 2, "seed {seed}: {s:?}");
+    }
+}

@@ -9,9 +9,11 @@
 
 mod quant;
 mod schema;
+mod structure;
 
 pub use quant::{dequantize, dequantize_coord, quantize, quantize_coord, BINS};
 pub use schema::{Attr, Category, CemType, EdgeType, ForceSign, NodeType, Schema};
+pub use structure::BridgeStructure;
 
 use heapless::Vec;
 use serde::{Deserialize, Serialize};

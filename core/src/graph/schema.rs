@@ -304,6 +304,44 @@ classes! {
     }
 }
 
+impl EdgeType {
+    /// Whether a member of this type may carry a force of sign `force` in
+    /// CEM role `cem`: the combinations the bridge generator builds (deck
+    /// girders, piers, pylons, arch ribs and struts push; cables, hangers,
+    /// stays and truss web members pull; piers and pylons are trails;
+    /// crossbeams, hangers, stays, struts, truss webs and bracing are
+    /// deviation edges). A test holds every generated member to it, and the
+    /// grammar holds every decoded one.
+    pub const fn admits(self, force: ForceSign, cem: CemType) -> bool {
+        use CemType::{Deviation, Trail};
+        use ForceSign::{Compression, Tension};
+        let force_ok = match self {
+            EdgeType::DeckGirder | EdgeType::PierColumn | EdgeType::PylonLeg | EdgeType::ArchRib | EdgeType::Strut => {
+                matches!(force, Compression)
+            }
+            EdgeType::MainCable
+            | EdgeType::Hanger
+            | EdgeType::Stay
+            | EdgeType::TrussDiagonal
+            | EdgeType::TrussVertical => matches!(force, Tension),
+            EdgeType::Crossbeam | EdgeType::PylonBeam | EdgeType::TrussChord | EdgeType::Bracing => true,
+        };
+        let cem_ok = match self {
+            EdgeType::PierColumn | EdgeType::PylonLeg => matches!(cem, Trail),
+            EdgeType::Crossbeam
+            | EdgeType::PylonBeam
+            | EdgeType::Hanger
+            | EdgeType::Stay
+            | EdgeType::Strut
+            | EdgeType::TrussDiagonal
+            | EdgeType::TrussVertical
+            | EdgeType::Bracing => matches!(cem, Deviation),
+            EdgeType::DeckGirder | EdgeType::ArchRib | EdgeType::MainCable | EdgeType::TrussChord => true,
+        };
+        force_ok && cem_ok
+    }
+}
+
 classes! {
     /// Sign of the axial force of a member in the solved form.
     ForceSign {

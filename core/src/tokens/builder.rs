@@ -16,14 +16,19 @@
 //!   `examples/plant_cycles.rs`;
 //! * when the vertex capacity is full, the second endpoint must exist too —
 //!   so a plant can then grow no further edge ([`edge_legal`]);
-//! * `<EOS>` may end the stream once it has an edge.
+//! * a bridge member's force sign, type and CEM role form a combination its
+//!   type admits ([`EdgeType::admits`]: a cable pulls, a pier is a trail);
+//! * `<EOS>` may end the stream once it has an edge — for a bridge, once it
+//!   also stands on two supports, so that with the prefix connectivity
+//!   every decoded bridge is one structure on at least two supports
+//!   ([`crate::graph::BridgeStructure`]).
 //!
 //! [`fill_mask`] marks the legal tokens of one slot in O(vertices + range).
 
 use super::grammar::slot_range;
 use super::Token;
 use crate::error::Result;
-use crate::graph::{Attr, Edge, Graph, Key, Node, Schema, BINS};
+use crate::graph::{Attr, CemType, Edge, EdgeType, ForceSign, Graph, Key, Node, NodeType, Schema, BINS};
 
 /// Key component and value that token `t` in slot `j` sets (vertex slots).
 fn key_part(schema: &Schema, j: usize, t: Token) -> Option<(usize, u8)> {
@@ -61,9 +66,62 @@ fn prefix_matches(schema: &Schema, key: &Key, first_slot: usize, prefix: &[Token
         .all(|(i, &t)| key_part(schema, first_slot + i, t).is_some_and(|(c, v)| key[c] == v))
 }
 
-/// Whether `<EOS>` may come now.
+/// Supports a bridge needs before it may end.
+pub const MIN_SUPPORTS: usize = 2;
+
+/// Whether `<EOS>` may come now: after an edge, and for a bridge once it
+/// has [`MIN_SUPPORTS`] support vertices. (Where no edge may follow either,
+/// the sampler stops on a full graph instead, so this never leaves a
+/// decode without a way to end.)
 pub fn eos_legal<const N: usize, const M: usize>(graph: &Graph<N, M>) -> bool {
-    !graph.edges().is_empty()
+    if graph.edges().is_empty() {
+        return false;
+    }
+    if graph.category().is_plant() {
+        return true;
+    }
+    let supports = graph
+        .nodes()
+        .iter()
+        .filter(|v| NodeType::from_index(v.kind).is_some_and(NodeType::is_support))
+        .take(MIN_SUPPORTS)
+        .count();
+    supports >= MIN_SUPPORTS
+}
+
+/// Marks the legal classes of edge-attribute slot `j` (`k = j − 2n`-th
+/// attribute) given the earlier ones in `prev`: for a bridge, those that
+/// leave a combination [`EdgeType::admits`] (force sign, then type, then
+/// CEM role, each with some completion left); any class otherwise.
+fn edge_attribute(schema: &Schema, prev: &[Token], j: usize, mask: &mut [bool]) {
+    let n = schema.node_attrs.len();
+    let class = |slot: usize| prev.get(slot).map(|t| t.saturating_sub(super::CATEGORICAL_BASE) as u8);
+    let attrs = schema.edge_attrs;
+    if attrs != [Attr::ForceSign, Attr::EdgeType, Attr::CemType] {
+        mask.fill(true);
+        return;
+    }
+    let admitted = |force: ForceSign, kind: EdgeType| CemType::ALL.iter().any(|&c| kind.admits(force, c));
+    for (i, m) in mask.iter_mut().enumerate() {
+        *m = match j - 2 * n {
+            0 => ForceSign::from_index(i as u8).is_some_and(|f| EdgeType::ALL.iter().any(|&k| admitted(f, k))),
+            1 => match (
+                class(2 * n).and_then(ForceSign::from_index),
+                EdgeType::from_index(i as u8),
+            ) {
+                (Some(f), Some(k)) => admitted(f, k),
+                _ => false,
+            },
+            _ => match (
+                class(2 * n).and_then(ForceSign::from_index),
+                class(2 * n + 1).and_then(EdgeType::from_index),
+                CemType::from_index(i as u8),
+            ) {
+                (Some(f), Some(k), Some(c)) => k.admits(f, c),
+                _ => false,
+            },
+        };
+    }
 }
 
 /// Whether another edge may start: edge capacity left; for a plant (whose
@@ -139,7 +197,7 @@ pub fn fill_mask<const N: usize, const M: usize>(
     } else if j < 2 * n {
         second_endpoint(graph, prev, j, comp, closed, mask);
     } else {
-        mask.fill(true);
+        edge_attribute(schema, prev, j, mask);
     }
     mask.iter().filter(|&&m| m).count()
 }
@@ -440,5 +498,61 @@ mod tests {
                 }
             }
         }
+    }
+
+    #[test]
+    fn a_bridge_ends_only_on_two_supports_and_its_members_are_consistent() {
+        let category = Category::Bridge;
+        let schema = category.schema();
+        let (n, p) = (schema.node_attrs.len(), schema.tokens_per_edge());
+        let support = CATEGORICAL_BASE + crate::graph::NodeType::Abutment as Token;
+        // A compressed deck girder, a trail: an admitted member.
+        let member = |a: u8, b: u8, a_support: bool, b_support: bool| {
+            let mut t = edge(schema, a, b);
+            if a_support {
+                t[n - 1] = support;
+            }
+            if b_support {
+                t[2 * n - 1] = support;
+            }
+            t[2 * n] = CATEGORICAL_BASE + ForceSign::Compression as Token;
+            t[2 * n + 1] = CATEGORICAL_BASE + EdgeType::DeckGirder as Token;
+            t[2 * n + 2] = CATEGORICAL_BASE + CemType::Trail as Token;
+            t
+        };
+        let mut g: Graph<8, 8> = Graph::new(category);
+        assert!(!eos_legal(&g));
+        append_edge(&mut g, &member(10, 20, true, false)[..p]).unwrap();
+        assert!(!eos_legal(&g), "one support is not enough");
+        append_edge(&mut g, &member(20, 30, false, false)[..p]).unwrap();
+        assert!(!eos_legal(&g));
+        append_edge(&mut g, &member(30, 40, false, true)[..p]).unwrap();
+        assert!(eos_legal(&g), "two supports");
+        assert!(crate::graph::BridgeStructure::of(&g).is_valid());
+        // Attribute slots: a tension force rules out girders; a girder in
+        // compression may be a trail or a deviation edge; a stay only a
+        // deviation edge.
+        let mut t = member(40, 50, false, false);
+        let mut mask = [false; 16];
+        t[2 * n] = CATEGORICAL_BASE + ForceSign::Tension as Token;
+        fill_mask(&g, &t[..2 * n + 1], 2 * n + 1, &mut mask);
+        assert!(!mask[EdgeType::DeckGirder as usize] && mask[EdgeType::Stay as usize]);
+        assert_eq!(
+            mask.iter().filter(|&&m| m).count(),
+            EdgeType::ALL
+                .iter()
+                .filter(|k| CemType::ALL.iter().any(|&c| k.admits(ForceSign::Tension, c)))
+                .count()
+        );
+        t[2 * n] = CATEGORICAL_BASE + ForceSign::Compression as Token;
+        t[2 * n + 1] = CATEGORICAL_BASE + EdgeType::DeckGirder as Token;
+        assert_eq!(fill_mask(&g, &t[..2 * n + 2], 2 * n + 2, &mut mask), 2);
+        t[2 * n] = CATEGORICAL_BASE + ForceSign::Tension as Token;
+        t[2 * n + 1] = CATEGORICAL_BASE + EdgeType::Stay as Token;
+        fill_mask(&g, &t[..2 * n + 2], 2 * n + 2, &mut mask);
+        assert_eq!(mask[..2], [false, true]);
+        // Plants end after any edge.
+        let plant = path::<8>(Category::Tree);
+        assert!(eos_legal(&plant));
     }
 }

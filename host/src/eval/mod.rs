@@ -29,7 +29,7 @@ use std::time::Instant;
 use anyhow::{bail, Context, Result};
 use glam::Vec3;
 use indicatif::{ProgressBar, ProgressStyle};
-use procgen3d_core::graph::{Category, ProcGraph};
+use procgen3d_core::graph::{BridgeStructure, Category, ProcGraph};
 use procgen3d_core::mcts::MctsConfig;
 use procgen3d_core::model::Model;
 use procgen3d_core::quant::Kernel;
@@ -127,6 +127,9 @@ pub struct Metrics {
     /// Why the prior's decode stopped (w/o MCTS and prior; `None` for the
     /// search, whose tree ends the graph, and for retrieval).
     pub stop: Option<Stop>,
+    /// For a bridge: whether it is one connected structure on at least two
+    /// supports with consistent members ([`BridgeStructure::is_valid`]).
+    pub valid_bridge: Option<bool>,
 }
 
 /// One method's figures over the evaluated samples.
@@ -141,6 +144,9 @@ pub struct Summary {
     /// Of the decodes that report a stop, how many chose `<EOS>`, and of how
     /// many (`None` where the method reports none).
     pub eos: Option<(usize, usize)>,
+    /// Of the bridges, how many are valid structures, and of how many
+    /// (`None` for plants).
+    pub valid: Option<(usize, usize)>,
 }
 
 /// The ground truth of one seed, prepared once for every method.
@@ -212,6 +218,7 @@ fn score(pred: &ProcGraph, pred_asset: &Asset, gt: &Truth) -> Metrics {
         seconds: 0.0,
         edges: pred.edges().len(),
         stop: None,
+        valid_bridge: (pred.category() == Category::Bridge).then(|| BridgeStructure::of(pred).is_valid()),
     }
 }
 
@@ -336,6 +343,8 @@ fn summarise(methods: &[Method], results: &[SeedResult]) -> Vec<Summary> {
             let failed = rows.iter().filter(|r| !r.cd.is_finite()).count();
             let stops: Vec<Stop> = rows.iter().filter_map(|r| r.stop).collect();
             let eos = (!stops.is_empty()).then(|| (stops.iter().filter(|&&s| s == Stop::Eos).count(), stops.len()));
+            let bridges: Vec<bool> = rows.iter().filter_map(|r| r.valid_bridge).collect();
+            let valid = (!bridges.is_empty()).then(|| (bridges.iter().filter(|&&v| v).count(), bridges.len()));
             let mean = Metrics {
                 cd_sq: mean(&|r| r.cd_sq),
                 cd: mean(&|r| r.cd),
@@ -348,30 +357,41 @@ fn summarise(methods: &[Method], results: &[SeedResult]) -> Vec<Summary> {
                 seconds: mean(&|r| r.seconds),
                 edges: mean(&|r| r.edges as f64).round() as usize,
                 stop: None,
+                valid_bridge: None,
             };
             Summary {
                 method: m,
                 mean,
                 failed,
                 eos,
+                valid,
             }
         })
         .collect()
 }
 
-/// The Markdown table of `summaries` (one row per method). The last column
-/// counts the prior's decodes that ended in `<EOS>` rather than at a limit.
+/// The Markdown table of `summaries` (one row per method). The `<EOS>`
+/// column counts the prior's decodes that ended in `<EOS>` rather than at a
+/// limit; for bridges a last column counts the valid structures.
 pub fn table(summaries: &[Summary]) -> String {
+    let bridges = summaries.iter().any(|x| x.valid.is_some());
     let mut s = String::from(
-        "| method | CD² ×10³ ↓ | CD ↓ | graph CD ↓ | Topo-Sim ↑ | IoU ↑ | precision | recall | SSIM ↑ | s / sample | edges | failed | `<EOS>` |\n\
-         |---|---|---|---|---|---|---|---|---|---|---|---|---|\n",
+        "| method | CD² ×10³ ↓ | CD ↓ | graph CD ↓ | Topo-Sim ↑ | IoU ↑ | precision | recall | SSIM ↑ | s / sample | edges | failed | `<EOS>` |",
     );
+    s.push_str(if bridges { " valid bridges |\n" } else { "\n" });
+    s.push_str("|---|---|---|---|---|---|---|---|---|---|---|---|---|");
+    s.push_str(if bridges { "---|\n" } else { "\n" });
     for x in summaries {
         let (m, r) = (x.method, &x.mean);
         let eos = x.eos.map_or("—".to_string(), |(e, n)| format!("{e}/{n}"));
+        let valid = match (bridges, x.valid) {
+            (false, _) => String::new(),
+            (true, Some((v, n))) => format!(" {v}/{n} |"),
+            (true, None) => " — |".to_string(),
+        };
         let _ = writeln!(
             s,
-            "| {} | {:.3} | {:.4} | {:.4} | {:.3} | {:.3} | {:.3} | {:.3} | {:.3} | {:.3} | {} | {} | {} |",
+            "| {} | {:.3} | {:.4} | {:.4} | {:.3} | {:.3} | {:.3} | {:.3} | {:.3} | {:.3} | {} | {} | {} |{valid}",
             m.name(),
             r.cd_sq * 1e3,
             r.cd,
@@ -432,12 +452,14 @@ fn write_report(o: &EvalOptions, results: &[SeedResult], means: &[Summary]) -> R
     md.push_str("\n`grid.png`: input | ground truth | ");
     md.push_str(&o.methods.iter().map(|m| m.name()).collect::<Vec<_>>().join(" | "));
     md.push_str("; per-seed figures in `results.csv`.\n");
-    let mut csv = String::from("seed,method,cd_sq,cd,graph_cd,topo_sim,iou,precision,recall,ssim,seconds,edges,stop\n");
+    let mut csv = String::from(
+        "seed,method,cd_sq,cd,graph_cd,topo_sim,iou,precision,recall,ssim,seconds,edges,stop,valid_bridge\n",
+    );
     for r in results {
         for (m, _, x) in &r.rows {
             let _ = writeln!(
                 csv,
-                "{},{},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.4},{},{}",
+                "{},{},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.4},{},{},{}",
                 r.seed,
                 m.name(),
                 x.cd_sq,
@@ -450,7 +472,8 @@ fn write_report(o: &EvalOptions, results: &[SeedResult], means: &[Summary]) -> R
                 x.ssim,
                 x.seconds,
                 x.edges,
-                stop_name(x.stop)
+                stop_name(x.stop),
+                x.valid_bridge.map_or("", |v| if v { "1" } else { "0" })
             );
         }
     }
