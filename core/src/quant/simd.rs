@@ -26,23 +26,25 @@ pub fn dot_rows(kernel: Kernel, w: &QMatrix<'_>, r: usize, n: usize, x: &[i8], a
     {
         // From here: r + 4 ≤ rows when n == 4, and x.len() ≤ cols.
         let simd_cols = x.len() / 32 * 32;
-        if simd_cols > 0 && n == 4 && kernel.available() {
+        if simd_cols > 0 && n == 4 {
             let rows = [w.row(r), w.row(r + 1), w.row(r + 2), w.row(r + 3)];
-            match kernel {
+            let vnni = matches!(kernel, Kernel::VnniVex | Kernel::VnniEvex);
+            let ran = match kernel {
                 Kernel::Avx2 => x86::avx2_rows4(&rows, x, simd_cols, acc),
                 Kernel::VnniVex => x86::vnni_rows4(&rows, x, simd_cols, acc, true),
                 Kernel::VnniEvex => x86::vnni_rows4(&rows, x, simd_cols, acc, false),
-                Kernel::Scalar => {}
-            }
-            if kernel != Kernel::Scalar {
-                // The VNNI offset correction over the SIMD columns: the
-                // stored row sum when they are the whole row, else recounted.
-                if matches!(kernel, Kernel::VnniVex | Kernel::VnniEvex) {
+                Kernel::Scalar => false,
+            };
+            if ran {
+                if vnni {
+                    // The VNNI offset correction over the SIMD columns: the
+                    // stored row sum when they are the whole row (the
+                    // loader checked it), else recounted.
                     for (k, a) in acc.iter_mut().enumerate() {
-                        let part = if simd_cols == w.cols() {
-                            w.rowsum(r + k)
-                        } else {
-                            rows[k][..simd_cols].iter().map(|&b| b as i8 as i32).sum()
+                        let part = match rows[k].get(..simd_cols) {
+                            Some(_) if simd_cols == w.cols() => w.rowsum(r + k),
+                            Some(part) => part.iter().map(|&b| b as i8 as i32).sum(),
+                            None => 0,
                         };
                         *a = a.wrapping_sub(part.wrapping_mul(128));
                     }
@@ -91,15 +93,17 @@ mod x86 {
     }
 
     /// AVX2: |w| (u8) × sign(w)·x (i8) with `maddubs` (pair sums ≤ 32 512,
-    /// so no saturation), widened with `madd` by ones.
-    pub fn avx2_rows4(rows: &Rows<'_>, x: &[i8], cols: usize, acc: &mut [i32; 4]) {
+    /// so no saturation), widened with `madd` by ones. Returns whether it
+    /// ran (false: the CPU lacks AVX2 or the bounds fail; `acc` untouched).
+    pub fn avx2_rows4(rows: &Rows<'_>, x: &[i8], cols: usize, acc: &mut [i32; 4]) -> bool {
         if !(in_bounds(rows, x, cols) && super::Kernel::Avx2.available()) {
-            return;
+            return false;
         }
         // SAFETY: AVX2 was checked at run time just above, and `in_bounds`
         // holds, so every 32-byte load at j < cols (j a multiple of 32) is
         // inside `x` and inside each row.
-        unsafe { avx2_impl(rows, x, cols, acc) }
+        unsafe { avx2_impl(rows, x, cols, acc) };
+        true
     }
 
     #[target_feature(enable = "avx2")]
@@ -126,15 +130,16 @@ mod x86 {
     }
 
     /// VNNI: `vpdpbusd` of (x + 128) as u8 with w as i8, in the VEX (`vex`)
-    /// or EVEX encoding. The caller removes the 128·Σw offset.
-    pub fn vnni_rows4(rows: &Rows<'_>, x: &[i8], cols: usize, acc: &mut [i32; 4], vex: bool) {
+    /// or EVEX encoding. The caller removes the 128·Σw offset. Returns
+    /// whether it ran, as [`avx2_rows4`].
+    pub fn vnni_rows4(rows: &Rows<'_>, x: &[i8], cols: usize, acc: &mut [i32; 4], vex: bool) -> bool {
         let kernel = if vex {
             super::Kernel::VnniVex
         } else {
             super::Kernel::VnniEvex
         };
         if !(in_bounds(rows, x, cols) && kernel.available()) {
-            return;
+            return false;
         }
         // SAFETY: the encoding's features were checked at run time just
         // above, and `in_bounds` holds, so loads are in bounds as for AVX2.
@@ -145,6 +150,7 @@ mod x86 {
                 vnni_evex(rows, x, cols, acc)
             }
         }
+        true
     }
 
     #[target_feature(enable = "avx2,avxvnni")]
