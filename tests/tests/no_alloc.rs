@@ -132,3 +132,23 @@ fn reconstruction_with_and_without_search_allocates_nothing() {
         }
     }
 }
+
+/// Retrieval allocates nothing either: parsing a bank file, reducing a
+/// model input's mask and finding the nearest sample work on borrowed bytes
+/// and caller buffers.
+#[test]
+fn retrieval_allocates_nothing() {
+    use procgen3d_core::retrieval::{reduce_input, words_for, Bank};
+    let bytes = procgen3d::bank::build(Category::Cactus, 8, 32).unwrap();
+    let input = common::image(Category::Cactus, 9600);
+    let mut query = [0u64; 256];
+    let before = allocations();
+    let bank = Bank::parse(&bytes, Some(Category::Cactus)).unwrap();
+    let words = reduce_input(&input, bank.side(), &mut query).unwrap();
+    assert_eq!(words, words_for(32));
+    let m = bank.nearest(&query[..words], None).unwrap();
+    let mut tokens = [0; 1024];
+    let n = bank.copy_tokens(m.index, &mut tokens).unwrap();
+    assert_eq!(allocations() - before, 0);
+    assert!(n > 0 && m.iou > 0.0);
+}
