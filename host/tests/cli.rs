@@ -496,6 +496,12 @@ fn reconstruct_runs_and_refuses_bad_input() {
         );
         assert!(!dir.join("never.glb").exists());
     }
+    // Wider than any input may be (checked from the header, before the
+    // pixels are decoded).
+    let wide = dir.join("wide_20000.png");
+    image::RgbaImage::from_pixel(20000, 2, image::Rgba([1, 2, 3, 255]))
+        .save(&wide)
+        .unwrap();
     let corrupt = dir.join("corrupt.pg3d");
     std::fs::write(&corrupt, b"PG3D\x01garbage").unwrap();
     let out = dir.join("never.glb");
@@ -515,6 +521,10 @@ fn reconstruct_runs_and_refuses_bad_input() {
         (
             vec![speck.to_str().unwrap(), "--model", model.to_str().unwrap()],
             "covers only 1 pixel",
+        ),
+        (
+            vec![wide.to_str().unwrap(), "--model", model.to_str().unwrap()],
+            "at most 16384 pixels a side",
         ),
         (
             vec![
