@@ -82,3 +82,20 @@ pub fn simd_kernels() -> Vec<Kernel> {
         ),
     }
 }
+
+#[cfg(test)]
+mod tests {
+    /// Under `CI=true` a golden rewrite is refused and writes nothing (the
+    /// only test of this crate's library, so setting the environment races
+    /// with nothing).
+    #[test]
+    fn golden_rewrites_are_refused_in_ci() {
+        let path = format!("target/golden-refusal-{}.bin", std::process::id());
+        std::env::set_var("CI", "true");
+        std::env::set_var("UPDATE_GOLDEN", "1");
+        let refused = std::panic::catch_unwind(|| super::check_golden(&path, b"new"));
+        std::env::remove_var("UPDATE_GOLDEN");
+        assert!(refused.is_err());
+        assert!(!super::root().join(&path).exists());
+    }
+}
