@@ -138,6 +138,12 @@ pub struct Match {
     pub iou: f32,
 }
 
+/// Whether `side` is a reduced-mask side a bank may have: a power of two
+/// from 8 to [`MAX_SIDE`].
+pub const fn side_ok(side: usize) -> bool {
+    side.is_power_of_two() && side >= 8 && side <= MAX_SIDE
+}
+
 /// Words of a `side × side` reduced mask.
 pub const fn words_for(side: usize) -> usize {
     (side * side).div_ceil(64)
@@ -167,7 +173,7 @@ impl<'a> Bank<'a> {
             }
         }
         let side = file.side as usize;
-        if !(side.is_power_of_two() && (8..=MAX_SIDE).contains(&side)) {
+        if !side_ok(side) {
             return Err(BankError::BadSide(file.side));
         }
         let count = file.count as usize;
@@ -299,13 +305,11 @@ impl<'a> Bank<'a> {
 /// on at ≥ 128) to `side × side` cells into `out` (at least
 /// [`words_for`]`(side)` words): a cell is on when at least a quarter of
 /// its block is, so one- and two-pixel branches survive the reduction.
-/// Returns the words written, or `None` for a bad side or short buffer.
+/// Returns the words written, or `None` for a side no bank may have
+/// ([`side_ok`]) or a short buffer.
 pub fn reduce_input(input: &[u8], side: usize, out: &mut [u64]) -> Option<usize> {
     let words = words_for(side);
-    if !(side.is_power_of_two() && (1..=MAX_SIDE).contains(&side))
-        || input.len() < INPUT_SIDE * INPUT_SIDE * 4
-        || out.len() < words
-    {
+    if !side_ok(side) || input.len() < INPUT_SIDE * INPUT_SIDE * 4 || out.len() < words {
         return None;
     }
     let block = INPUT_SIDE / side;

@@ -10,7 +10,7 @@ use std::path::Path;
 
 use anyhow::{anyhow, bail, Context, Result};
 use procgen3d_core::graph::{Category, ProcGraph};
-use procgen3d_core::retrieval::{bank_crc, reduce_input, words_for, Bank, BankFile, BANK_MAGIC, BANK_VERSION};
+use procgen3d_core::retrieval::{bank_crc, reduce_input, side_ok, words_for, Bank, BankFile, BANK_MAGIC, BANK_VERSION};
 use procgen3d_core::tokens::Token;
 use rayon::prelude::*;
 
@@ -41,7 +41,7 @@ fn entry(category: Category, seed: u64, side: usize) -> Result<(Vec<u64>, Vec<u8
 /// The bank file of the first `count` training samples of `category`, masks
 /// reduced to `side × side`.
 pub fn build(category: Category, count: usize, side: usize) -> Result<Vec<u8>> {
-    if !(side.is_power_of_two() && (8..=128).contains(&side)) {
+    if !side_ok(side) {
         bail!("--side {side}: must be 8, 16, 32, 64 or 128");
     }
     let seeds: Vec<u64> = Split::Train.seeds().take(count).collect();
@@ -70,11 +70,29 @@ pub fn build(category: Category, count: usize, side: usize) -> Result<Vec<u8>> {
     Ok(postcard::to_stdvec(&file)?)
 }
 
-/// Reads a bank file of `category`; the error names the file.
-pub fn read(path: &Path, category: Category) -> Result<Vec<u8>> {
-    let bytes = std::fs::read(path).with_context(|| format!("{}: cannot read the bank", path.display()))?;
-    Bank::parse(&bytes, Some(category)).map_err(|e| anyhow!("{}: {e}", path.display()))?;
-    Ok(bytes)
+/// A bank's bytes and what to call them in messages: a file's, or one
+/// built in memory; [`Bank::parse`] them once with [`BankBytes::parse`].
+pub struct BankBytes {
+    /// The file's bytes.
+    pub bytes: Vec<u8>,
+    /// Its path, or "the built retrieval bank".
+    pub source: String,
+}
+
+impl BankBytes {
+    /// Reads a bank file (checked when parsed).
+    pub fn read(path: &Path) -> Result<BankBytes> {
+        let bytes = std::fs::read(path).with_context(|| format!("{}: cannot read the bank", path.display()))?;
+        Ok(BankBytes {
+            bytes,
+            source: path.display().to_string(),
+        })
+    }
+
+    /// The bank of `category` in these bytes; the error names their source.
+    pub fn parse(&self, category: Category) -> Result<Bank<'_>> {
+        Bank::parse(&self.bytes, Some(category)).map_err(|e| anyhow!("{}: {e}", self.source))
+    }
 }
 
 /// The graph of bank sample `index`.

@@ -47,19 +47,15 @@ pub const MAX_DECODED_BYTES: u64 = 512 << 20;
 
 /// Loads an image and its mask and frames them for the model.
 pub fn prepare(image_path: &Path, mask_path: Option<&Path>) -> Result<Input> {
-    let image =
-        std::fs::read(image_path).with_context(|| format!("{}: cannot read the image", image_path.display()))?;
-    let mask = match mask_path {
-        Some(m) => Some(std::fs::read(m).with_context(|| format!("{}: cannot read the mask", m.display()))?),
-        None => None,
+    let read = |path: &Path, what: &str| -> Result<(String, Vec<u8>)> {
+        let bytes = std::fs::read(path).with_context(|| format!("{}: cannot read the {what}", path.display()))?;
+        Ok((path.display().to_string(), bytes))
     };
-    let image_name = image_path.display().to_string();
-    let mask_name = mask_path.map(|m| m.display().to_string());
+    let (image_name, image) = read(image_path, "image")?;
+    let mask = mask_path.map(|m| read(m, "mask")).transpose()?;
     prepare_bytes(
         (&image_name, &image),
-        mask.as_deref()
-            .zip(mask_name.as_deref())
-            .map(|(bytes, name)| (name, bytes)),
+        mask.as_ref().map(|(name, bytes)| (name.as_str(), bytes.as_slice())),
     )
 }
 

@@ -19,6 +19,16 @@ fn close(a: &Value, b: &Value, what: &str) {
     }
 }
 
+/// Compares two objects of xyz vectors key by key (`what`: the messages'
+/// prefix); they must have the same keys.
+fn close_map(got: &Value, want: &Value, what: &str) {
+    let (g, w) = (got.as_object().unwrap(), want.as_object().unwrap());
+    assert_eq!(g.len(), w.len(), "{what} count");
+    for (k, v) in w {
+        close(&g[k], v, &format!("{what} {k}"));
+    }
+}
+
 /// Solves case `case` and compares everything with compas_cem's output.
 fn check(case: &str) {
     let path = root().join("tests/data/cem").join(format!("{case}.json"));
@@ -28,22 +38,12 @@ fn check(case: &str) {
     let want = &reference["output"];
     let got = solve_json(&text).unwrap_or_else(|e| panic!("{name}: {e:#}"));
     assert_eq!(got["iterations_t"], want["iterations_t"], "{name}: iterations");
-    let (gx, wx) = (
-        got["node_xyz"].as_object().unwrap(),
-        want["node_xyz"].as_object().unwrap(),
+    close_map(&got["node_xyz"], &want["node_xyz"], &format!("{name}: node"));
+    close_map(
+        &got["reaction_forces"],
+        &want["reaction_forces"],
+        &format!("{name}: reaction"),
     );
-    assert_eq!(gx.len(), wx.len(), "{name}: node count");
-    for (k, w) in wx {
-        close(&gx[k], w, &format!("{name}: node {k}"));
-    }
-    let (gr, wr) = (
-        got["reaction_forces"].as_object().unwrap(),
-        want["reaction_forces"].as_object().unwrap(),
-    );
-    assert_eq!(gr.len(), wr.len(), "{name}: support count");
-    for (k, w) in wr {
-        close(&gr[k], w, &format!("{name}: reaction {k}"));
-    }
     let (ge, we) = (got["edges"].as_array().unwrap(), want["edges"].as_array().unwrap());
     assert_eq!(ge.len(), we.len(), "{name}: edge count");
     for (g, w) in ge.iter().zip(we) {

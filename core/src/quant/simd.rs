@@ -87,7 +87,8 @@ mod x86 {
 
     /// The bounds every kernel's loads stay within: `cols` is a multiple of
     /// 32 no longer than `x` and than any row. Checked here, in safe code,
-    /// so a wrong caller gets zeros instead of a wild read.
+    /// so a wrong caller gets no SIMD run (and `dot_rows` the scalar loop)
+    /// instead of a wild read.
     fn in_bounds(rows: &Rows<'_>, x: &[i8], cols: usize) -> bool {
         cols.is_multiple_of(32) && cols <= x.len() && rows.iter().all(|row| cols <= row.len())
     }

@@ -274,19 +274,19 @@ pub fn run(o: &EvalOptions) -> Result<Vec<Summary>> {
     let seeds: Vec<u64> = o.split.seeds().take(o.limit).collect();
     let bank_bytes = match (&o.bank_file, o.methods.contains(&Method::Retrieval)) {
         (_, false) => None,
-        (Some(path), true) => Some(crate::bank::read(path, o.category)?),
+        (Some(path), true) => Some(crate::bank::BankBytes::read(path)?),
         (None, true) => {
             eprintln!(
                 "building the retrieval bank: {} training samples, masks {}²",
                 o.bank, o.bank_side
             );
-            Some(crate::bank::build(o.category, o.bank, o.bank_side)?)
+            Some(crate::bank::BankBytes {
+                bytes: crate::bank::build(o.category, o.bank, o.bank_side)?,
+                source: "the built retrieval bank".to_string(),
+            })
         }
     };
-    let bank = match &bank_bytes {
-        Some(b) => Some(Bank::parse(b, Some(o.category)).map_err(|e| anyhow::anyhow!("the retrieval bank: {e}"))?),
-        None => None,
-    };
+    let bank = bank_bytes.as_ref().map(|b| b.parse(o.category)).transpose()?;
     let bar = ProgressBar::new(seeds.len() as u64);
     bar.set_style(
         ProgressStyle::with_template("{msg} [{bar:30}] {pos}/{len} eta {eta}")

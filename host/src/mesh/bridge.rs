@@ -96,7 +96,6 @@ fn straight_runs(graph: &ProcGraph, pos: &[Vec3]) -> Vec<(EdgeType, Vec<usize>)>
 /// built; a box per quad would put two opposite walls in one place at every
 /// crossbeam.
 fn deck_slab(part: &mut Part, quads: &[[Vec3; 4]], t: f32) {
-    use std::collections::BTreeMap;
     // Each quad wound counter-clockwise seen from above (+Y).
     let up: Vec<[Vec3; 4]> = quads
         .iter()
