@@ -6,6 +6,7 @@ fn main() {
     println!("cargo:rerun-if-changed=build.rs");
     println!("cargo:rerun-if-changed=assets");
     println!("cargo:rerun-if-changed=../models/cactus/model.pg3d");
+    println!("cargo:rerun-if-changed=../models/cactus/cactus.pgbk");
     let target = std::env::var("TARGET").unwrap_or_default();
     if target.starts_with("x86_64-") && target.contains("-linux") {
         for arg in ["-nostartfiles", "-nostdlib", "-static", "-no-pie", "-Wl,--gc-sections"] {

@@ -20,6 +20,19 @@
 //! root child with the best mean reward is committed and the search starts
 //! again from it.
 //!
+//! *Copy and edit* ([`MctsConfig::copy`]; issue 20 in docs/results.md): given a retrieved
+//! neighbour graph, every expansion also offers the neighbour's next edge
+//! the grammar allows (each state keeps a cursor into the neighbour's
+//! stream; copying moves it on, a prior edge leaves it, so a prior edge is
+//! an insertion; `<EOS>` is withheld while the neighbour has edges left,
+//! since cuts raised the overlap by dropping real parts), and a
+//! simulation completes its state
+//! by copying the rest of the neighbour — the graph only, no decoder
+//! pass — instead of rolling the prior out, so every candidate is scored
+//! as a whole graph. The all-copy path is the retrieved graph itself, and
+//! the search commits an edit only where it scores better. Past the
+//! neighbour's end the search is the plain one.
+//!
 //! Memory: the tree lives in a caller-provided arena of [`Node`]s, reset for
 //! every committed edge; when it is full the search commits early (with what
 //! it has) instead of failing. Simulations use the decoder's positions after
@@ -33,7 +46,7 @@ use crate::model::{Decoder, ModelError};
 use crate::raster::{Bitmask, Overlap, Silhouette};
 use crate::rng::Rng;
 use crate::sample::{sample_edge, Drawn, SamplerConfig, Stop};
-use crate::tokens::builder::append_edge;
+use crate::tokens::builder::{append_edge, edge_allowed};
 use crate::tokens::{Token, MAX_TOKENS_PER_EDGE};
 
 /// Every knob of the search, with the defaults of [`MctsConfig::DEFAULT`].
@@ -63,6 +76,12 @@ pub struct MctsConfig {
     pub nodes: u32,
     /// Seed of every draw of the search.
     pub seed: u64,
+    /// Copy and edit the retrieved neighbour (module docs); without a
+    /// neighbour the search is the plain one. Default false.
+    pub copy: bool,
+    /// How much better than copying (in mean reward) an edit must score
+    /// to be committed instead. Default 0.
+    pub edit_margin: f32,
 }
 
 impl MctsConfig {
@@ -77,24 +96,36 @@ impl MctsConfig {
         candidates: 8,
         nodes: 256,
         seed: 0,
+        copy: false,
+        edit_margin: 0.0,
     };
 
     /// The settings for a category's search, shared by host and firmware:
     /// the defaults, with shorter rollouts for bridges and pines (longer
     /// graphs, so more commits, each simulated) to keep within their time
-    /// budgets (BENCHMARKS.md).
+    /// budgets (BENCHMARKS.md); and copy and edit on, with the edit margin
+    /// measured best on validation seeds 9500–9519 (docs/results.md, issue
+    /// 20): 0.003 for trees, bridges and pines; for cacti no margin tried
+    /// let an edit pay off in Chamfer distance, so a cactus is copied whole
+    /// (margin 1: no edit beats copying) and only grown past its end.
     pub const fn for_category(category: Category) -> MctsConfig {
+        let copying = MctsConfig {
+            copy: true,
+            edit_margin: 0.003,
+            ..MctsConfig::DEFAULT
+        };
         match category {
-            Category::Bridge => MctsConfig {
-                rollout: 6,
-                ..MctsConfig::DEFAULT
-            },
+            Category::Bridge => MctsConfig { rollout: 6, ..copying },
             Category::Pine => MctsConfig {
                 rollout: 6,
                 ratio: 1,
-                ..MctsConfig::DEFAULT
+                ..copying
             },
-            _ => MctsConfig::DEFAULT,
+            Category::Cactus => MctsConfig {
+                edit_margin: 1.0,
+                ..copying
+            },
+            _ => copying,
         }
     }
 
@@ -129,6 +160,8 @@ pub struct Node {
     end: bool,
     expanded: bool,
     children: u8,
+    /// Neighbour edges this state has copied or passed (its cursor).
+    cursor: u16,
     parent: u32,
     first: u32,
     visits: u32,
@@ -142,6 +175,7 @@ impl Node {
         end: false,
         expanded: false,
         children: 0,
+        cursor: 0,
         parent: NONE,
         first: NONE,
         visits: 0,
@@ -215,6 +249,12 @@ struct Search<'a, const N: usize> {
     stats: MctsStats,
     /// Graph size at the committed prefix.
     committed: (usize, usize),
+    /// The neighbour stream to copy from (empty: no copying).
+    neighbour: &'a [Token],
+    /// Tokens per edge.
+    p: usize,
+    /// The committed prefix's neighbour cursor.
+    cursor: u16,
 }
 
 /// Sets `target` from channel 3 (the mask) of a 128×128×4 model input.
@@ -245,12 +285,14 @@ pub fn overlap<const N: usize, const M: usize>(
 }
 
 /// Reconstructs a graph for `image` (128×128×4; channel 3 is the mask the
-/// reward compares against) by MCTS over `decoder`'s prior, into `graph`
+/// reward compares against) by MCTS over `decoder`'s prior (reading
+/// `neighbour`, see [`Decoder::encode`]), into `graph`
 /// (cleared first). Stops at `<EOS>`, at the model's edge limit, or when the
 /// graph's capacity is reached.
 pub fn search<const N: usize, const M: usize>(
     decoder: &mut Decoder<'_, '_>,
     image: &[u8],
+    neighbour: &[Token],
     graph: &mut Graph<N, M>,
     cfg: &MctsConfig,
     buffers: &mut Buffers<'_, N>,
@@ -261,7 +303,7 @@ pub fn search<const N: usize, const M: usize>(
     }
     let category: Category = graph.category();
     graph.reset(category);
-    decoder.encode_image(image)?;
+    decoder.encode(image, neighbour)?;
     let bad = |_| ModelError::WorkspaceTooSmall;
     let mut target = Bitmask::new(&mut *buffers.target, MASK_SIDE).map_err(bad)?;
     mask_from_image(image, &mut target);
@@ -280,15 +322,19 @@ pub fn search<const N: usize, const M: usize>(
         rng: Rng::new(cfg.seed),
         stats: MctsStats::default(),
         committed: (0, 0),
+        neighbour: if cfg.copy { neighbour } else { &[] },
+        p: category.schema().tokens_per_edge(),
+        cursor: 0,
     };
     s.sil.reset();
-    let p = category.schema().tokens_per_edge();
-    while let Some(edge) = s.choose(decoder, graph)? {
+    let p = s.p;
+    while let Some((edge, cursor)) = s.choose(decoder, graph)? {
         let (nodes, edges) = (graph.nodes().len(), graph.edges().len());
         if append_edge(graph, &edge[..p]).is_err() || decoder.push_edge(&edge[..p]).is_err() {
             graph.truncate(nodes, edges);
             break;
         }
+        s.cursor = cursor;
         decoder.mark();
         s.stats.commits += 1;
         s.committed = (graph.nodes().len(), graph.edges().len());
@@ -300,14 +346,23 @@ pub fn search<const N: usize, const M: usize>(
 }
 
 impl<const N: usize> Search<'_, N> {
-    /// Runs one search from the committed prefix; the edge to commit, or
-    /// `None` for `<EOS>`.
+    /// Neighbour edge `k` (p tokens), if the stream has it.
+    fn neighbour_edge(&self, k: usize) -> Option<&[Token]> {
+        let e = self.neighbour.get(k * (self.p + 1)..)?;
+        e.get(..self.p)
+    }
+
+    /// Runs one search from the committed prefix; the edge to commit and
+    /// the neighbour cursor after it, or `None` for `<EOS>`.
     fn choose<const M: usize>(
         &mut self,
         decoder: &mut Decoder<'_, '_>,
         graph: &mut Graph<N, M>,
-    ) -> Result<Option<[Token; MAX_TOKENS_PER_EDGE]>, ModelError> {
-        self.nodes[0] = Node::EMPTY;
+    ) -> Result<Option<([Token; MAX_TOKENS_PER_EDGE], u16)>, ModelError> {
+        self.nodes[0] = Node {
+            cursor: self.cursor,
+            ..Node::EMPTY
+        };
         self.used = 1;
         self.expand(0, decoder, graph)?;
         let root = self.nodes[0];
@@ -337,8 +392,20 @@ impl<const N: usize> Search<'_, N> {
                 best = i;
             }
         }
+        // The neighbour's edge (drawn first when offered) stands unless an
+        // edit beats it by the margin.
+        let copy = &self.nodes[first];
+        let offered = copy.cursor > root.cursor && !copy.end;
+        if offered && best != first && copy.visits > 0 && copy.mean() + self.cfg.edit_margin >= self.nodes[best].mean()
+        {
+            best = first;
+        }
         let chosen = self.nodes[best];
-        Ok(if chosen.end { None } else { Some(chosen.edge) })
+        Ok(if chosen.end {
+            None
+        } else {
+            Some((chosen.edge, chosen.cursor))
+        })
     }
 
     /// Draws up to `candidates` edges at the decoder's current state and adds
@@ -351,6 +418,30 @@ impl<const N: usize> Search<'_, N> {
     ) -> Result<(), ModelError> {
         let first = self.used;
         let mut count = 0u8;
+        let cursor = self.nodes[at].cursor;
+        // The neighbour's next edge the grammar allows here, first.
+        let mut k = cursor as usize;
+        while let Some(e) = self.neighbour_edge(k) {
+            if edge_allowed(graph, e) {
+                break;
+            }
+            k += 1;
+        }
+        let offered = self.neighbour_edge(k).is_some();
+        if let Some(e) = self.neighbour_edge(k) {
+            if self.used < self.cap {
+                let mut edge = [0; MAX_TOKENS_PER_EDGE];
+                edge[..self.p].copy_from_slice(e);
+                self.nodes[self.used] = Node {
+                    edge,
+                    cursor: (k + 1).min(u16::MAX as usize) as u16,
+                    parent: at as u32,
+                    ..Node::EMPTY
+                };
+                self.used += 1;
+                count += 1;
+            }
+        }
         for _ in 0..self.cfg.candidates.max(1) {
             if self.used >= self.cap {
                 break;
@@ -360,13 +451,19 @@ impl<const N: usize> Search<'_, N> {
                 Drawn::Edge(t) => (t, false),
                 Drawn::End(_) => ([0; MAX_TOKENS_PER_EDGE], true),
             };
-            let seen = self.nodes[first..first + count as usize]
-                .iter()
-                .any(|c| c.end == end && c.edge == edge);
+            // While the neighbour offers an edge, `<EOS>` (a cut) is no
+            // candidate: cutting a retrieved graph to raise the overlap
+            // loses real parts (docs/results.md, issue 20).
+            let cut = end && offered;
+            let seen = cut
+                || self.nodes[first..first + count as usize]
+                    .iter()
+                    .any(|c| c.end == end && c.edge == edge);
             if !seen {
                 self.nodes[self.used] = Node {
                     edge,
                     end,
+                    cursor,
                     parent: at as u32,
                     ..Node::EMPTY
                 };
@@ -451,8 +548,18 @@ impl<const N: usize> Search<'_, N> {
                 live = !node.end && self.apply(&node.edge[..p], decoder, graph);
             }
         }
-        // Simulation.
-        if live {
+        // Simulation: the rest of the neighbour copied (graph only), or
+        // the prior rolled out.
+        let mut k = self.nodes[at].cursor as usize;
+        let completed = live && self.neighbour_edge(k).is_some();
+        if completed {
+            while let Some(e) = self.neighbour_edge(k) {
+                if edge_allowed(graph, e) && append_edge(graph, e).is_err() {
+                    break;
+                }
+                k += 1;
+            }
+        } else if live {
             for _ in 0..self.cfg.rollout {
                 match sample_edge(decoder, graph, &self.sampler, &mut self.rng)? {
                     Drawn::End(_) => break,
@@ -464,7 +571,7 @@ impl<const N: usize> Search<'_, N> {
                 }
             }
         }
-        let reward = self.reward(graph);
+        let reward = self.reward(graph, completed);
         self.stats.simulations += 1;
         // Reward propagation.
         let mut i = at as u32;
@@ -482,14 +589,22 @@ impl<const N: usize> Search<'_, N> {
     }
 
     /// The overlap reward of the graph as it stands (committed prefix drawn
-    /// in `base`, the rest drawn now).
-    fn reward<const M: usize>(&mut self, graph: &Graph<N, M>) -> f32 {
+    /// in `base`, the rest drawn now): for a graph `completed` by copying
+    /// the neighbour, its IoU — the candidates are whole graphs, and the
+    /// linear reward would prefer a precise stub to a whole tree — else the
+    /// λ-weighted reward of a partial graph.
+    fn reward<const M: usize>(&mut self, graph: &Graph<N, M>, completed: bool) -> f32 {
         if self.scratch.copy_from(&self.base).is_err() {
             return 0.0;
         }
         for i in self.committed.1..graph.edges().len() {
             self.sil.draw_edge(graph, i, &mut self.scratch);
         }
-        Overlap::with_target_count(&self.target, self.target_count, &self.scratch).reward(self.cfg.lambda)
+        let overlap = Overlap::with_target_count(&self.target, self.target_count, &self.scratch);
+        if completed {
+            overlap.iou()
+        } else {
+            overlap.reward(self.cfg.lambda)
+        }
     }
 }

@@ -1,15 +1,18 @@
 //! Image in, graph out: the one entry point that binds a model's decoder,
 //! a graph buffer and the search's buffers, and turns a model input
 //! (128×128 RGB with the background zeroed, plus the mask as channel 3)
-//! into a procedural graph — from the prior alone or with MCTS.
+//! into a procedural graph — from the prior alone or with MCTS — reading,
+//! for a retrieval-augmented model, the bank sample [`retrieve`] finds.
 //! Nothing allocates; every failure is a [`ModelError`].
 
 use crate::graph::Graph;
 use crate::mcts::{self, Buffers, MctsConfig, MctsStats};
 use crate::model::{Decoder, ModelError};
+use crate::retrieval::{reduce_input, words_for, Bank, Match};
 use crate::rng::Rng;
 use crate::sample::{sample_edge, Drawn, SamplerConfig, Stop};
 use crate::tokens::builder::append_edge;
+use crate::tokens::Token;
 
 /// How the graph is drawn from the prior.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -37,26 +40,54 @@ pub struct Outcome {
     pub stop: Option<Stop>,
 }
 
+/// The bank sample whose reduced mask best matches the mask of `image` (a
+/// model input), its stream copied into `out` as tokens: the neighbour a
+/// retrieval-augmented model reads. `query` is scratch of at least
+/// [`words_for`]`(bank.side())` words. Returns the match and the tokens
+/// written; `Ok(None)` for an empty bank. `out` too short for the sample's
+/// stream is [`ModelError::WorkspaceTooSmall`].
+pub fn retrieve(
+    bank: &Bank<'_>,
+    image: &[u8],
+    query: &mut [u64],
+    out: &mut [Token],
+) -> Result<Option<(Match, usize)>, ModelError> {
+    let words = words_for(bank.side());
+    let query = query.get_mut(..words).ok_or(ModelError::WorkspaceTooSmall)?;
+    reduce_input(image, bank.side(), query).ok_or(ModelError::BadToken)?;
+    let Some(m) = bank.nearest(query, None) else {
+        return Ok(None);
+    };
+    let n = bank.copy_tokens(m.index, out).ok_or(ModelError::WorkspaceTooSmall)?;
+    Ok(Some((m, n)))
+}
+
 /// Reconstructs a graph for `image` (see [`Decoder::encode_image`]; channel 3
 /// is the mask) into `graph` (cleared first, its category kept) with
-/// `method`; `seed` seeds the sampler or the search (it replaces
-/// [`MctsConfig::seed`]). `buffers` holds the search arena and masks; the
-/// prior path uses only its masks (for the report).
+/// `method`; a retrieval-augmented model reads `neighbour` (a stream, see
+/// [`Decoder::encode`]; empty: none). `seed` seeds the sampler or the
+/// search (it replaces [`MctsConfig::seed`]). `buffers` holds the search
+/// arena and masks; the prior path uses only its masks (for the report).
 pub fn reconstruct<const N: usize, const M: usize>(
     decoder: &mut Decoder<'_, '_>,
     image: &[u8],
+    neighbour: &[Token],
     graph: &mut Graph<N, M>,
     method: &Method,
     seed: u64,
     buffers: &mut Buffers<'_, N>,
 ) -> Result<Outcome, ModelError> {
     let (lambda, search, stop) = match method {
-        Method::Prior(cfg) => (0.5, None, Some(decode_graph(decoder, image, graph, cfg, seed)?)),
+        Method::Prior(cfg) => (
+            0.5,
+            None,
+            Some(decode_graph(decoder, image, neighbour, graph, cfg, seed)?),
+        ),
         Method::Mcts(cfg) => {
             let cfg = cfg.with_seed(seed);
             (
                 cfg.lambda,
-                Some(mcts::search(decoder, image, graph, &cfg, buffers)?),
+                Some(mcts::search(decoder, image, neighbour, graph, &cfg, buffers)?),
                 None,
             )
         }
@@ -71,20 +102,22 @@ pub fn reconstruct<const N: usize, const M: usize>(
     })
 }
 
-/// Decodes a graph for `image` from the prior alone into `graph` (cleared
-/// first), drawing each edge with `cfg`, and says why it stopped: at
+/// Decodes a graph for `image` (reading `neighbour`, see
+/// [`Decoder::encode`]) from the prior alone into `graph` (cleared first),
+/// drawing each edge with `cfg`, and says why it stopped: at
 /// `<EOS>`, at the model's edge limit or the graph's capacity, or where the
 /// grammar left nothing (see [`Stop`]). The edges are `graph.edges()`.
 pub fn decode_graph<const N: usize, const M: usize>(
     decoder: &mut Decoder<'_, '_>,
     image: &[u8],
+    neighbour: &[Token],
     graph: &mut Graph<N, M>,
     cfg: &SamplerConfig,
     seed: u64,
 ) -> Result<Stop, ModelError> {
     let category = graph.category();
     graph.reset(category);
-    decoder.encode_image(image)?;
+    decoder.encode(image, neighbour)?;
     let p = category.schema().tokens_per_edge();
     let mut rng = Rng::new(seed);
     loop {

@@ -12,7 +12,10 @@
 //! 1. decodes each example graph from its postcard bytes and emits its token
 //!    stream `S(G)` in the text form the host's `procgen3d tokenize` prints;
 //! 2. reconstructs the embedded cactus test image with the embedded int8
-//!    cactus model and MCTS (seed 0, the host's defaults), draws the input,
+//!    cactus model and MCTS (seed 0, the host's defaults) — the search
+//!    copying and editing, and a retrieval-augmented model reading, the
+//!    sample of the embedded retrieval bank whose mask best matches the
+//!    image, as the host does — draws the input,
 //!    the silhouette overlay and the projected graph on an embedded-graphics
 //!    Rgb565 framebuffer, and emits the graph (postcard) and the frame.
 //!
@@ -40,7 +43,8 @@ use procgen3d_core::mcts::{Buffers, MctsConfig, MASK_SIDE};
 use procgen3d_core::model::{Decoder, Model, Workspace};
 use procgen3d_core::quant::Kernel;
 use procgen3d_core::raster::Bitmask;
-use procgen3d_core::reconstruct::{reconstruct, Method};
+use procgen3d_core::reconstruct::{reconstruct, retrieve, Method};
+use procgen3d_core::retrieval::Bank;
 use procgen3d_core::tokens::{text, Vocab};
 
 use out::{Out, SliceWriter};
@@ -56,6 +60,10 @@ static GRAPHS: [(&str, &[u8]); 5] = [
 
 /// The shipped int8 cactus model: flash.
 static MODEL: &[u8] = include_bytes!("../../models/cactus/model.pg3d");
+
+/// The retrieval bank shipped beside it (reduced masks and token streams):
+/// flash too, borrowed in place.
+static BANK: &[u8] = include_bytes!("../../models/cactus/cactus.pgbk");
 
 /// The model input of cactus test seed 9600 (128×128 RGB with the
 /// background zeroed, and the mask), as `procgen3d generate` renders it.
@@ -118,9 +126,30 @@ pub extern "C" fn firmware_main() -> ! {
         scratch: &mut scratch[..],
         silhouette: &mut *mem.silhouette,
     };
+    let bank = match Bank::parse(BANK, Some(Category::Cactus)) {
+        Ok(b) => b,
+        Err(_) => fail(&mut out, "bank", "the embedded retrieval bank does not load"),
+    };
     let cfg = MctsConfig::for_category(Category::Cactus);
+    let (neighbour_index, neighbour_len) = if model.config().retrieves() || cfg.copy {
+        match retrieve(&bank, &INPUT[..], &mut mem.query[..], &mut mem.stream[..]) {
+            Ok(Some((m, n))) => (m.index, n),
+            _ => fail(&mut out, "bank", "retrieval found no neighbour"),
+        }
+    } else {
+        (usize::MAX, 0)
+    };
     let graph = &mut *mem.graph;
-    let outcome = match reconstruct(&mut decoder, &INPUT[..], graph, &Method::Mcts(cfg), SEED, &mut buffers) {
+    let neighbour = &mem.stream[..neighbour_len];
+    let outcome = match reconstruct(
+        &mut decoder,
+        &INPUT[..],
+        neighbour,
+        graph,
+        &Method::Mcts(cfg),
+        SEED,
+        &mut buffers,
+    ) {
         Ok(o) => o,
         Err(_) => fail(&mut out, "reconstruct", "the reconstruction failed"),
     };
@@ -145,7 +174,7 @@ pub extern "C" fn firmware_main() -> ! {
     let mut w = SliceWriter::new(&mut mem.graph_bytes[..]);
     let _ = write!(
         w,
-        "edges={}\ncommits={}\nsimulations={}\npushes={}\niou_ppm={}\nkernel={}\nstack_peak_tokens={}\nstack_peak={}\nstack_size={}\nmodel_bytes={}\n",
+        "edges={}\ncommits={}\nsimulations={}\npushes={}\niou_ppm={}\nkernel={}\nstack_peak_tokens={}\nstack_peak={}\nstack_size={}\nmodel_bytes={}\nbank_bytes={}\nneighbour={}\nneighbour_tokens={}\n",
         outcome.edges,
         search.commits,
         search.simulations,
@@ -155,7 +184,10 @@ pub extern "C" fn firmware_main() -> ! {
         stack_after_tokens,
         rt::stack_peak(),
         rt::STACK_SIZE,
-        MODEL.len()
+        MODEL.len(),
+        BANK.len(),
+        neighbour_index as isize,
+        neighbour_len
     );
     let n = w.len();
     emit(&mut out, b"STAT", &mem.graph_bytes[..n]);

@@ -2,8 +2,9 @@
 //! holds. They are handed out once, as `&'static mut`, by [`take`]; a second
 //! call gets `None`, which is what makes handing them out sound.
 //!
-//! Sizes fit the shipped cactus model (d 128, 4 layers, up to 128 edges:
-//! the decoder checks them and refuses a model that needs more).
+//! Sizes fit the shipped cactus model (d 128, 4 layers, up to 128 edges
+//! and a neighbour of up to 128 edges: the decoder checks them and refuses
+//! a model that needs more).
 
 use core::mem::MaybeUninit;
 use core::sync::atomic::{AtomicBool, Ordering};
@@ -11,16 +12,19 @@ use core::sync::atomic::{AtomicBool, Ordering};
 use procgen3d_core::graph::{Category, ProcGraph, MAX_NODES};
 use procgen3d_core::mcts::{Node, MASK_WORDS};
 use procgen3d_core::raster::Silhouette;
+use procgen3d_core::retrieval::MAX_WORDS;
 use procgen3d_core::tokens::{ProcCodec, Token, MAX_STREAM_TOKENS};
 
 /// f32 scratch of the decoder.
 pub const F32S: usize = 20_480;
 /// int8 activation scratch.
 pub const I8S: usize = 2_048;
-/// int8 KV cache: layers × (K, V) × positions × d = 4 × 2 × 193 × 128.
-pub const KV: usize = 197_632;
+/// Positions: 64 image patches, 128 neighbour edges, BOS, 128 edges.
+pub const POSITIONS: usize = 64 + 128 + 1 + 128;
+/// int8 KV cache: layers × (K, V) × positions × d.
+pub const KV: usize = 4 * 2 * POSITIONS * 128;
 /// KV scales: layers × 2 × heads × positions.
-pub const KV_SCALES: usize = 6_176;
+pub const KV_SCALES: usize = 4 * 2 * 4 * POSITIONS;
 /// Search arena (the default node cap).
 pub const NODES: usize = 256;
 /// Output buffer of the postcard graph.
@@ -52,8 +56,10 @@ pub struct Memory {
     pub frame: &'static mut [u16; FRAME * FRAME],
     /// Tokeniser state.
     pub codec: &'static mut ProcCodec,
-    /// A token stream.
+    /// A token stream (the examples', then the retrieved neighbour's).
     pub stream: &'static mut [Token; MAX_STREAM_TOKENS],
+    /// The reduced mask retrieval compares against the bank.
+    pub query: &'static mut [u64; MAX_WORDS],
 }
 
 static mut F32_BUF: [f32; F32S] = [0.0; F32S];
@@ -69,6 +75,7 @@ static mut GRAPH_OUT: [u8; GRAPH_BYTES] = [0; GRAPH_BYTES];
 static mut FRAME_BUF: [u16; FRAME * FRAME] = [0; FRAME * FRAME];
 static mut CODEC: ProcCodec = ProcCodec::new();
 static mut STREAM: [Token; MAX_STREAM_TOKENS] = [0; MAX_STREAM_TOKENS];
+static mut QUERY: [u64; MAX_WORDS] = [0; MAX_WORDS];
 
 static TAKEN: AtomicBool = AtomicBool::new(false);
 
@@ -104,6 +111,7 @@ pub fn take() -> Option<Memory> {
             frame: own(&raw mut FRAME_BUF),
             codec: own(&raw mut CODEC),
             stream: own(&raw mut STREAM),
+            query: own(&raw mut QUERY),
         })
     }
 }

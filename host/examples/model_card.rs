@@ -111,7 +111,7 @@ fn main() -> anyhow::Result<()> {
         // Greedy int8 decode from the image alone (the core's own prior
         // decode): it ended in `<EOS>` unless it ran to the edge limit.
         let mut g = Box::new(ProcGraph::new(category));
-        let stop = decode_graph(&mut dec, &seq.image, &mut *g, &SamplerConfig::GREEDY, seed)
+        let stop = decode_graph(&mut dec, &seq.image, &[], &mut *g, &SamplerConfig::GREEDY, seed)
             .map_err(|e| anyhow::anyhow!("{e}"))?;
         if stop != Stop::Eos {
             eprintln!("seed {seed}: {stop:?}, no <EOS> after {} edges", g.edges().len());

@@ -48,7 +48,7 @@ fn main() -> anyhow::Result<()> {
         if train_only {
             continue;
         }
-        decode_graph(&mut dec, &seq.image, &mut *g, &SamplerConfig::GREEDY, seed)
+        decode_graph(&mut dec, &seq.image, &[], &mut *g, &SamplerConfig::GREEDY, seed)
             .map_err(|e| anyhow::anyhow!("{e}"))?;
         greedy_edges += g.edges().len();
         greedy_cycles += cycles(&g);

@@ -25,6 +25,7 @@ fn main() -> anyhow::Result<()> {
         head_hidden: d,
         max_edges: 16,
         patch: 32,
+        neighbours: 0,
     };
     let bytes = export(
         &FloatModel::random(category, config, 1),

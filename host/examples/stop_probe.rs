@@ -20,7 +20,7 @@ fn main() -> anyhow::Result<()> {
     for seed in 9500..9500 + n {
         let truth = sequence(category, seed, 0)?;
         let m = truth.edges.len();
-        let d = greedy_decode(&model, &truth.image, category, runaway_cap(&model, m))?;
+        let d = greedy_decode(&model, &truth.image, &truth.neighbour, category, runaway_cap(&model, m))?;
         let (edges, ended) = (&d.edges, d.ended);
         let ious = prefix_ious(&d.graph, &truth.image)?;
         let stop = best_stop(&ious);

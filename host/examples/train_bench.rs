@@ -23,6 +23,7 @@ fn main() {
         head_hidden: 128,
         max_edges: 63,
         patch: 16,
+        neighbours: 0,
     };
     let mut model = FloatModel::random(Category::Tree, config, 1);
     let mut opt = AdamW::new(&model, 1e-3, 10, 100);

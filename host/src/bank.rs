@@ -72,6 +72,7 @@ pub fn build(category: Category, count: usize, side: usize) -> Result<Vec<u8>> {
 
 /// A bank's bytes and what to call them in messages: a file's, or one
 /// built in memory; [`Bank::parse`] them once with [`BankBytes::parse`].
+#[derive(Clone)]
 pub struct BankBytes {
     /// The file's bytes.
     pub bytes: Vec<u8>,

@@ -167,6 +167,11 @@ pub enum Command {
         /// Model file (default: models/<category>/model.pg3d).
         #[arg(long)]
         model: Option<PathBuf>,
+        /// Retrieval bank a retrieval-augmented model reads its neighbour
+        /// and a copying search copies from (default: <category>.pgbk beside
+        /// the model).
+        #[arg(long)]
+        bank: Option<PathBuf>,
         /// Steer the prior with MCTS towards the mask (silhouette overlap).
         #[arg(long)]
         mcts: bool,
@@ -253,6 +258,25 @@ pub enum Command {
         /// --rollouts. Not stored in checkpoints.
         #[arg(long)]
         stop_only: bool,
+        /// A retrieval-augmented prior: the model reads up to this many
+        /// edges of the nearest other bank sample between the picture and
+        /// BOS (at most the category's edge limit; 0: the plain prior).
+        /// Needs --bank. Ignored when resuming: the checkpoint fixes it.
+        #[arg(long, default_value_t = 0)]
+        neighbours: u16,
+        /// The bank file (`procgen3d bank`) a --neighbours model trains
+        /// with. Not stored in checkpoints: pass it again when resuming.
+        #[arg(long)]
+        bank: Option<PathBuf>,
+        /// Share of sequences (0–1) trained without their neighbour, so the
+        /// model also decodes without a bank.
+        #[arg(long, default_value_t = 0.2)]
+        neighbour_drop: f64,
+        /// Start from this checkpoint's weights (sizes too; its optimiser
+        /// state is not used): a fine-tune, say a plain prior into a
+        /// --neighbours one. Not with --width/--layers or --resume.
+        #[arg(long)]
+        init: Option<PathBuf>,
     },
     /// Export a float checkpoint to an int8 model file.
     Export {
@@ -261,6 +285,10 @@ pub enum Command {
         /// Output model file.
         #[arg(long)]
         out: PathBuf,
+        /// Also write the checkpoint here without its optimiser moments
+        /// (what a shipped model keeps when no run continues from it).
+        #[arg(long)]
+        weights_only: Option<PathBuf>,
     },
     /// Score reconstructions of held-out samples against their ground truth
     /// (always without MCTS; with --mcts and baselines as asked).
@@ -296,6 +324,10 @@ pub enum Command {
         /// instead of building it.
         #[arg(long)]
         bank_file: Option<PathBuf>,
+        /// A retrieval-augmented model decodes with no neighbour (its
+        /// no-bank mode: the neighbour's ablation).
+        #[arg(long)]
+        no_neighbour: bool,
         /// Output folder: report.md, results.csv, grid.png.
         #[arg(long)]
         report: PathBuf,
@@ -340,6 +372,14 @@ pub struct MctsArgs {
     /// Arena nodes per committed edge.
     #[arg(long = "mcts-nodes")]
     pub nodes: Option<u32>,
+    /// Copy and edit the retrieved neighbour (`true`/`false`; needs a
+    /// bank): offer its next edge at every expansion and complete each
+    /// simulation by copying the rest of it.
+    #[arg(long = "mcts-copy")]
+    pub copy: Option<bool>,
+    /// How much better than copying an edit must score to be committed.
+    #[arg(long = "mcts-edit-margin")]
+    pub edit_margin: Option<f32>,
 }
 
 impl MctsArgs {
@@ -352,6 +392,8 @@ impl MctsArgs {
             ratio: self.ratio.unwrap_or(base.ratio),
             candidates: self.candidates.unwrap_or(base.candidates),
             nodes: self.nodes.unwrap_or(base.nodes),
+            copy: self.copy.unwrap_or(base.copy),
+            edit_margin: self.edit_margin.unwrap_or(base.edit_margin),
             ..base
         }
     }
@@ -509,6 +551,10 @@ pub fn run(cli: Cli) -> Result<()> {
             input_noise,
             rollouts,
             stop_only,
+            neighbours,
+            bank,
+            neighbour_drop,
+            init,
         } => {
             if !(eos_weight.is_finite() && eos_weight > 0.0) {
                 return Err(anyhow!("--eos-weight {eos_weight}: must be a positive number"));
@@ -516,15 +562,46 @@ pub fn run(cli: Cli) -> Result<()> {
             if !(0.0..=1.0).contains(&input_noise) {
                 return Err(anyhow!("--input-noise {input_noise}: must be a share from 0 to 1"));
             }
+            if !(0.0..=1.0).contains(&neighbour_drop) {
+                return Err(anyhow!(
+                    "--neighbour-drop {neighbour_drop}: must be a share from 0 to 1"
+                ));
+            }
             let category = Category::from(category);
-            let base = crate::train::run::default_config(category);
+            let base = match &init {
+                Some(path) if width.is_some() || layers.is_some() => {
+                    return Err(anyhow!(
+                        "--init {}: the checkpoint fixes the sizes; drop --width/--layers",
+                        path.display()
+                    ))
+                }
+                Some(path) => crate::train::checkpoint::load(path)?.0.config,
+                None => crate::train::run::default_config(category),
+            };
             let d = width.unwrap_or(base.d);
             let config = Config {
                 d,
                 ffn: width.map_or(Some(base.ffn), |d| d.checked_mul(4)).unwrap_or(0),
                 layers: layers.unwrap_or(base.layers),
+                neighbours,
                 ..base
             };
+            if neighbours > config.max_edges {
+                return Err(anyhow!(
+                    "--neighbours {neighbours}: at most the model's edge limit, {}",
+                    config.max_edges
+                ));
+            }
+            let neighbours = bank
+                .map(|path| -> Result<_> {
+                    let bank = crate::bank::BankBytes::read(&path)?;
+                    bank.parse(category)?;
+                    Ok(crate::train::data::Neighbours {
+                        bank,
+                        drop: neighbour_drop,
+                    })
+                })
+                .transpose()?;
             config.validate().map_err(|_| {
                 anyhow!(
                     "--width {d} --layers {} make no model: the width must be a positive multiple of the {} heads \
@@ -549,6 +626,8 @@ pub fn run(cli: Cli) -> Result<()> {
                 input_noise,
                 rollouts,
                 stop_only,
+                neighbours,
+                init,
             })
         }
         Command::Reconstruct {
@@ -556,6 +635,7 @@ pub fn run(cli: Cli) -> Result<()> {
             mask,
             category,
             model,
+            bank,
             mcts,
             search,
             seed,
@@ -575,8 +655,15 @@ pub fn run(cli: Cli) -> Result<()> {
                 seed,
             };
             let start = std::time::Instant::now();
-            let (g, outcome) =
-                crate::reconstruct::reconstruct(&image, mask.as_deref(), category, &model, &options, &outputs)?;
+            let (g, outcome) = crate::reconstruct::reconstruct(
+                &image,
+                mask.as_deref(),
+                category,
+                &model,
+                bank.as_deref(),
+                &options,
+                &outputs,
+            )?;
             println!(
                 "{}: {} vertices, {} edges, silhouette IoU {:.3}, {:.2} s",
                 image.display(),
@@ -600,7 +687,18 @@ pub fn run(cli: Cli) -> Result<()> {
             }
             Ok(())
         }
-        Command::Export { checkpoint, out } => crate::train::run::export_checkpoint(&checkpoint, &out),
+        Command::Export {
+            checkpoint,
+            out,
+            weights_only,
+        } => {
+            crate::train::run::export_checkpoint(&checkpoint, &out)?;
+            if let Some(path) = weights_only {
+                let (model, opt) = crate::train::checkpoint::load(&checkpoint)?;
+                crate::train::checkpoint::save_weights(&path, &model, &opt)?;
+            }
+            Ok(())
+        }
         Command::Eval {
             category,
             split,
@@ -612,6 +710,7 @@ pub fn run(cli: Cli) -> Result<()> {
             bank,
             bank_side,
             bank_file,
+            no_neighbour,
             report,
         } => {
             use crate::eval::Method;
@@ -637,6 +736,7 @@ pub fn run(cli: Cli) -> Result<()> {
                 bank,
                 bank_side,
                 bank_file,
+                no_neighbour,
                 grid_rows: 8,
                 mcts: search.apply(crate::reconstruct::mcts_config(category)),
             };

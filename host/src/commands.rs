@@ -296,6 +296,7 @@ fn model_bench() -> Result<()> {
         head_hidden: 256,
         max_edges: 512,
         patch: 16,
+        neighbours: 0,
     };
     let configs = [
         ("anchor (d256 L4 H4 FFN1024)", Category::Tree, anchor),
@@ -316,6 +317,7 @@ fn model_bench() -> Result<()> {
                 head_hidden: 192,
                 max_edges: 640,
                 patch: 16,
+                neighbours: 0,
             },
         ),
     ];

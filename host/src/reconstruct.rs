@@ -17,7 +17,9 @@ use procgen3d_core::model::{Decoder, Model};
 use procgen3d_core::quant::Kernel;
 use procgen3d_core::raster::Silhouette;
 use procgen3d_core::reconstruct::{Method, Outcome};
+use procgen3d_core::retrieval::Bank;
 use procgen3d_core::sample::SamplerConfig;
+use procgen3d_core::tokens::Token;
 
 use crate::graph_io::{write_graph, GraphFile};
 use crate::mesh::{decode, export::write_mesh, DecodeOptions};
@@ -233,25 +235,59 @@ pub fn mcts_config(category: Category) -> MctsConfig {
     MctsConfig::for_category(category)
 }
 
-/// Runs the core on a prepared input with the model in `bytes`: the graph
-/// and what the core reports. `model_name` names the model in errors.
+/// Runs the core on a prepared input with the model in `bytes` (and, for
+/// a retrieval-augmented model, its bank): the graph and what the core
+/// reports. `model_name` names the model in errors.
 pub fn run_core(
     input: &[u8],
     category: Category,
     bytes: &[u8],
     model_name: &str,
+    bank: Option<&Bank<'_>>,
     method: &Method,
     seed: u64,
 ) -> Result<(Box<ProcGraph>, Outcome)> {
     let model = Model::load(bytes, Some(category)).map_err(|e| anyhow!("{model_name}: {e}"))?;
-    run_model(&model, input, category, method, seed, Kernel::detect()).map_err(|e| anyhow!("{model_name}: {e}"))
+    let neighbour = neighbour_of(&model, bank, input, method).map_err(|e| anyhow!("{model_name}: {e}"))?;
+    run_model(&model, input, &neighbour, category, method, seed, Kernel::detect())
+        .map_err(|e| anyhow!("{model_name}: {e}"))
 }
 
-/// Runs the core with a loaded model and `kernel` (allocating its workspace
-/// and search buffers once, up front).
+/// Whether `method` with `model` uses a retrieved neighbour: the model
+/// reads one, or the search copies and edits one.
+pub fn uses_neighbour(model: &Model<'_>, method: &Method) -> bool {
+    model.config().retrieves() || matches!(method, Method::Mcts(cfg) if cfg.copy)
+}
+
+/// The neighbour `model` and `method` use for `input` ([`uses_neighbour`]):
+/// the nearest sample of `bank` (which fails without a bank), or nothing.
+pub fn neighbour_of(model: &Model<'_>, bank: Option<&Bank<'_>>, input: &[u8], method: &Method) -> Result<Vec<Token>> {
+    if !uses_neighbour(model, method) {
+        return Ok(Vec::new());
+    }
+    let bank = bank.ok_or_else(|| {
+        anyhow!(
+            "the model or the search uses a retrieved neighbour and needs a bank (--bank; `procgen3d bank` makes one)"
+        )
+    })?;
+    let mut query = vec![0u64; procgen3d_core::retrieval::MAX_WORDS];
+    let mut out = vec![0; bank.tokens_len_max()];
+    match procgen3d_core::reconstruct::retrieve(bank, input, &mut query, &mut out)? {
+        Some((_, n)) => {
+            out.truncate(n);
+            Ok(out)
+        }
+        None => bail!("the retrieval bank is empty"),
+    }
+}
+
+/// Runs the core with a loaded model, the neighbour it reads (empty for a
+/// plain prior) and `kernel` (allocating its workspace and search buffers
+/// once, up front).
 pub fn run_model(
     model: &Model<'_>,
     input: &[u8],
+    neighbour: &[Token],
     category: Category,
     method: &Method,
     seed: u64,
@@ -261,8 +297,15 @@ pub fn run_model(
     let mut dec = Decoder::new(model, ws.view(), kernel)?;
     let mut search = OwnedSearch::for_method(method);
     let mut graph = Box::new(ProcGraph::new(category));
-    let outcome =
-        procgen3d_core::reconstruct::reconstruct(&mut dec, input, &mut graph, method, seed, &mut search.view())?;
+    let outcome = procgen3d_core::reconstruct::reconstruct(
+        &mut dec,
+        input,
+        neighbour,
+        &mut graph,
+        method,
+        seed,
+        &mut search.view(),
+    )?;
     Ok((graph, outcome))
 }
 
@@ -299,13 +342,22 @@ pub struct Outputs<'a> {
     pub preview: Option<&'a Path>,
 }
 
+/// The retrieval bank of `category` beside a model (`<category>.pgbk` in
+/// its folder: the tree model's folder holds `tree.pgbk` and
+/// `leafy_tree.pgbk`, whose masks differ for the same graphs).
+pub fn default_bank(model_path: &Path, category: Category) -> PathBuf {
+    model_path.with_file_name(format!("{}.pgbk", category.name()))
+}
+
 /// Runs the whole reconstruction: nothing is written unless every step
-/// before the writes succeeded.
+/// before the writes succeeded. A retrieval-augmented model reads its
+/// neighbour from `bank_path` (default: [`default_bank`]).
 pub fn reconstruct(
     image: &Path,
     mask: Option<&Path>,
     category: Category,
     model_path: &Path,
+    bank_path: Option<&Path>,
     options: &Options,
     out: &Outputs<'_>,
 ) -> Result<(Box<ProcGraph>, Outcome)> {
@@ -316,11 +368,22 @@ pub fn reconstruct(
     let bytes =
         std::fs::read(model_path).with_context(|| format!("{}: cannot read the model", model_path.display()))?;
     let name = model_path.display().to_string();
+    let retrieves = uses_neighbour(
+        &Model::load(&bytes, Some(category)).map_err(|e| anyhow!("{name}: {e}"))?,
+        &options.method(),
+    );
+    let bank_bytes = match (retrieves, bank_path) {
+        (false, _) => None,
+        (true, Some(p)) => Some(crate::bank::BankBytes::read(p)?),
+        (true, None) => Some(crate::bank::BankBytes::read(&default_bank(model_path, category))?),
+    };
+    let bank = bank_bytes.as_ref().map(|b| b.parse(category)).transpose()?;
     let (graph, outcome) = run_core(
         &input.rgba,
         category,
         &bytes,
         &name,
+        bank.as_ref(),
         &options.method(),
         options.seed.unwrap_or(0),
     )?;

@@ -362,6 +362,7 @@ fn tiny_model(dir: &Path, name: &str, category: &str, eos_bias: Option<f32>) -> 
         head_hidden: 16,
         max_edges: 12,
         patch: 32,
+        neighbours: 0,
     };
     let prov = Provenance {
         seed_lo: 0,

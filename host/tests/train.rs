@@ -27,6 +27,7 @@ fn options(out: &Path, steps: u64, resume: bool) -> TrainOptions {
             head_hidden: 32,
             max_edges: 128,
             patch: 32,
+            neighbours: 0,
         },
         every: 3,
         stop_after: None,
@@ -39,7 +40,73 @@ fn options(out: &Path, steps: u64, resume: bool) -> TrainOptions {
         // model's decodes run away: stop sequences).
         rollouts: 2,
         stop_only: false,
+        neighbours: None,
+        init: None,
     }
+}
+
+/// A retrieval-augmented fine-tune of the tiny plain model: started from
+/// its checkpoint (the segment vector at zero, every shared tensor
+/// copied), trained reading neighbours from a 40-sample bank, stopped and
+/// resumed exactly; its export reads neighbours. A plain model with a bank,
+/// and a retrieving one without, are refused.
+#[test]
+fn a_plain_prior_fine_tunes_into_a_retrieval_augmented_one() {
+    use procgen3d::train::data::Neighbours;
+    use procgen3d_core::model::config::Role;
+    let base = std::env::temp_dir().join(format!("procgen3d-rag-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&base);
+    let plain = base.join("plain");
+    let mut o = options(&plain, 2, false);
+    o.rollouts = 0;
+    train(&o).unwrap();
+    let bank = procgen3d::bank::BankBytes {
+        bytes: procgen3d::bank::build(Category::Cactus, 40, 32).unwrap(),
+        source: "test bank".to_string(),
+    };
+    let rag = |dir: &str, steps: u64, resume: bool| {
+        let mut o = options(&base.join(dir), steps, resume);
+        o.config.neighbours = 16;
+        o.init = Some(plain.join("checkpoint.safetensors"));
+        o.neighbours = Some(Neighbours {
+            bank: bank.clone(),
+            drop: 0.25,
+        });
+        o
+    };
+    let mut no_bank = rag("refused", 1, false);
+    no_bank.neighbours = None;
+    assert!(train(&no_bank).unwrap_err().to_string().contains("--bank"));
+    let mut plain_bank = options(&base.join("refused2"), 1, false);
+    plain_bank.neighbours = rag("x", 1, false).neighbours;
+    assert!(train(&plain_bank)
+        .unwrap_err()
+        .to_string()
+        .contains("reads no neighbour"));
+    // Step 0 of the fine-tune starts from the plain weights.
+    let (p, _) = checkpoint::load(&plain.join("checkpoint.safetensors")).unwrap();
+    let mut first = rag("b", 4, false);
+    first.stop_after = Some(2);
+    train(&first).unwrap();
+    train(&rag("b", 4, true)).unwrap();
+    train(&rag("a", 4, false)).unwrap();
+    let (ma, _) = checkpoint::load(&base.join("a/checkpoint.safetensors")).unwrap();
+    let (mb, _) = checkpoint::load(&base.join("b/checkpoint.safetensors")).unwrap();
+    assert!(
+        ma.tensors == mb.tensors,
+        "a resumed fine-tune must equal an uninterrupted one"
+    );
+    assert_eq!(ma.config.neighbours, 16);
+    assert!(
+        ma.get(Role::SegEmb).iter().any(|&v| v != 0.0),
+        "the segment vector trained"
+    );
+    assert_ne!(ma.get(Role::PatchW), p.get(Role::PatchW));
+    assert_eq!(ma.get(Role::PatchW).len(), p.get(Role::PatchW).len());
+    let bytes = std::fs::read(base.join("a/model.pg3d")).unwrap();
+    let model = Model::load(&bytes, Some(Category::Cactus)).unwrap();
+    assert!(model.config().retrieves());
+    let _ = std::fs::remove_dir_all(&base);
 }
 
 #[test]
@@ -213,5 +280,31 @@ fn quant_aware_steps_take_gradients_at_the_rounded_weights() {
     train(&options(&a, 4, true)).unwrap();
     let (_, last) = checkpoint::load(&a.join("checkpoint.safetensors")).unwrap();
     assert!(last.quant_aware && last.step == 4);
+    let _ = std::fs::remove_dir_all(&base);
+}
+
+/// A weights-only checkpoint (no AdamW moments) loads with fresh moments,
+/// exports the same model and is a third of the size.
+#[test]
+fn a_weights_only_checkpoint_exports_the_same_model() {
+    let base = std::env::temp_dir().join(format!("procgen3d-weights-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&base);
+    let mut o = options(&base, 2, false);
+    o.rollouts = 0;
+    train(&o).unwrap();
+    let full = base.join("checkpoint.safetensors");
+    let (model, opt) = checkpoint::load(&full).unwrap();
+    let slim = base.join("slim.safetensors");
+    checkpoint::save_weights(&slim, &model, &opt).unwrap();
+    let (m2, o2) = checkpoint::load(&slim).unwrap();
+    assert!(m2.tensors == model.tensors && o2.step == opt.step);
+    assert!(o2.m.iter().flatten().all(|&x| x == 0.0));
+    let size = |p: &Path| std::fs::metadata(p).unwrap().len();
+    assert!(size(&slim) * 2 < size(&full));
+    procgen3d::train::run::export_checkpoint(&slim, &base.join("slim.pg3d")).unwrap();
+    assert_eq!(
+        std::fs::read(base.join("slim.pg3d")).unwrap(),
+        std::fs::read(base.join("model.pg3d")).unwrap()
+    );
     let _ = std::fs::remove_dir_all(&base);
 }

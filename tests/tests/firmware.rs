@@ -121,9 +121,19 @@ fn firmware_reconstruction_equals_host_reconstruction() {
     let firmware = run_firmware();
     let input = std::fs::read(root().join("firmware-sim/assets/cactus_9600.rgba")).unwrap();
     let model = std::fs::read(root().join("models/cactus/model.pg3d")).unwrap();
+    let bank = std::fs::read(root().join("models/cactus/cactus.pgbk")).unwrap();
+    let bank = procgen3d_core::retrieval::Bank::parse(&bank, Some(Category::Cactus)).unwrap();
     let method = procgen3d_core::reconstruct::Method::Mcts(procgen3d::reconstruct::mcts_config(Category::Cactus));
-    let (graph, outcome) =
-        procgen3d::reconstruct::run_core(&input, Category::Cactus, &model, "cactus model", &method, 0).unwrap();
+    let (graph, outcome) = procgen3d::reconstruct::run_core(
+        &input,
+        Category::Cactus,
+        &model,
+        "cactus model",
+        Some(&bank),
+        &method,
+        0,
+    )
+    .unwrap();
     assert_eq!(firmware.graph, graph, "firmware and host graphs differ");
     assert_eq!(
         procgen3d::graph_io::graph_to_postcard(&firmware.graph),

@@ -15,7 +15,7 @@ use procgen3d_core::reconstruct::{reconstruct, Method, Outcome};
 use procgen3d_core::sample::SamplerConfig;
 
 fn run(model: &Model<'_>, img: &[u8], method: &Method, seed: u64, kernel: Kernel) -> (Box<ProcGraph>, Outcome) {
-    procgen3d::reconstruct::run_model(model, img, model.category(), method, seed, kernel).unwrap()
+    procgen3d::reconstruct::run_model(model, img, &[], model.category(), method, seed, kernel).unwrap()
 }
 
 /// The shipped cactus model (1.3 M parameters): the smallest prior that
@@ -140,7 +140,16 @@ fn an_arena_too_small_or_an_empty_mask_is_not_a_panic() {
         ..MctsConfig::DEFAULT
     };
     let mut search = OwnedSearch::new(1);
-    assert!(reconstruct(&mut dec, &img, &mut graph, &Method::Mcts(tiny), 0, &mut search.view()).is_err());
+    assert!(reconstruct(
+        &mut dec,
+        &img,
+        &[],
+        &mut graph,
+        &Method::Mcts(tiny),
+        0,
+        &mut search.view()
+    )
+    .is_err());
     // Nothing to overlap: every reward is 0, the search still ends.
     let (graph, outcome) = run(&model, &img, &Method::Mcts(MctsConfig::DEFAULT), 0, Kernel::detect());
     assert_eq!(outcome.iou, 0.0);
@@ -181,4 +190,63 @@ fn every_reconstructed_bridge_stands_on_two_supports() {
         assert_eq!(outcome.stop, Some(Stop::Eos), "seed {seed}");
         assert!(s.is_valid() && s.supports == 2, "seed {seed}: {s:?}");
     }
+}
+
+/// Copy and edit: with an edit margin no edit can meet, the search commits
+/// the retrieved neighbour's edges one by one, so its graph begins with the
+/// neighbour's edges in order (after them the search is the plain one);
+/// with a margin of zero it edits where that scores better (some graph
+/// differs); with no neighbour, turning copying on changes nothing.
+#[test]
+fn the_copying_search_keeps_the_neighbour_unless_an_edit_scores_better() {
+    use procgen3d_core::graph::Graph;
+    let bytes = cactus_model();
+    let model = Model::load(&bytes, Some(Category::Cactus)).unwrap();
+    let keys = |g: &ProcGraph, i: usize| {
+        let (e, s) = (g.edges()[i], g.schema());
+        (g.nodes()[e.a as usize].key(s), g.nodes()[e.b as usize].key(s))
+    };
+    let mut edited = 0;
+    for seed in 1..=3u64 {
+        let img = image(Category::Cactus, 9600 + seed);
+        let near = procgen3d::generators::sample(Category::Cactus, 40 + seed).unwrap();
+        let stream = procgen3d::token_io::tokenize(&near, Category::Cactus.default_order()).unwrap();
+        let near: Box<ProcGraph> = procgen3d::token_io::detokenize(Category::Cactus, &stream).unwrap();
+        let search = |margin: f32| {
+            let cfg = MctsConfig {
+                copy: true,
+                edit_margin: margin,
+                ..MctsConfig::for_category(Category::Cactus)
+            };
+            procgen3d::reconstruct::run_model(
+                &model,
+                &img,
+                &stream,
+                Category::Cactus,
+                &Method::Mcts(cfg),
+                seed,
+                Kernel::detect(),
+            )
+            .unwrap()
+            .0
+        };
+        let kept = search(2.0);
+        let m = Graph::edges(&*near).len();
+        assert!(kept.edges().len() >= m, "seed {seed}: the neighbour was cut");
+        for i in 0..m {
+            assert_eq!(
+                keys(&kept, i),
+                keys(&near, i),
+                "seed {seed}: edge {i} is not the neighbour's"
+            );
+        }
+        edited += usize::from(search(0.0).edges() != kept.edges());
+    }
+    assert!(edited > 0, "a zero margin never edited");
+    let img = image(Category::Cactus, 9605);
+    let plain = MctsConfig::for_category(Category::Cactus);
+    let copying = MctsConfig { copy: true, ..plain };
+    let (a, _) = run(&model, &img, &Method::Mcts(plain), 3, Kernel::detect());
+    let (b, _) = run(&model, &img, &Method::Mcts(copying), 3, Kernel::detect());
+    assert_eq!(a, b, "copying without a neighbour must be the plain search");
 }

@@ -59,7 +59,7 @@ fn a_decode_says_why_it_stopped() {
         let mut graph = Box::new(ProcGraph::new(Category::Cactus));
         let img = image(Category::Cactus, 3);
         for sampler in [SamplerConfig::GREEDY, SamplerConfig::SEARCH] {
-            let stop = decode_graph(&mut dec, &img, &mut graph, &sampler, 1).unwrap();
+            let stop = decode_graph(&mut dec, &img, &[], &mut graph, &sampler, 1).unwrap();
             assert_eq!((stop, graph.edges().len()), (want, edges), "bias {bias}");
             if want == Stop::Full {
                 let next = sample_edge(&mut dec, &graph, &sampler, &mut Rng::new(2)).unwrap();
@@ -210,6 +210,85 @@ fn int8_agrees_with_float_on_next_slot_argmax() {
     assert!(max_err < 0.25, "max logit error {max_err}");
 }
 
+/// A retrieval-augmented model: the int8 decoder reading a neighbour
+/// agrees with the float reference reading it (the same bar as the plain
+/// decoder's), the neighbour changes the logits, a neighbour longer than the
+/// capacity is cut to it, and every kernel reads it bit-identically.
+#[test]
+fn a_neighbour_is_read_as_the_float_reference_reads_it() {
+    let cfg = procgen3d_core::model::config::Config {
+        neighbours: 24,
+        ..small(96)
+    };
+    let argmax = |v: &[f32]| v.iter().enumerate().fold(0, |b, (i, x)| if *x > v[b] { i } else { b });
+    let (mut agree, mut total, mut changed) = (0usize, 0usize, 0usize);
+    for (k, category) in [Category::Cactus, Category::Bridge, Category::Pine]
+        .into_iter()
+        .enumerate()
+    {
+        let fm = FloatModel::random(category, cfg, 300 + k as u64);
+        let bytes = export(&fm, PROVENANCE).unwrap();
+        let model = Model::load(&bytes, None).unwrap();
+        assert!(model.config().retrieves());
+        let p = category.schema().tokens_per_edge();
+        for seed in 0..4u64 {
+            let img = image(category, seed);
+            let g = procgen3d::generators::sample(category, seed).unwrap();
+            let stream = procgen3d::token_io::tokenize(&g, category.default_order()).unwrap();
+            let near = procgen3d::generators::sample(category, seed + 50).unwrap();
+            let near = procgen3d::token_io::tokenize(&near, category.default_order()).unwrap();
+            let edges: Vec<&[Token]> = stream.chunks(p + 1).map(|c| &c[..p]).take(20).collect();
+            let mut ws = OwnedWorkspace::new(model.config(), category);
+            let mut dec = Decoder::new(&model, ws.view(), Kernel::detect()).unwrap();
+            let mut ws2 = OwnedWorkspace::new(model.config(), category);
+            let mut plain = Decoder::new(&model, ws2.view(), Kernel::detect()).unwrap();
+            dec.encode(&img, &near).unwrap();
+            plain.encode_image(&img).unwrap();
+            assert_eq!(dec.neighbour_edges(), (near.len() / (p + 1)).min(24));
+            assert_eq!(plain.neighbour_edges(), 0);
+            let mut fdec = FloatDecoder::new(&fm);
+            fdec.encode(&img, &near);
+            let (mut logits, mut other) = ([0.0f32; 160], [0.0f32; 160]);
+            for e in &edges {
+                for j in 0..p {
+                    let n = dec.slot_logits(j, &e[..j], &mut logits).unwrap();
+                    plain.slot_logits(j, &e[..j], &mut other).unwrap();
+                    agree += (argmax(&logits[..n]) == argmax(&fdec.slot_logits(j, &e[..j]))) as usize;
+                    changed += (logits[..n] != other[..n]) as usize;
+                    total += 1;
+                }
+                dec.push_edge(e).unwrap();
+                plain.push_edge(e).unwrap();
+                fdec.push_edge(e);
+            }
+            assert_eq!(dec.edges(), edges.len());
+        }
+        // Every kernel reads the neighbour alike.
+        let img = image(category, 1);
+        let near = procgen3d::token_io::tokenize(
+            &procgen3d::generators::sample(category, 60).unwrap(),
+            category.default_order(),
+        )
+        .unwrap();
+        let run = |kernel: Kernel| {
+            let mut ws = OwnedWorkspace::new(model.config(), category);
+            let mut dec = Decoder::new(&model, ws.view(), kernel).unwrap();
+            dec.encode(&img, &near).unwrap();
+            let mut l = [0.0f32; 160];
+            let n = dec.slot_logits(0, &[], &mut l).unwrap();
+            l[..n].iter().map(|v| v.to_bits()).collect::<Vec<_>>()
+        };
+        let reference = run(Kernel::Scalar);
+        for kernel in procgen3d_tests::simd_kernels() {
+            assert_eq!(run(kernel), reference, "{}", kernel.name());
+        }
+    }
+    let rate = agree as f64 / total as f64;
+    println!("with a neighbour: int8 vs float argmax agreement {rate:.4} over {total} slots");
+    assert!(rate >= 0.981, "agreement {rate}");
+    assert_eq!(changed, total, "the neighbour must reach every slot's logits");
+}
+
 #[test]
 fn every_kernel_decodes_bit_identically() {
     let fm = FloatModel::random(Category::Pine, small(96), 5);
@@ -305,4 +384,20 @@ fn sampled_sequences_always_detokenise() {
             }
         }
     }
+}
+
+/// Format version 1 (before neighbours) still loads, as a plain prior:
+/// the paper's design, kept as the ablation beside the shipped
+/// retrieval-augmented cactus model (format 2).
+#[test]
+fn a_version_1_model_loads_as_a_plain_prior() {
+    let root = concat!(env!("CARGO_MANIFEST_DIR"), "/..");
+    let plain = std::fs::read(format!("{root}/models/cactus/plain/model.pg3d")).unwrap();
+    let model = Model::load(&plain, Some(Category::Cactus)).unwrap();
+    assert_eq!(model.file.version, procgen3d_core::model::file::VERSION_1);
+    assert!(!model.config().retrieves());
+    let shipped = std::fs::read(format!("{root}/models/cactus/model.pg3d")).unwrap();
+    let model = Model::load(&shipped, Some(Category::Cactus)).unwrap();
+    assert_eq!(model.file.version, procgen3d_core::model::file::VERSION);
+    assert!(model.config().retrieves());
 }

@@ -14,10 +14,12 @@ use procgen3d::nn::{FloatModel, OwnedWorkspace};
 use procgen3d::reconstruct::OwnedSearch;
 use procgen3d_core::graph::{Category, ProcGraph, MAX_NODES};
 use procgen3d_core::mcts::MctsConfig;
+use procgen3d_core::model::config::Config;
 use procgen3d_core::model::{Decoder, Model};
 use procgen3d_core::quant::Kernel;
 use procgen3d_core::raster::{Bitmask, Overlap, Silhouette};
-use procgen3d_core::reconstruct::{reconstruct, Method};
+use procgen3d_core::reconstruct::{reconstruct, retrieve, Method};
+use procgen3d_core::retrieval::Bank;
 use procgen3d_core::rng::Rng;
 use procgen3d_core::sample::{sample_edge, Drawn, SamplerConfig};
 use procgen3d_core::tokens::builder::append_edge;
@@ -95,10 +97,24 @@ fn decoding_and_rasterizing_allocate_nothing() {
     assert!(!graph.edges().is_empty());
 }
 
+/// A retrieval-augmented model too, retrieving its neighbour from a bank
+/// inside the counted window.
 #[test]
 fn reconstruction_with_and_without_search_allocates_nothing() {
-    let config = small(40);
-    for category in [Category::Cactus, Category::Tree, Category::Bridge] {
+    let cases = [
+        (Category::Cactus, 0),
+        (Category::Tree, 0),
+        (Category::Bridge, 0),
+        (Category::Cactus, 40),
+        (Category::Bridge, 40),
+    ];
+    for (category, neighbours) in cases {
+        let config = Config {
+            neighbours,
+            ..small(40)
+        };
+        let bank_bytes = procgen3d::bank::build(category, 6, 32).unwrap();
+        let (mut query, mut stream) = (vec![0u64; 256], vec![0u16; 8192]);
         let fm = FloatModel::random(category, config, 4);
         let bytes = export(&fm, PROVENANCE).unwrap();
         let mut image = vec![0u8; 128 * 128 * 4];
@@ -120,7 +136,22 @@ fn reconstruction_with_and_without_search_allocates_nothing() {
         let mut dec = Decoder::new(&model, ws.view(), Kernel::detect()).unwrap();
         for method in &methods {
             let before = allocations();
-            let outcome = reconstruct(&mut dec, &image, &mut graph, method, 3, &mut search.view()).unwrap();
+            let bank = Bank::parse(&bank_bytes, Some(category)).unwrap();
+            let n = match neighbours {
+                0 => 0,
+                _ => retrieve(&bank, &image, &mut query, &mut stream).unwrap().unwrap().1,
+            };
+            let outcome = reconstruct(
+                &mut dec,
+                &image,
+                &stream[..n],
+                &mut graph,
+                method,
+                3,
+                &mut search.view(),
+            )
+            .unwrap();
+            assert_eq!(dec.neighbour_edges() > 0, neighbours > 0);
             let after = allocations();
             assert_eq!(
                 after - before,
@@ -138,7 +169,7 @@ fn reconstruction_with_and_without_search_allocates_nothing() {
 /// and caller buffers.
 #[test]
 fn retrieval_allocates_nothing() {
-    use procgen3d_core::retrieval::{reduce_input, words_for, Bank};
+    use procgen3d_core::retrieval::{reduce_input, words_for};
     let bytes = procgen3d::bank::build(Category::Cactus, 8, 32).unwrap();
     let input = common::image(Category::Cactus, 9600);
     let mut query = [0u64; 256];

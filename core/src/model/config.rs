@@ -32,6 +32,14 @@ pub struct Config {
     pub max_edges: u16,
     /// Patch side: the 128×128 image becomes (128/patch)² prefix positions.
     pub patch: u8,
+    /// Most edges of a retrieved neighbour the model reads between the image
+    /// prefix and BOS (the retrieval-augmented prior, see [`super::decoder`]); 0: the
+    /// paper's plain image-conditioned prior. At most `max_edges`, since a
+    /// neighbour edge shares its position embedding with the output edge of
+    /// the same index (copying is then a matter of looking one row back).
+    /// Absent (0) in checkpoints' JSON written before it existed.
+    #[serde(default)]
+    pub neighbours: u16,
 }
 
 /// Why a configuration is unusable.
@@ -51,6 +59,7 @@ impl Config {
             && self.head_hidden > 0
             && self.max_edges > 0
             && self.patch > 0
+            && self.neighbours <= self.max_edges
             && IMAGE_SIDE.is_multiple_of(self.patch as usize)
             && (IMAGE_SIDE / self.patch as usize) <= 32;
         if ok {
@@ -75,9 +84,14 @@ impl Config {
         self.patch as usize * self.patch as usize * CHANNELS
     }
 
-    /// Most positions: prefix, BOS and the edges.
+    /// Most positions: prefix, neighbour edges, BOS and the edges.
     pub fn max_positions(&self) -> usize {
-        self.prefix_len() + 1 + self.max_edges as usize
+        self.prefix_len() + self.neighbours as usize + 1 + self.max_edges as usize
+    }
+
+    /// Whether the model reads a retrieved neighbour.
+    pub fn retrieves(&self) -> bool {
+        self.neighbours > 0
     }
 
     /// Width of one head.
@@ -179,6 +193,10 @@ pub enum Role {
     OutW(u8),
     /// Head: slot `j` output bias.
     OutB(u8),
+    /// Segment vector `[1, d]` added to every neighbour edge's embedding
+    /// (only in models with `neighbours > 0`; last in the layout, so a plain
+    /// model's ids are unchanged).
+    SegEmb,
 }
 
 /// Calls `f` with every tensor of the layout of `config` for `category`, in
@@ -233,6 +251,9 @@ pub fn for_each_tensor(config: &Config, category: Category, mut f: impl FnMut(Ro
     for j in 0..p {
         put(Role::OutW(j as u8), slot_outputs(category, j), hh, Q);
         put(Role::OutB(j as u8), 1, slot_outputs(category, j), F);
+    }
+    if config.retrieves() {
+        put(Role::SegEmb, 1, d, F);
     }
 }
 

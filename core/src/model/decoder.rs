@@ -4,9 +4,15 @@
 //! * The image (128×128, 4 channels) is cut into `patch`² patches, each
 //!   projected to d and given a 2D position (row + column embeddings); the
 //!   prefix attends to itself fully and is computed once.
-//! * Position `P` (after the prefix) is BOS; edge `t` sits at `P + 1 + t`,
-//!   embedded as the projection of its p concatenated slot embeddings plus
-//!   its position embedding. Edge positions attend causally.
+//! * A retrieval-augmented model ([`Config::neighbours`] > 0) then reads
+//!   the edges of a retrieved neighbour graph, `N` positions: neighbour edge
+//!   `i` is embedded like an output edge (its slot embeddings projected)
+//!   plus position embedding `i + 1` — the one output edge `i` gets — plus
+//!   the segment vector, so the model can copy what fits and change what
+//!   does not. `N` is 0 for a plain model or an empty neighbour.
+//! * Position `C = P + N` is BOS; edge `t` sits at `C + 1 + t`, embedded
+//!   as the projection of its p concatenated slot embeddings plus its
+//!   position embedding. Neighbour and edge positions attend causally.
 //! * The KV cache is int8 with one scale per (position, head), head-major:
 //!   `[layer][k|v][head][position][head_dim]`. [`Decoder::mark`] records the
 //!   committed length and [`Decoder::rollback`] returns to it, so a search
@@ -172,8 +178,10 @@ pub struct Decoder<'m, 'w> {
     ws: Workspace<'w>,
     kernel: Kernel,
     layout: Layout,
-    /// Positions filled (prefix + BOS + edges).
+    /// Positions filled (prefix + neighbour + BOS + edges).
     len: usize,
+    /// Position of BOS (prefix + neighbour edges read).
+    bos: usize,
     committed: usize,
 }
 
@@ -234,6 +242,7 @@ impl<'m, 'w> Decoder<'m, 'w> {
             ws,
             kernel,
             len: 0,
+            bos: model.config().prefix_len(),
             committed: 0,
         })
     }
@@ -250,7 +259,12 @@ impl<'m, 'w> Decoder<'m, 'w> {
 
     /// Edges pushed after BOS.
     pub fn edges(&self) -> usize {
-        self.len.saturating_sub(self.model.config().prefix_len() + 1)
+        self.len.saturating_sub(self.bos + 1)
+    }
+
+    /// Neighbour edges read by the last [`Decoder::encode`].
+    pub fn neighbour_edges(&self) -> usize {
+        self.bos - self.model.config().prefix_len()
     }
 
     /// Records the current length as committed, with the last position's
@@ -276,7 +290,7 @@ impl<'m, 'w> Decoder<'m, 'w> {
 
     /// Edges at the committed length.
     pub fn committed_edges(&self) -> usize {
-        self.committed.saturating_sub(self.model.config().prefix_len() + 1)
+        self.committed.saturating_sub(self.bos + 1)
     }
 
     /// The kernel in use.
@@ -295,12 +309,26 @@ impl<'m, 'w> Decoder<'m, 'w> {
     }
 
     /// Encodes the image (128×128 pixels × 4 channels, row-major, u8) as the
-    /// prefix, then the BOS position; resets the sequence.
+    /// prefix, then the BOS position, with no neighbour; resets the sequence.
     pub fn encode_image(&mut self, image: &[u8]) -> Result<(), ModelError> {
+        self.encode(image, &[])
+    }
+
+    /// Encodes the image as the prefix, then — for a retrieval-augmented
+    /// model — the first [`Config::neighbours`] edges of `neighbour`, a
+    /// stream `S(G)` (edges of p tokens, each followed by `<&>` or
+    /// `<EOS>`: a bank entry, [`crate::retrieval::Bank::tokens`]), then BOS;
+    /// resets the sequence. A plain model reads no neighbour, whatever is
+    /// passed. A neighbour token outside its slot's range is
+    /// [`ModelError::BadToken`].
+    pub fn encode(&mut self, image: &[u8], neighbour: &[Token]) -> Result<(), ModelError> {
         let c = *self.model.config();
         if image.len() != IMAGE_SIDE * IMAGE_SIDE * 4 {
             return Err(ModelError::BadToken);
         }
+        let p = self.model.category().schema().tokens_per_edge();
+        let neighbour_edges = neighbour.chunks(p + 1).filter(|e| e.len() >= p).count();
+        let n = neighbour_edges.min(c.neighbours as usize);
         let (d, grid, patch) = (c.d as usize, c.grid(), c.patch as usize);
         let prefix = c.prefix_len();
         let lay = self.layout;
@@ -342,6 +370,12 @@ impl<'m, 'w> Decoder<'m, 'w> {
             }
         }
         self.len = prefix;
+        self.bos = prefix;
+        for (i, e) in neighbour.chunks(p + 1).filter(|e| e.len() >= p).take(n).enumerate() {
+            self.embed_edge(&e[..p], i + 1, true)?;
+            self.run_position(lay.x)?;
+        }
+        self.bos = prefix + n;
         // BOS.
         let bos = self.w().f(Role::Bos);
         let pos = self.w().f(Role::PosEmb);
@@ -367,6 +401,17 @@ impl<'m, 'w> Decoder<'m, 'w> {
         if t >= c.max_edges as usize || self.len == 0 {
             return Err(ModelError::SequenceFull);
         }
+        self.embed_edge(tokens, t + 1, false)?;
+        self.run_position(self.layout.x)
+    }
+
+    /// Writes the input of an edge position into `x`: the projection of the
+    /// p slot embeddings of `tokens`, plus position embedding `pos`, plus the
+    /// segment vector for a neighbour edge.
+    fn embed_edge(&mut self, tokens: &[Token], pos_index: usize, neighbour: bool) -> Result<(), ModelError> {
+        let c = *self.model.config();
+        let schema = self.model.category().schema();
+        let p = schema.tokens_per_edge();
         let (d, sd) = (c.d as usize, c.slot_dim as usize);
         let lay = self.layout;
         for (j, &tok) in tokens.iter().enumerate() {
@@ -390,10 +435,12 @@ impl<'m, 'w> Decoder<'m, 'w> {
             let qv = quantize(&tail[..p * sd], &mut q[..p * sd]);
             gemv(self.kernel, &edge_w, &qv, Some(edge_b), &mut head[lay.x..lay.x + d]);
         }
+        let seg = self.w().f(Role::SegEmb);
         for k in 0..d {
-            self.ws.f32s[lay.x + k] += pos.f32((t + 1) * d + k);
+            let s = if neighbour { seg.f32(k) } else { 0.0 };
+            self.ws.f32s[lay.x + k] += pos.f32(pos_index * d + k) + s;
         }
-        self.run_position(lay.x)
+        Ok(())
     }
 
     /// Runs the blocks for the new position whose input is at `x`, stores

@@ -17,8 +17,11 @@ use crate::graph::Category;
 
 /// First bytes of every model file.
 pub const MAGIC: [u8; 4] = *b"PG3D";
-/// Format version this build reads and writes.
-pub const VERSION: u16 = 1;
+/// Format version this build writes (version 2 added
+/// [`Config::neighbours`]); [`VERSION_1`] files still load, as plain priors.
+pub const VERSION: u16 = 2;
+/// The first format, whose configuration has no neighbour capacity.
+pub const VERSION_1: u16 = 1;
 /// Most tensors a file may hold.
 pub const MAX_TENSORS: usize = 192;
 
@@ -88,6 +91,61 @@ pub struct ModelFile<'a> {
     pub crc: u32,
 }
 
+/// [`Config`] as format version 1 stored it (no neighbour capacity).
+#[derive(Clone, Copy, Debug, Serialize, Deserialize)]
+struct ConfigV1 {
+    d: u16,
+    layers: u8,
+    heads: u8,
+    ffn: u16,
+    slot_dim: u16,
+    head_hidden: u16,
+    max_edges: u16,
+    patch: u8,
+}
+
+/// A format-version-1 file: [`ModelFile`] with a [`ConfigV1`].
+#[derive(Deserialize)]
+struct FileV1<'a> {
+    magic: [u8; 4],
+    version: u16,
+    category: Category,
+    config: ConfigV1,
+    quant: Quantization,
+    #[serde(borrow)]
+    provenance: Provenance<'a>,
+    #[serde(borrow)]
+    tensors: Vec<Tensor<'a>, MAX_TENSORS>,
+    crc: u32,
+}
+
+impl<'a> FileV1<'a> {
+    /// The same model in the current form: a plain prior (no neighbour).
+    fn upgrade(self) -> ModelFile<'a> {
+        let c = self.config;
+        ModelFile {
+            magic: self.magic,
+            version: self.version,
+            category: self.category,
+            config: Config {
+                d: c.d,
+                layers: c.layers,
+                heads: c.heads,
+                ffn: c.ffn,
+                slot_dim: c.slot_dim,
+                head_hidden: c.head_hidden,
+                max_edges: c.max_edges,
+                patch: c.patch,
+                neighbours: 0,
+            },
+            quant: self.quant,
+            provenance: self.provenance,
+            tensors: self.tensors,
+            crc: self.crc,
+        }
+    }
+}
+
 /// Why a model cannot be used.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum ModelError {
@@ -133,7 +191,7 @@ impl core::fmt::Display for ModelError {
             ModelError::BadMagic => write!(f, "not a procgen3d model file (bad magic)"),
             ModelError::BadVersion(v) => write!(
                 f,
-                "model format version {v} is not supported (this build reads {VERSION})"
+                "model format version {v} is not supported (this build reads {VERSION_1} to {VERSION})"
             ),
             ModelError::BadConfig => write!(f, "the model's configuration is inconsistent"),
             ModelError::WrongCategory { expected, found } => {
@@ -173,13 +231,19 @@ pub fn parse(bytes: &[u8], expected: Option<Category>) -> Result<ModelFile<'_>, 
     if bytes.len() >= 4 && bytes[..4] != MAGIC {
         return Err(ModelError::BadMagic);
     }
-    let file: ModelFile<'_> = postcard::from_bytes(bytes).map_err(|_| ModelError::Malformed)?;
-    if file.magic != MAGIC {
+    let (magic, version) = postcard::take_from_bytes::<([u8; 4], u16)>(bytes)
+        .map_err(|_| ModelError::Malformed)?
+        .0;
+    if magic != MAGIC {
         return Err(ModelError::BadMagic);
     }
-    if file.version != VERSION {
-        return Err(ModelError::BadVersion(file.version));
-    }
+    let file: ModelFile<'_> = match version {
+        VERSION => postcard::from_bytes(bytes).map_err(|_| ModelError::Malformed)?,
+        VERSION_1 => postcard::from_bytes::<FileV1<'_>>(bytes)
+            .map_err(|_| ModelError::Malformed)?
+            .upgrade(),
+        v => return Err(ModelError::BadVersion(v)),
+    };
     file.config.validate().map_err(|_| ModelError::BadConfig)?;
     if let Some(expected) = expected {
         if expected.model_family() != file.category.model_family() {

@@ -48,6 +48,7 @@ pub fn role_id(role: Role, p: usize, layers: usize) -> usize {
         Role::HeadB => after + 4 + p,
         Role::OutW(j) => after + 5 + p + 2 * j as usize,
         Role::OutB(j) => after + 6 + p + 2 * j as usize,
+        Role::SegEmb => after + 5 + 3 * p,
     }
 }
 
@@ -96,12 +97,18 @@ mod tests {
             head_hidden: 16,
             max_edges: 10,
             patch: 16,
+            neighbours: 0,
         };
-        for category in Category::ALL {
-            let p = category.schema().tokens_per_edge();
-            for_each_tensor(&c, category, |role, spec| {
-                assert_eq!(role_id(role, p, 3), spec.id as usize, "{role:?}")
-            });
+        for c in [c, Config { neighbours: 10, ..c }] {
+            for category in Category::ALL {
+                let p = category.schema().tokens_per_edge();
+                let mut seen = 0;
+                for_each_tensor(&c, category, |role, spec| {
+                    assert_eq!(role_id(role, p, 3), spec.id as usize, "{role:?}");
+                    seen += usize::from(role == Role::SegEmb);
+                });
+                assert_eq!(seen, usize::from(c.retrieves()));
+            }
         }
     }
 }

@@ -287,6 +287,30 @@ fn second_endpoint<const N: usize, const M: usize>(
     }
 }
 
+/// Whether the edge spelt by `tokens` (p tokens) may come next in `graph`
+/// under the full grammar — every slot legal given the earlier ones, as
+/// [`fill_mask`] marks them: how a search checks an edge it did not sample
+/// (a retrieved neighbour's, [`crate::mcts`]).
+pub fn edge_allowed<const N: usize, const M: usize>(graph: &Graph<N, M>, tokens: &[Token]) -> bool {
+    let schema = graph.schema();
+    let p = schema.tokens_per_edge();
+    if tokens.len() < p || !edge_legal(graph) {
+        return false;
+    }
+    let mut mask = [false; BINS as usize + 32];
+    (0..p).all(|j| {
+        let Some(range) = slot_range(schema, j) else {
+            return false;
+        };
+        let size = (range.end - range.start) as usize;
+        let Some(mask) = mask.get_mut(..size) else {
+            return false;
+        };
+        fill_mask(graph, &tokens[..j], j, mask);
+        range.contains(&tokens[j]) && mask[(tokens[j] - range.start) as usize]
+    })
+}
+
 /// Appends the edge spelt by `tokens` (p tokens) to `graph`, merging
 /// endpoints with existing vertices of equal key.
 pub fn append_edge<const N: usize, const M: usize>(graph: &mut Graph<N, M>, tokens: &[Token]) -> Result<()> {

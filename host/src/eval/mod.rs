@@ -93,8 +93,13 @@ pub struct EvalOptions {
     pub bank: usize,
     /// Reduced-mask side of a built bank.
     pub bank_side: usize,
-    /// A bank file to read instead of building one.
+    /// A bank file to read instead of building one (a retrieval-augmented
+    /// model's default: the bank beside it, so that retrieval and the
+    /// model draw on the same samples).
     pub bank_file: Option<PathBuf>,
+    /// A retrieval-augmented model decodes with no neighbour (its own
+    /// no-bank mode, the ablation of the neighbour).
+    pub no_neighbour: bool,
     /// Rows of the picture grid.
     pub grid_rows: usize,
     /// Search settings of "w/ MCTS".
@@ -243,7 +248,13 @@ fn reconstruct_one(
 ) -> Result<(Box<ProcGraph>, f64, Option<Stop>)> {
     let start = Instant::now();
     let run = |input: &[u8], core: CoreMethod, seed: u64| -> Result<(Box<ProcGraph>, Option<Stop>)> {
-        let (graph, outcome) = run_model(model, input, category, &core, seed, Kernel::detect())?;
+        // The neighbour is retrieved from the input (a zero image, the
+        // prior's, reads none).
+        let neighbour = match bank {
+            Some(b) if input.iter().any(|&v| v != 0) => crate::reconstruct::neighbour_of(model, Some(b), input, &core)?,
+            _ => Vec::new(),
+        };
+        let (graph, outcome) = run_model(model, input, &neighbour, category, &core, seed, Kernel::detect())?;
         Ok((graph, outcome.stop))
     };
     let (graph, stop) = match method {
@@ -272,7 +283,13 @@ pub fn run(o: &EvalOptions) -> Result<Vec<Summary>> {
     let bytes = std::fs::read(&o.model).with_context(|| format!("{}: cannot read the model", o.model.display()))?;
     let model = Model::load(&bytes, Some(o.category)).map_err(|e| anyhow::anyhow!("{}: {e}", o.model.display()))?;
     let seeds: Vec<u64> = o.split.seeds().take(o.limit).collect();
-    let bank_bytes = match (&o.bank_file, o.methods.contains(&Method::Retrieval)) {
+    let reads =
+        (model.config().retrieves() || (o.mcts.copy && o.methods.contains(&Method::WithMcts))) && !o.no_neighbour;
+    let bank_file = o
+        .bank_file
+        .clone()
+        .or_else(|| reads.then(|| crate::reconstruct::default_bank(&o.model, o.category)));
+    let bank_bytes = match (&bank_file, o.methods.contains(&Method::Retrieval) || reads) {
         (_, false) => None,
         (Some(path), true) => Some(crate::bank::BankBytes::read(path)?),
         (None, true) => {
@@ -287,6 +304,8 @@ pub fn run(o: &EvalOptions) -> Result<Vec<Summary>> {
         }
     };
     let bank = bank_bytes.as_ref().map(|b| b.parse(o.category)).transpose()?;
+    // The model reads its neighbour from the bank unless told not to.
+    let model_bank = if reads { bank.as_ref() } else { None };
     let bar = ProgressBar::new(seeds.len() as u64);
     bar.set_style(
         ProgressStyle::with_template("{msg} [{bar:30}] {pos}/{len} eta {eta}")
@@ -300,7 +319,12 @@ pub fn run(o: &EvalOptions) -> Result<Vec<Summary>> {
             let gt = truth(o.category, seed)?;
             let mut rows = Vec::new();
             for &m in &o.methods {
-                let (graph, seconds, stop) = reconstruct_one(m, &o.mcts, o.category, &model, bank.as_ref(), &gt, seed)?;
+                let bank = if m == Method::Retrieval {
+                    bank.as_ref()
+                } else {
+                    model_bank
+                };
+                let (graph, seconds, stop) = reconstruct_one(m, &o.mcts, o.category, &model, bank, &gt, seed)?;
                 let a = asset(&decode(&graph, &DecodeOptions::auto()), seed);
                 let mut metrics = score(&graph, &a, &gt);
                 metrics.seconds = seconds;
@@ -318,7 +342,21 @@ pub fn run(o: &EvalOptions) -> Result<Vec<Summary>> {
         .collect::<Result<_>>()?;
     bar.finish();
     let means = summarise(&o.methods, &results);
-    write_report(o, &results, &means)?;
+    let bank_note = match (&bank, &bank_bytes) {
+        (Some(b), Some(bytes)) => format!(
+            "{} ({} samples, masks {}²); the model {}",
+            bytes.source,
+            b.len(),
+            b.side(),
+            if reads {
+                "reads its nearest sample as its neighbour"
+            } else {
+                "reads no neighbour"
+            }
+        ),
+        _ => "none".to_string(),
+    };
+    write_report(o, &bank_note, &results, &means)?;
     Ok(means)
 }
 
@@ -421,7 +459,7 @@ fn stop_name(stop: Option<Stop>) -> &'static str {
     }
 }
 
-fn write_report(o: &EvalOptions, results: &[SeedResult], means: &[Summary]) -> Result<()> {
+fn write_report(o: &EvalOptions, bank_note: &str, results: &[SeedResult], means: &[Summary]) -> Result<()> {
     let split = match o.split {
         Split::Train => "train",
         Split::Val => "val",
@@ -430,7 +468,7 @@ fn write_report(o: &EvalOptions, results: &[SeedResult], means: &[Summary]) -> R
     let seeds = o.split.seeds();
     let c = &o.mcts;
     let mut md = format!(
-        "# Evaluation: {} ({} split, seeds {}–{})\n\nModel `{}`; {} surface samples per asset; renders {}²; retrieval bank {} training seeds; MCTS c {}, λ {}, L {}, ratio {}, {} candidates, top-k {}, top-p {}, {} nodes.\n\n",
+        "# Evaluation: {} ({} split, seeds {}–{})\n\nModel `{}`; {} surface samples per asset; renders {}²; retrieval bank: {}; MCTS c {}, λ {}, L {}, ratio {}, {} candidates, top-k {}, top-p {}, {} nodes.\n\n",
         o.category.name(),
         split,
         seeds.start,
@@ -438,7 +476,7 @@ fn write_report(o: &EvalOptions, results: &[SeedResult], means: &[Summary]) -> R
         o.model.display(),
         SURFACE_SAMPLES,
         RENDER_SIDE,
-        o.bank,
+        bank_note,
         c.exploration,
         c.lambda,
         c.rollout,

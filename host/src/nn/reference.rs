@@ -41,6 +41,8 @@ pub struct FloatDecoder<'m> {
     values: Vec<Vec<f32>>,
     last: Vec<f32>,
     len: usize,
+    /// Position of BOS (prefix + neighbour edges).
+    bos: usize,
 }
 
 impl<'m> FloatDecoder<'m> {
@@ -54,6 +56,7 @@ impl<'m> FloatDecoder<'m> {
             values: vec![vec![0.0; cap]; c.layers as usize],
             last: vec![0.0; c.d as usize],
             len: 0,
+            bos: c.prefix_len(),
         }
     }
 
@@ -68,6 +71,12 @@ impl<'m> FloatDecoder<'m> {
 
     /// Encodes the image prefix and BOS (see the core decoder).
     pub fn encode_image(&mut self, image: &[u8]) {
+        self.encode(image, &[]);
+    }
+
+    /// Encodes the image prefix, the neighbour stream's first
+    /// `neighbours` edges (retrieval-augmented models only) and BOS.
+    pub fn encode(&mut self, image: &[u8], neighbour: &[Token]) {
         let c = self.c();
         let (d, grid, patch) = (c.d as usize, c.grid(), c.patch as usize);
         let prefix = c.prefix_len();
@@ -102,6 +111,17 @@ impl<'m> FloatDecoder<'m> {
             }
         }
         self.len = prefix;
+        let p = self.model.category.schema().tokens_per_edge();
+        let edges = neighbour.chunks(p + 1).filter(|e| e.len() >= p);
+        for (i, e) in edges.take(c.neighbours as usize).enumerate() {
+            let mut x = self.embed_edge(&e[..p], i + 1);
+            let seg = self.model.get(Role::SegEmb);
+            for k in 0..d {
+                x[k] += seg[k];
+            }
+            self.run(&mut x);
+        }
+        self.bos = self.len;
         let (bos, pos) = (self.model.get(Role::Bos), self.model.get(Role::PosEmb));
         let mut x: Vec<f32> = (0..d).map(|k| bos[k] + pos[k]).collect();
         self.run(&mut x);
@@ -109,10 +129,17 @@ impl<'m> FloatDecoder<'m> {
 
     /// Appends an edge.
     pub fn push_edge(&mut self, tokens: &[Token]) {
+        let t = self.len - self.bos - 1;
+        let mut x = self.embed_edge(tokens, t + 1);
+        self.run(&mut x);
+    }
+
+    /// An edge's input: its slot embeddings projected, plus position
+    /// embedding `pos_index`.
+    fn embed_edge(&self, tokens: &[Token], pos_index: usize) -> Vec<f32> {
         let c = self.c();
         let schema = self.model.category.schema();
         let (d, sd) = (c.d as usize, c.slot_dim as usize);
-        let t = self.len - c.prefix_len() - 1;
         let mut input = vec![0.0f32; tokens.len() * sd];
         for (j, &tok) in tokens.iter().enumerate() {
             let start = slot_range(schema, j).map_or(0, |r| r.start);
@@ -124,9 +151,9 @@ impl<'m> FloatDecoder<'m> {
         linear(self.model.get(Role::EdgeW), self.model.get(Role::EdgeB), &input, &mut x);
         let pos = self.model.get(Role::PosEmb);
         for k in 0..d {
-            x[k] += pos[(t + 1) * d + k];
+            x[k] += pos[pos_index * d + k];
         }
-        self.run(&mut x);
+        x
     }
 
     fn run(&mut self, x: &mut [f32]) {

@@ -1,7 +1,9 @@
 //! Float checkpoints in safetensors: every model tensor under its role's
 //! name, the AdamW moments under `adam.m.*` / `adam.v.*`, and the category,
 //! configuration, step, schedule and quantisation-aware flag in the
-//! metadata — everything an exact resume needs.
+//! metadata — everything an exact resume needs. A shipped checkpoint may
+//! drop the moments ([`save_weights`], a third of the bytes): it still
+//! exports, starts fine-tunes and resumes, with fresh moments.
 
 use std::borrow::Cow;
 use std::collections::HashMap;
@@ -29,12 +31,24 @@ fn bytes(v: &[f32]) -> Vec<u8> {
 
 /// Writes model and optimiser state atomically.
 pub fn save(path: &Path, model: &FloatModel, opt: &AdamW) -> Result<()> {
+    write(path, model, opt, true)
+}
+
+/// Writes the model and the schedule but not the AdamW moments: the
+/// checkpoint a model ships with when no run continues from it.
+pub fn save_weights(path: &Path, model: &FloatModel, opt: &AdamW) -> Result<()> {
+    write(path, model, opt, false)
+}
+
+fn write(path: &Path, model: &FloatModel, opt: &AdamW, moments: bool) -> Result<()> {
     let mut blobs: Vec<(String, Vec<u8>, usize)> = Vec::new();
     for i in 0..model.tensors.len() {
         let n = model.tensors[i].len();
         blobs.push((name(model, i), bytes(&model.tensors[i]), n));
-        blobs.push((format!("adam.m.{}", name(model, i)), bytes(&opt.m[i]), n));
-        blobs.push((format!("adam.v.{}", name(model, i)), bytes(&opt.v[i]), n));
+        if moments {
+            blobs.push((format!("adam.m.{}", name(model, i)), bytes(&opt.m[i]), n));
+            blobs.push((format!("adam.v.{}", name(model, i)), bytes(&opt.v[i]), n));
+        }
     }
     let views: Vec<(String, TensorView<'_>)> = blobs
         .iter()
@@ -96,13 +110,18 @@ pub fn load(path: &Path) -> Result<(FloatModel, AdamW)> {
         }
         Ok(())
     };
+    // A weights-only checkpoint ([`save_weights`]) has no moment at all;
+    // one with some but not all is corrupt.
+    let moments = st.names().iter().any(|k| k.starts_with("adam."));
     for i in 0..model.tensors.len() {
         let n = name(&model, i);
         let mut v = std::mem::take(&mut model.tensors[i]);
         read(&n, &mut v)?;
         model.tensors[i] = v;
-        read(&format!("adam.m.{n}"), &mut opt.m[i])?;
-        read(&format!("adam.v.{n}"), &mut opt.v[i])?;
+        if moments {
+            read(&format!("adam.m.{n}"), &mut opt.m[i])?;
+            read(&format!("adam.v.{n}"), &mut opt.v[i])?;
+        }
     }
     Ok((model, opt))
 }

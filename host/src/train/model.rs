@@ -40,6 +40,10 @@ pub struct Sequence {
     /// position trains only the stop decision, `<EOS>` from this many
     /// edges on, anything else before.
     pub stop_at: Option<usize>,
+    /// The retrieved neighbour's edges (p tokens each) a
+    /// retrieval-augmented model reads between the image and BOS; empty:
+    /// none (always for a plain model).
+    pub neighbour: Vec<Vec<Token>>,
 }
 
 impl Sequence {
@@ -50,6 +54,7 @@ impl Sequence {
             edges,
             inputs: None,
             stop_at: None,
+            neighbour: Vec::new(),
         }
     }
 
@@ -65,7 +70,15 @@ impl Sequence {
             edges: Vec::new(),
             inputs: Some(inputs),
             stop_at: Some(stop_at),
+            neighbour: Vec::new(),
         }
+    }
+
+    /// The same sequence reading `neighbour` (edges of p tokens) as its
+    /// retrieved neighbour.
+    pub fn with_neighbour(mut self, neighbour: Vec<Vec<Token>>) -> Sequence {
+        self.neighbour = neighbour;
+        self
     }
 
     /// How many edges the backbone reads.
@@ -156,9 +169,19 @@ pub fn weighted_loss_and_grads(model: &FloatModel, seq: &Sequence, eos_weight: f
     let schema = model.category.schema();
     let p = schema.tokens_per_edge();
     let sd = c.slot_dim as usize;
-    // Edges the backbone reads (each a decision position after BOS).
+    // Edges the backbone reads (each a decision position after BOS), and
+    // the neighbour edges before BOS (a retrieval-augmented model only).
     let e = seq.reads().min(c.max_edges as usize);
-    let t_len = prefix + 1 + e;
+    let nb = seq.neighbour.len().min(c.neighbours as usize);
+    let ctx = prefix + nb;
+    let t_len = ctx + 1 + e;
+    // Every edge-embedded row: neighbour edges, then the edges read, each
+    // with its tokens, position-embedding row and place in the sequence.
+    let embedded: Vec<(&[Token], usize, usize)> = (0..nb)
+        .map(|i| (&seq.neighbour[i][..], i + 1, prefix + i))
+        .chain((0..e).map(|t| (seq.input(t), t + 1, ctx + 1 + t)))
+        .collect();
+    let rows_in = embedded.len();
     let layers = c.layers as usize;
     let id = |r: Role| role_id(r, p, layers);
     let w = |r: Role| model.get(r);
@@ -196,29 +219,23 @@ pub fn weighted_loss_and_grads(model: &FloatModel, seq: &Sequence, eos_weight: f
         }
     }
     for k in 0..d {
-        h[prefix * d + k] = w(Role::Bos)[k] + w(Role::PosEmb)[k];
+        h[ctx * d + k] = w(Role::Bos)[k] + w(Role::PosEmb)[k];
     }
-    let mut edge_in = scratch(e * p * sd);
-    for t in 0..e {
+    let mut edge_in = scratch(rows_in * p * sd);
+    for (r, &(tokens, _, _)) in embedded.iter().enumerate() {
         for j in 0..p {
-            let idx = slot_index(model, j, seq.input(t)[j]);
-            edge_in[(t * p + j) * sd..(t * p + j + 1) * sd]
+            let idx = slot_index(model, j, tokens[j]);
+            edge_in[(r * p + j) * sd..(r * p + j + 1) * sd]
                 .copy_from_slice(&w(Role::TokEmb(j as u8))[idx * sd..(idx + 1) * sd]);
         }
     }
-    if e > 0 {
-        linear_fwd(
-            &edge_in,
-            w(Role::EdgeW),
-            w(Role::EdgeB),
-            e,
-            p * sd,
-            d,
-            &mut h[(prefix + 1) * d..],
-        );
-        for t in 0..e {
+    if rows_in > 0 {
+        let mut emb = scratch(rows_in * d);
+        linear_fwd(&edge_in, w(Role::EdgeW), w(Role::EdgeB), rows_in, p * sd, d, &mut emb);
+        for (r, &(_, pos, at)) in embedded.iter().enumerate() {
             for k in 0..d {
-                h[(prefix + 1 + t) * d + k] += w(Role::PosEmb)[(t + 1) * d + k];
+                let seg = if r < nb { w(Role::SegEmb)[k] } else { 0.0 };
+                h[at * d + k] = emb[r * d + k] + w(Role::PosEmb)[pos * d + k] + seg;
             }
         }
     }
@@ -267,7 +284,7 @@ pub fn weighted_loss_and_grads(model: &FloatModel, seq: &Sequence, eos_weight: f
 
     // Final LayerNorm on the decision positions (BOS and the edges).
     let dec = e + 1;
-    let hdec = &h[prefix * d..];
+    let hdec = &h[ctx * d..];
     let mut hf = scratch(dec * d);
     let hfs = layernorm_fwd(hdec, w(Role::LnfG), w(Role::LnfB), dec, d, &mut hf);
 
@@ -385,7 +402,7 @@ pub fn weighted_loss_and_grads(model: &FloatModel, seq: &Sequence, eos_weight: f
     let mut dh = zeros(t_len * d);
     {
         let (gg, gb) = two_mut(grads, id(Role::LnfG), id(Role::LnfB));
-        layernorm_bwd(hdec, w(Role::LnfG), &hfs, &dhf, dec, d, &mut dh[prefix * d..], gg, gb);
+        layernorm_bwd(hdec, w(Role::LnfG), &hfs, &dhf, dec, d, &mut dh[ctx * d..], gg, gb);
     }
 
     // Blocks backward.
@@ -467,33 +484,31 @@ pub fn weighted_loss_and_grads(model: &FloatModel, seq: &Sequence, eos_weight: f
         }
     }
     for k in 0..d {
-        grads[id(Role::Bos)][k] += dh[prefix * d + k];
-        grads[id(Role::PosEmb)][k] += dh[prefix * d + k];
+        grads[id(Role::Bos)][k] += dh[ctx * d + k];
+        grads[id(Role::PosEmb)][k] += dh[ctx * d + k];
     }
-    if e > 0 {
-        for t in 0..e {
+    if rows_in > 0 {
+        let mut demb = scratch(rows_in * d);
+        for (r, &(_, pos, at)) in embedded.iter().enumerate() {
+            let g = &dh[at * d..(at + 1) * d];
+            demb[r * d..(r + 1) * d].copy_from_slice(g);
             for k in 0..d {
-                grads[id(Role::PosEmb)][(t + 1) * d + k] += dh[(prefix + 1 + t) * d + k];
+                grads[id(Role::PosEmb)][pos * d + k] += g[k];
+            }
+            if r < nb {
+                for k in 0..d {
+                    grads[id(Role::SegEmb)][k] += g[k];
+                }
             }
         }
-        let mut dedge = zeros(e * p * sd);
+        let mut dedge = zeros(rows_in * p * sd);
         {
             let (gw, gb) = two_mut(grads, id(Role::EdgeW), id(Role::EdgeB));
-            linear_bwd(
-                &edge_in,
-                w(Role::EdgeW),
-                &dh[(prefix + 1) * d..],
-                e,
-                p * sd,
-                d,
-                &mut dedge,
-                gw,
-                gb,
-            );
+            linear_bwd(&edge_in, w(Role::EdgeW), &demb, rows_in, p * sd, d, &mut dedge, gw, gb);
         }
-        for t in 0..e {
+        for (t, &(tokens, _, _)) in embedded.iter().enumerate() {
             for j in 0..p {
-                let idx = slot_index(model, j, seq.input(t)[j]);
+                let idx = slot_index(model, j, tokens[j]);
                 let g = &mut grads[id(Role::TokEmb(j as u8))][idx * sd..(idx + 1) * sd];
                 for k in 0..sd {
                     g[k] += dedge[(t * p + j) * sd + k];
@@ -528,6 +543,7 @@ mod tests {
             head_hidden: 12,
             max_edges: 8,
             patch: 32,
+            neighbours: 0,
         }
     }
 
@@ -543,15 +559,35 @@ mod tests {
         Sequence::new(image, edges)
     }
 
+    /// The first `n` edges of another sample: a neighbour to read.
+    fn neighbour(category: Category, n: usize) -> Vec<Vec<Token>> {
+        let g = crate::generators::sample(category, 8).unwrap();
+        let stream = crate::token_io::tokenize(&g, category.default_order()).unwrap();
+        let p = category.schema().tokens_per_edge();
+        stream.chunks(p + 1).take(n).map(|c| c[..p].to_vec()).collect()
+    }
+
     /// Finite differences on a few entries of every tensor of a tiny model
     /// (the bridge with its `<EOS>` row weighted 3 and every input edge
     /// jittered, so the inputs differ from the targets; the tree as a stop
-    /// sequence, whose rows are "go on" twice, then `<EOS>` twice).
+    /// sequence, whose rows are "go on" twice, then `<EOS>` twice; cactus
+    /// and bridge again as retrieval-augmented models reading a neighbour
+    /// of 4 edges, 3 of them within capacity).
     #[test]
     fn whole_model_gradients_match_finite_differences() {
-        for (category, eos_weight) in [(Category::Cactus, 1.0), (Category::Bridge, 3.0), (Category::Tree, 1.0)] {
-            let mut model = FloatModel::random(category, tiny(), 4);
+        let cases = [
+            (Category::Cactus, 1.0, 0),
+            (Category::Bridge, 3.0, 0),
+            (Category::Tree, 1.0, 0),
+            (Category::Cactus, 1.0, 3),
+            (Category::Bridge, 3.0, 3),
+        ];
+        for (category, eos_weight, neighbours) in cases {
+            let mut model = FloatModel::random(category, Config { neighbours, ..tiny() }, 4);
             let mut seq = short_sequence(category);
+            if neighbours > 0 {
+                seq.neighbour = neighbour(category, 4);
+            }
             if category == Category::Bridge {
                 seq.jitter_inputs(category, 1.0, &mut Rng::new(9));
             }
@@ -633,13 +669,26 @@ mod tests {
     /// A stop sequence's loss is the mean over its positions of −log(1 − p)
     /// before `stop_at` and −log p from it on, p the `<EOS>` probability
     /// that the float reference decoder gives on the same inputs.
+    /// With a neighbour too (a retrieval-augmented model): the trainer's
+    /// forward is the reference decoder's.
     #[test]
     fn a_stop_sequence_trains_the_stop_on_the_inputs_it_reads() {
-        let model = FloatModel::random(Category::Pine, tiny(), 4);
+        for neighbours in [0, 4] {
+            stop_sequence_matches_the_reference(neighbours);
+        }
+    }
+
+    fn stop_sequence_matches_the_reference(neighbours: u16) {
+        let model = FloatModel::random(Category::Pine, Config { neighbours, ..tiny() }, 4);
         let seq = short_sequence(Category::Pine);
         let inputs = seq.edges.clone();
+        let near = if neighbours > 0 {
+            neighbour(Category::Pine, 4)
+        } else {
+            Vec::new()
+        };
         let mut dec = crate::nn::reference::FloatDecoder::new(&model);
-        dec.encode_image(&seq.image);
+        dec.encode(&seq.image, &super::super::rollout::stream_of(&near, Category::Pine));
         let mut p_eos = Vec::new();
         for t in 0..=inputs.len() {
             let logits = dec.slot_logits(0, &[]);
@@ -651,7 +700,7 @@ mod tests {
             }
         }
         for stop_at in [0, 2, 4] {
-            let stop = Sequence::stop(seq.image.clone(), inputs.clone(), stop_at);
+            let stop = Sequence::stop(seq.image.clone(), inputs.clone(), stop_at).with_neighbour(near.clone());
             let (loss, rows) = loss_and_grads(&model, &stop, &mut zero_grads(&model));
             assert_eq!(rows, inputs.len() + 1);
             let want: f64 = p_eos

@@ -59,13 +59,21 @@ pub struct Decode {
 }
 
 /// Decodes `image` greedily with `model` (the int8 decoder, as the
-/// evaluation decodes) until the model ends the stream or `cap` edges.
-pub fn greedy_decode(model: &Model, image: &[u8], category: Category, cap: usize) -> anyhow::Result<Decode> {
+/// evaluation decodes), reading `neighbour` (edges of p tokens; a
+/// retrieval-augmented model only), until the model ends the stream or
+/// `cap` edges.
+pub fn greedy_decode(
+    model: &Model,
+    image: &[u8],
+    neighbour: &[Vec<Token>],
+    category: Category,
+    cap: usize,
+) -> anyhow::Result<Decode> {
     let p = category.schema().tokens_per_edge();
     let err = |e: ModelError| anyhow::anyhow!("greedy decode of a training picture: {e}");
     let mut ws = OwnedWorkspace::new(model.config(), category);
     let mut dec = Decoder::new(model, ws.view(), Kernel::detect()).map_err(err)?;
-    dec.encode_image(image).map_err(err)?;
+    dec.encode(image, &stream_of(neighbour, category)).map_err(err)?;
     let mut graph = Box::new(ProcGraph::new(category));
     // Greedy draws no random numbers; the generator only fills the slot.
     let mut rng = Rng::new(0);
@@ -139,16 +147,29 @@ pub fn runaway_cap(model: &Model, true_edges: usize) -> usize {
 pub fn stop_sequence(
     model: &Model,
     image: Vec<u8>,
+    neighbour: Vec<Vec<Token>>,
     category: Category,
     true_edges: usize,
 ) -> anyhow::Result<Option<Sequence>> {
-    let mut d = greedy_decode(model, &image, category, runaway_cap(model, true_edges))?;
+    let mut d = greedy_decode(model, &image, &neighbour, category, runaway_cap(model, true_edges))?;
     if d.ended {
         return Ok(None);
     }
     let stop = best_stop(&prefix_ious(&d.graph, &image)?);
     d.edges.truncate(stop + PAST_END);
-    Ok(Some(Sequence::stop(image, d.edges, stop)))
+    Ok(Some(Sequence::stop(image, d.edges, stop).with_neighbour(neighbour)))
+}
+
+/// Edges (p tokens each) as a stream `S(G)`: each followed by `<&>`, the
+/// last by `<EOS>` — the form [`Decoder::encode`] reads a neighbour in.
+pub fn stream_of(edges: &[Vec<Token>], category: Category) -> Vec<Token> {
+    let vocab = procgen3d_core::tokens::Vocab::of_category(category);
+    let mut out = Vec::with_capacity(edges.len() * (vocab.tokens_per_edge + 1));
+    for (i, e) in edges.iter().enumerate() {
+        out.extend_from_slice(e);
+        out.push(if i + 1 == edges.len() { vocab.eos() } else { vocab.sep() });
+    }
+    out
 }
 
 #[cfg(test)]
@@ -212,10 +233,10 @@ mod tests {
             let int8 = Model::load(&bytes, Some(Category::Cactus)).unwrap();
             let s = crate::dataset::sample(Category::Cactus, 3, 128).unwrap();
             let image: Vec<u8> = s.image.model_input().into_iter().flatten().collect();
-            let d = greedy_decode(&int8, &image, Category::Cactus, runaway_cap(&int8, 20)).unwrap();
+            let d = greedy_decode(&int8, &image, &[], Category::Cactus, runaway_cap(&int8, 20)).unwrap();
             assert_eq!(d.graph.edges().len(), d.edges.len());
             assert_eq!(d.ended, !runaway, "bias {bias}");
-            let seq = stop_sequence(&int8, image, Category::Cactus, 20).unwrap();
+            let seq = stop_sequence(&int8, image, Vec::new(), Category::Cactus, 20).unwrap();
             if !runaway {
                 assert!(seq.is_none());
                 continue;

@@ -17,7 +17,7 @@ use procgen3d_core::rng::Rng;
 use rayon::prelude::*;
 
 use super::checkpoint;
-use super::data::sequence;
+use super::data::{sequence, Neighbours};
 use super::model::{loss_and_grads, weighted_loss_and_grads, zero_grads, Grads, Sequence};
 use super::optim::AdamW;
 use crate::dataset::Split;
@@ -71,6 +71,17 @@ pub struct TrainOptions {
     /// greedy decode up to where it stops — stays bit-identical. Not stored
     /// in checkpoints.
     pub stop_only: bool,
+    /// The bank a retrieval-augmented model (`config.neighbours > 0`)
+    /// trains with, and how often a sequence goes without its neighbour;
+    /// required for such a model, refused for a plain one. Not stored in
+    /// checkpoints (pass it again when resuming).
+    pub neighbours: Option<Neighbours>,
+    /// A checkpoint whose weights start a fresh run (its optimiser state is
+    /// not used): every tensor the new layout shares with it by role and
+    /// shape is copied, the rest keep their initialisation — the segment
+    /// vector starts at zero, so a plain prior fine-tuned into a
+    /// retrieval-augmented one begins as the plain prior.
+    pub init: Option<PathBuf>,
 }
 
 /// The default size of a category's model (DESIGN §5's starting points,
@@ -85,6 +96,7 @@ pub fn default_config(category: Category) -> Config {
         head_hidden: 128,
         max_edges: 128,
         patch: 16,
+        neighbours: 0,
     };
     // Room for every edge of the category's largest graphs.
     let max_edges = match category {
@@ -113,6 +125,9 @@ pub fn batch_seeds(step: u64, batch: usize) -> Vec<(u64, u64)> {
 /// are added (fixed, so a step's arithmetic does not depend on the thread
 /// count: exact resume needs bit-identical steps).
 pub const GRAD_CHUNK: usize = 4;
+
+/// Sub-stream of the rollouts' neighbour draws (apart from the batch's).
+const NEIGHBOUR_ROLLOUT: u64 = 0x524F_4C4C;
 
 /// Sub-stream of the input-noise draws.
 const INPUT_NOISE: u64 = 0x4E01_5E5E;
@@ -145,7 +160,13 @@ pub fn stop_parameters(model: &FloatModel) -> Vec<(usize, std::ops::Range<usize>
 /// The stop sequences of those pictures `seeds` (seed, variant) whose
 /// greedy decode runs away, decoded by the int8 export of `model` — the
 /// network the evaluation decodes.
-fn stop_sequences(model: &FloatModel, category: Category, seeds: &[(u64, u64)], step: u64) -> Result<Vec<Sequence>> {
+fn stop_sequences(
+    model: &FloatModel,
+    category: Category,
+    seeds: &[(u64, u64)],
+    step: u64,
+    neighbours: Option<&Neighbours>,
+) -> Result<Vec<Sequence>> {
     let bytes = crate::nn::export::export(
         model,
         Provenance {
@@ -160,9 +181,13 @@ fn stop_sequences(model: &FloatModel, category: Category, seeds: &[(u64, u64)], 
     seeds
         .par_iter()
         .map(|&(s, v)| {
-            let truth = sequence(category, s, v)?;
+            let mut truth = vec![sequence(category, s, v)?];
+            if let Some(nb) = neighbours {
+                nb.attach(category, &mut truth, &[s], step ^ NEIGHBOUR_ROLLOUT)?;
+            }
+            let truth = truth.remove(0);
             let m = truth.edges.len();
-            super::rollout::stop_sequence(&int8, truth.image, category, m)
+            super::rollout::stop_sequence(&int8, truth.image, truth.neighbour, category, m)
         })
         .filter_map(Result::transpose)
         .collect()
@@ -207,15 +232,21 @@ pub fn batch_losses_and_grads(model: &FloatModel, seqs: &[Sequence], eos_weight:
     (losses, grads)
 }
 
-/// Validation loss on the first `n` validation seeds (their own pictures).
-pub fn validation_loss(model: &FloatModel, n: u64) -> Result<f32> {
-    let seqs: Vec<Sequence> = Split::Val
-        .seeds()
-        .take(n as usize)
-        .collect::<Vec<_>>()
+/// Validation loss on the first `n` validation seeds (their own pictures,
+/// each with its bank neighbour when `neighbours` is given: never dropped).
+pub fn validation_loss(model: &FloatModel, n: u64, neighbours: Option<&Neighbours>) -> Result<f32> {
+    let seeds: Vec<u64> = Split::Val.seeds().take(n as usize).collect();
+    let mut seqs: Vec<Sequence> = seeds
         .par_iter()
         .map(|&s| sequence(model.category, s, 0))
         .collect::<Result<_>>()?;
+    if let Some(nb) = neighbours {
+        let always = Neighbours {
+            drop: 0.0,
+            ..nb.clone()
+        };
+        always.attach(model.category, &mut seqs, &seeds, 0)?;
+    }
     let losses: Vec<f32> = seqs
         .par_iter()
         .map(|s| loss_and_grads(model, s, &mut zero_grads(model)).0)
@@ -236,10 +267,25 @@ pub fn train(o: &TrainOptions) -> Result<()> {
         }
         (model, opt)
     } else {
-        let m = FloatModel::random(o.category, o.config, 0);
+        let mut m = FloatModel::random(o.category, o.config, 0);
+        if let Some(init) = &o.init {
+            warm_start(&mut m, init)?;
+        }
         let opt = AdamW::new(&m, o.lr, (o.steps / 20).clamp(1, 300), o.steps);
         (m, opt)
     };
+    match (model.config.retrieves(), &o.neighbours) {
+        (true, None) => anyhow::bail!(
+            "{}: the model reads a retrieved neighbour ({} edges): pass --bank",
+            ckpt.display(),
+            model.config.neighbours
+        ),
+        (false, Some(_)) => anyhow::bail!(
+            "{}: the model reads no neighbour (neighbours 0): --bank applies to --neighbours N models",
+            ckpt.display()
+        ),
+        _ => {}
+    }
     let log_path = o.out.join("train.csv");
     let new_log = !log_path.exists() || !o.resume;
     let mut log = std::fs::OpenOptions::new()
@@ -264,14 +310,24 @@ pub fn train(o: &TrainOptions) -> Result<()> {
     while opt.step < stop {
         let t0 = Instant::now();
         let seeds = batch_seeds(opt.step, o.batch);
-        let seqs: Vec<Sequence> = seeds
+        let mut seqs: Vec<Sequence> = seeds
             .par_iter()
             .map(|&(s, v)| sequence(o.category, s, v))
             .collect::<Result<_>>()?;
+        if let Some(nb) = &o.neighbours {
+            let own: Vec<u64> = seeds.iter().map(|s| s.0).collect();
+            nb.attach(o.category, &mut seqs, &own, opt.step)?;
+        }
         let mut seqs = with_input_noise(seqs, o.category, o.input_noise, opt.step);
         if o.rollouts > 0 {
             let extra = &batch_seeds(opt.step, o.batch + o.rollouts)[o.batch..];
-            seqs.extend(stop_sequences(&model, o.category, extra, opt.step)?);
+            seqs.extend(stop_sequences(
+                &model,
+                o.category,
+                extra,
+                opt.step,
+                o.neighbours.as_ref(),
+            )?);
         }
         let (losses, grads) = batch_losses_and_grads(&checkpoint::reference(&model, &opt), &seqs, o.eos_weight);
         // The log's loss is the batch's own (teacher-forced), comparable
@@ -282,7 +338,7 @@ pub fn train(o: &TrainOptions) -> Result<()> {
         let rate = o.batch as f64 / t0.elapsed().as_secs_f64();
         let done = opt.step == stop || opt.step.is_multiple_of(o.every);
         let val = if done {
-            validation_loss(&checkpoint::reference(&model, &opt), 16)?
+            validation_loss(&checkpoint::reference(&model, &opt), 16, o.neighbours.as_ref())?
         } else {
             f32::NAN
         };
@@ -302,6 +358,35 @@ pub fn train(o: &TrainOptions) -> Result<()> {
     }
     bar.finish();
     export_checkpoint(&ckpt, &o.out.join("model.pg3d"))
+}
+
+/// Copies into `model` every tensor of the checkpoint at `path` that has a
+/// role of the same name and size (a plain prior's weights into a
+/// retrieval-augmented layout, say); the segment vector, new, starts at
+/// zero. Fails if the categories differ or nothing matches.
+pub fn warm_start(model: &mut FloatModel, path: &Path) -> Result<()> {
+    let (from, _) = checkpoint::load(path)?;
+    if from.category != model.category {
+        anyhow::bail!(
+            "{}: a {} checkpoint cannot start a {} model",
+            path.display(),
+            from.category.name(),
+            model.category.name()
+        );
+    }
+    let mut copied = 0;
+    for (i, (role, _)) in model.specs.clone().iter().enumerate() {
+        let src = from.get(*role);
+        if src.len() == model.tensors[i].len() {
+            model.tensors[i].copy_from_slice(src);
+            copied += 1;
+        }
+    }
+    if copied == 0 {
+        anyhow::bail!("{}: no tensor of the checkpoint fits the model", path.display());
+    }
+    model.get_mut(Role::SegEmb).fill(0.0);
+    Ok(())
 }
 
 /// Exports a checkpoint to an int8 model file.

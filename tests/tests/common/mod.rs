@@ -22,6 +22,7 @@ pub fn small(max_edges: u16) -> Config {
         head_hidden: 64,
         max_edges,
         patch: 16,
+        neighbours: 0,
     }
 }
 
