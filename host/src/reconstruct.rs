@@ -368,14 +368,25 @@ pub fn reconstruct(
     let bytes =
         std::fs::read(model_path).with_context(|| format!("{}: cannot read the model", model_path.display()))?;
     let name = model_path.display().to_string();
-    let retrieves = uses_neighbour(
-        &Model::load(&bytes, Some(category)).map_err(|e| anyhow!("{name}: {e}"))?,
-        &options.method(),
-    );
-    let bank_bytes = match (retrieves, bank_path) {
+    let model = Model::load(&bytes, Some(category)).map_err(|e| anyhow!("{name}: {e}"))?;
+    let mut method = options.method();
+    let beside = default_bank(model_path, category);
+    let bank_bytes = match (uses_neighbour(&model, &method), bank_path) {
         (false, _) => None,
         (true, Some(p)) => Some(crate::bank::BankBytes::read(p)?),
-        (true, None) => Some(crate::bank::BankBytes::read(&default_bank(model_path, category))?),
+        // A plain model's search without a bank beside it is the plain
+        // search; a retrieval-augmented model needs its bank.
+        (true, None) if !beside.exists() && !model.config().retrieves() => {
+            eprintln!(
+                "note: no retrieval bank at {}: the plain search (--bank F to copy and edit a retrieved sample)",
+                beside.display()
+            );
+            if let Method::Mcts(cfg) = &mut method {
+                cfg.copy = false;
+            }
+            None
+        }
+        (true, None) => Some(crate::bank::BankBytes::read(&beside)?),
     };
     let bank = bank_bytes.as_ref().map(|b| b.parse(category)).transpose()?;
     let (graph, outcome) = run_core(
@@ -384,7 +395,7 @@ pub fn reconstruct(
         &bytes,
         &name,
         bank.as_ref(),
-        &options.method(),
+        &method,
         options.seed.unwrap_or(0),
     )?;
     if graph.edges().is_empty() {

@@ -349,6 +349,11 @@ fn silhouette_writes_a_mask() {
 /// `dir/name`; `eos_bias` pins slot 0's `<EOS>` output bias (high: the model
 /// stops after one edge; low: it runs to its edge limit).
 fn tiny_model(dir: &Path, name: &str, category: &str, eos_bias: Option<f32>) -> PathBuf {
+    tiny_model_reading(dir, name, category, eos_bias, 0)
+}
+
+/// [`tiny_model`] reading up to `neighbours` edges of a retrieved sample.
+fn tiny_model_reading(dir: &Path, name: &str, category: &str, eos_bias: Option<f32>, neighbours: u16) -> PathBuf {
     use procgen3d::nn::{export::export, FloatModel};
     use procgen3d_core::graph::Category;
     use procgen3d_core::model::config::{Config, Role};
@@ -362,7 +367,7 @@ fn tiny_model(dir: &Path, name: &str, category: &str, eos_bias: Option<f32>) -> 
         head_hidden: 16,
         max_edges: 12,
         patch: 32,
-        neighbours: 0,
+        neighbours,
     };
     let prov = Provenance {
         seed_lo: 0,
@@ -756,4 +761,74 @@ fn a_bank_file_is_built_read_by_eval_and_refused_when_damaged() {
         );
         assert!(!report.join("report.md").exists());
     }
+}
+
+/// The copy-and-edit search and a retrieval-augmented model read the bank
+/// beside the model (`<category>.pgbk`) or `--bank`: with one, both run and
+/// say so in the search statistics; a plain model with none beside it falls
+/// back to the plain search with a note; a retrieval-augmented model with
+/// none is a clear error naming the missing file, and nothing is written.
+#[test]
+fn reconstruct_reads_the_bank_beside_the_model() {
+    let dir = scratch("reconstruct-bank");
+    let plain = tiny_model(&dir, "model.pg3d", "cactus", None);
+    let rag_dir = dir.join("rag");
+    std::fs::create_dir_all(&rag_dir).unwrap();
+    let rag = tiny_model_reading(&rag_dir, "model.pg3d", "cactus", None, 12);
+    let out = dir.join("out.json");
+    let run = |model: &Path, extra: &[&str]| {
+        procgen3d(
+            &[
+                &[
+                    "reconstruct",
+                    "examples/images/cactus.png",
+                    "--model",
+                    model.to_str().unwrap(),
+                    "--mcts",
+                    "--out-graph",
+                    out.to_str().unwrap(),
+                ],
+                extra,
+            ]
+            .concat(),
+        )
+    };
+    let fallback = run(&plain, &[]);
+    assert!(
+        fallback.status.success(),
+        "{}",
+        String::from_utf8_lossy(&fallback.stderr)
+    );
+    assert!(String::from_utf8_lossy(&fallback.stderr).contains("the plain search"));
+    let _ = std::fs::remove_file(&out);
+    let missing = run(&rag, &[]);
+    assert!(!missing.status.success());
+    let err = String::from_utf8_lossy(&missing.stderr);
+    assert!(
+        err.contains("cactus.pgbk") && err.contains("cannot read the bank"),
+        "{err}"
+    );
+    assert!(!out.exists());
+    let bank = dir.join("bank.pgbk");
+    let built = procgen3d(&[
+        "bank",
+        "--category",
+        "cactus",
+        "--count",
+        "20",
+        "--side",
+        "32",
+        "--out",
+        bank.to_str().unwrap(),
+    ]);
+    assert!(built.status.success(), "{}", String::from_utf8_lossy(&built.stderr));
+    for model in [&plain, &rag] {
+        let ok = run(model, &["--bank", bank.to_str().unwrap()]);
+        assert!(ok.status.success(), "{}", String::from_utf8_lossy(&ok.stderr));
+        assert!(out.exists());
+        let _ = std::fs::remove_file(&out);
+    }
+    std::fs::copy(&bank, rag_dir.join("cactus.pgbk")).unwrap();
+    let beside = run(&rag, &[]);
+    assert!(beside.status.success(), "{}", String::from_utf8_lossy(&beside.stderr));
 }

@@ -285,10 +285,12 @@ pub fn run(o: &EvalOptions) -> Result<Vec<Summary>> {
     let seeds: Vec<u64> = o.split.seeds().take(o.limit).collect();
     let reads =
         (model.config().retrieves() || (o.mcts.copy && o.methods.contains(&Method::WithMcts))) && !o.no_neighbour;
-    let bank_file = o
-        .bank_file
-        .clone()
-        .or_else(|| reads.then(|| crate::reconstruct::default_bank(&o.model, o.category)));
+    // The bank beside the model when the model or the search reads one and
+    // it exists; otherwise one is built (both baseline and method use it).
+    let bank_file = o.bank_file.clone().or_else(|| {
+        let beside = crate::reconstruct::default_bank(&o.model, o.category);
+        (reads && beside.exists()).then_some(beside)
+    });
     let bank_bytes = match (&bank_file, o.methods.contains(&Method::Retrieval) || reads) {
         (_, false) => None,
         (Some(path), true) => Some(crate::bank::BankBytes::read(path)?),
