@@ -265,9 +265,11 @@ pub enum Command {
         #[arg(long, default_value_t = 0)]
         neighbours: u16,
         /// The bank file (`procgen3d bank`) a --neighbours model trains
-        /// with. Not stored in checkpoints: pass it again when resuming.
+        /// with; repeat it for the tree model's bare and leafy banks (each
+        /// picture reads the bank of its kind). Not stored in checkpoints:
+        /// pass it again when resuming.
         #[arg(long)]
-        bank: Option<PathBuf>,
+        bank: Vec<PathBuf>,
         /// Share of sequences (0–1) trained without their neighbour, so the
         /// model also decodes without a bank.
         #[arg(long, default_value_t = 0.2)]
@@ -592,16 +594,20 @@ pub fn run(cli: Cli) -> Result<()> {
                     config.max_edges
                 ));
             }
-            let neighbours = bank
-                .map(|path| -> Result<_> {
-                    let bank = crate::bank::BankBytes::read(&path)?;
-                    bank.parse(category)?;
-                    Ok(crate::train::data::Neighbours {
-                        bank,
-                        drop: neighbour_drop,
-                    })
-                })
-                .transpose()?;
+            let neighbours = if bank.is_empty() {
+                None
+            } else {
+                let banks = bank
+                    .iter()
+                    .map(|path| crate::bank::BankBytes::read(path))
+                    .collect::<Result<Vec<_>>>()?;
+                let nb = crate::train::data::Neighbours {
+                    banks,
+                    drop: neighbour_drop,
+                };
+                nb.parsed(category)?;
+                Some(nb)
+            };
             config.validate().map_err(|_| {
                 anyhow!(
                     "--width {d} --layers {} make no model: the width must be a positive multiple of the {} heads \

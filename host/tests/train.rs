@@ -69,7 +69,7 @@ fn a_plain_prior_fine_tunes_into_a_retrieval_augmented_one() {
         o.config.neighbours = 16;
         o.init = Some(plain.join("checkpoint.safetensors"));
         o.neighbours = Some(Neighbours {
-            bank: bank.clone(),
+            banks: vec![bank.clone()],
             drop: 0.25,
         });
         o

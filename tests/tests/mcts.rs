@@ -18,10 +18,13 @@ fn run(model: &Model<'_>, img: &[u8], method: &Method, seed: u64, kernel: Kernel
     procgen3d::reconstruct::run_model(model, img, &[], model.category(), method, seed, kernel).unwrap()
 }
 
-/// The shipped cactus model (1.3 M parameters): the smallest prior that
-/// draws plausible cacti (a random one draws blobs that cover everything).
+/// The plain cactus prior (1.3 M parameters, `models/cactus/plain`, the
+/// paper's design the shipped retrieval-augmented model was fine-tuned
+/// from): the smallest prior that draws plausible cacti (a random one draws
+/// blobs that cover everything), and the one these tests' figures were
+/// measured on; the plain search reads no neighbour.
 fn cactus_model() -> Vec<u8> {
-    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../models/cactus/model.pg3d");
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../models/cactus/plain/model.pg3d");
     std::fs::read(path).unwrap_or_else(|e| panic!("{path}: {e}"))
 }
 
@@ -159,7 +162,8 @@ fn an_arena_too_small_or_an_empty_mask_is_not_a_panic() {
 /// Every bridge the product reconstructs is a bridge: one connected
 /// structure on at least two supports, every member's force and CEM role
 /// admitted by its type. Checked on the shipped bridge prior (greedy and
-/// with the search) for four test pictures, and on a random prior whose
+/// with the search, with and without the retrieved sample) for four test
+/// pictures, and on a random prior whose
 /// `<EOS>` bias is pinned high, which would end each decode as early as the
 /// grammar lets it: it must still stand on two supports.
 #[test]
@@ -170,13 +174,31 @@ fn every_reconstructed_bridge_stands_on_two_supports() {
     let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../models/bridge/model.pg3d");
     let bytes = std::fs::read(path).unwrap_or_else(|e| panic!("{path}: {e}"));
     let model = Model::load(&bytes, Some(Category::Bridge)).unwrap();
+    let bank = concat!(env!("CARGO_MANIFEST_DIR"), "/../models/bridge/bridge.pgbk");
+    let bank = std::fs::read(bank).unwrap_or_else(|e| panic!("{bank}: {e}"));
+    let bank = procgen3d_core::retrieval::Bank::parse(&bank, Some(Category::Bridge)).unwrap();
     let mcts = Method::Mcts(MctsConfig::for_category(Category::Bridge));
     for seed in 9600..9604 {
         let img = image(Category::Bridge, seed);
+        // As shipped: the model reads, and the search copies and edits, the
+        // retrieved sample; and without it.
         for method in [Method::Prior(SamplerConfig::GREEDY), mcts] {
-            let (graph, outcome) = run(&model, &img, &method, 1, Kernel::detect());
-            let s = BridgeStructure::of(&graph);
-            assert!(s.is_valid(), "seed {seed} {method:?}: {s:?}, {outcome:?}");
+            let near = procgen3d::reconstruct::neighbour_of(&model, Some(&bank), &img, &method).unwrap();
+            assert!(!near.is_empty());
+            for neighbour in [&near[..], &[]] {
+                let (graph, outcome) = procgen3d::reconstruct::run_model(
+                    &model,
+                    &img,
+                    neighbour,
+                    Category::Bridge,
+                    &method,
+                    1,
+                    Kernel::detect(),
+                )
+                .unwrap();
+                let s = BridgeStructure::of(&graph);
+                assert!(s.is_valid(), "seed {seed} {method:?}: {s:?}, {outcome:?}");
+            }
         }
     }
     let mut eager = FloatModel::random(Category::Bridge, small(64), 21);
@@ -249,4 +271,34 @@ fn the_copying_search_keeps_the_neighbour_unless_an_edit_scores_better() {
     let (a, _) = run(&model, &img, &Method::Mcts(plain), 3, Kernel::detect());
     let (b, _) = run(&model, &img, &Method::Mcts(copying), 3, Kernel::detect());
     assert_eq!(a, b, "copying without a neighbour must be the plain search");
+}
+
+/// The copy-and-edit search over a retrieval-augmented model, reading a
+/// neighbour, is as deterministic as the plain one: the same graph run to
+/// run and on every kernel.
+#[test]
+fn the_copying_search_is_deterministic_across_kernels() {
+    use procgen3d_core::model::config::Config;
+    let config = Config {
+        neighbours: 48,
+        ..small(48)
+    };
+    let fm = FloatModel::random(Category::Tree, config, 13);
+    let bytes = export(&fm, PROVENANCE).unwrap();
+    let model = Model::load(&bytes, Some(Category::Tree)).unwrap();
+    let img = image(Category::Tree, 9601);
+    let near = procgen3d::generators::sample(Category::Tree, 77).unwrap();
+    let near = procgen3d::token_io::tokenize(&near, Category::Tree.default_order()).unwrap();
+    let method = Method::Mcts(MctsConfig {
+        copy: true,
+        ..MctsConfig::for_category(Category::Tree)
+    });
+    let go =
+        |kernel| procgen3d::reconstruct::run_model(&model, &img, &near, Category::Tree, &method, 5, kernel).unwrap();
+    let reference = go(Kernel::Scalar);
+    assert_eq!(go(Kernel::Scalar), reference);
+    for kernel in procgen3d_tests::simd_kernels() {
+        assert_eq!(go(kernel), reference, "{}", kernel.name());
+    }
+    assert!(reference.1.search.unwrap().simulations > 0);
 }

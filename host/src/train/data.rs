@@ -25,11 +25,15 @@ pub fn sequence(category: Category, seed: u64, variant: u64) -> anyhow::Result<S
     let stream = tokenize(&graph, category.default_order())?;
     let p = category.schema().tokens_per_edge();
     let edges = stream.chunks(p + 1).map(|c| c[..p].to_vec()).collect();
-    let image = if variant == 0 {
-        crate::dataset::sample(category, seed, 128)?.image
+    let tree = matches!(category, Category::Tree | Category::LeafyTree);
+    // What draws the picture: the dataset's own, or for a variant a random
+    // render — for the tree model bare or leafy, the variant stream's first
+    // draw (the kind also picks the bank a neighbour comes from).
+    let (image, rendered) = if variant == 0 {
+        (crate::dataset::sample(category, seed, 128)?.image, category)
     } else {
         let mut rng = Rng::derive(seed ^ AUGMENT, variant);
-        let leafy = matches!(category, Category::Tree | Category::LeafyTree) && rng.chance(0.5);
+        let leafy = tree && rng.chance(0.5);
         let mesh = decode(
             &graph,
             &DecodeOptions {
@@ -40,25 +44,32 @@ pub fn sequence(category: Category, seed: u64, variant: u64) -> anyhow::Result<S
                 },
             },
         );
-        render(&mesh, &RenderOptions::random(&mut rng, 128))
+        let rendered = match (tree, leafy) {
+            (true, true) => Category::LeafyTree,
+            (true, false) => Category::Tree,
+            _ => category,
+        };
+        (render(&mesh, &RenderOptions::random(&mut rng, 128)), rendered)
     };
-    Ok(Sequence::new(
-        image.model_input().into_iter().flatten().collect(),
-        edges,
-    ))
+    let mut seq = Sequence::new(image.model_input().into_iter().flatten().collect(), edges);
+    seq.rendered = Some(rendered);
+    Ok(seq)
 }
 
 /// Sub-stream of the neighbour-drop draws.
 const NEIGHBOUR_DROP: u64 = 0x4E31_6842;
 
-/// The retrieval bank a retrieval-augmented prior trains with (see `procgen3d_core::model::decoder`):
-/// each sequence reads the bank sample whose reduced mask best matches its
+/// The retrieval banks a retrieval-augmented prior trains with (see
+/// `procgen3d_core::model::decoder`): each sequence reads the bank sample whose reduced mask best matches its
 /// picture — never its own entry — so training sees what a reconstruction
 /// sees, a near but different graph.
 #[derive(Clone)]
 pub struct Neighbours {
-    /// The bank file's bytes.
-    pub bank: crate::bank::BankBytes,
+    /// The bank files' bytes: one per category the model's pictures come
+    /// in (the tree model: `tree` and `leafy_tree`, the same graphs with
+    /// bare and leafy masks); a picture reads the bank of its own kind, or
+    /// the first where none is.
+    pub banks: Vec<crate::bank::BankBytes>,
     /// Share of sequences (0–1) trained with no neighbour, so the model also
     /// decodes without a bank.
     pub drop: f64,
@@ -66,7 +77,8 @@ pub struct Neighbours {
 
 impl std::fmt::Debug for Neighbours {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(f, "Neighbours {{ bank: {}, drop: {} }}", self.bank.source, self.drop)
+        let sources: Vec<&str> = self.banks.iter().map(|b| b.source.as_str()).collect();
+        write!(f, "Neighbours {{ banks: {sources:?}, drop: {} }}", self.drop)
     }
 }
 
@@ -98,13 +110,82 @@ impl Neighbours {
     /// Gives each of `seqs` (of training seeds `seeds`) its neighbour, but
     /// for a `drop` share drawn from the step and the sequence's place.
     pub fn attach(&self, category: Category, seqs: &mut [Sequence], seeds: &[u64], step: u64) -> anyhow::Result<()> {
-        let bank = self.bank.parse(category)?;
+        let banks = self.parsed(category)?;
         for (i, (s, &seed)) in seqs.iter_mut().zip(seeds).enumerate() {
             let mut rng = Rng::derive(NEIGHBOUR_DROP ^ step, i as u64);
-            if !rng.chance(self.drop) {
-                s.neighbour = Neighbours::nearest(&bank, &s.image, Some(seed));
+            if rng.chance(self.drop) {
+                continue;
+            }
+            let kind = s.rendered.unwrap_or(category);
+            let bank = banks.iter().find(|b| b.category() == kind).or(banks.first());
+            if let Some(bank) = bank {
+                s.neighbour = Neighbours::nearest(bank, &s.image, Some(seed));
             }
         }
         Ok(())
+    }
+
+    /// Every bank, checked to be of the model's family (`category`'s).
+    pub fn parsed(&self, category: Category) -> anyhow::Result<Vec<Bank<'_>>> {
+        self.banks
+            .iter()
+            .map(|b| {
+                let bank = Bank::parse(&b.bytes, None).map_err(|e| anyhow::anyhow!("{}: {e}", b.source))?;
+                if bank.category().model_family() != category.model_family() {
+                    anyhow::bail!(
+                        "{}: a {} bank cannot train a {} model",
+                        b.source,
+                        bank.category().name(),
+                        category.name()
+                    );
+                }
+                Ok(bank)
+            })
+            .collect()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A tree picture reads the bank of its kind: bare pictures the tree
+    /// bank, leafy ones the leafy bank (the same graphs, other masks); the
+    /// neighbour is never the sequence's own entry; a bank of another family
+    /// is refused.
+    #[test]
+    fn a_tree_picture_reads_the_bank_of_its_kind() {
+        let build = |c: Category| crate::bank::BankBytes {
+            bytes: crate::bank::build(c, 12, 32).unwrap(),
+            source: c.name().to_string(),
+        };
+        let nb = Neighbours {
+            banks: vec![build(Category::Tree), build(Category::LeafyTree)],
+            drop: 0.0,
+        };
+        let banks = nb.parsed(Category::Tree).unwrap();
+        let (mut bare, mut leafy) = (0, 0);
+        for (seed, variant) in [(3u64, 0u64), (3, 1), (3, 2), (3, 3), (3, 4), (3, 5)] {
+            let mut seqs = vec![sequence(Category::Tree, seed, variant).unwrap()];
+            nb.attach(Category::Tree, &mut seqs, &[seed], 0).unwrap();
+            let kind = seqs[0].rendered.unwrap();
+            let bank = banks.iter().find(|b| b.category() == kind).unwrap();
+            assert_eq!(seqs[0].neighbour, Neighbours::nearest(bank, &seqs[0].image, Some(seed)));
+            assert!(!seqs[0].neighbour.is_empty());
+            let own: Vec<Token> = bank.tokens(seed as usize).iter().map(|&t| t as Token).collect();
+            let p = Category::Tree.schema().tokens_per_edge();
+            let first: Vec<Token> = own[..p].to_vec();
+            assert!(seqs[0].neighbour.len() != own.len() / (p + 1) || seqs[0].neighbour[0] != first);
+            match kind {
+                Category::Tree => bare += 1,
+                _ => leafy += 1,
+            }
+        }
+        assert!(bare > 0 && leafy > 0, "bare {bare}, leafy {leafy}");
+        let cactus = Neighbours {
+            banks: vec![build(Category::Cactus)],
+            drop: 0.0,
+        };
+        assert!(cactus.parsed(Category::Tree).is_err());
     }
 }

@@ -44,6 +44,10 @@ pub struct Sequence {
     /// retrieval-augmented model reads between the image and BOS; empty:
     /// none (always for a plain model).
     pub neighbour: Vec<Vec<Token>>,
+    /// The category whose renderer drew the picture, where known (the tree
+    /// model's pictures are bare or leafy): which bank its neighbour comes
+    /// from.
+    pub rendered: Option<Category>,
 }
 
 impl Sequence {
@@ -55,6 +59,7 @@ impl Sequence {
             inputs: None,
             stop_at: None,
             neighbour: Vec::new(),
+            rendered: None,
         }
     }
 
@@ -71,6 +76,7 @@ impl Sequence {
             inputs: Some(inputs),
             stop_at: Some(stop_at),
             neighbour: Vec::new(),
+            rendered: None,
         }
     }
 
