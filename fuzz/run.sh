@@ -15,7 +15,8 @@ corpus=corpus/$target
 mkdir -p "$corpus"
 case $target in
   model_loader)
-    (cd .. && cargo run --quiet --release -p procgen3d --example random_model -- cactus "fuzz/$corpus/tiny.pg3d" 16 1) ;;
+    (cd .. && cargo run --quiet --release -p procgen3d --example random_model -- cactus "fuzz/$corpus/tiny.pg3d" 16 1 \
+      && cargo run --quiet --release -p procgen3d --example random_model -- cactus "fuzz/$corpus/tiny_rag.pg3d" 16 1 16) ;;
   bank_loader)
     (cd .. && cargo run --quiet --release -p procgen3d -- bank --category cactus --count 4 --side 16 --out "fuzz/$corpus/small.pgbk") ;;
   token_stream) for f in ../tests/golden/*.tokens; do cp "$f" "$corpus/"; done ;;

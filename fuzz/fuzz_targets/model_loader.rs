@@ -1,5 +1,7 @@
 //! Fuzzes the model-file loader: any bytes must give a model or a typed
-//! error, never a panic; a loaded model must also decode a step.
+//! error, never a panic; a loaded model must also decode a step, and read
+//! the input's own tail as a neighbour stream (any tokens: read or refused
+//! with a typed error).
 #![no_main]
 
 use libfuzzer_sys::fuzz_target;
@@ -20,6 +22,11 @@ fuzz_target!(|data: &[u8]| {
                 let _ = dec.encode_image(&image);
                 let mut logits = [0f32; 160];
                 let _ = dec.slot_logits(0, &[], &mut logits);
+                let tail = &data[data.len().saturating_sub(512)..];
+                let neighbour: Vec<u16> = tail.iter().map(|&b| b as u16).collect();
+                if dec.encode(&image, &neighbour).is_ok() {
+                    let _ = dec.slot_logits(0, &[], &mut logits);
+                }
             }
         }
     }

@@ -1,7 +1,9 @@
 //! Writes a randomly initialised int8 model file (for fuzz seeds, benches
 //! and smoke tests before training).
 //!
-//! `cargo run --release -p procgen3d --example random_model -- cactus OUT.pg3d [d] [layers]`
+//! `cargo run --release -p procgen3d --example random_model -- cactus OUT.pg3d [d] [layers] [neighbours]`
+//! (neighbours > 0: a retrieval-augmented model reading up to that many of
+//! a neighbour's edges, at most 16).
 
 use procgen3d::nn::export::export;
 use procgen3d::nn::FloatModel;
@@ -16,6 +18,7 @@ fn main() -> anyhow::Result<()> {
     let out = args.get(1).cloned().unwrap_or_else(|| "model.pg3d".into());
     let d: u16 = args.get(2).and_then(|s| s.parse().ok()).unwrap_or(32);
     let layers: u8 = args.get(3).and_then(|s| s.parse().ok()).unwrap_or(1);
+    let neighbours: u16 = args.get(4).and_then(|s| s.parse().ok()).unwrap_or(0);
     let config = Config {
         d,
         layers,
@@ -25,7 +28,7 @@ fn main() -> anyhow::Result<()> {
         head_hidden: d,
         max_edges: 16,
         patch: 32,
-        neighbours: 0,
+        neighbours,
     };
     let bytes = export(
         &FloatModel::random(category, config, 1),

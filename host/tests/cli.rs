@@ -694,22 +694,29 @@ fn train_takes_sizes_an_eos_weight_and_qat_and_refuses_impossible_ones() {
     assert!(out.join("model.pg3d").exists());
 }
 
+/// `procgen3d bank` for the first `count` cactus training samples, masks
+/// 32², into `out`.
+fn build_bank(out: &Path, count: usize) -> std::process::Output {
+    let count = count.to_string();
+    procgen3d(&[
+        "bank",
+        "--category",
+        "cactus",
+        "--count",
+        &count,
+        "--side",
+        "32",
+        "--out",
+        out.to_str().unwrap(),
+    ])
+}
+
 #[test]
 fn a_bank_file_is_built_read_by_eval_and_refused_when_damaged() {
     let dir = scratch("bank");
     let model = tiny_model(&dir, "cactus.pg3d", "cactus", Some(40.0));
     let bank = dir.join("cactus.pgbk");
-    let run = procgen3d(&[
-        "bank",
-        "--category",
-        "cactus",
-        "--count",
-        "6",
-        "--side",
-        "32",
-        "--out",
-        bank.to_str().unwrap(),
-    ]);
+    let run = build_bank(&bank, 6);
     assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
     assert!(String::from_utf8_lossy(&run.stdout).contains("6 samples, masks 32²"));
     let eval = |bank_file: &Path, report: &Path| {
@@ -810,17 +817,7 @@ fn reconstruct_reads_the_bank_beside_the_model() {
     );
     assert!(!out.exists());
     let bank = dir.join("bank.pgbk");
-    let built = procgen3d(&[
-        "bank",
-        "--category",
-        "cactus",
-        "--count",
-        "20",
-        "--side",
-        "32",
-        "--out",
-        bank.to_str().unwrap(),
-    ]);
+    let built = build_bank(&bank, 20);
     assert!(built.status.success(), "{}", String::from_utf8_lossy(&built.stderr));
     for model in [&plain, &rag] {
         let ok = run(model, &["--bank", bank.to_str().unwrap()]);

@@ -470,7 +470,7 @@ fn write_report(o: &EvalOptions, bank_note: &str, results: &[SeedResult], means:
     let seeds = o.split.seeds();
     let c = &o.mcts;
     let mut md = format!(
-        "# Evaluation: {} ({} split, seeds {}–{})\n\nModel `{}`; {} surface samples per asset; renders {}²; retrieval bank: {}; MCTS c {}, λ {}, L {}, ratio {}, {} candidates, top-k {}, top-p {}, {} nodes.\n\n",
+        "# Evaluation: {} ({} split, seeds {}–{})\n\nModel `{}`; {} surface samples per asset; renders {}²; retrieval bank: {}; MCTS c {}, λ {}, L {}, ratio {}, {} candidates, top-k {}, top-p {}, {} nodes, copy and edit {}.\n\n",
         o.category.name(),
         split,
         seeds.start,
@@ -486,7 +486,12 @@ fn write_report(o: &EvalOptions, bank_note: &str, results: &[SeedResult], means:
         c.candidates,
         c.top_k,
         c.top_p,
-        c.nodes
+        c.nodes,
+        if c.copy {
+            format!("on (edit margin {})", c.edit_margin)
+        } else {
+            "off".to_string()
+        }
     );
     md.push_str(&table(means));
     md.push_str("\n`grid.png`: input | ground truth | ");
