@@ -289,9 +289,75 @@ fn second_endpoint<const N: usize, const M: usize>(
 
 /// Whether the edge spelt by `tokens` (p tokens) may come next in `graph`
 /// under the full grammar — every slot legal given the earlier ones, as
-/// [`fill_mask`] marks them: how a search checks an edge it did not sample
-/// (a retrieved neighbour's, [`crate::mcts`]).
+/// [`fill_mask`] marks them (the slot-by-slot form, [`edge_allowed_by_slots`],
+/// gives the same answer; a test checks it): how a search checks an edge it
+/// did not sample (a retrieved neighbour's, [`crate::mcts`]). For a whole
+/// edge the lookahead reduces to direct rules, checked in one pass over the
+/// vertices and one over the edges: every token in its slot's range; the
+/// first endpoint an existing vertex (any, for the first edge; with a
+/// vertex left to join when the graph is closed); the second not the first,
+/// not joined to it, new for a plant, existing when closed; a bridge
+/// member's force, type and CEM role admitted together.
 pub fn edge_allowed<const N: usize, const M: usize>(graph: &Graph<N, M>, tokens: &[Token]) -> bool {
+    let schema = graph.schema();
+    let n = schema.node_attrs.len();
+    let p = schema.tokens_per_edge();
+    if tokens.len() < p || !edge_legal(graph) {
+        return false;
+    }
+    let in_range = (0..p).all(|j| slot_range(schema, j).is_some_and(|r| r.contains(&tokens[j])));
+    if !in_range {
+        return false;
+    }
+    let (ka, kb) = (key_of(schema, 0, &tokens[..n]), key_of(schema, n, &tokens[n..2 * n]));
+    let nodes = graph.nodes();
+    let plant = graph.category().is_plant();
+    let closed = nodes.len() >= N && !plant;
+    let (a, b) = (
+        nodes.iter().position(|v| v.key(schema) == ka),
+        nodes.iter().position(|v| v.key(schema) == kb),
+    );
+    let mut degree_a = 0usize;
+    let mut joined = false;
+    for e in graph.edges() {
+        let (x, y) = (e.a as usize, e.b as usize);
+        if Some(x) == a || Some(y) == a {
+            degree_a += 1;
+            let other = if Some(x) == a { y } else { x };
+            joined |= Some(other) == b;
+        }
+    }
+    let first_ok = match a {
+        None => graph.edges().is_empty(),
+        Some(_) => !closed || degree_a + 1 < nodes.len(),
+    };
+    let second_ok = ka != kb
+        && !joined
+        && match (plant, closed) {
+            (true, _) => b.is_none() && nodes.len() < N,
+            (false, true) => b.is_some(),
+            (false, false) => true,
+        };
+    let attrs_ok = if schema.edge_attrs == [Attr::ForceSign, Attr::EdgeType, Attr::CemType] {
+        let class = |t: Token| t.saturating_sub(super::CATEGORICAL_BASE) as u8;
+        match (
+            ForceSign::from_index(class(tokens[2 * n])),
+            EdgeType::from_index(class(tokens[2 * n + 1])),
+            CemType::from_index(class(tokens[2 * n + 2])),
+        ) {
+            (Some(f), Some(k), Some(c)) => k.admits(f, c),
+            _ => false,
+        }
+    } else {
+        true
+    };
+    first_ok && second_ok && attrs_ok
+}
+
+/// [`edge_allowed`] by definition: each slot's token marked legal by
+/// [`fill_mask`] given the earlier ones (a slot per vertex scan; the
+/// reference the direct rules are tested against).
+pub fn edge_allowed_by_slots<const N: usize, const M: usize>(graph: &Graph<N, M>, tokens: &[Token]) -> bool {
     let schema = graph.schema();
     let p = schema.tokens_per_edge();
     if tokens.len() < p || !edge_legal(graph) {

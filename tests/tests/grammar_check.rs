@@ -1,0 +1,83 @@
+//! The direct grammar check of a whole edge (`builder::edge_allowed`, what
+//! the copy-and-edit search runs on every copied edge) agrees with the
+//! slot-by-slot definition (`edge_allowed_by_slots`) on true next edges,
+//! other samples' edges, repeated edges and edges with a token moved, in
+//! every category, and on graphs filled to capacity.
+
+use procgen3d_core::graph::{Category, Graph};
+use procgen3d_core::rng::Rng;
+use procgen3d_core::tokens::builder::{append_edge, edge_allowed, edge_allowed_by_slots};
+use procgen3d_core::tokens::grammar::slot_range;
+use procgen3d_core::tokens::Token;
+
+fn edges(category: Category, seed: u64) -> Vec<Vec<Token>> {
+    let g = procgen3d::generators::sample(category, seed).unwrap();
+    let stream = procgen3d::token_io::tokenize(&g, category.default_order()).unwrap();
+    let p = category.schema().tokens_per_edge();
+    stream.chunks(p + 1).map(|c| c[..p].to_vec()).collect()
+}
+
+fn agree<const N: usize, const M: usize>(g: &Graph<N, M>, e: &[Token], what: &str, allowed: &mut usize) {
+    let (fast, slow) = (edge_allowed(g, e), edge_allowed_by_slots(g, e));
+    assert_eq!(fast, slow, "{what}: {e:?} on a graph of {} edges", g.edges().len());
+    *allowed += usize::from(fast);
+}
+
+fn check<const N: usize, const M: usize>(category: Category, seed: u64) -> (usize, usize) {
+    let truth = edges(category, seed);
+    let other = edges(category, seed + 101);
+    let schema = category.schema();
+    let p = schema.tokens_per_edge();
+    let mut rng = Rng::new(seed);
+    let mut g: Box<Graph<N, M>> = Box::new(Graph::new(category));
+    let (mut checked, mut allowed) = (0, 0);
+    for (t, e) in truth.iter().enumerate() {
+        agree(&*g, e, "true next edge", &mut allowed);
+        if let Some(o) = other.get(t) {
+            agree(&*g, o, "another sample's edge", &mut allowed);
+        }
+        if t > 0 {
+            agree(
+                &*g,
+                &truth[rng.range(0, t as u32) as usize],
+                "an earlier edge again",
+                &mut allowed,
+            );
+        }
+        for _ in 0..4 {
+            let mut moved = e.clone();
+            let j = rng.range(0, p as u32) as usize;
+            let r = slot_range(schema, j).unwrap();
+            moved[j] = r.start + rng.range(0, (r.end - r.start) as u32) as Token;
+            agree(&*g, &moved, "a token moved", &mut allowed);
+        }
+        checked += 6;
+        if append_edge(&mut *g, e).is_err() {
+            break;
+        }
+    }
+    (checked, allowed)
+}
+
+#[test]
+fn the_direct_check_agrees_with_the_slot_by_slot_grammar() {
+    for category in Category::ALL {
+        let (mut checked, mut allowed) = (0, 0);
+        for seed in 0..4 {
+            let (c, a) =
+                check::<{ procgen3d_core::graph::MAX_NODES }, { procgen3d_core::graph::MAX_EDGES }>(category, seed);
+            checked += c;
+            allowed += a;
+            // Small capacities: the graph fills up (closed bridges, plants
+            // with no room for a vertex).
+            let (c, a) = check::<12, 16>(category, seed);
+            checked += c;
+            allowed += a;
+        }
+        assert!(
+            allowed > 0 && allowed < checked,
+            "{}: {allowed} of {checked}",
+            category.name()
+        );
+    }
+}
