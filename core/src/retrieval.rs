@@ -257,12 +257,6 @@ impl<'a> Bank<'a> {
         tokens.get(start..end).unwrap_or(&[])
     }
 
-    /// Tokens of the bank's longest stream (the buffer
-    /// [`Bank::copy_tokens`] needs for any sample).
-    pub fn tokens_len_max(&self) -> usize {
-        (0..self.count).map(|i| self.tokens(i).len()).max().unwrap_or(0)
-    }
-
     /// Copies sample `i`'s stream into `out` as [`Token`]s; returns how many
     /// (`None` if `out` is too short).
     pub fn copy_tokens(&self, i: usize, out: &mut [Token]) -> Option<usize> {

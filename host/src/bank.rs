@@ -98,13 +98,18 @@ impl BankBytes {
 
 /// The graph of bank sample `index`.
 pub fn graph(bank: &Bank<'_>, index: usize) -> Result<Box<ProcGraph>> {
-    let stream: Vec<Token> = bank.tokens(index).iter().map(|&t| t as Token).collect();
-    crate::token_io::detokenize(bank.category(), &stream).map_err(|e| anyhow!("bank sample {index}: {e}"))
+    crate::token_io::detokenize(bank.category(), &stream(bank, index)).map_err(|e| anyhow!("bank sample {index}: {e}"))
 }
 
-/// The bank sample nearest to a model input (128×128×4 bytes), and its IoU.
-pub fn nearest(bank: &Bank<'_>, input: &[u8]) -> Option<procgen3d_core::retrieval::Match> {
+/// The token stream of bank sample `index` (empty past the end).
+pub fn stream(bank: &Bank<'_>, index: usize) -> Vec<Token> {
+    bank.tokens(index).iter().map(|&t| t as Token).collect()
+}
+
+/// The bank sample nearest to a model input (128×128×4 bytes), and its IoU;
+/// `exclude` leaves one entry out (a training sample's own).
+pub fn nearest(bank: &Bank<'_>, input: &[u8], exclude: Option<usize>) -> Option<procgen3d_core::retrieval::Match> {
     let mut query = vec![0u64; words_for(bank.side())];
     reduce_input(input, bank.side(), &mut query)?;
-    bank.nearest(&query, None)
+    bank.nearest(&query, exclude)
 }

@@ -270,13 +270,8 @@ pub fn neighbour_of(model: &Model<'_>, bank: Option<&Bank<'_>>, input: &[u8], me
             "the model or the search uses a retrieved neighbour and needs a bank (--bank; `procgen3d bank` makes one)"
         )
     })?;
-    let mut query = vec![0u64; procgen3d_core::retrieval::MAX_WORDS];
-    let mut out = vec![0; bank.tokens_len_max()];
-    match procgen3d_core::reconstruct::retrieve(bank, input, &mut query, &mut out)? {
-        Some((_, n)) => {
-            out.truncate(n);
-            Ok(out)
-        }
+    match crate::bank::nearest(bank, input, None) {
+        Some(m) => Ok(crate::bank::stream(bank, m.index)),
         None => bail!("the retrieval bank is empty"),
     }
 }

@@ -65,6 +65,12 @@ pub struct Edge {
 pub type Key = [u8; 4];
 
 impl Node {
+    /// Whether the vertex's type is a support ([`NodeType::is_support`];
+    /// meaningful for bridges, whose vertices carry a type).
+    pub fn is_support(&self) -> bool {
+        NodeType::from_index(self.kind).is_some_and(NodeType::is_support)
+    }
+
     /// Whether every attribute is finite.
     pub fn is_finite(&self) -> bool {
         self.pos.iter().all(|v| v.is_finite()) && self.radius.is_finite()

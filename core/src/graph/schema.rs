@@ -340,6 +340,19 @@ impl EdgeType {
         };
         force_ok && cem_ok
     }
+
+    /// [`EdgeType::admits`] on stored class indices (a graph edge's, or a
+    /// token's class): false where any is out of range.
+    pub fn admits_classes(kind: u8, force: u8, cem: u8) -> bool {
+        match (
+            EdgeType::from_index(kind),
+            ForceSign::from_index(force),
+            CemType::from_index(cem),
+        ) {
+            (Some(kind), Some(force), Some(cem)) => kind.admits(force, cem),
+            _ => false,
+        }
+    }
 }
 
 classes! {

@@ -4,7 +4,7 @@
 //! (`tokens::builder`); this is the independent count the evaluation and
 //! the tests read.
 
-use super::{CemType, EdgeType, ForceSign, Graph, NodeType};
+use super::{EdgeType, Graph};
 
 /// How a bridge graph hangs together.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -40,22 +40,10 @@ impl BridgeStructure {
                 let (ra, rb) = (root(&mut up, a), root(&mut up, b));
                 up[ra] = rb as u16;
             }
-            let admitted = match (
-                EdgeType::from_index(e.kind),
-                ForceSign::from_index(e.force),
-                CemType::from_index(e.cem),
-            ) {
-                (Some(kind), Some(force), Some(cem)) => kind.admits(force, cem),
-                _ => false,
-            };
-            inconsistent += usize::from(!admitted);
+            inconsistent += usize::from(!EdgeType::admits_classes(e.kind, e.force, e.cem));
         }
         let components = (0..n).filter(|&i| root(&mut up, i) == i).count();
-        let supports = graph
-            .nodes()
-            .iter()
-            .filter(|v| NodeType::from_index(v.kind).is_some_and(NodeType::is_support))
-            .count();
+        let supports = graph.nodes().iter().filter(|v| v.is_support()).count();
         BridgeStructure {
             components,
             supports,

@@ -327,8 +327,6 @@ impl<'m, 'w> Decoder<'m, 'w> {
             return Err(ModelError::BadToken);
         }
         let p = self.model.category().schema().tokens_per_edge();
-        let neighbour_edges = neighbour.chunks(p + 1).filter(|e| e.len() >= p).count();
-        let n = neighbour_edges.min(c.neighbours as usize);
         let (d, grid, patch) = (c.d as usize, c.grid(), c.patch as usize);
         let prefix = c.prefix_len();
         let lay = self.layout;
@@ -371,11 +369,12 @@ impl<'m, 'w> Decoder<'m, 'w> {
         }
         self.len = prefix;
         self.bos = prefix;
-        for (i, e) in neighbour.chunks(p + 1).filter(|e| e.len() >= p).take(n).enumerate() {
+        let edges = neighbour.chunks(p + 1).filter(|e| e.len() >= p);
+        for (i, e) in edges.take(c.neighbours as usize).enumerate() {
             self.embed_edge(&e[..p], i + 1, true)?;
             self.run_position(lay.x)?;
         }
-        self.bos = prefix + n;
+        self.bos = self.len;
         // BOS.
         let bos = self.w().f(Role::Bos);
         let pos = self.w().f(Role::PosEmb);

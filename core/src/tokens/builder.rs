@@ -28,7 +28,7 @@
 use super::grammar::slot_range;
 use super::Token;
 use crate::error::Result;
-use crate::graph::{Attr, CemType, Edge, EdgeType, ForceSign, Graph, Key, Node, NodeType, Schema, BINS};
+use crate::graph::{Attr, CemType, Edge, EdgeType, ForceSign, Graph, Key, Node, Schema, BINS};
 
 /// Key component and value that token `t` in slot `j` sets (vertex slots).
 fn key_part(schema: &Schema, j: usize, t: Token) -> Option<(usize, u8)> {
@@ -83,7 +83,7 @@ pub fn eos_legal<const N: usize, const M: usize>(graph: &Graph<N, M>) -> bool {
     let supports = graph
         .nodes()
         .iter()
-        .filter(|v| NodeType::from_index(v.kind).is_some_and(NodeType::is_support))
+        .filter(|v| v.is_support())
         .take(MIN_SUPPORTS)
         .count();
     supports >= MIN_SUPPORTS
@@ -338,19 +338,9 @@ pub fn edge_allowed<const N: usize, const M: usize>(graph: &Graph<N, M>, tokens:
             (false, true) => b.is_some(),
             (false, false) => true,
         };
-    let attrs_ok = if schema.edge_attrs == [Attr::ForceSign, Attr::EdgeType, Attr::CemType] {
-        let class = |t: Token| t.saturating_sub(super::CATEGORICAL_BASE) as u8;
-        match (
-            ForceSign::from_index(class(tokens[2 * n])),
-            EdgeType::from_index(class(tokens[2 * n + 1])),
-            CemType::from_index(class(tokens[2 * n + 2])),
-        ) {
-            (Some(f), Some(k), Some(c)) => k.admits(f, c),
-            _ => false,
-        }
-    } else {
-        true
-    };
+    let class = |t: Token| t.saturating_sub(super::CATEGORICAL_BASE) as u8;
+    let attrs_ok = schema.edge_attrs != [Attr::ForceSign, Attr::EdgeType, Attr::CemType]
+        || EdgeType::admits_classes(class(tokens[2 * n + 1]), class(tokens[2 * n]), class(tokens[2 * n + 2]));
     first_ok && second_ok && attrs_ok
 }
 

@@ -267,7 +267,7 @@ fn reconstruct_one(
         )?,
         Method::Retrieval => {
             let bank = bank.context("retrieval needs its bank")?;
-            let nearest = crate::bank::nearest(bank, &gt.input).context("the retrieval bank is empty")?;
+            let nearest = crate::bank::nearest(bank, &gt.input, None).context("the retrieval bank is empty")?;
             (crate::bank::graph(bank, nearest.index)?, None)
         }
     };

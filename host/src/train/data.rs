@@ -5,7 +5,7 @@
 //! sequences also read their nearest other bank sample ([`Neighbours`]).
 
 use procgen3d_core::graph::Category;
-use procgen3d_core::retrieval::{reduce_input, words_for, Bank};
+use procgen3d_core::retrieval::Bank;
 use procgen3d_core::rng::Rng;
 use procgen3d_core::tokens::Token;
 
@@ -87,16 +87,12 @@ impl Neighbours {
     /// model input), leaving out training seed `own`'s entry (the bank holds
     /// the first training samples, entry i being seed i).
     pub fn nearest(bank: &Bank<'_>, image: &[u8], own: Option<u64>) -> Vec<Vec<Token>> {
-        let mut query = vec![0u64; words_for(bank.side())];
-        if reduce_input(image, bank.side(), &mut query).is_none() {
-            return Vec::new();
-        }
         let train = Split::Train.seeds();
         let exclude = own
             .filter(|s| train.contains(s))
             .map(|s| (s - train.start) as usize)
             .filter(|&i| i < bank.len());
-        let Some(m) = bank.nearest(&query, exclude) else {
+        let Some(m) = crate::bank::nearest(bank, image, exclude) else {
             return Vec::new();
         };
         let p = bank.category().schema().tokens_per_edge();
@@ -110,10 +106,27 @@ impl Neighbours {
     /// Gives each of `seqs` (of training seeds `seeds`) its neighbour, but
     /// for a `drop` share drawn from the step and the sequence's place.
     pub fn attach(&self, category: Category, seqs: &mut [Sequence], seeds: &[u64], step: u64) -> anyhow::Result<()> {
+        self.attach_dropping(category, seqs, seeds, step, self.drop)
+    }
+
+    /// [`Neighbours::attach`] with no sequence left without its neighbour
+    /// (validation).
+    pub fn attach_all(&self, category: Category, seqs: &mut [Sequence], seeds: &[u64]) -> anyhow::Result<()> {
+        self.attach_dropping(category, seqs, seeds, 0, 0.0)
+    }
+
+    fn attach_dropping(
+        &self,
+        category: Category,
+        seqs: &mut [Sequence],
+        seeds: &[u64],
+        step: u64,
+        drop: f64,
+    ) -> anyhow::Result<()> {
         let banks = self.parsed(category)?;
         for (i, (s, &seed)) in seqs.iter_mut().zip(seeds).enumerate() {
             let mut rng = Rng::derive(NEIGHBOUR_DROP ^ step, i as u64);
-            if rng.chance(self.drop) {
+            if rng.chance(drop) {
                 continue;
             }
             let kind = s.rendered.unwrap_or(category);

@@ -241,11 +241,7 @@ pub fn validation_loss(model: &FloatModel, n: u64, neighbours: Option<&Neighbour
         .map(|&s| sequence(model.category, s, 0))
         .collect::<Result<_>>()?;
     if let Some(nb) = neighbours {
-        let always = Neighbours {
-            drop: 0.0,
-            ..nb.clone()
-        };
-        always.attach(model.category, &mut seqs, &seeds, 0)?;
+        nb.attach_all(model.category, &mut seqs, &seeds)?;
     }
     let losses: Vec<f32> = seqs
         .par_iter()
