@@ -79,19 +79,37 @@ impl Node {
     /// The quantised key of this vertex under `schema`. Callers check
     /// finiteness first ([`Graph::validate`]); non-finite values clamp.
     pub fn key(&self, schema: &Schema) -> Key {
-        let extra = if schema.has_radius() {
+        [
+            quantize_coord(self.pos[0]),
+            quantize_coord(self.pos[1]),
+            quantize_coord(self.pos[2]),
+            self.key_extra(schema),
+        ]
+    }
+
+    /// Whether this vertex's key is `key`: `self.key(schema) == *key`, but
+    /// quantising one attribute at a time and stopping at the first that
+    /// differs — most vertices differ in x, so a scan for a key costs one
+    /// quantisation per vertex instead of four (the copying search looks up
+    /// every copied endpoint this way).
+    #[inline]
+    pub fn has_key(&self, schema: &Schema, key: &Key) -> bool {
+        quantize_coord(self.pos[0]) == key[0]
+            && quantize_coord(self.pos[1]) == key[1]
+            && quantize_coord(self.pos[2]) == key[2]
+            && self.key_extra(schema) == key[3]
+    }
+
+    /// The fourth key entry: radius bin, type, or 0.
+    #[inline]
+    fn key_extra(&self, schema: &Schema) -> u8 {
+        if schema.has_radius() {
             quantize(self.radius, 0.0, schema.radius_max)
         } else if schema.has_node_type() {
             self.kind
         } else {
             0
-        };
-        [
-            quantize_coord(self.pos[0]),
-            quantize_coord(self.pos[1]),
-            quantize_coord(self.pos[2]),
-            extra,
-        ]
+        }
     }
 
     /// The vertex a key stands for: bin centres, radius and type as the schema says.
@@ -248,5 +266,36 @@ fn check_class(index: usize, on_edge: bool, value: u8, attr: Attr) -> Result<()>
             value,
             classes,
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::rng::Rng;
+
+    /// `has_key` is `key() ==` for vertices inside, on and outside the
+    /// quantisation range, in every category's schema.
+    #[test]
+    fn has_key_is_key_equality() {
+        let mut rng = Rng::new(11);
+        for category in Category::ALL {
+            let schema = category.schema();
+            for _ in 0..20_000 {
+                let mut v = || rng.f32() * 2.4 - 1.2;
+                let node = Node {
+                    pos: [v(), v(), v()],
+                    radius: v().abs() * schema.radius_max,
+                    kind: (rng.next_u32() % 4) as u8,
+                };
+                let own = node.key(schema);
+                assert!(node.has_key(schema, &own));
+                for probe in 0..4 {
+                    let mut other = own;
+                    other[probe] = other[probe].wrapping_add(1 + (rng.next_u32() % 2) as u8);
+                    assert_eq!(node.has_key(schema, &other), node.key(schema) == other);
+                }
+            }
+        }
     }
 }

@@ -219,7 +219,7 @@ fn second_endpoint<const N: usize, const M: usize>(
     let nodes = graph.nodes();
     let plant = graph.category().is_plant();
     let ka = key_of(schema, 0, &prev[..n.min(prev.len())]);
-    let a = nodes.iter().position(|v| v.key(schema) == ka);
+    let a = nodes.iter().position(|v| v.has_key(schema, &ka));
     // The vertices joined to `a`.
     let mut joined = [false; N];
     if let Some(a) = a {
@@ -314,8 +314,8 @@ pub fn edge_allowed<const N: usize, const M: usize>(graph: &Graph<N, M>, tokens:
     let plant = graph.category().is_plant();
     let closed = nodes.len() >= N && !plant;
     let (a, b) = (
-        nodes.iter().position(|v| v.key(schema) == ka),
-        nodes.iter().position(|v| v.key(schema) == kb),
+        nodes.iter().position(|v| v.has_key(schema, &ka)),
+        nodes.iter().position(|v| v.has_key(schema, &kb)),
     );
     let mut degree_a = 0usize;
     let mut joined = false;
@@ -375,7 +375,7 @@ pub fn append_edge<const N: usize, const M: usize>(graph: &mut Graph<N, M>, toke
     let mut ends = [0u16; 2];
     for (side, e) in ends.iter_mut().enumerate() {
         let key = key_of(schema, side * n, &tokens[side * n..(side + 1) * n]);
-        *e = match graph.nodes().iter().position(|v| v.key(schema) == key) {
+        *e = match graph.nodes().iter().position(|v| v.has_key(schema, &key)) {
             Some(i) => i as u16,
             None => graph.push_node(Node::from_key(key, schema))?,
         };

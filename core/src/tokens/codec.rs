@@ -517,7 +517,7 @@ fn node_of<const N: usize, const M: usize>(g: &mut Graph<N, M>, schema: &Schema,
             _ => key[3] = class_of(t),
         }
     }
-    if let Some(i) = g.nodes().iter().position(|n| n.key(schema) == key) {
+    if let Some(i) = g.nodes().iter().position(|n| n.has_key(schema, &key)) {
         return Ok(i as u16);
     }
     g.push_node(Node::from_key(key, schema))
