@@ -57,20 +57,27 @@ pub fn pick(logits: &[f32], legal: &[bool], cfg: &SamplerConfig, rng: &mut Rng) 
     if n == 0 {
         return None;
     }
-    // Descending by logit, ascending index on ties (insertion sort: small,
-    // allocation-free, total order).
-    for i in 1..n {
-        let mut j = i;
-        while j > 0 && (cand[j].0 > cand[j - 1].0 || (cand[j].0 == cand[j - 1].0 && cand[j].1 < cand[j - 1].1)) {
-            cand.swap(j, j - 1);
-            j -= 1;
-        }
-    }
-    // Greedy for zero, negative or NaN temperatures.
+    // Greedy for zero, negative or NaN temperatures: the highest logit,
+    // the lowest index on ties.
     if cfg.temperature.is_nan() || cfg.temperature <= 0.0 {
-        return Some(cand[0].1 as usize);
+        let best = cand[..n].iter().fold(cand[0], |b, &c| if c.0 > b.0 { c } else { b });
+        return Some(best.1 as usize);
     }
+    // Descending by logit, ascending index on ties: a strict total order
+    // (indices are distinct, NaN is out), so the unstable selection and
+    // sort (in `core`, allocation-free) give the one order there is; only
+    // the top k are sorted.
+    let order = |a: &(f32, u16), b: &(f32, u16)| {
+        b.0.partial_cmp(&a.0)
+            .unwrap_or(core::cmp::Ordering::Equal)
+            .then(a.1.cmp(&b.1))
+    };
     let k = if cfg.top_k == 0 { n } else { cfg.top_k.min(n) };
+    let cand = &mut cand[..n];
+    if k < n {
+        cand.select_nth_unstable_by(k - 1, order);
+    }
+    cand[..k].sort_unstable_by(order);
     let mut probs = [0.0f32; MAX_OUTPUTS];
     let max = cand[0].0;
     let mut total = 0.0;
@@ -167,4 +174,102 @@ pub fn sample_edge<const N: usize, const M: usize>(
         }
     }
     Ok(Drawn::Edge(tokens))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// [`pick`] by its definition: every legal candidate sorted by an
+    /// insertion sort (descending logit, ascending index), then the same
+    /// top-k / top-p draw.
+    fn pick_by_definition(logits: &[f32], legal: &[bool], cfg: &SamplerConfig, rng: &mut Rng) -> Option<usize> {
+        let mut cand: heapless::Vec<(f32, u16), MAX_OUTPUTS> = heapless::Vec::new();
+        for (i, (&l, &ok)) in logits.iter().zip(legal).enumerate().take(MAX_OUTPUTS) {
+            if ok && !l.is_nan() {
+                cand.push((l, i as u16)).ok()?;
+            }
+        }
+        let n = cand.len();
+        for i in 1..n {
+            let mut j = i;
+            while j > 0 && (cand[j].0 > cand[j - 1].0 || (cand[j].0 == cand[j - 1].0 && cand[j].1 < cand[j - 1].1)) {
+                cand.swap(j, j - 1);
+                j -= 1;
+            }
+        }
+        let first = cand.first()?.1 as usize;
+        if cfg.temperature.is_nan() || cfg.temperature <= 0.0 {
+            return Some(first);
+        }
+        let k = if cfg.top_k == 0 { n } else { cfg.top_k.min(n) };
+        let mut probs = [0.0f32; MAX_OUTPUTS];
+        let mut total = 0.0;
+        for i in 0..k {
+            let p = libm::expf((cand[i].0 - cand[0].0) / cfg.temperature);
+            probs[i] = if p.is_finite() { p } else { 0.0 };
+            total += probs[i];
+        }
+        let mut keep = k;
+        if cfg.top_p < 1.0 && total > 0.0 {
+            let mut acc = 0.0;
+            for (i, p) in probs.iter().enumerate().take(k) {
+                acc += p;
+                if acc >= cfg.top_p * total {
+                    keep = i + 1;
+                    break;
+                }
+            }
+        }
+        let mass: f32 = probs[..keep].iter().sum();
+        if mass.is_nan() || mass <= 0.0 {
+            return Some(first);
+        }
+        let mut u = rng.f32() * mass;
+        for i in 0..keep {
+            if u < probs[i] {
+                return Some(cand[i].1 as usize);
+            }
+            u -= probs[i];
+        }
+        Some(cand[keep - 1].1 as usize)
+    }
+
+    /// The selection-and-sort pick draws what the insertion-sort definition
+    /// draws, with ties, ±0, infinities and NaN among the logits, for greedy,
+    /// top-k and top-p settings.
+    #[test]
+    fn pick_matches_its_definition() {
+        let mut gen = Rng::new(5);
+        for case in 0..4000 {
+            let n = 1 + (gen.next_u32() as usize % 200);
+            let mut logits = [0.0f32; 200];
+            let mut legal = [false; 200];
+            for i in 0..n {
+                logits[i] = match gen.next_u32() % 16 {
+                    0 => 0.0,
+                    1 => -0.0,
+                    2 => f32::NAN,
+                    3 => f32::NEG_INFINITY,
+                    4 => f32::INFINITY,
+                    5..=8 => (gen.next_u32() % 4) as f32, // ties
+                    _ => gen.f32() * 20.0 - 10.0,
+                };
+                legal[i] = gen.next_u32() % 5 != 0;
+            }
+            let cfg = SamplerConfig {
+                temperature: [0.0, 1.0, 0.7][case % 3],
+                top_k: [0, 1, 50, 500][(case / 3) % 4],
+                top_p: [1.0, 0.95, 0.5][(case / 12) % 3],
+            };
+            let seed = gen.next_u32() as u64;
+            let (mut a, mut b) = (Rng::new(seed), Rng::new(seed));
+            assert_eq!(
+                pick(&logits[..n], &legal[..n], &cfg, &mut a),
+                pick_by_definition(&logits[..n], &legal[..n], &cfg, &mut b),
+                "case {case}"
+            );
+            assert_eq!(a.next_u32(), b.next_u32());
+        }
+    }
 }
