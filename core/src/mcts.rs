@@ -33,6 +33,14 @@
 //! the search commits an edit only where it scores better. Past the
 //! neighbour's end the search is the plain one.
 //!
+//! *Kept decoder states* ([`States`]): the first time a tree state's edge
+//! goes through the decoder, the position it leaves (keys, values, hidden
+//! state) is saved in the state's slot, and every later selection through
+//! that state, and its commit, puts the saved position back instead of
+//! recomputing it. The decoder is deterministic, so a restored position is
+//! the recomputed one bit for bit and the search's graph does not depend
+//! on how many slots the caller gives (none: every edge is recomputed).
+//!
 //! Memory: the tree lives in a caller-provided arena of [`Node`]s, reset for
 //! every committed edge; when it is full the search commits early (with what
 //! it has) instead of failing. Simulations use the decoder's positions after
@@ -42,7 +50,7 @@
 //! is deterministic for a seed.
 
 use crate::graph::{Category, Graph};
-use crate::model::{Decoder, ModelError};
+use crate::model::{Decoder, ModelError, StateSizes};
 use crate::raster::{Bitmask, Overlap, Silhouette};
 use crate::rng::Rng;
 use crate::sample::{sample_edge, Drawn, SamplerConfig, Stop};
@@ -162,6 +170,9 @@ pub struct Node {
     children: u8,
     /// Neighbour edges this state has copied or passed (its cursor).
     cursor: u16,
+    /// Whether the decoder position of this state's edge is kept in its
+    /// [`States`] slot.
+    cached: bool,
     parent: u32,
     first: u32,
     visits: u32,
@@ -176,6 +187,7 @@ impl Node {
         expanded: false,
         children: 0,
         cursor: 0,
+        cached: false,
         parent: NONE,
         first: NONE,
         visits: 0,
@@ -210,6 +222,41 @@ pub struct MctsStats {
     pub simulations: u32,
     /// Edges pushed through the decoder (path replays and rollouts).
     pub pushes: u32,
+    /// Edges whose kept decoder position was put back instead ([`States`]).
+    pub restores: u32,
+}
+
+/// Caller-provided memory for kept decoder states (module docs): slot `i`
+/// holds arena node `i`'s position, [`StateSizes`] of the model each; as
+/// many slots as all three buffers hold (zero is fine: nothing is kept).
+pub struct States<'a> {
+    /// int8 keys and values, `slots × StateSizes::kv`.
+    pub kv: &'a mut [i8],
+    /// Their scales, `slots × StateSizes::scales`.
+    pub scales: &'a mut [f32],
+    /// Hidden states, `slots × StateSizes::hidden`.
+    pub hidden: &'a mut [f32],
+}
+
+impl States<'static> {
+    /// No slots: every selected edge is recomputed.
+    pub fn none() -> States<'static> {
+        States {
+            kv: &mut [],
+            scales: &mut [],
+            hidden: &mut [],
+        }
+    }
+}
+
+impl States<'_> {
+    /// How many node states fit, for a model of `sizes`.
+    pub fn slots(&self, sizes: &StateSizes) -> usize {
+        let fit = |len: usize, each: usize| if each == 0 { 0 } else { len / each };
+        fit(self.kv.len(), sizes.kv)
+            .min(fit(self.scales.len(), sizes.scales))
+            .min(fit(self.hidden.len(), sizes.hidden))
+    }
 }
 
 /// Caller-provided memory of a search: the arena and three 128×128 masks
@@ -225,6 +272,8 @@ pub struct Buffers<'a, const N: usize> {
     pub scratch: &'a mut [u64],
     /// The silhouette drawer.
     pub silhouette: &'a mut Silhouette<N>,
+    /// Slots for kept decoder states ([`States::none`] for none).
+    pub states: States<'a>,
 }
 
 /// Side of the reward masks: the model's input side.
@@ -255,6 +304,10 @@ struct Search<'a, const N: usize> {
     p: usize,
     /// The committed prefix's neighbour cursor.
     cursor: u16,
+    /// Kept decoder states, their sizes and how many nodes have a slot.
+    states: States<'a>,
+    sizes: StateSizes,
+    slots: usize,
 }
 
 /// Sets `target` from channel 3 (the mask) of a 128×128×4 model input.
@@ -304,6 +357,8 @@ pub fn search<const N: usize, const M: usize>(
     let category: Category = graph.category();
     graph.reset(category);
     decoder.encode(image, neighbour)?;
+    let sizes = StateSizes::of(decoder.config());
+    let slots = buffers.states.slots(&sizes).min(cap);
     let bad = |_| ModelError::WorkspaceTooSmall;
     let mut target = Bitmask::new(&mut *buffers.target, MASK_SIDE).map_err(bad)?;
     mask_from_image(image, &mut target);
@@ -325,12 +380,18 @@ pub fn search<const N: usize, const M: usize>(
         neighbour: if cfg.copy { neighbour } else { &[] },
         p: category.schema().tokens_per_edge(),
         cursor: 0,
+        states: States {
+            kv: &mut *buffers.states.kv,
+            scales: &mut *buffers.states.scales,
+            hidden: &mut *buffers.states.hidden,
+        },
+        sizes,
+        slots,
     };
     s.sil.reset();
-    let p = s.p;
-    while let Some((edge, cursor)) = s.choose(decoder, graph)? {
+    while let Some((chosen, cursor)) = s.choose(decoder, graph)? {
         let (nodes, edges) = (graph.nodes().len(), graph.edges().len());
-        if append_edge(graph, &edge[..p]).is_err() || decoder.push_edge(&edge[..p]).is_err() {
+        if !s.apply_node(chosen, decoder, graph) {
             graph.truncate(nodes, edges);
             break;
         }
@@ -352,13 +413,14 @@ impl<const N: usize> Search<'_, N> {
         e.get(..self.p)
     }
 
-    /// Runs one search from the committed prefix; the edge to commit and
-    /// the neighbour cursor after it, or `None` for `<EOS>`.
+    /// Runs one search from the committed prefix; the root child to commit
+    /// (its arena index) and the neighbour cursor after it, or `None` for
+    /// `<EOS>`.
     fn choose<const M: usize>(
         &mut self,
         decoder: &mut Decoder<'_, '_>,
         graph: &mut Graph<N, M>,
-    ) -> Result<Option<([Token; MAX_TOKENS_PER_EDGE], u16)>, ModelError> {
+    ) -> Result<Option<(usize, u16)>, ModelError> {
         self.nodes[0] = Node {
             cursor: self.cursor,
             ..Node::EMPTY
@@ -401,11 +463,7 @@ impl<const N: usize> Search<'_, N> {
             best = first;
         }
         let chosen = self.nodes[best];
-        Ok(if chosen.end {
-            None
-        } else {
-            Some((chosen.edge, chosen.cursor))
-        })
+        Ok(if chosen.end { None } else { Some((best, chosen.cursor)) })
     }
 
     /// Draws up to `candidates` edges at the decoder's current state and adds
@@ -504,6 +562,47 @@ impl<const N: usize> Search<'_, N> {
         best
     }
 
+    /// Follows arena node `at`'s edge in the graph and the decoder — its
+    /// kept position put back if it has one, else pushed (and kept, if the
+    /// node has a slot); false if the graph or the decoder is full.
+    fn apply_node<const M: usize>(
+        &mut self,
+        at: usize,
+        decoder: &mut Decoder<'_, '_>,
+        graph: &mut Graph<N, M>,
+    ) -> bool {
+        let p = self.p;
+        let edge = self.nodes[at].edge;
+        if append_edge(graph, &edge[..p]).is_err() {
+            return false;
+        }
+        let (kv, sc, hd) = (self.sizes.kv, self.sizes.scales, self.sizes.hidden);
+        let slot = |i: usize, each: usize| i * each..(i + 1) * each;
+        if self.nodes[at].cached {
+            self.stats.restores += 1;
+            return decoder
+                .restore_edge(
+                    &self.states.kv[slot(at, kv)],
+                    &self.states.scales[slot(at, sc)],
+                    &self.states.hidden[slot(at, hd)],
+                )
+                .is_ok();
+        }
+        self.stats.pushes += 1;
+        if decoder.push_edge(&edge[..p]).is_err() {
+            return false;
+        }
+        if at < self.slots {
+            let saved = decoder.save_last(
+                &mut self.states.kv[slot(at, kv)],
+                &mut self.states.scales[slot(at, sc)],
+                &mut self.states.hidden[slot(at, hd)],
+            );
+            self.nodes[at].cached = saved.is_ok();
+        }
+        true
+    }
+
     /// Follows `edge` in the graph and the decoder; false if either is full.
     fn apply<const M: usize>(
         &mut self,
@@ -528,12 +627,11 @@ impl<const N: usize> Search<'_, N> {
         // Selection.
         while self.nodes[at].expanded && self.nodes[at].children > 0 {
             at = self.select(at);
-            let node = self.nodes[at];
-            if node.end {
+            if self.nodes[at].end {
                 live = false;
                 break;
             }
-            if !self.apply(&node.edge[..p], decoder, graph) {
+            if !self.apply_node(at, decoder, graph) {
                 live = false;
                 break;
             }
@@ -544,8 +642,7 @@ impl<const N: usize> Search<'_, N> {
             self.expand(at, decoder, graph)?;
             if self.nodes[at].children > 0 {
                 at = self.nodes[at].first as usize;
-                let node = self.nodes[at];
-                live = !node.end && self.apply(&node.edge[..p], decoder, graph);
+                live = !self.nodes[at].end && self.apply_node(at, decoder, graph);
             }
         }
         // Simulation: the rest of the neighbour copied (graph only), or

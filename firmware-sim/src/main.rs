@@ -39,7 +39,7 @@ mod rt;
 use core::fmt::Write as _;
 
 use procgen3d_core::graph::{Category, ProcGraph};
-use procgen3d_core::mcts::{Buffers, MctsConfig, MASK_SIDE};
+use procgen3d_core::mcts::{Buffers, MctsConfig, States, MASK_SIDE};
 use procgen3d_core::model::{Decoder, Model, Workspace};
 use procgen3d_core::quant::Kernel;
 use procgen3d_core::raster::Bitmask;
@@ -125,6 +125,9 @@ pub extern "C" fn firmware_main() -> ! {
         base: &mut base[..],
         scratch: &mut scratch[..],
         silhouette: &mut *mem.silhouette,
+        // No kept decoder states on the device: RAM goes to the model's
+        // workspace; the graph is the same either way (mcts module docs).
+        states: States::none(),
     };
     let bank = match Bank::parse(BANK, Some(Category::Cactus)) {
         Ok(b) => b,

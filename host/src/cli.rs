@@ -687,8 +687,8 @@ pub fn run(cli: Cli) -> Result<()> {
             }
             if let Some(s) = outcome.search {
                 println!(
-                    "search: {} commits ({} direct, {} early), {} simulations, {} edge pushes",
-                    s.commits, s.direct, s.early, s.simulations, s.pushes
+                    "search: {} commits ({} direct, {} early), {} simulations, {} edge pushes, {} kept positions restored",
+                    s.commits, s.direct, s.early, s.simulations, s.pushes, s.restores
                 );
             }
             Ok(())

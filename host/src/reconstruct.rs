@@ -12,8 +12,8 @@ use std::path::{Path, PathBuf};
 use anyhow::{anyhow, bail, Context, Result};
 use image::{imageops::FilterType, DynamicImage, GenericImageView, GrayImage, RgbImage};
 use procgen3d_core::graph::{Category, ProcGraph, MAX_NODES};
-use procgen3d_core::mcts::{Buffers, MctsConfig, Node, MASK_WORDS};
-use procgen3d_core::model::{Decoder, Model};
+use procgen3d_core::mcts::{Buffers, MctsConfig, Node, States, MASK_WORDS};
+use procgen3d_core::model::{Config, Decoder, Model, StateSizes};
 use procgen3d_core::quant::Kernel;
 use procgen3d_core::raster::Silhouette;
 use procgen3d_core::reconstruct::{Method, Outcome};
@@ -194,6 +194,7 @@ pub struct OwnedSearch {
     base: Vec<u64>,
     scratch: Vec<u64>,
     silhouette: Box<Silhouette<MAX_NODES>>,
+    states: (Vec<i8>, Vec<f32>, Vec<f32>),
 }
 
 impl OwnedSearch {
@@ -205,16 +206,32 @@ impl OwnedSearch {
             base: vec![0; MASK_WORDS],
             scratch: vec![0; MASK_WORDS],
             silhouette: Box::new(Silhouette::new()),
+            states: (Vec::new(), Vec::new(), Vec::new()),
         }
     }
 
-    /// Buffers sized for `method`: its arena for MCTS, the smallest arena
-    /// otherwise (the prior path uses only the masks).
-    pub fn for_method(method: &Method) -> OwnedSearch {
-        OwnedSearch::new(match method {
-            Method::Mcts(c) => c.nodes as usize,
-            Method::Prior(_) => 2,
-        })
+    /// The same buffers with a kept-state slot for every arena node, for a
+    /// model of `config` (the search recomputes nothing it has computed
+    /// since its last commit; see [`procgen3d_core::mcts::States`]).
+    pub fn with_states(mut self, config: &Config) -> OwnedSearch {
+        let sizes = StateSizes::of(config);
+        let n = self.nodes.len();
+        self.states = (
+            vec![0; n * sizes.kv],
+            vec![0.0; n * sizes.scales],
+            vec![0.0; n * sizes.hidden],
+        );
+        self
+    }
+
+    /// Buffers sized for `method` with a model of `config`: its arena, with
+    /// kept states, for MCTS; the smallest arena otherwise (the prior path
+    /// uses only the masks).
+    pub fn for_method(method: &Method, config: &Config) -> OwnedSearch {
+        match method {
+            Method::Mcts(c) => OwnedSearch::new(c.nodes as usize).with_states(config),
+            Method::Prior(_) => OwnedSearch::new(2),
+        }
     }
 
     /// The borrowed view the core takes.
@@ -225,6 +242,11 @@ impl OwnedSearch {
             base: &mut self.base,
             scratch: &mut self.scratch,
             silhouette: &mut self.silhouette,
+            states: States {
+                kv: &mut self.states.0,
+                scales: &mut self.states.1,
+                hidden: &mut self.states.2,
+            },
         }
     }
 }
@@ -290,7 +312,7 @@ pub fn run_model(
 ) -> Result<(Box<ProcGraph>, Outcome)> {
     let mut ws = OwnedWorkspace::new(model.config(), category);
     let mut dec = Decoder::new(model, ws.view(), kernel)?;
-    let mut search = OwnedSearch::for_method(method);
+    let mut search = OwnedSearch::for_method(method, model.config());
     let mut graph = Box::new(ProcGraph::new(category));
     let outcome = procgen3d_core::reconstruct::reconstruct(
         &mut dec,

@@ -302,3 +302,84 @@ fn the_copying_search_is_deterministic_across_kernels() {
     }
     assert!(reference.1.search.unwrap().simulations > 0);
 }
+
+/// Kept decoder states change nothing but the work: with no slots, with
+/// slots for a few arena nodes, and with one for every node, the search
+/// (plain, and copying a neighbour) returns the same graph after the same
+/// simulations, every kernel alike, each followed edge either recomputed
+/// or restored; with a slot for every node the copying search recomputes
+/// at least a quarter fewer positions.
+#[test]
+fn kept_decoder_states_change_only_the_pushes() {
+    use procgen3d_core::mcts::{search, Buffers, Node, States, MASK_WORDS};
+    use procgen3d_core::model::StateSizes;
+    use procgen3d_core::raster::Silhouette;
+    let bytes = cactus_model();
+    let model = Model::load(&bytes, Some(Category::Cactus)).unwrap();
+    let sizes = StateSizes::of(model.config());
+    let img = image(Category::Cactus, 9603);
+    let near = procgen3d::generators::sample(Category::Cactus, 41).unwrap();
+    let stream = procgen3d::token_io::tokenize(&near, Category::Cactus.default_order()).unwrap();
+    for copy in [false, true] {
+        let cfg = MctsConfig {
+            copy,
+            edit_margin: 0.0,
+            ..MctsConfig::for_category(Category::Cactus).with_seed(7)
+        };
+        let nodes = cfg.nodes as usize;
+        let go = |slots: usize, kernel: Kernel| {
+            let mut ws = OwnedWorkspace::new(model.config(), Category::Cactus);
+            let mut dec = Decoder::new(&model, ws.view(), kernel).unwrap();
+            let mut arena = vec![Node::EMPTY; nodes];
+            let (mut t, mut b, mut s) = (vec![0; MASK_WORDS], vec![0; MASK_WORDS], vec![0; MASK_WORDS]);
+            let mut sil = Box::new(Silhouette::new());
+            let (mut kv, mut sc, mut hd) = (
+                vec![0i8; slots * sizes.kv],
+                vec![0f32; slots * sizes.scales],
+                vec![0f32; slots * sizes.hidden],
+            );
+            let mut buffers = Buffers {
+                nodes: &mut arena,
+                target: &mut t,
+                base: &mut b,
+                scratch: &mut s,
+                silhouette: &mut sil,
+                states: States {
+                    kv: &mut kv,
+                    scales: &mut sc,
+                    hidden: &mut hd,
+                },
+            };
+            let mut graph = Box::new(ProcGraph::new(Category::Cactus));
+            let stats = search(&mut dec, &img, &stream, &mut graph, &cfg, &mut buffers).unwrap();
+            (graph, stats)
+        };
+        let (none, none_stats) = go(0, Kernel::Scalar);
+        assert_eq!(none_stats.restores, 0);
+        assert!(none_stats.simulations > 0);
+        for kernel in [Kernel::Scalar].into_iter().chain(procgen3d_tests::simd_kernels()) {
+            for slots in [0, 5, nodes] {
+                let (graph, stats) = go(slots, kernel);
+                assert_eq!(graph, none, "copy {copy}, {slots} slots, {}", kernel.name());
+                assert_eq!(stats.simulations, none_stats.simulations);
+                assert_eq!(stats.commits, none_stats.commits);
+                // Every edge followed is either recomputed or restored.
+                assert_eq!(stats.pushes + stats.restores, none_stats.pushes);
+                if slots > 0 {
+                    assert!(stats.restores > 0);
+                }
+                // The copying search replays its tree (its simulations push
+                // no rollouts), so most of its pushes were replays.
+                if slots == nodes && copy {
+                    assert!(
+                        4 * stats.pushes <= 3 * none_stats.pushes,
+                        "copy {copy}: {} pushes and {} restores against {} pushes",
+                        stats.pushes,
+                        stats.restores,
+                        none_stats.pushes
+                    );
+                }
+            }
+        }
+    }
+}

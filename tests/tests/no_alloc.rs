@@ -126,7 +126,7 @@ fn reconstruction_with_and_without_search_allocates_nothing() {
         }
         let mut ws = OwnedWorkspace::new(&config, category);
         let mut graph = Box::new(ProcGraph::new(category));
-        let mut search = OwnedSearch::new(MctsConfig::DEFAULT.nodes as usize);
+        let mut search = OwnedSearch::new(MctsConfig::DEFAULT.nodes as usize).with_states(&config);
         let methods = [
             Method::Prior(SamplerConfig::GREEDY),
             Method::Prior(SamplerConfig::SEARCH),

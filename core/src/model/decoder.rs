@@ -78,6 +78,33 @@ pub struct Workspace<'a> {
     pub kv_scales: &'a mut [f32],
 }
 
+/// What one position's saved state takes ([`Decoder::save_last`]): its int8
+/// keys and values in every layer and head, their scales, and its hidden
+/// state — everything a later position or [`Decoder::slot_logits`] reads of
+/// it, so a search can put a state it has computed once back in place of
+/// recomputing it ([`Decoder::restore_edge`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct StateSizes {
+    /// int8 keys and values: `layers × 2 × d`.
+    pub kv: usize,
+    /// Their scales: `layers × 2 × heads`.
+    pub scales: usize,
+    /// The hidden state (`LN_f` output): `d`.
+    pub hidden: usize,
+}
+
+impl StateSizes {
+    /// Sizes for `config`.
+    pub const fn of(config: &Config) -> StateSizes {
+        let (layers, d, heads) = (config.layers as usize, config.d as usize, config.heads as usize);
+        StateSizes {
+            kv: layers * 2 * d,
+            scales: layers * 2 * heads,
+            hidden: d,
+        }
+    }
+}
+
 /// A loaded model: the file's header and its tensors by role.
 pub struct Model<'a> {
     /// The parsed file.
@@ -293,6 +320,11 @@ impl<'m, 'w> Decoder<'m, 'w> {
         self.committed.saturating_sub(self.bos + 1)
     }
 
+    /// The model's configuration.
+    pub fn config(&self) -> &Config {
+        self.model.config()
+    }
+
     /// The kernel in use.
     pub fn kernel(&self) -> Kernel {
         self.kernel
@@ -384,6 +416,51 @@ impl<'m, 'w> Decoder<'m, 'w> {
         }
         self.run_position(x)?;
         self.mark();
+        Ok(())
+    }
+
+    /// Saves the state of the last position (an edge just pushed) into the
+    /// three buffers ([`StateSizes`] long, or longer).
+    pub fn save_last(&self, kv: &mut [i8], scales: &mut [f32], hidden: &mut [f32]) -> Result<(), ModelError> {
+        let c = *self.model.config();
+        let sizes = StateSizes::of(&c);
+        if self.len == 0 || kv.len() < sizes.kv || scales.len() < sizes.scales || hidden.len() < sizes.hidden {
+            return Err(ModelError::WorkspaceTooSmall);
+        }
+        let (positions, hd, pos) = (c.max_positions(), c.head_dim(), self.len - 1);
+        for (i, scale) in scales[..sizes.scales].iter_mut().enumerate() {
+            let slot = i * positions + pos;
+            *scale = self.ws.kv_scales[slot];
+            kv[i * hd..(i + 1) * hd].copy_from_slice(&self.ws.kv[slot * hd..(slot + 1) * hd]);
+        }
+        let last = self.layout.last;
+        hidden[..sizes.hidden].copy_from_slice(&self.ws.f32s[last..last + sizes.hidden]);
+        Ok(())
+    }
+
+    /// Appends an edge position from a state [`Decoder::save_last`] saved
+    /// at this same position after the same earlier positions: the decoder
+    /// is then exactly as [`Decoder::push_edge`] of that edge leaves it, for
+    /// the cost of a copy. Fails as `push_edge` would when the sequence is
+    /// full.
+    pub fn restore_edge(&mut self, kv: &[i8], scales: &[f32], hidden: &[f32]) -> Result<(), ModelError> {
+        let c = *self.model.config();
+        let sizes = StateSizes::of(&c);
+        if kv.len() < sizes.kv || scales.len() < sizes.scales || hidden.len() < sizes.hidden {
+            return Err(ModelError::WorkspaceTooSmall);
+        }
+        if self.edges() >= c.max_edges as usize || self.len == 0 || self.len >= c.max_positions() {
+            return Err(ModelError::SequenceFull);
+        }
+        let (positions, hd, pos) = (c.max_positions(), c.head_dim(), self.len);
+        for (i, &scale) in scales[..sizes.scales].iter().enumerate() {
+            let slot = i * positions + pos;
+            self.ws.kv_scales[slot] = scale;
+            self.ws.kv[slot * hd..(slot + 1) * hd].copy_from_slice(&kv[i * hd..(i + 1) * hd]);
+        }
+        let last = self.layout.last;
+        self.ws.f32s[last..last + sizes.hidden].copy_from_slice(&hidden[..sizes.hidden]);
+        self.len = pos + 1;
         Ok(())
     }
 
