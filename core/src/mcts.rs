@@ -252,7 +252,7 @@ impl States<'static> {
 impl States<'_> {
     /// How many node states fit, for a model of `sizes`.
     pub fn slots(&self, sizes: &StateSizes) -> usize {
-        let fit = |len: usize, each: usize| if each == 0 { 0 } else { len / each };
+        let fit = |len: usize, each: usize| len.checked_div(each).unwrap_or(0);
         fit(self.kv.len(), sizes.kv)
             .min(fit(self.scales.len(), sizes.scales))
             .min(fit(self.hidden.len(), sizes.hidden))
