@@ -255,7 +255,7 @@ mod tests {
                     5..=8 => (gen.next_u32() % 4) as f32, // ties
                     _ => gen.f32() * 20.0 - 10.0,
                 };
-                legal[i] = gen.next_u32() % 5 != 0;
+                legal[i] = !gen.next_u32().is_multiple_of(5);
             }
             let cfg = SamplerConfig {
                 temperature: [0.0, 1.0, 0.7][case % 3],
