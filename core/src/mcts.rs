@@ -41,6 +41,15 @@
 //! the recomputed one bit for bit and the search's graph does not depend
 //! on how many slots the caller gives (none: every edge is recomputed).
 //!
+//! *Lanes* ([`Lanes`]): the root's children are all simulated (the budget
+//! is at least one simulation per child), so right after the root's
+//! expansion their positions — siblings after the same prefix — are
+//! computed together with [`Decoder::push_lanes`], each weight matrix read
+//! once for all of them, and kept in their slots; each simulation then
+//! restores its child instead of pushing it. Lanes give the same states as
+//! single pushes, so the graph does not depend on them either. Deeper
+//! expansions push lazily: most of their children are never visited.
+//!
 //! Memory: the tree lives in a caller-provided arena of [`Node`]s, reset for
 //! every committed edge; when it is full the search commits early (with what
 //! it has) instead of failing. Simulations use the decoder's positions after
@@ -50,11 +59,11 @@
 //! is deterministic for a seed.
 
 use crate::graph::{Category, Graph};
-use crate::model::{Decoder, ModelError, StateSizes};
+use crate::model::{Decoder, LaneSizes, Lanes, ModelError, StateSizes, MAX_LANES};
 use crate::raster::{Bitmask, Overlap, Silhouette};
 use crate::rng::Rng;
 use crate::sample::{sample_edge, Drawn, SamplerConfig, Stop};
-use crate::tokens::builder::{append_edge, edge_allowed};
+use crate::tokens::builder::{append_edge, append_if_allowed, edge_allowed};
 use crate::tokens::{Token, MAX_TOKENS_PER_EDGE};
 
 /// Every knob of the search, with the defaults of [`MctsConfig::DEFAULT`].
@@ -224,6 +233,8 @@ pub struct MctsStats {
     pub pushes: u32,
     /// Edges whose kept decoder position was put back instead ([`States`]).
     pub restores: u32,
+    /// Positions computed in lanes ([`Lanes`]) and kept.
+    pub lanes: u32,
 }
 
 /// Caller-provided memory for kept decoder states (module docs): slot `i`
@@ -274,6 +285,9 @@ pub struct Buffers<'a, const N: usize> {
     pub silhouette: &'a mut Silhouette<N>,
     /// Slots for kept decoder states ([`States::none`] for none).
     pub states: States<'a>,
+    /// Scratch for computing the root's children in lanes ([`Lanes::none`]:
+    /// one by one); lanes need states to keep their results in.
+    pub lanes: Lanes<'a>,
 }
 
 /// Side of the reward masks: the model's input side.
@@ -308,6 +322,8 @@ struct Search<'a, const N: usize> {
     states: States<'a>,
     sizes: StateSizes,
     slots: usize,
+    lanes: Lanes<'a>,
+    lane_count: usize,
 }
 
 /// Sets `target` from channel 3 (the mask) of a 128×128×4 model input.
@@ -387,6 +403,11 @@ pub fn search<const N: usize, const M: usize>(
         },
         sizes,
         slots,
+        lane_count: buffers.lanes.count(&LaneSizes::of(decoder.config())),
+        lanes: Lanes {
+            f32s: &mut *buffers.lanes.f32s,
+            i8s: &mut *buffers.lanes.i8s,
+        },
     };
     s.sil.reset();
     while let Some((chosen, cursor)) = s.choose(decoder, graph)? {
@@ -538,7 +559,53 @@ impl<const N: usize> Search<'_, N> {
         node.expanded = true;
         node.first = first as u32;
         node.children = count;
+        if at == 0 {
+            self.push_children_in_lanes(first, first + count as usize, decoder);
+        }
         Ok(())
+    }
+
+    /// Computes and keeps, in lanes, the positions of arena nodes
+    /// `from..to` (siblings whose parent is the decoder's current state):
+    /// runs of edge children that have slots, as many at a time as there
+    /// are lanes. Where a batch fails (a full sequence), its nodes stay
+    /// unkept and are pushed one by one if visited, failing there as before.
+    fn push_children_in_lanes(&mut self, from: usize, to: usize, decoder: &mut Decoder<'_, '_>) {
+        let p = self.p;
+        let (kv, sc, hd) = (self.sizes.kv, self.sizes.scales, self.sizes.hidden);
+        let lanes = self.lane_count.min(MAX_LANES);
+        if lanes < 2 {
+            return;
+        }
+        let mut i = from;
+        while i < to.min(self.slots) {
+            let node = &self.nodes[i];
+            if node.end || node.cached {
+                i += 1;
+                continue;
+            }
+            // The run of edge children from `i`, up to the lanes there are.
+            let mut n = 0;
+            let mut edges = [0 as Token; MAX_LANES * MAX_TOKENS_PER_EDGE];
+            while n < lanes && i + n < to.min(self.slots) && !self.nodes[i + n].end && !self.nodes[i + n].cached {
+                edges[n * p..(n + 1) * p].copy_from_slice(&self.nodes[i + n].edge[..p]);
+                n += 1;
+            }
+            let done = decoder.push_lanes(
+                &edges[..n * p],
+                &mut self.lanes,
+                &mut self.states.kv[i * kv..(i + n) * kv],
+                &mut self.states.scales[i * sc..(i + n) * sc],
+                &mut self.states.hidden[i * hd..(i + n) * hd],
+            );
+            if done.is_ok() {
+                self.stats.lanes += n as u32;
+                for node in &mut self.nodes[i..i + n] {
+                    node.cached = true;
+                }
+            }
+            i += n;
+        }
     }
 
     /// The child of `at` that UCB selects (an unvisited one first).
@@ -651,7 +718,7 @@ impl<const N: usize> Search<'_, N> {
         let completed = live && self.neighbour_edge(k).is_some();
         if completed {
             while let Some(e) = self.neighbour_edge(k) {
-                if edge_allowed(graph, e) && append_edge(graph, e).is_err() {
+                if append_if_allowed(graph, e).is_err() {
                     break;
                 }
                 k += 1;

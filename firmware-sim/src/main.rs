@@ -40,7 +40,7 @@ use core::fmt::Write as _;
 
 use procgen3d_core::graph::{Category, ProcGraph};
 use procgen3d_core::mcts::{Buffers, MctsConfig, States, MASK_SIDE};
-use procgen3d_core::model::{Decoder, Model, Workspace};
+use procgen3d_core::model::{Decoder, Lanes, Model, Workspace};
 use procgen3d_core::quant::Kernel;
 use procgen3d_core::raster::Bitmask;
 use procgen3d_core::reconstruct::{reconstruct, retrieve, Method};
@@ -128,6 +128,7 @@ pub extern "C" fn firmware_main() -> ! {
         // No kept decoder states on the device: RAM goes to the model's
         // workspace; the graph is the same either way (mcts module docs).
         states: States::none(),
+        lanes: Lanes::none(),
     };
     let bank = match Bank::parse(BANK, Some(Category::Cactus)) {
         Ok(b) => b,

@@ -13,7 +13,7 @@ use anyhow::{anyhow, bail, Context, Result};
 use image::{imageops::FilterType, DynamicImage, GenericImageView, GrayImage, RgbImage};
 use procgen3d_core::graph::{Category, ProcGraph, MAX_NODES};
 use procgen3d_core::mcts::{Buffers, MctsConfig, Node, States, MASK_WORDS};
-use procgen3d_core::model::{Config, Decoder, Model, StateSizes};
+use procgen3d_core::model::{Config, Decoder, LaneSizes, Lanes, Model, StateSizes, MAX_LANES};
 use procgen3d_core::quant::Kernel;
 use procgen3d_core::raster::Silhouette;
 use procgen3d_core::reconstruct::{Method, Outcome};
@@ -195,6 +195,7 @@ pub struct OwnedSearch {
     scratch: Vec<u64>,
     silhouette: Box<Silhouette<MAX_NODES>>,
     states: (Vec<i8>, Vec<f32>, Vec<f32>),
+    lanes: (Vec<f32>, Vec<i8>),
 }
 
 impl OwnedSearch {
@@ -207,12 +208,14 @@ impl OwnedSearch {
             scratch: vec![0; MASK_WORDS],
             silhouette: Box::new(Silhouette::new()),
             states: (Vec::new(), Vec::new(), Vec::new()),
+            lanes: (Vec::new(), Vec::new()),
         }
     }
 
-    /// The same buffers with a kept-state slot for every arena node, for a
-    /// model of `config` (the search recomputes nothing it has computed
-    /// since its last commit; see [`procgen3d_core::mcts::States`]).
+    /// The same buffers with a kept-state slot for every arena node and
+    /// [`MAX_LANES`] lanes, for a model of `config` (the search recomputes
+    /// nothing it has computed since its last commit, and computes the
+    /// root's children together; see [`procgen3d_core::mcts`]).
     pub fn with_states(mut self, config: &Config) -> OwnedSearch {
         let sizes = StateSizes::of(config);
         let n = self.nodes.len();
@@ -221,6 +224,8 @@ impl OwnedSearch {
             vec![0.0; n * sizes.scales],
             vec![0.0; n * sizes.hidden],
         );
+        let lane = LaneSizes::of(config);
+        self.lanes = (vec![0.0; MAX_LANES * lane.f32s], vec![0; MAX_LANES * lane.i8s]);
         self
     }
 
@@ -246,6 +251,10 @@ impl OwnedSearch {
                 kv: &mut self.states.0,
                 scales: &mut self.states.1,
                 hidden: &mut self.states.2,
+            },
+            lanes: Lanes {
+                f32s: &mut self.lanes.0,
+                i8s: &mut self.lanes.1,
             },
         }
     }

@@ -2,11 +2,13 @@
 //! the copy-and-edit search runs on every copied edge) agrees with the
 //! slot-by-slot definition (`edge_allowed_by_slots`) on true next edges,
 //! other samples' edges, repeated edges and edges with a token moved, in
-//! every category, and on graphs filled to capacity.
+//! every category, and on graphs filled to capacity; and the search's
+//! check-and-append (`append_if_allowed`) does what the check and
+//! `append_edge` do.
 
 use procgen3d_core::graph::{Category, Graph};
 use procgen3d_core::rng::Rng;
-use procgen3d_core::tokens::builder::{append_edge, edge_allowed, edge_allowed_by_slots};
+use procgen3d_core::tokens::builder::{append_edge, append_if_allowed, edge_allowed, edge_allowed_by_slots};
 use procgen3d_core::tokens::grammar::slot_range;
 use procgen3d_core::tokens::Token;
 
@@ -17,10 +19,22 @@ fn edges(category: Category, seed: u64) -> Vec<Vec<Token>> {
     stream.chunks(p + 1).map(|c| c[..p].to_vec()).collect()
 }
 
+/// The direct check equals the slot-by-slot one, and the copying search's
+/// check-and-append (`append_if_allowed`, one look-up) leaves the graph as
+/// `edge_allowed` then `append_edge` do.
 fn agree<const N: usize, const M: usize>(g: &Graph<N, M>, e: &[Token], what: &str, allowed: &mut usize) {
     let (fast, slow) = (edge_allowed(g, e), edge_allowed_by_slots(g, e));
     assert_eq!(fast, slow, "{what}: {e:?} on a graph of {} edges", g.edges().len());
     *allowed += usize::from(fast);
+    let (mut one, mut two) = (Box::new(g.clone()), Box::new(g.clone()));
+    let appended = append_if_allowed(&mut *one, e);
+    let expected = if fast {
+        append_edge(&mut *two, e).map(|()| true)
+    } else {
+        Ok(false)
+    };
+    assert_eq!(appended, expected, "{what}: {e:?}");
+    assert_eq!(one, two, "{what}: {e:?}");
 }
 
 fn check<const N: usize, const M: usize>(category: Category, seed: u64) -> (usize, usize) {

@@ -303,8 +303,9 @@ fn the_copying_search_is_deterministic_across_kernels() {
     assert!(reference.1.search.unwrap().simulations > 0);
 }
 
-/// Kept decoder states change nothing but the work: with no slots, with
-/// slots for a few arena nodes, and with one for every node, the search
+/// Kept decoder states and lanes change nothing but the work: with no
+/// slots, with slots for a few arena nodes, and with one for every node,
+/// with and without lanes for the root's children, the search
 /// (plain, and copying a neighbour) returns the same graph after the same
 /// simulations, every kernel alike, each followed edge either recomputed
 /// or restored; with a slot for every node the copying search recomputes
@@ -312,7 +313,7 @@ fn the_copying_search_is_deterministic_across_kernels() {
 #[test]
 fn kept_decoder_states_change_only_the_pushes() {
     use procgen3d_core::mcts::{search, Buffers, Node, States, MASK_WORDS};
-    use procgen3d_core::model::StateSizes;
+    use procgen3d_core::model::{LaneSizes, Lanes, StateSizes, MAX_LANES};
     use procgen3d_core::raster::Silhouette;
     let bytes = cactus_model();
     let model = Model::load(&bytes, Some(Category::Cactus)).unwrap();
@@ -327,7 +328,7 @@ fn kept_decoder_states_change_only_the_pushes() {
             ..MctsConfig::for_category(Category::Cactus).with_seed(7)
         };
         let nodes = cfg.nodes as usize;
-        let go = |slots: usize, kernel: Kernel| {
+        let go = |slots: usize, lanes: usize, kernel: Kernel| {
             let mut ws = OwnedWorkspace::new(model.config(), Category::Cactus);
             let mut dec = Decoder::new(&model, ws.view(), kernel).unwrap();
             let mut arena = vec![Node::EMPTY; nodes];
@@ -349,22 +350,29 @@ fn kept_decoder_states_change_only_the_pushes() {
                     scales: &mut sc,
                     hidden: &mut hd,
                 },
+                lanes: Lanes::none(),
             };
+            let ls = LaneSizes::of(model.config());
+            let (mut lf, mut li) = (vec![0f32; lanes * ls.f32s], vec![0i8; lanes * ls.i8s]);
+            buffers.lanes = Lanes { f32s: &mut lf, i8s: &mut li };
             let mut graph = Box::new(ProcGraph::new(Category::Cactus));
             let stats = search(&mut dec, &img, &stream, &mut graph, &cfg, &mut buffers).unwrap();
             (graph, stats)
         };
-        let (none, none_stats) = go(0, Kernel::Scalar);
+        let (none, none_stats) = go(0, 0, Kernel::Scalar);
         assert_eq!(none_stats.restores, 0);
         assert!(none_stats.simulations > 0);
         for kernel in [Kernel::Scalar].into_iter().chain(procgen3d_tests::simd_kernels()) {
-            for slots in [0, 5, nodes] {
-                let (graph, stats) = go(slots, kernel);
+            for (slots, lanes) in [(0, 0), (5, 0), (nodes, 0), (nodes, MAX_LANES), (5, 3)] {
+                let (graph, stats) = go(slots, lanes, kernel);
                 assert_eq!(graph, none, "copy {copy}, {slots} slots, {}", kernel.name());
                 assert_eq!(stats.simulations, none_stats.simulations);
                 assert_eq!(stats.commits, none_stats.commits);
-                // Every edge followed is either recomputed or restored.
+                // Every edge followed is either recomputed or restored,
+                // and whatever lanes computed was restored.
                 assert_eq!(stats.pushes + stats.restores, none_stats.pushes);
+                assert!(stats.lanes <= stats.restores);
+                assert_eq!(stats.lanes > 0, lanes > 1 && slots > 0, "{slots} slots, {lanes} lanes");
                 if slots > 0 {
                     assert!(stats.restores > 0);
                 }

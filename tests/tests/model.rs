@@ -401,3 +401,145 @@ fn a_version_1_model_loads_as_a_plain_prior() {
     assert_eq!(model.file.version, procgen3d_core::model::file::VERSION);
     assert!(model.config().retrieves());
 }
+
+/// Sibling edges computed in lanes leave exactly the states single pushes
+/// leave (keys, values, scales and hidden state, every kernel), after an
+/// image, a neighbour and a few edges, and the sequence where it was;
+/// a restored lane then decodes as the pushed edge does. Lanes refuse, and
+/// change nothing, where a single push would fail.
+#[test]
+fn lanes_leave_the_states_single_pushes_leave() {
+    use procgen3d_core::model::{LaneSizes, Lanes, StateSizes, MAX_LANES};
+    let category = Category::Bridge;
+    let config = Config {
+        neighbours: 12,
+        ..small(24)
+    };
+    let fm = FloatModel::random(category, config, 21);
+    let bytes = export(&fm, PROVENANCE).unwrap();
+    let model = Model::load(&bytes, Some(category)).unwrap();
+    let img = image(category, 9604);
+    let g = procgen3d::generators::sample(category, 5).unwrap();
+    let stream = procgen3d::token_io::tokenize(&g, category.default_order()).unwrap();
+    let near = procgen3d::token_io::tokenize(
+        &procgen3d::generators::sample(category, 6).unwrap(),
+        category.default_order(),
+    )
+    .unwrap();
+    let p = category.schema().tokens_per_edge();
+    let truth: Vec<&[Token]> = stream.chunks(p + 1).map(|c| &c[..p]).collect();
+    let (ss, ls) = (StateSizes::of(&config), LaneSizes::of(&config));
+    // Siblings: the next edges of this and other samples (any in-range edge
+    // is a sibling the decoder can read).
+    let siblings: Vec<Token> = (0..5u64)
+        .flat_map(|s| {
+            let o = procgen3d::token_io::tokenize(
+                &procgen3d::generators::sample(category, 40 + s).unwrap(),
+                category.default_order(),
+            )
+            .unwrap();
+            o[3 * (p + 1)..3 * (p + 1) + p].to_vec()
+        })
+        .collect();
+    let count = siblings.len() / p;
+    for kernel in [Kernel::Scalar].into_iter().chain(procgen3d_tests::simd_kernels()) {
+        let mut ws = OwnedWorkspace::new(&config, category);
+        let mut dec = Decoder::new(&model, ws.view(), kernel).unwrap();
+        dec.encode(&img, &near).unwrap();
+        for e in &truth[..3] {
+            dec.push_edge(e).unwrap();
+        }
+        dec.mark();
+        // One by one.
+        let mut single = (
+            vec![0i8; count * ss.kv],
+            vec![0f32; count * ss.scales],
+            vec![0f32; count * ss.hidden],
+        );
+        for k in 0..count {
+            dec.push_edge(&siblings[k * p..(k + 1) * p]).unwrap();
+            dec.save_last(
+                &mut single.0[k * ss.kv..],
+                &mut single.1[k * ss.scales..],
+                &mut single.2[k * ss.hidden..],
+            )
+            .unwrap();
+            dec.rollback();
+        }
+        // In lanes.
+        let (mut lf, mut li) = (vec![0f32; MAX_LANES * ls.f32s], vec![0i8; MAX_LANES * ls.i8s]);
+        let mut lanes = Lanes {
+            f32s: &mut lf,
+            i8s: &mut li,
+        };
+        let mut laned = (
+            vec![0i8; count * ss.kv],
+            vec![0f32; count * ss.scales],
+            vec![0f32; count * ss.hidden],
+        );
+        let len = dec.len();
+        assert_eq!(
+            dec.push_lanes(&siblings, &mut lanes, &mut laned.0, &mut laned.1, &mut laned.2),
+            Ok(count)
+        );
+        assert_eq!(dec.len(), len, "lanes moved the sequence");
+        assert_eq!(laned.0, single.0, "{}: keys and values", kernel.name());
+        assert_eq!(laned.1, single.1, "{}: scales", kernel.name());
+        assert_eq!(
+            laned.2.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
+            single.2.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
+            "{}: hidden states",
+            kernel.name()
+        );
+        // A restored lane decodes the next edge as the pushed edge does.
+        let k = count - 1;
+        let mut logits = [[0f32; 160]; 2];
+        dec.push_edge(&siblings[k * p..]).unwrap();
+        dec.push_edge(truth[3]).unwrap();
+        dec.slot_logits(0, &[], &mut logits[0]).unwrap();
+        dec.rollback();
+        dec.restore_edge(
+            &laned.0[k * ss.kv..],
+            &laned.1[k * ss.scales..],
+            &laned.2[k * ss.hidden..],
+        )
+        .unwrap();
+        dec.push_edge(truth[3]).unwrap();
+        dec.slot_logits(0, &[], &mut logits[1]).unwrap();
+        assert_eq!(logits[0].map(f32::to_bits), logits[1].map(f32::to_bits));
+        dec.rollback();
+        // Too many lanes, or an edge out of range: refused.
+        let mut few = Lanes {
+            f32s: &mut lf[..ls.f32s],
+            i8s: &mut li[..ls.i8s],
+        };
+        assert!(dec
+            .push_lanes(&siblings, &mut few, &mut laned.0, &mut laned.1, &mut laned.2)
+            .is_err());
+        let mut bad = siblings.clone();
+        bad[p] = 60_000;
+        let mut lanes = Lanes {
+            f32s: &mut lf,
+            i8s: &mut li,
+        };
+        assert!(dec
+            .push_lanes(&bad, &mut lanes, &mut laned.0, &mut laned.1, &mut laned.2)
+            .is_err());
+        assert_eq!(dec.len(), len);
+    }
+    // A full sequence: lanes fail as a push does.
+    let mut ws = OwnedWorkspace::new(&config, category);
+    let mut dec = Decoder::new(&model, ws.view(), Kernel::Scalar).unwrap();
+    dec.encode(&img, &[]).unwrap();
+    while dec.push_edge(truth[0]).is_ok() {}
+    let (mut lf, mut li) = (vec![0f32; MAX_LANES * ls.f32s], vec![0i8; MAX_LANES * ls.i8s]);
+    let mut lanes = Lanes {
+        f32s: &mut lf,
+        i8s: &mut li,
+    };
+    let mut out = (vec![0i8; ss.kv], vec![0f32; ss.scales], vec![0f32; ss.hidden]);
+    assert_eq!(
+        dec.push_lanes(truth[1], &mut lanes, &mut out.0, &mut out.1, &mut out.2),
+        Err(ModelError::SequenceFull)
+    );
+}

@@ -28,7 +28,7 @@ use super::config::{slot_outputs, slot_size, Config, Role, IMAGE_SIDE};
 use super::file::{ModelError, ModelFile};
 use super::weights::Weights;
 use crate::graph::Category;
-use crate::quant::{gemv, quantize, quantize_range, Kernel, Le32};
+use crate::quant::{gemm_lanes, gemv, quantize, quantize_range, Code, Kernel, Le32};
 use crate::tokens::grammar::slot_range;
 use crate::tokens::Token;
 
@@ -102,6 +102,60 @@ impl StateSizes {
             scales: layers * 2 * heads,
             hidden: d,
         }
+    }
+}
+
+/// Most lanes one [`Decoder::push_lanes`] call computes.
+pub const MAX_LANES: usize = 16;
+
+/// What one lane of [`Decoder::push_lanes`] takes: its f32 activations
+/// (hidden, normed, fused QKV, attention, projection, MLP) and one int8
+/// code of the widest of them.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct LaneSizes {
+    /// f32s: `7·d + ffn`.
+    pub f32s: usize,
+    /// i8s: `max(d, ffn)`.
+    pub i8s: usize,
+}
+
+impl LaneSizes {
+    /// Sizes for `config`.
+    pub const fn of(config: &Config) -> LaneSizes {
+        let (d, ffn) = (config.d as usize, config.ffn as usize);
+        LaneSizes {
+            f32s: 7 * d + ffn,
+            i8s: if d > ffn { d } else { ffn },
+        }
+    }
+}
+
+/// Caller-provided scratch for [`Decoder::push_lanes`], [`LaneSizes`] per
+/// lane.
+pub struct Lanes<'a> {
+    /// f32 activations, `lanes × LaneSizes::f32s`.
+    pub f32s: &'a mut [f32],
+    /// int8 codes, `lanes × LaneSizes::i8s`.
+    pub i8s: &'a mut [i8],
+}
+
+impl Lanes<'static> {
+    /// No lanes: nothing is batched.
+    pub fn none() -> Lanes<'static> {
+        Lanes {
+            f32s: &mut [],
+            i8s: &mut [],
+        }
+    }
+}
+
+impl Lanes<'_> {
+    /// How many lanes fit, for a model of `sizes` (at most [`MAX_LANES`]).
+    pub fn count(&self, sizes: &LaneSizes) -> usize {
+        let fit = |len: usize, each: usize| len.checked_div(each).unwrap_or(0);
+        fit(self.f32s.len(), sizes.f32s)
+            .min(fit(self.i8s.len(), sizes.i8s))
+            .min(MAX_LANES)
     }
 }
 
@@ -464,6 +518,188 @@ impl<'m, 'w> Decoder<'m, 'w> {
         Ok(())
     }
 
+    /// Computes, in lanes, the positions of several *sibling* edges — each
+    /// one that [`Decoder::push_edge`] would append to the current
+    /// sequence — and saves lane `k`'s state as [`Decoder::save_last`]
+    /// would after pushing edge `k` alone (slot `k` of `kv`, `scales` and
+    /// `hidden`); the sequence itself is left as it was, so each sibling
+    /// is later put in place with [`Decoder::restore_edge`]. Every weight
+    /// matrix is read once for all lanes ([`gemm_lanes`]); each lane's
+    /// arithmetic is its single push's, so the states are bit for bit the
+    /// ones single pushes give. `edges` holds the siblings' p tokens one
+    /// after another; returns how many there were. Fails, computing
+    /// nothing, where a single push of any of them would, or where the
+    /// lanes or state buffers are too small.
+    pub fn push_lanes(
+        &mut self,
+        edges: &[Token],
+        lanes: &mut Lanes<'_>,
+        kv: &mut [i8],
+        scales: &mut [f32],
+        hidden: &mut [f32],
+    ) -> Result<usize, ModelError> {
+        let c = *self.model.config();
+        let category = self.model.category();
+        let p = category.schema().tokens_per_edge();
+        if p == 0 || !edges.len().is_multiple_of(p) {
+            return Err(ModelError::BadToken);
+        }
+        let count = edges.len() / p;
+        let (ls, ss) = (LaneSizes::of(&c), StateSizes::of(&c));
+        if count > lanes.count(&ls)
+            || kv.len() < count * ss.kv
+            || scales.len() < count * ss.scales
+            || hidden.len() < count * ss.hidden
+        {
+            return Err(ModelError::WorkspaceTooSmall);
+        }
+        let t = self.edges();
+        if t >= c.max_edges as usize || self.len == 0 || self.len >= c.max_positions() {
+            return Err(ModelError::SequenceFull);
+        }
+        for e in edges.chunks_exact(p) {
+            for (j, &tok) in e.iter().enumerate() {
+                if !slot_range(category.schema(), j).is_some_and(|r| r.contains(&tok)) {
+                    return Err(ModelError::BadToken);
+                }
+            }
+        }
+        let (d, ffn, heads, hd) = (c.d as usize, c.ffn as usize, c.heads as usize, c.head_dim());
+        let (positions, pos, lay) = (c.max_positions(), self.len, self.layout);
+        // Lane regions: hidden, normed, fused QKV, attention, projection, MLP.
+        let (fw, iw) = (ls.f32s, ls.i8s);
+        let (xn_at, qkv_at, att_at, tmp_at, ffn_at) = (d, 2 * d, 5 * d, 6 * d, 7 * d);
+        let mut codes = [Code::default(); MAX_LANES];
+        for (k, e) in edges.chunks_exact(p).enumerate() {
+            self.embed_edge(e, t + 1, false)?;
+            lanes.f32s[k * fw..k * fw + d].copy_from_slice(&self.ws.f32s[lay.x..lay.x + d]);
+        }
+        // Each lane's normed hidden in `xn`, coded into its int8 region.
+        let norm_and_code = |lanes: &mut Lanes<'_>, codes: &mut [Code], g: Le32<'_>, b: Le32<'_>| {
+            for (k, code) in codes.iter_mut().enumerate().take(count) {
+                let lane = &mut lanes.f32s[k * fw..(k + 1) * fw];
+                let (x, rest) = lane.split_at_mut(xn_at);
+                layer_norm(&x[..d], g, b, &mut rest[..d]);
+                *code = Code::of(&quantize(&rest[..d], &mut lanes.i8s[k * iw..k * iw + d]));
+            }
+        };
+        // x += the lane's projection in `tmp`.
+        let add_tmp = |lanes: &mut Lanes<'_>| {
+            for k in 0..count {
+                let lane = &mut lanes.f32s[k * fw..(k + 1) * fw];
+                let (x, rest) = lane.split_at_mut(tmp_at);
+                for i in 0..d {
+                    x[i] += rest[i];
+                }
+            }
+        };
+        for l in 0..c.layers as usize {
+            let l8 = l as u8;
+            let w = &self.model.weights;
+            let (g1, b1n) = (w.f(Role::Ln1G(l8)), w.f(Role::Ln1B(l8)));
+            let (wqkv, bqkv) = (w.q(Role::Wqkv(l8)), w.f(Role::Bqkv(l8)));
+            let (wo, bo) = (w.q(Role::Wo(l8)), w.f(Role::Bo(l8)));
+            let (g2, b2n) = (w.f(Role::Ln2G(l8)), w.f(Role::Ln2B(l8)));
+            let (w1, b1, w2, b2) = (
+                w.q(Role::W1(l8)),
+                w.f(Role::B1(l8)),
+                w.q(Role::W2(l8)),
+                w.f(Role::B2(l8)),
+            );
+            let kernel = self.kernel;
+            norm_and_code(lanes, &mut codes, g1, b1n);
+            gemm_lanes(
+                kernel,
+                &wqkv,
+                lanes.i8s,
+                iw,
+                &codes[..count],
+                Some(bqkv),
+                lanes.f32s,
+                qkv_at,
+                fw,
+            );
+            // Attention lane by lane through the decoder's own path: the
+            // lane's K and V sit at `pos` (scratch past the sequence) while
+            // it attends, and are saved as its state.
+            for k in 0..count {
+                let at = k * fw;
+                self.ws.f32s[lay.qkv..lay.qkv + 3 * d].copy_from_slice(&lanes.f32s[at + qkv_at..at + qkv_at + 3 * d]);
+                self.store_kv_and_q(l, pos, Some(lay.tmp));
+                self.attend(l, lay.tmp, pos + 1);
+                lanes.f32s[at + att_at..at + att_at + d].copy_from_slice(&self.ws.f32s[lay.att..lay.att + d]);
+                for i in (l * 2 * heads)..((l + 1) * 2 * heads) {
+                    let slot = i * positions + pos;
+                    scales[k * ss.scales + i] = self.ws.kv_scales[slot];
+                    let dst = k * ss.kv + i * hd;
+                    kv[dst..dst + hd].copy_from_slice(&self.ws.kv[slot * hd..(slot + 1) * hd]);
+                }
+            }
+            // Output projection and residual.
+            for (k, code) in codes.iter_mut().enumerate().take(count) {
+                let at = k * fw + att_at;
+                *code = Code::of(&quantize(&lanes.f32s[at..at + d], &mut lanes.i8s[k * iw..k * iw + d]));
+            }
+            gemm_lanes(
+                kernel,
+                &wo,
+                lanes.i8s,
+                iw,
+                &codes[..count],
+                Some(bo),
+                lanes.f32s,
+                tmp_at,
+                fw,
+            );
+            add_tmp(lanes);
+            // LN2, MLP and residual.
+            norm_and_code(lanes, &mut codes, g2, b2n);
+            gemm_lanes(
+                kernel,
+                &w1,
+                lanes.i8s,
+                iw,
+                &codes[..count],
+                Some(b1),
+                lanes.f32s,
+                ffn_at,
+                fw,
+            );
+            for (k, code) in codes.iter_mut().enumerate().take(count) {
+                let at = k * fw + ffn_at;
+                for v in &mut lanes.f32s[at..at + ffn] {
+                    *v = gelu(*v);
+                }
+                *code = Code::of(&quantize_range(
+                    &lanes.f32s[at..at + ffn],
+                    &mut lanes.i8s[k * iw..k * iw + ffn],
+                ));
+            }
+            gemm_lanes(
+                kernel,
+                &w2,
+                lanes.i8s,
+                iw,
+                &codes[..count],
+                Some(b2),
+                lanes.f32s,
+                tmp_at,
+                fw,
+            );
+            add_tmp(lanes);
+        }
+        let (g, b) = (self.w().f(Role::LnfG), self.w().f(Role::LnfB));
+        for k in 0..count {
+            layer_norm(
+                &lanes.f32s[k * fw..k * fw + d],
+                g,
+                b,
+                &mut hidden[k * ss.hidden..k * ss.hidden + d],
+            );
+        }
+        Ok(count)
+    }
+
     /// Appends edge `tokens` (p tokens, each in its slot's range).
     pub fn push_edge(&mut self, tokens: &[Token]) -> Result<(), ModelError> {
         let c = *self.model.config();
@@ -545,8 +781,7 @@ impl<'m, 'w> Decoder<'m, 'w> {
     /// `pos`, Q (scaled by 1/√head_dim) to `q_out`.
     fn project_qkv(&mut self, l: usize, x: usize, pos: usize, q_out: Option<usize>) {
         let c = *self.model.config();
-        let (d, heads, hd) = (c.d as usize, c.heads as usize, c.head_dim());
-        let positions = c.max_positions();
+        let d = c.d as usize;
         let lay = self.layout;
         let l8 = l as u8;
         let (g, b) = (self.w().f(Role::Ln1G(l8)), self.w().f(Role::Ln1B(l8)));
@@ -560,6 +795,16 @@ impl<'m, 'w> Decoder<'m, 'w> {
             let qkv_off = lay.qkv - lay.xn - d;
             gemv(self.kernel, &wqkv, &qv, Some(bqkv), &mut rest[qkv_off..qkv_off + 3 * d]);
         }
+        self.store_kv_and_q(l, pos, q_out);
+    }
+
+    /// From the fused projection in `qkv`: K and V quantised into the cache
+    /// at `pos` (one scale per head), Q scaled by 1/√head_dim to `q_out`.
+    fn store_kv_and_q(&mut self, l: usize, pos: usize, q_out: Option<usize>) {
+        let c = *self.model.config();
+        let (d, heads, hd) = (c.d as usize, c.heads as usize, c.head_dim());
+        let positions = c.max_positions();
+        let lay = self.layout;
         let inv = 1.0 / libm::sqrtf(hd as f32);
         for h in 0..heads {
             for (kv, base) in [(0usize, d), (1, 2 * d)] {

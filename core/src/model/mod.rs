@@ -11,5 +11,5 @@ pub mod file;
 pub mod weights;
 
 pub use config::Config;
-pub use decoder::{Decoder, Model, StateSizes, Workspace, WorkspaceSizes};
+pub use decoder::{Decoder, LaneSizes, Lanes, Model, StateSizes, Workspace, WorkspaceSizes, MAX_LANES};
 pub use file::{ModelError, ModelFile};

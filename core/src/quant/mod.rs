@@ -336,21 +336,92 @@ pub fn quantize_range<'a>(x: &[f32], out: &'a mut [i8]) -> QVec<'a> {
 pub fn gemv(kernel: Kernel, w: &QMatrix<'_>, x: &QVec<'_>, bias: Option<Le32<'_>>, y: &mut [f32]) {
     let rows = w.rows.min(y.len());
     let cols = w.cols.min(x.values.len());
+    let code = Code::of(x);
     let mut r = 0;
     while r < rows {
         let n = (rows - r).min(4);
         let mut acc = [0i32; 4];
         simd::dot_rows(kernel, w, r, n, &x.values[..cols], &mut acc);
-        for k in 0..n {
-            let scale = w.scale(r + k);
-            let mut v = acc[k] as f32 * (scale * x.scale);
-            if x.offset != 0.0 {
-                v += x.offset * (scale * w.rowsum(r + k) as f32);
+        finish_rows(w, r, n, &acc, code, bias, y);
+        r += n;
+    }
+}
+
+/// The scale and offset of a quantised vector whose values lie elsewhere
+/// (a lane of [`gemm_lanes`]).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Code {
+    /// [`QVec::scale`].
+    pub scale: f32,
+    /// [`QVec::offset`].
+    pub offset: f32,
+}
+
+impl Code {
+    /// The code of `x`.
+    pub fn of(x: &QVec<'_>) -> Code {
+        Code {
+            scale: x.scale,
+            offset: x.offset,
+        }
+    }
+}
+
+/// Rows `r..r + n` of `y` from their integer dots: the one rescaling both
+/// [`gemv`] and [`gemm_lanes`] use, so a lane is a `gemv` bit for bit.
+#[inline]
+fn finish_rows(w: &QMatrix<'_>, r: usize, n: usize, acc: &[i32; 4], x: Code, bias: Option<Le32<'_>>, y: &mut [f32]) {
+    for k in 0..n {
+        let scale = w.scale(r + k);
+        let mut v = acc[k] as f32 * (scale * x.scale);
+        if x.offset != 0.0 {
+            v += x.offset * (scale * w.rowsum(r + k) as f32);
+        }
+        y[r + k] = match bias {
+            Some(b) => v + b.f32(r + k),
+            None => v,
+        };
+    }
+}
+
+/// [`gemv`] for several activation vectors at once (lanes): lane `k`'s
+/// values are `xs[k·x_stride..]` (its first `min(w.cols, x_stride)`),
+/// its code `codes[k]`, and its output `ys[y_at + k·y_stride..]` (`w.rows`
+/// values). Each block of four weight rows is read once and dotted with
+/// every lane while it sits in cache, so K lanes cost far less than K
+/// calls when the weights, not the arithmetic, bound a call; each lane's
+/// result is its `gemv`'s bit for bit (the same kernel and rescaling).
+/// Lanes whose buffers fall short are skipped, so no length reaches past
+/// a buffer.
+#[allow(clippy::too_many_arguments)]
+pub fn gemm_lanes(
+    kernel: Kernel,
+    w: &QMatrix<'_>,
+    xs: &[i8],
+    x_stride: usize,
+    codes: &[Code],
+    bias: Option<Le32<'_>>,
+    ys: &mut [f32],
+    y_at: usize,
+    y_stride: usize,
+) {
+    let cols = w.cols.min(x_stride);
+    let rows = w.rows;
+    // The lanes whose input and output both fit.
+    let (x_len, y_len) = (xs.len(), ys.len());
+    let fits = |k: usize| (k + 1) * x_stride <= x_len && y_at + k * y_stride + rows <= y_len;
+    let mut r = 0;
+    while r < rows {
+        let n = (rows - r).min(4);
+        for (k, &code) in codes.iter().enumerate() {
+            if !fits(k) {
+                continue;
             }
-            y[r + k] = match bias {
-                Some(b) => v + b.f32(r + k),
-                None => v,
-            };
+            let mut acc = [0i32; 4];
+            let x = &xs[k * x_stride..k * x_stride + cols];
+            simd::dot_rows(kernel, w, r, n, x, &mut acc);
+            let at = y_at + k * y_stride;
+            finish_rows(w, r, n, &acc, code, bias, &mut ys[at..at + rows]);
         }
         r += n;
     }

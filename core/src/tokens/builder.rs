@@ -299,32 +299,57 @@ fn second_endpoint<const N: usize, const M: usize>(
 /// not joined to it, new for a plant, existing when closed; a bridge
 /// member's force, type and CEM role admitted together.
 pub fn edge_allowed<const N: usize, const M: usize>(graph: &Graph<N, M>, tokens: &[Token]) -> bool {
+    allowed_ends(graph, tokens).is_some()
+}
+
+/// An edge's endpoint keys and the existing vertices that hold them.
+#[derive(Clone, Copy)]
+struct Ends {
+    keys: [Key; 2],
+    found: [Option<usize>; 2],
+}
+
+/// The endpoints of the edge spelt by `tokens` if [`edge_allowed`] holds:
+/// both vertices looked up in one pass (one x quantisation per vertex,
+/// [`Node::has_key`] stopping at the first attribute that differs), the
+/// edges scanned only where the rules need a degree or a join.
+fn allowed_ends<const N: usize, const M: usize>(graph: &Graph<N, M>, tokens: &[Token]) -> Option<Ends> {
     let schema = graph.schema();
     let n = schema.node_attrs.len();
     let p = schema.tokens_per_edge();
     if tokens.len() < p || !edge_legal(graph) {
-        return false;
+        return None;
     }
     let in_range = (0..p).all(|j| slot_range(schema, j).is_some_and(|r| r.contains(&tokens[j])));
     if !in_range {
-        return false;
+        return None;
     }
     let (ka, kb) = (key_of(schema, 0, &tokens[..n]), key_of(schema, n, &tokens[n..2 * n]));
     let nodes = graph.nodes();
     let plant = graph.category().is_plant();
     let closed = nodes.len() >= N && !plant;
-    let (a, b) = (
-        nodes.iter().position(|v| v.has_key(schema, &ka)),
-        nodes.iter().position(|v| v.has_key(schema, &kb)),
-    );
-    let mut degree_a = 0usize;
-    let mut joined = false;
-    for e in graph.edges() {
-        let (x, y) = (e.a as usize, e.b as usize);
-        if Some(x) == a || Some(y) == a {
-            degree_a += 1;
-            let other = if Some(x) == a { y } else { x };
-            joined |= Some(other) == b;
+    let (mut a, mut b) = (None, None);
+    for (i, v) in nodes.iter().enumerate() {
+        if a.is_none() && v.has_key(schema, &ka) {
+            a = Some(i);
+        } else if b.is_none() && v.has_key(schema, &kb) {
+            b = Some(i);
+        }
+        if a.is_some() && b.is_some() {
+            break;
+        }
+    }
+    // The degree of `a` counts only in a closed graph, and a join only
+    // when both endpoints exist.
+    let (mut degree_a, mut joined) = (0usize, false);
+    if a.is_some() && (closed || b.is_some()) {
+        for e in graph.edges() {
+            let (x, y) = (e.a as usize, e.b as usize);
+            if Some(x) == a || Some(y) == a {
+                degree_a += 1;
+                let other = if Some(x) == a { y } else { x };
+                joined |= Some(other) == b;
+            }
         }
     }
     let first_ok = match a {
@@ -341,7 +366,31 @@ pub fn edge_allowed<const N: usize, const M: usize>(graph: &Graph<N, M>, tokens:
     let class = |t: Token| t.saturating_sub(super::CATEGORICAL_BASE) as u8;
     let attrs_ok = schema.edge_attrs != [Attr::ForceSign, Attr::EdgeType, Attr::CemType]
         || EdgeType::admits_classes(class(tokens[2 * n + 1]), class(tokens[2 * n]), class(tokens[2 * n + 2]));
-    first_ok && second_ok && attrs_ok
+    (first_ok && second_ok && attrs_ok).then_some(Ends {
+        keys: [ka, kb],
+        found: [a, b],
+    })
+}
+
+/// Appends the edge spelt by `tokens` if [`edge_allowed`] holds — `Ok(true)`;
+/// `Ok(false)` (graph unchanged) if not: the check and
+/// [`append_edge`] with one look-up of the endpoints, for a search that
+/// copies a neighbour edge by edge. An error (a full graph) leaves the
+/// graph as `append_edge`'s would.
+pub fn append_if_allowed<const N: usize, const M: usize>(graph: &mut Graph<N, M>, tokens: &[Token]) -> Result<bool> {
+    let Some(ends) = allowed_ends(graph, tokens) else {
+        return Ok(false);
+    };
+    let schema = graph.schema();
+    let mut at = [0u16; 2];
+    for (side, e) in at.iter_mut().enumerate() {
+        *e = match ends.found[side] {
+            Some(i) => i as u16,
+            None => graph.push_node(Node::from_key(ends.keys[side], schema))?,
+        };
+    }
+    push_edge_between(graph, at, tokens)?;
+    Ok(true)
 }
 
 /// [`edge_allowed`] by definition: each slot's token marked legal by
@@ -380,6 +429,18 @@ pub fn append_edge<const N: usize, const M: usize>(graph: &mut Graph<N, M>, toke
             None => graph.push_node(Node::from_key(key, schema))?,
         };
     }
+    push_edge_between(graph, ends, tokens)
+}
+
+/// Pushes the edge between vertices `ends` with the categorical attributes
+/// `tokens` spell.
+fn push_edge_between<const N: usize, const M: usize>(
+    graph: &mut Graph<N, M>,
+    ends: [u16; 2],
+    tokens: &[Token],
+) -> Result<()> {
+    let schema = graph.schema();
+    let n = schema.node_attrs.len();
     let mut edge = Edge {
         a: ends[0],
         b: ends[1],
