@@ -447,6 +447,14 @@ impl<const N: usize> Search<'_, N> {
             ..Node::EMPTY
         };
         self.used = 1;
+        // Rewards lie in [0, 1], so with a margin of 1 or more no edit can
+        // beat copying: the neighbour's edge is committed unsimulated.
+        if self.cfg.edit_margin >= 1.0 {
+            if let (_, Some(copy)) = self.add_copy_child(0, graph) {
+                self.stats.direct += 1;
+                return Ok(Some((copy, self.nodes[copy].cursor)));
+            }
+        }
         self.expand(0, decoder, graph)?;
         let root = self.nodes[0];
         let n = root.children as u32;
@@ -496,31 +504,10 @@ impl<const N: usize> Search<'_, N> {
         graph: &Graph<N, M>,
     ) -> Result<(), ModelError> {
         let first = self.used;
-        let mut count = 0u8;
         let cursor = self.nodes[at].cursor;
         // The neighbour's next edge the grammar allows here, first.
-        let mut k = cursor as usize;
-        while let Some(e) = self.neighbour_edge(k) {
-            if edge_allowed(graph, e) {
-                break;
-            }
-            k += 1;
-        }
-        let offered = self.neighbour_edge(k).is_some();
-        if let Some(e) = self.neighbour_edge(k) {
-            if self.used < self.cap {
-                let mut edge = [0; MAX_TOKENS_PER_EDGE];
-                edge[..self.p].copy_from_slice(e);
-                self.nodes[self.used] = Node {
-                    edge,
-                    cursor: (k + 1).min(u16::MAX as usize) as u16,
-                    parent: at as u32,
-                    ..Node::EMPTY
-                };
-                self.used += 1;
-                count += 1;
-            }
-        }
+        let (offered, copied) = self.add_copy_child(at, graph);
+        let mut count = u8::from(copied.is_some());
         for _ in 0..self.cfg.candidates.max(1) {
             if self.used >= self.cap {
                 break;
@@ -606,6 +593,36 @@ impl<const N: usize> Search<'_, N> {
             }
             i += n;
         }
+    }
+
+    /// Adds, as the next arena node, a child of `at` holding the
+    /// neighbour's next edge the grammar allows after `at`'s cursor.
+    /// Returns whether the neighbour offers such an edge, and the child's
+    /// index if there was room for it.
+    fn add_copy_child<const M: usize>(&mut self, at: usize, graph: &Graph<N, M>) -> (bool, Option<usize>) {
+        let mut k = self.nodes[at].cursor as usize;
+        while let Some(e) = self.neighbour_edge(k) {
+            if edge_allowed(graph, e) {
+                break;
+            }
+            k += 1;
+        }
+        let Some(e) = self.neighbour_edge(k) else {
+            return (false, None);
+        };
+        if self.used >= self.cap {
+            return (true, None);
+        }
+        let mut edge = [0; MAX_TOKENS_PER_EDGE];
+        edge[..self.p].copy_from_slice(e);
+        self.nodes[self.used] = Node {
+            edge,
+            cursor: (k + 1).min(u16::MAX as usize) as u16,
+            parent: at as u32,
+            ..Node::EMPTY
+        };
+        self.used += 1;
+        (true, Some(self.used - 1))
     }
 
     /// The child of `at` that UCB selects (an unvisited one first).
