@@ -127,6 +127,7 @@ pub fn bench(samples: u64) -> Result<()> {
     println!("| figure | category | value |");
     println!("|---|---|---|");
     model_bench()?;
+    lanes_bench()?;
     raster_bench()?;
     for category in GALLERY {
         let start = Instant::now();
@@ -237,6 +238,102 @@ fn raster_bench() -> Result<()> {
     }
     let us = start.elapsed().as_secs_f64() / reps as f64 * 1e6;
     println!("| reward: copy base + 10 edges + popcounts, 400-edge pine, 128² | pine | {us:.2} µs |");
+    Ok(())
+}
+
+/// Decoder positions per second computed one at a time and in K lanes
+/// (`Decoder::push_lanes`, K siblings after the same prefix) at the shipped
+/// cactus, tree and pine shapes, 200 edges into the sequence, one thread;
+/// the ratio to K = 1 is what lanes buy.
+fn lanes_bench() -> Result<()> {
+    use procgen3d_core::model::config::Config;
+    use procgen3d_core::model::file::Provenance;
+    use procgen3d_core::model::{Decoder, LaneSizes, Lanes, Model, StateSizes};
+    use procgen3d_core::quant::Kernel;
+
+    let err = |e: procgen3d_core::model::ModelError| anyhow::anyhow!("{e}");
+    let provenance = Provenance {
+        seed_lo: 0,
+        seed_hi: 0,
+        steps: 0,
+        commit: "bench",
+    };
+    let wide = Config {
+        d: 192,
+        layers: 6,
+        heads: 4,
+        ffn: 768,
+        slot_dim: 32,
+        head_hidden: 128,
+        max_edges: 640,
+        patch: 16,
+        neighbours: 0,
+    };
+    let shapes = [
+        (
+            "cactus (d128 L4, 128 neighbour edges)",
+            Category::Cactus,
+            Config {
+                neighbours: 128,
+                ..crate::train::run::default_config(Category::Cactus)
+            },
+        ),
+        ("tree (d192 L6)", Category::Tree, wide),
+        ("pine (d192 L6)", Category::Pine, wide),
+    ];
+    for (name, category, config) in shapes {
+        let fm = crate::nn::FloatModel::random(category, config, 3);
+        let bytes = crate::nn::export::export(&fm, provenance)?;
+        let model = Model::load(&bytes, Some(category)).map_err(err)?;
+        let mut ws = crate::nn::OwnedWorkspace::new(&config, category);
+        let mut dec = Decoder::new(&model, ws.view(), Kernel::detect()).map_err(err)?;
+        let p = category.schema().tokens_per_edge();
+        let edge: Vec<procgen3d_core::tokens::Token> = (0..p)
+            .map(|j| procgen3d_core::tokens::grammar::slot_range(category.schema(), j).map_or(0, |r| r.start))
+            .collect();
+        dec.encode(&vec![90u8; 128 * 128 * 4], &[]).map_err(err)?;
+        let context = 200.min(config.max_edges as usize - 1);
+        for _ in 0..context {
+            dec.push_edge(&edge).map_err(err)?;
+        }
+        dec.mark();
+        let (ss, ls) = (StateSizes::of(&config), LaneSizes::of(&config));
+        let (mut lf, mut li) = (vec![0f32; 16 * ls.f32s], vec![0i8; 16 * ls.i8s]);
+        let (mut kv, mut sc, mut hd) = (
+            vec![0i8; 16 * ss.kv],
+            vec![0f32; 16 * ss.scales],
+            vec![0f32; 16 * ss.hidden],
+        );
+        let positions = 960;
+        let mut single = 0.0;
+        for k in [1usize, 2, 4, 8, 16] {
+            let edges: Vec<_> = (0..k).flat_map(|_| edge.iter().copied()).collect();
+            let start = Instant::now();
+            for _ in 0..positions / k {
+                if k == 1 {
+                    dec.push_edge(&edge).map_err(err)?;
+                    dec.save_last(&mut kv, &mut sc, &mut hd).map_err(err)?;
+                    dec.rollback();
+                } else {
+                    let mut lanes = Lanes {
+                        f32s: &mut lf,
+                        i8s: &mut li,
+                    };
+                    dec.push_lanes(&edges, &mut lanes, &mut kv, &mut sc, &mut hd)
+                        .map_err(err)?;
+                }
+            }
+            let per_s = (positions / k * k) as f64 / start.elapsed().as_secs_f64();
+            if k == 1 {
+                single = per_s;
+            }
+            println!(
+                "| decoder positions in K lanes ({context} edges in, 1 thread, {}) | {name} | K {k}: {per_s:.0} positions/s ({:.2}x K 1) |",
+                dec.kernel().name(),
+                per_s / single
+            );
+        }
+    }
     Ok(())
 }
 
