@@ -41,6 +41,14 @@
 //! the recomputed one bit for bit and the search's graph does not depend
 //! on how many slots the caller gives (none: every edge is recomputed).
 //!
+//! *Repeated completions*: in the copying search a state's first child is
+//! the neighbour edge its own completion began with, so simulating that
+//! child after the state's one simulation would copy the same graph and
+//! score the same reward; the search adds that reward without pushing the
+//! child or copying and drawing again (the child's decoder position is
+//! computed when the search first goes through it). Rewards, draws and
+//! graphs are exactly those of simulating it.
+//!
 //! *Lanes* ([`Lanes`]): the root's children are all simulated (the budget
 //! is at least one simulation per child), so right after the root's
 //! expansion their positions — siblings after the same prefix — are
@@ -99,6 +107,10 @@ pub struct MctsConfig {
     /// How much better than copying (in mean reward) an edit must score
     /// to be committed instead. Default 0.
     pub edit_margin: f32,
+    /// Add a repeated completion's known reward instead of recomputing it
+    /// (module docs: the same graphs either way; `false` is the reference
+    /// the shortcut is tested against). Default true.
+    pub reuse_completions: bool,
 }
 
 impl MctsConfig {
@@ -115,6 +127,7 @@ impl MctsConfig {
         seed: 0,
         copy: false,
         edit_margin: 0.0,
+        reuse_completions: true,
     };
 
     /// The settings for a category's search, shared by host and firmware:
@@ -182,6 +195,9 @@ pub struct Node {
     /// Whether the decoder position of this state's edge is kept in its
     /// [`States`] slot.
     cached: bool,
+    /// Whether this state's reward so far is its copied completion's
+    /// (its one simulation copied the rest of the neighbour).
+    copied: bool,
     parent: u32,
     first: u32,
     visits: u32,
@@ -197,6 +213,7 @@ impl Node {
         children: 0,
         cursor: 0,
         cached: false,
+        copied: false,
         parent: NONE,
         first: NONE,
         visits: 0,
@@ -235,6 +252,9 @@ pub struct MctsStats {
     pub restores: u32,
     /// Positions computed in lanes ([`Lanes`]) and kept.
     pub lanes: u32,
+    /// Simulations whose result was their parent's copied completion,
+    /// neither recomputed (module docs).
+    pub repeated: u32,
 }
 
 /// Caller-provided memory for kept decoder states (module docs): slot `i`
@@ -725,7 +745,21 @@ impl<const N: usize> Search<'_, N> {
         if live && self.nodes[at].visits > 0 && !self.nodes[at].expanded {
             self.expand(at, decoder, graph)?;
             if self.nodes[at].children > 0 {
+                let parent = at;
                 at = self.nodes[at].first as usize;
+                if self.repeats_parent(parent, at, decoder, graph) {
+                    // Its completion is the parent's: the same graph, the
+                    // same reward, so neither is recomputed (module docs).
+                    let reward = self.nodes[parent].total;
+                    self.nodes[at].copied = true;
+                    self.stats.simulations += 1;
+                    self.stats.repeated += 1;
+                    self.propagate(at, reward);
+                    decoder.rollback();
+                    graph.truncate(self.committed.0, self.committed.1);
+                    self.sil.forget_from(self.committed.0);
+                    return Ok(());
+                }
                 live = !self.nodes[at].end && self.apply_node(at, decoder, graph);
             }
         }
@@ -754,7 +788,17 @@ impl<const N: usize> Search<'_, N> {
         }
         let reward = self.reward(graph, completed);
         self.stats.simulations += 1;
-        // Reward propagation.
+        self.nodes[at].copied = completed && self.nodes[at].visits == 0;
+        self.propagate(at, reward);
+        // Back to the committed prefix.
+        decoder.rollback();
+        graph.truncate(self.committed.0, self.committed.1);
+        self.sil.forget_from(self.committed.0);
+        Ok(())
+    }
+
+    /// Reward propagation: `reward` added to `at` and every state above it.
+    fn propagate(&mut self, at: usize, reward: f32) {
         let mut i = at as u32;
         while i != NONE {
             let node = &mut self.nodes[i as usize];
@@ -762,11 +806,32 @@ impl<const N: usize> Search<'_, N> {
             node.total += reward;
             i = node.parent;
         }
-        // Back to the committed prefix.
-        decoder.rollback();
-        graph.truncate(self.committed.0, self.committed.1);
-        self.sil.forget_from(self.committed.0);
-        Ok(())
+    }
+
+    /// Whether simulating `child`, the first child of `parent` just
+    /// expanded, would only repeat `parent`'s one simulation: `parent`'s
+    /// reward is its copied completion, `child` is the neighbour edge that
+    /// completion began with, and the rest of the neighbour is still there
+    /// to copy after it — then `child`'s completed graph is `parent`'s, edge
+    /// for edge. Also requires that the decoder and the graph have room for
+    /// `child`, as its own simulation would need.
+    fn repeats_parent<const M: usize>(
+        &self,
+        parent: usize,
+        child: usize,
+        decoder: &Decoder<'_, '_>,
+        graph: &Graph<N, M>,
+    ) -> bool {
+        let (x, c) = (&self.nodes[parent], &self.nodes[child]);
+        self.cfg.reuse_completions
+            && x.copied
+            && x.visits == 1
+            && !c.end
+            && c.cursor > x.cursor
+            && self.neighbour_edge(c.cursor as usize).is_some()
+            && decoder.room() > 0
+            && graph.edges().len() < M
+            && graph.nodes().len() + 2 <= N
     }
 
     /// The overlap reward of the graph as it stands (committed prefix drawn

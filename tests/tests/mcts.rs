@@ -434,3 +434,41 @@ fn a_margin_of_one_copies_without_simulating() {
         );
     }
 }
+
+/// A repeated completion's reward added without recomputing it
+/// (`MctsConfig::reuse_completions`) gives the graphs, simulation counts
+/// and commits that recomputing gives, for copying searches that edit
+/// (margin 0) on cacti and bridges; and it does repeat: at least a tenth of
+/// the simulations are repeats.
+#[test]
+fn reused_completions_change_only_the_work() {
+    let cases = [
+        (Category::Cactus, cactus_model()),
+        (Category::Bridge, {
+            let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../models/bridge/plain/model.pg3d");
+            std::fs::read(path).unwrap_or_else(|e| panic!("{path}: {e}"))
+        }),
+    ];
+    for (category, bytes) in cases {
+        let model = Model::load(&bytes, Some(category)).unwrap();
+        let img = image(category, 9606);
+        let near = procgen3d::generators::sample(category, 45).unwrap();
+        let stream = procgen3d::token_io::tokenize(&near, category.default_order()).unwrap();
+        let go = |reuse: bool| {
+            let cfg = MctsConfig {
+                edit_margin: 0.0,
+                reuse_completions: reuse,
+                ..MctsConfig::for_category(category).with_seed(9)
+            };
+            procgen3d::reconstruct::run_model(&model, &img, &stream, category, &Method::Mcts(cfg), 9, Kernel::detect())
+                .unwrap()
+        };
+        let ((a, ao), (b, bo)) = (go(true), go(false));
+        assert_eq!(a, b, "{}", category.name());
+        let (sa, sb) = (ao.search.unwrap(), bo.search.unwrap());
+        assert_eq!((sa.simulations, sa.commits), (sb.simulations, sb.commits));
+        assert_eq!(sb.repeated, 0);
+        assert!(10 * sa.repeated >= sa.simulations, "{}: {sa:?}", category.name());
+        assert_eq!(ao.iou, bo.iou);
+    }
+}
