@@ -49,14 +49,21 @@
 //! computed when the search first goes through it). Rewards, draws and
 //! graphs are exactly those of simulating it.
 //!
-//! *Lanes* ([`Lanes`]): the root's children are all simulated (the budget
-//! is at least one simulation per child), so right after the root's
-//! expansion their positions — siblings after the same prefix — are
-//! computed together with [`Decoder::push_lanes`], each weight matrix read
-//! once for all of them, and kept in their slots; each simulation then
-//! restores its child instead of pushing it. Lanes give the same states as
-//! single pushes, so the graph does not depend on them either. Deeper
-//! expansions push lazily: most of their children are never visited.
+//! *Lazy positions*: following a state's edge appends it to the graph at
+//! once (the copy, the reward and the grammar need it), but computes its
+//! decoder position only when a draw from that state needs it (an
+//! expansion, a rollout) or the edge is committed; a simulation that only
+//! copies and scores never runs the decoder. Whether a push would fit is
+//! checked when the edge is followed, so the search takes the same path.
+//!
+//! *Lanes* ([`Lanes`]): with two or more simulations per root child
+//! (`ratio`), the search comes back to most of the root's children and
+//! draws from them, so right after the root's expansion their positions —
+//! siblings after the same prefix — are computed together with
+//! [`Decoder::push_lanes`], each weight matrix read once for all of them,
+//! and kept. Lanes give the same states as single pushes, so the graph does
+//! not depend on them either. (On this CPU a position costs mostly its
+//! attention over the sequence, which lanes do not share: BENCHMARKS.md.)
 //!
 //! Memory: the tree lives in a caller-provided arena of [`Node`]s, reset for
 //! every committed edge; when it is full the search commits early (with what
@@ -344,7 +351,16 @@ struct Search<'a, const N: usize> {
     slots: usize,
     lanes: Lanes<'a>,
     lane_count: usize,
+    /// Arena nodes on the current path whose edges are in the graph but
+    /// not yet in the decoder (its positions are computed only when a
+    /// draw needs them).
+    pending: [u32; PENDING],
+    pending_len: usize,
 }
+
+/// Most path states waiting for their decoder positions; a longer path
+/// computes them as it goes.
+const PENDING: usize = 16;
 
 /// Sets `target` from channel 3 (the mask) of a 128×128×4 model input.
 pub fn mask_from_image(image: &[u8], target: &mut Bitmask<'_>) {
@@ -428,11 +444,13 @@ pub fn search<const N: usize, const M: usize>(
             f32s: &mut *buffers.lanes.f32s,
             i8s: &mut *buffers.lanes.i8s,
         },
+        pending: [0; PENDING],
+        pending_len: 0,
     };
     s.sil.reset();
     while let Some((chosen, cursor)) = s.choose(decoder, graph)? {
         let (nodes, edges) = (graph.nodes().len(), graph.edges().len());
-        if !s.apply_node(chosen, decoder, graph) {
+        if !s.apply_node(chosen, decoder, graph)? {
             graph.truncate(nodes, edges);
             break;
         }
@@ -566,7 +584,10 @@ impl<const N: usize> Search<'_, N> {
         node.expanded = true;
         node.first = first as u32;
         node.children = count;
-        if at == 0 {
+        // With two or more simulations per root child the search comes back
+        // to most of them and draws from them, which needs their decoder
+        // positions; with one, only the committed child's is ever needed.
+        if at == 0 && self.cfg.ratio >= 2 {
             self.push_children_in_lanes(first, first + count as usize, decoder);
         }
         Ok(())
@@ -666,20 +687,63 @@ impl<const N: usize> Search<'_, N> {
         best
     }
 
-    /// Follows arena node `at`'s edge in the graph and the decoder — its
-    /// kept position put back if it has one, else pushed (and kept, if the
-    /// node has a slot); false if the graph or the decoder is full.
+    /// Follows arena node `at`'s edge in the graph and the decoder now;
+    /// false if the graph or the decoder is full.
     fn apply_node<const M: usize>(
         &mut self,
         at: usize,
         decoder: &mut Decoder<'_, '_>,
         graph: &mut Graph<N, M>,
-    ) -> bool {
+    ) -> Result<bool, ModelError> {
+        let followed = self.follow(at, decoder, graph)?;
+        self.flush(decoder)?;
+        Ok(followed)
+    }
+
+    /// Follows arena node `at`'s edge in the graph now and in the decoder
+    /// when a draw needs it ([`Search::flush`]); false, as an immediate
+    /// push would be, if the graph or the decoder (with the positions
+    /// still pending) is full.
+    fn follow<const M: usize>(
+        &mut self,
+        at: usize,
+        decoder: &mut Decoder<'_, '_>,
+        graph: &mut Graph<N, M>,
+    ) -> Result<bool, ModelError> {
+        let p = self.p;
+        if append_edge(graph, &self.nodes[at].edge[..p]).is_err() || decoder.room() <= self.pending_len {
+            return Ok(false);
+        }
+        if self.pending_len == PENDING {
+            self.flush(decoder)?;
+        }
+        self.pending[self.pending_len] = at as u32;
+        self.pending_len += 1;
+        Ok(true)
+    }
+
+    /// Brings the decoder to the end of the current path: each pending
+    /// state's position put back if kept, else computed (and kept, if the
+    /// state has a slot).
+    fn flush(&mut self, decoder: &mut Decoder<'_, '_>) -> Result<(), ModelError> {
+        for i in 0..self.pending_len {
+            let at = self.pending[i] as usize;
+            if !self.put(at, decoder) {
+                // `follow` checked the room, and tree edges are in range.
+                self.pending_len = 0;
+                return Err(ModelError::SequenceFull);
+            }
+        }
+        self.pending_len = 0;
+        Ok(())
+    }
+
+    /// Puts arena node `at`'s position in the decoder: restored if kept,
+    /// else pushed and kept if the node has a slot; false if the decoder
+    /// refuses it.
+    fn put(&mut self, at: usize, decoder: &mut Decoder<'_, '_>) -> bool {
         let p = self.p;
         let edge = self.nodes[at].edge;
-        if append_edge(graph, &edge[..p]).is_err() {
-            return false;
-        }
         let (kv, sc, hd) = (self.sizes.kv, self.sizes.scales, self.sizes.hidden);
         let slot = |i: usize, each: usize| i * each..(i + 1) * each;
         if self.nodes[at].cached {
@@ -735,7 +799,7 @@ impl<const N: usize> Search<'_, N> {
                 live = false;
                 break;
             }
-            if !self.apply_node(at, decoder, graph) {
+            if !self.follow(at, decoder, graph)? {
                 live = false;
                 break;
             }
@@ -743,6 +807,7 @@ impl<const N: usize> Search<'_, N> {
         // Expansion of a leaf seen before; the simulation starts from its
         // first child.
         if live && self.nodes[at].visits > 0 && !self.nodes[at].expanded {
+            self.flush(decoder)?;
             self.expand(at, decoder, graph)?;
             if self.nodes[at].children > 0 {
                 let parent = at;
@@ -755,12 +820,13 @@ impl<const N: usize> Search<'_, N> {
                     self.stats.simulations += 1;
                     self.stats.repeated += 1;
                     self.propagate(at, reward);
+                    self.pending_len = 0;
                     decoder.rollback();
                     graph.truncate(self.committed.0, self.committed.1);
                     self.sil.forget_from(self.committed.0);
                     return Ok(());
                 }
-                live = !self.nodes[at].end && self.apply_node(at, decoder, graph);
+                live = !self.nodes[at].end && self.follow(at, decoder, graph)?;
             }
         }
         // Simulation: the rest of the neighbour copied (graph only), or
@@ -775,6 +841,7 @@ impl<const N: usize> Search<'_, N> {
                 k += 1;
             }
         } else if live {
+            self.flush(decoder)?;
             for _ in 0..self.cfg.rollout {
                 match sample_edge(decoder, graph, &self.sampler, &mut self.rng)? {
                     Drawn::End(_) => break,
@@ -791,6 +858,7 @@ impl<const N: usize> Search<'_, N> {
         self.nodes[at].copied = completed && self.nodes[at].visits == 0;
         self.propagate(at, reward);
         // Back to the committed prefix.
+        self.pending_len = 0;
         decoder.rollback();
         graph.truncate(self.committed.0, self.committed.1);
         self.sil.forget_from(self.committed.0);

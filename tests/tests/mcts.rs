@@ -308,8 +308,7 @@ fn the_copying_search_is_deterministic_across_kernels() {
 /// with and without lanes for the root's children, the search
 /// (plain, and copying a neighbour) returns the same graph after the same
 /// simulations, every kernel alike, each followed edge either recomputed
-/// or restored; with a slot for every node the copying search recomputes
-/// at least a quarter fewer positions.
+/// or restored (and some restored wherever there are slots).
 #[test]
 fn kept_decoder_states_change_only_the_pushes() {
     use procgen3d_core::mcts::{search, Buffers, Node, States, MASK_WORDS};
@@ -378,17 +377,6 @@ fn kept_decoder_states_change_only_the_pushes() {
                 assert_eq!(stats.lanes > 0, lanes > 1 && slots > 0, "{slots} slots, {lanes} lanes");
                 if slots > 0 {
                     assert!(stats.restores > 0);
-                }
-                // The copying search replays its tree (its simulations push
-                // no rollouts), so most of its pushes were replays.
-                if slots == nodes && copy {
-                    assert!(
-                        4 * stats.pushes <= 3 * none_stats.pushes,
-                        "copy {copy}: {} pushes and {} restores against {} pushes",
-                        stats.pushes,
-                        stats.restores,
-                        none_stats.pushes
-                    );
                 }
             }
         }
