@@ -485,14 +485,6 @@ impl<const N: usize> Search<'_, N> {
             ..Node::EMPTY
         };
         self.used = 1;
-        // Rewards lie in [0, 1], so with a margin of 1 or more no edit can
-        // beat copying: the neighbour's edge is committed unsimulated.
-        if self.cfg.edit_margin >= 1.0 {
-            if let (_, Some(copy)) = self.add_copy_child(0, graph) {
-                self.stats.direct += 1;
-                return Ok(Some((copy, self.nodes[copy].cursor)));
-            }
-        }
         self.expand(0, decoder, graph)?;
         let root = self.nodes[0];
         let n = root.children as u32;

@@ -330,6 +330,10 @@ pub enum Command {
         /// no-bank mode: the neighbour's ablation).
         #[arg(long)]
         no_neighbour: bool,
+        /// Threads the samples are spread over (default: every core); each
+        /// sample's figures do not depend on it.
+        #[arg(long)]
+        threads: Option<usize>,
         /// Output folder: report.md, results.csv, grid.png.
         #[arg(long)]
         report: PathBuf,
@@ -717,9 +721,19 @@ pub fn run(cli: Cli) -> Result<()> {
             bank_side,
             bank_file,
             no_neighbour,
+            threads,
             report,
         } => {
             use crate::eval::Method;
+            if let Some(n) = threads {
+                if n == 0 {
+                    anyhow::bail!("--threads 0: give at least one thread");
+                }
+                rayon::ThreadPoolBuilder::new()
+                    .num_threads(n)
+                    .build_global()
+                    .map_err(|e| anyhow::anyhow!("--threads {n}: {e}"))?;
+            }
             let category = Category::from(category);
             let mut methods = Vec::new();
             if baseline.contains(&BaselineArg::Retrieval) {

@@ -383,46 +383,6 @@ fn kept_decoder_states_change_only_the_pushes() {
     }
 }
 
-/// With an edit margin of 1 or more (the shipped cactus setting) no edit
-/// can beat copying, rewards lying in [0, 1]: the search commits each of
-/// the neighbour's edges without simulating, so the graph begins with the
-/// neighbour's edges and every simulation comes after its end.
-#[test]
-fn a_margin_of_one_copies_without_simulating() {
-    let bytes = cactus_model();
-    let model = Model::load(&bytes, Some(Category::Cactus)).unwrap();
-    let img = image(Category::Cactus, 9602);
-    let near = procgen3d::generators::sample(Category::Cactus, 44).unwrap();
-    let stream = procgen3d::token_io::tokenize(&near, Category::Cactus.default_order()).unwrap();
-    // The neighbour as the stream spells it (its edges in stream order).
-    let near: Box<ProcGraph> = procgen3d::token_io::detokenize(Category::Cactus, &stream).unwrap();
-    let m = near.edges().len();
-    let cfg = MctsConfig::for_category(Category::Cactus).with_seed(3);
-    assert!(cfg.copy && cfg.edit_margin >= 1.0);
-    let (graph, outcome) = procgen3d::reconstruct::run_model(
-        &model,
-        &img,
-        &stream,
-        Category::Cactus,
-        &Method::Mcts(cfg),
-        3,
-        Kernel::detect(),
-    )
-    .unwrap();
-    let stats = outcome.search.unwrap();
-    assert!(graph.edges().len() >= m);
-    assert!(stats.direct as usize >= m, "{stats:?}");
-    let (s, t) = (graph.schema(), near.schema());
-    for i in 0..m {
-        let (a, b) = (graph.edges()[i], near.edges()[i]);
-        assert_eq!(
-            (graph.nodes()[a.a as usize].key(s), graph.nodes()[a.b as usize].key(s)),
-            (near.nodes()[b.a as usize].key(t), near.nodes()[b.b as usize].key(t)),
-            "edge {i}"
-        );
-    }
-}
-
 /// A repeated completion's reward added without recomputing it
 /// (`MctsConfig::reuse_completions`) gives the graphs, simulation counts
 /// and commits that recomputing gives, for copying searches that edit
