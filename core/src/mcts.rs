@@ -77,7 +77,7 @@ use crate::graph::{Category, Graph};
 use crate::model::{Decoder, LaneSizes, Lanes, ModelError, StateSizes, MAX_LANES};
 use crate::raster::{Bitmask, Overlap, Silhouette};
 use crate::rng::Rng;
-use crate::sample::{sample_edge, Drawn, SamplerConfig, Stop};
+use crate::sample::{sample_edge, sample_edge_memo, Drawn, SamplerConfig, SlotMemo, Stop};
 use crate::tokens::builder::{append_edge, append_if_allowed, edge_allowed};
 use crate::tokens::{Token, MAX_TOKENS_PER_EDGE};
 
@@ -356,6 +356,8 @@ struct Search<'a, const N: usize> {
     /// draw needs them).
     pending: [u32; PENDING],
     pending_len: usize,
+    /// Slot logits shared by one expansion's draws.
+    memo: SlotMemo,
 }
 
 /// Most path states waiting for their decoder positions; a longer path
@@ -446,6 +448,7 @@ pub fn search<const N: usize, const M: usize>(
         },
         pending: [0; PENDING],
         pending_len: 0,
+        memo: SlotMemo::new(),
     };
     s.sil.reset();
     while let Some((chosen, cursor)) = s.choose(decoder, graph)? {
@@ -537,12 +540,13 @@ impl<const N: usize> Search<'_, N> {
         let cursor = self.nodes[at].cursor;
         // The neighbour's next edge the grammar allows here, first.
         let (offered, copied) = self.add_copy_child(at, graph);
+        self.memo.clear();
         let mut count = u8::from(copied.is_some());
         for _ in 0..self.cfg.candidates.max(1) {
             if self.used >= self.cap {
                 break;
             }
-            let drawn = sample_edge(decoder, graph, &self.sampler, &mut self.rng)?;
+            let drawn = sample_edge_memo(decoder, graph, &self.sampler, &mut self.rng, &mut self.memo)?;
             let (edge, end) = match drawn {
                 Drawn::Edge(t) => (t, false),
                 Drawn::End(_) => ([0; MAX_TOKENS_PER_EDGE], true),

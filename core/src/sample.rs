@@ -148,6 +148,82 @@ pub fn sample_edge<const N: usize, const M: usize>(
     cfg: &SamplerConfig,
     rng: &mut Rng,
 ) -> Result<Drawn, ModelError> {
+    draw(decoder, graph, cfg, rng, None)
+}
+
+/// Entries of a [`SlotMemo`].
+pub const SLOT_MEMO: usize = 8;
+
+/// The logits and legal tokens of the slots already drawn from for one
+/// decoder state and graph, keyed by slot and earlier tokens: several draws
+/// from one state (a search's expansion) share their first slots — all of
+/// them slot 0, most of them the first endpoint — and need each computed
+/// once. A pure cache: the draws are the ones [`sample_edge`] makes. Clear
+/// it whenever the decoder's state or the graph changes.
+pub struct SlotMemo {
+    keys: [(u8, [Token; MAX_TOKENS_PER_EDGE]); SLOT_MEMO],
+    outputs: [u16; SLOT_MEMO],
+    logits: [[f32; MAX_OUTPUTS]; SLOT_MEMO],
+    legal: [[bool; MAX_OUTPUTS]; SLOT_MEMO],
+    len: usize,
+}
+
+impl SlotMemo {
+    /// An empty memo.
+    pub const fn new() -> SlotMemo {
+        SlotMemo {
+            keys: [(0, [0; MAX_TOKENS_PER_EDGE]); SLOT_MEMO],
+            outputs: [0; SLOT_MEMO],
+            logits: [[0.0; MAX_OUTPUTS]; SLOT_MEMO],
+            legal: [[false; MAX_OUTPUTS]; SLOT_MEMO],
+            len: 0,
+        }
+    }
+
+    /// Forgets every entry (a new decoder state or graph).
+    pub fn clear(&mut self) {
+        self.len = 0;
+    }
+
+    /// Entries held.
+    pub fn len(&self) -> usize {
+        self.len
+    }
+
+    /// Whether it holds nothing.
+    pub fn is_empty(&self) -> bool {
+        self.len == 0
+    }
+
+    fn find(&self, j: usize, prev: &[Token]) -> Option<usize> {
+        (0..self.len).find(|&i| self.keys[i].0 as usize == j && self.keys[i].1[..j] == *prev)
+    }
+}
+
+impl Default for SlotMemo {
+    fn default() -> Self {
+        SlotMemo::new()
+    }
+}
+
+/// [`sample_edge`] reusing and filling `memo` (for draws from one state).
+pub fn sample_edge_memo<const N: usize, const M: usize>(
+    decoder: &mut Decoder<'_, '_>,
+    graph: &Graph<N, M>,
+    cfg: &SamplerConfig,
+    rng: &mut Rng,
+    memo: &mut SlotMemo,
+) -> Result<Drawn, ModelError> {
+    draw(decoder, graph, cfg, rng, Some(memo))
+}
+
+fn draw<const N: usize, const M: usize>(
+    decoder: &mut Decoder<'_, '_>,
+    graph: &Graph<N, M>,
+    cfg: &SamplerConfig,
+    rng: &mut Rng,
+    mut memo: Option<&mut SlotMemo>,
+) -> Result<Drawn, ModelError> {
     if decoder.room() == 0 || !edge_legal(graph) {
         return Ok(Drawn::End(Stop::Full));
     }
@@ -158,16 +234,37 @@ pub fn sample_edge<const N: usize, const M: usize>(
     let mut logits = [0.0f32; MAX_OUTPUTS];
     let mut legal = [false; MAX_OUTPUTS];
     for j in 0..p {
-        let outputs = decoder.slot_logits(j, &tokens[..j], &mut logits)?;
         let range = slot_range(schema, j).ok_or(ModelError::BadToken)?;
         let size = (range.end - range.start) as usize;
-        legal[..outputs].fill(false);
-        fill_mask(graph, &tokens[..j], j, &mut legal[..size]);
-        if j == 0 {
-            legal[size] = eos_legal(graph);
-            debug_assert_eq!(outputs, slot_outputs(category, 0));
-        }
-        match pick(&logits[..outputs], &legal[..outputs], cfg, rng) {
+        let known = memo.as_deref().and_then(|m| m.find(j, &tokens[..j]));
+        let picked = match (known, memo.as_deref()) {
+            (Some(i), Some(m)) => {
+                let outputs = m.outputs[i] as usize;
+                pick(&m.logits[i][..outputs], &m.legal[i][..outputs], cfg, rng)
+            }
+            _ => {
+                let outputs = decoder.slot_logits(j, &tokens[..j], &mut logits)?;
+                legal[..outputs].fill(false);
+                fill_mask(graph, &tokens[..j], j, &mut legal[..size]);
+                if j == 0 {
+                    legal[size] = eos_legal(graph);
+                    debug_assert_eq!(outputs, slot_outputs(category, 0));
+                }
+                if let Some(m) = memo.as_deref_mut() {
+                    if m.len < SLOT_MEMO {
+                        let i = m.len;
+                        m.keys[i].0 = j as u8;
+                        m.keys[i].1[..j].copy_from_slice(&tokens[..j]);
+                        m.outputs[i] = outputs as u16;
+                        m.logits[i][..outputs].copy_from_slice(&logits[..outputs]);
+                        m.legal[i][..outputs].copy_from_slice(&legal[..outputs]);
+                        m.len += 1;
+                    }
+                }
+                pick(&logits[..outputs], &legal[..outputs], cfg, rng)
+            }
+        };
+        match picked {
             Some(i) if j == 0 && i == size => return Ok(Drawn::End(Stop::Eos)),
             Some(i) => tokens[j] = range.start + i as Token,
             None => return Ok(Drawn::End(Stop::Stuck)),

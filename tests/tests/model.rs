@@ -543,3 +543,40 @@ fn lanes_leave_the_states_single_pushes_leave() {
         Err(ModelError::SequenceFull)
     );
 }
+
+/// Draws sharing a slot memo are the draws without it: many draws from one
+/// state (as a search's expansion makes), after several graph prefixes, in
+/// every category, the same edges, ends and random stream; and the memo
+/// is used (its entries outlive the first draw).
+#[test]
+fn a_slot_memo_changes_no_draw() {
+    use procgen3d_core::sample::{sample_edge_memo, SlotMemo};
+    for category in Category::ALL {
+        let fm = FloatModel::random(category, small(32), 17);
+        let bytes = export(&fm, PROVENANCE).unwrap();
+        let model = Model::load(&bytes, Some(category)).unwrap();
+        let mut ws = OwnedWorkspace::new(&small(32), category);
+        let mut dec = Decoder::new(&model, ws.view(), Kernel::detect()).unwrap();
+        dec.encode_image(&image(category, 9607)).unwrap();
+        let mut graph = Box::new(ProcGraph::new(category));
+        let p = category.schema().tokens_per_edge();
+        let mut memo = SlotMemo::new();
+        let (mut a, mut b) = (Rng::new(4), Rng::new(4));
+        for _ in 0..6 {
+            memo.clear();
+            for _ in 0..12 {
+                let plain = sample_edge(&mut dec, &graph, &SamplerConfig::SEARCH, &mut a).unwrap();
+                let memoised = sample_edge_memo(&mut dec, &graph, &SamplerConfig::SEARCH, &mut b, &mut memo).unwrap();
+                assert_eq!(plain, memoised, "{}", category.name());
+                assert_eq!(a.next_u32(), b.next_u32());
+            }
+            assert!(!memo.is_empty(), "{}: nothing memoised", category.name());
+            // One step on: a sampled edge into the graph and the decoder.
+            let next = sample_edge(&mut dec, &graph, &SamplerConfig::SEARCH, &mut Rng::new(9)).unwrap();
+            let Drawn::Edge(t) = next else { break };
+            if append_edge(&mut graph, &t[..p]).is_err() || dec.push_edge(&t[..p]).is_err() {
+                break;
+            }
+        }
+    }
+}
