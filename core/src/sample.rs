@@ -78,6 +78,13 @@ pub fn pick(logits: &[f32], legal: &[bool], cfg: &SamplerConfig, rng: &mut Rng) 
         cand.select_nth_unstable_by(k - 1, order);
     }
     cand[..k].sort_unstable_by(order);
+    Some(draw_sorted(&cand[..k], cfg, rng))
+}
+
+/// The temperature / top-p draw over candidates sorted best first (the
+/// top k of them): their index.
+fn draw_sorted(cand: &[(f32, u16)], cfg: &SamplerConfig, rng: &mut Rng) -> usize {
+    let k = cand.len();
     let mut probs = [0.0f32; MAX_OUTPUTS];
     let max = cand[0].0;
     let mut total = 0.0;
@@ -99,16 +106,16 @@ pub fn pick(logits: &[f32], legal: &[bool], cfg: &SamplerConfig, rng: &mut Rng) 
     }
     let mass: f32 = probs[..keep].iter().sum();
     if mass.is_nan() || mass <= 0.0 {
-        return Some(cand[0].1 as usize);
+        return cand[0].1 as usize;
     }
     let mut u = rng.f32() * mass;
     for i in 0..keep {
         if u < probs[i] {
-            return Some(cand[i].1 as usize);
+            return cand[i].1 as usize;
         }
         u -= probs[i];
     }
-    Some(cand[keep - 1].1 as usize)
+    cand[keep - 1].1 as usize
 }
 
 /// Why a stream of edges ended.
@@ -279,7 +286,7 @@ mod tests {
 
     /// [`pick`] by its definition: every legal candidate sorted by an
     /// insertion sort (descending logit, ascending index), then the same
-    /// top-k / top-p draw.
+    /// top-k / top-p draw ([`draw_sorted`], which the test does not vary).
     fn pick_by_definition(logits: &[f32], legal: &[bool], cfg: &SamplerConfig, rng: &mut Rng) -> Option<usize> {
         let mut cand: heapless::Vec<(f32, u16), MAX_OUTPUTS> = heapless::Vec::new();
         for (i, (&l, &ok)) in logits.iter().zip(legal).enumerate().take(MAX_OUTPUTS) {
@@ -300,36 +307,7 @@ mod tests {
             return Some(first);
         }
         let k = if cfg.top_k == 0 { n } else { cfg.top_k.min(n) };
-        let mut probs = [0.0f32; MAX_OUTPUTS];
-        let mut total = 0.0;
-        for i in 0..k {
-            let p = libm::expf((cand[i].0 - cand[0].0) / cfg.temperature);
-            probs[i] = if p.is_finite() { p } else { 0.0 };
-            total += probs[i];
-        }
-        let mut keep = k;
-        if cfg.top_p < 1.0 && total > 0.0 {
-            let mut acc = 0.0;
-            for (i, p) in probs.iter().enumerate().take(k) {
-                acc += p;
-                if acc >= cfg.top_p * total {
-                    keep = i + 1;
-                    break;
-                }
-            }
-        }
-        let mass: f32 = probs[..keep].iter().sum();
-        if mass.is_nan() || mass <= 0.0 {
-            return Some(first);
-        }
-        let mut u = rng.f32() * mass;
-        for i in 0..keep {
-            if u < probs[i] {
-                return Some(cand[i].1 as usize);
-            }
-            u -= probs[i];
-        }
-        Some(cand[keep - 1].1 as usize)
+        Some(draw_sorted(&cand[..k], cfg, rng))
     }
 
     /// The selection-and-sort pick draws what the insertion-sort definition

@@ -241,23 +241,25 @@ fn raster_bench() -> Result<()> {
     Ok(())
 }
 
+/// What the bench's random models say of themselves.
+const BENCH_PROVENANCE: procgen3d_core::model::file::Provenance<'static> = procgen3d_core::model::file::Provenance {
+    seed_lo: 0,
+    seed_hi: 0,
+    steps: 0,
+    commit: "bench",
+};
+
 /// Decoder positions per second computed one at a time and in K lanes
 /// (`Decoder::push_lanes`, K siblings after the same prefix) at the shipped
 /// cactus, tree and pine shapes, 200 edges into the sequence, one thread;
 /// the ratio to K = 1 is what lanes buy.
 fn lanes_bench() -> Result<()> {
     use procgen3d_core::model::config::Config;
-    use procgen3d_core::model::file::Provenance;
     use procgen3d_core::model::{Decoder, LaneSizes, Lanes, Model, StateSizes};
     use procgen3d_core::quant::Kernel;
 
     let err = |e: procgen3d_core::model::ModelError| anyhow::anyhow!("{e}");
-    let provenance = Provenance {
-        seed_lo: 0,
-        seed_hi: 0,
-        steps: 0,
-        commit: "bench",
-    };
+    let provenance = BENCH_PROVENANCE;
     let wide = Config {
         d: 192,
         layers: 6,
@@ -342,7 +344,6 @@ fn lanes_bench() -> Result<()> {
 /// workspace bytes for the cactus and pine configurations.
 fn model_bench() -> Result<()> {
     use procgen3d_core::model::config::Config;
-    use procgen3d_core::model::file::Provenance;
     use procgen3d_core::model::{Decoder, Model, WorkspaceSizes};
     use procgen3d_core::quant::{gemv, quantize, row_sum, Kernel, Le32, QMatrix};
     use procgen3d_core::sample::{sample_edge, Drawn, SamplerConfig};
@@ -377,12 +378,7 @@ fn model_bench() -> Result<()> {
             kernel.name()
         );
     }
-    let provenance = Provenance {
-        seed_lo: 0,
-        seed_hi: 0,
-        steps: 0,
-        commit: "bench",
-    };
+    let provenance = BENCH_PROVENANCE;
     // The PyTorch anchor's shape: hidden 256, 4 layers, 4 heads, FFN 1024; 512 steps after a 64-position prefix.
     let anchor = Config {
         d: 256,
