@@ -45,8 +45,9 @@
 //! the neighbour edge its own completion began with, so simulating that
 //! child after the state's one simulation would copy the same graph and
 //! score the same reward; the search adds that reward without pushing the
-//! child or copying and drawing again (the child's decoder position is
-//! computed when the search first goes through it). Rewards, draws and
+//! child, copying the neighbour or drawing the silhouette again (the
+//! child's decoder position is computed when the search first goes
+//! through it). Rewards, draws and
 //! graphs are exactly those of simulating it.
 //!
 //! *Lazy positions*: following a state's edge appends it to the graph at
@@ -70,8 +71,11 @@
 //! it has) instead of failing. Simulations use the decoder's positions after
 //! the committed mark as scratch ([`Decoder::mark`] / [`Decoder::rollback`]),
 //! truncate the graph back with [`Graph::truncate`], and draw into a scratch
-//! copy of the committed prefix's silhouette. Nothing allocates; everything
-//! is deterministic for a seed.
+//! copy of the committed prefix's silhouette. The state slots and the lane
+//! scratch are the caller's too ([`Buffers::states`], [`Buffers::lanes`]:
+//! either may be empty), and an expansion's draws share a slot memo
+//! ([`crate::sample::SlotMemo`]) held in the search. Nothing allocates;
+//! everything is deterministic for a seed.
 
 use crate::graph::{Category, Graph};
 use crate::model::{Decoder, LaneSizes, Lanes, ModelError, StateSizes, MAX_LANES};

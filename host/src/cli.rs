@@ -164,11 +164,11 @@ pub enum Command {
         /// Category.
         #[arg(long, value_enum, default_value = "cactus")]
         category: CategoryArg,
-        /// Model file (default: models/<category>/model.pg3d).
+        /// Model file (default: models/CATEGORY/model.pg3d).
         #[arg(long)]
         model: Option<PathBuf>,
         /// Retrieval bank a retrieval-augmented model reads its neighbour
-        /// and a copying search copies from (default: <category>.pgbk beside
+        /// and a copying search copies from (default: CATEGORY.pgbk beside
         /// the model).
         #[arg(long)]
         bank: Option<PathBuf>,
@@ -313,7 +313,7 @@ pub enum Command {
         /// Baselines to run on the same seeds (repeatable).
         #[arg(long, value_enum)]
         baseline: Vec<BaselineArg>,
-        /// Model file (default: models/<category>/model.pg3d).
+        /// Model file (default: models/CATEGORY/model.pg3d).
         #[arg(long)]
         model: Option<PathBuf>,
         /// Training samples in the retrieval bank.

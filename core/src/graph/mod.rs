@@ -218,7 +218,7 @@ impl<const N: usize, const M: usize> Graph<N, M> {
     /// Checks everything that can be checked edge by edge: at least one edge,
     /// finite attributes, endpoints that exist and differ, categorical classes
     /// in range. Connectivity needs a traversal and is checked by
-    /// [`crate::tokens::Tokenizer`].
+    /// [`crate::tokens::Codec`].
     pub fn validate(&self) -> Result<()> {
         let schema = self.schema();
         if self.edges.is_empty() {

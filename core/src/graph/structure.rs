@@ -11,7 +11,7 @@ use super::{EdgeType, Graph};
 pub struct BridgeStructure {
     /// Connected components over the vertices (0 for an empty graph).
     pub components: usize,
-    /// Vertices of a support type ([`NodeType::is_support`]).
+    /// Vertices of a support type ([`crate::graph::NodeType::is_support`]).
     pub supports: usize,
     /// Members whose force sign or CEM role their type does not admit (or
     /// whose classes are out of range).

@@ -17,9 +17,9 @@
 //!   `[layer][k|v][head][position][head_dim]`. [`Decoder::mark`] records the
 //!   committed length and [`Decoder::rollback`] returns to it, so a search
 //!   can use the positions after it as scratch.
-//! * The within-edge head predicts slot j from `LN(h) + Σ_{i<j} E'_i[tok_i]
-//!   + P_j` through a GELU MLP, with logits over slot j's range (slot 0 also
-//!   has `<EOS>`).
+//! * The within-edge head predicts slot j from
+//!   `LN(h) + Σ_{i<j} E'_i[tok_i] + P_j` through a GELU MLP, with logits
+//!   over slot j's range (slot 0 also has `<EOS>`).
 //!
 //! Matrix products are int8 ([`crate::quant`]); LayerNorm, softmax, GELU and
 //! residuals are f32 in a fixed order. Nothing allocates.

@@ -2,7 +2,7 @@
 //!
 //! * [`config`] — sizes and the tensor layout shared by every producer and
 //!   consumer of a model.
-//! * [`file`] — the postcard model file, zero-copy, CRC-checked.
+//! * [`mod@file`] — the postcard model file, zero-copy, CRC-checked.
 //! * [`decoder`] — the int8 forward pass with its KV cache.
 
 pub mod config;

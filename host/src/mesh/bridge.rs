@@ -155,7 +155,7 @@ fn bits(p: Vec3) -> [u32; 3] {
 
 /// Decodes a bridge graph.
 ///
-/// Members are swept as straight runs ([`straight_runs`]). Two nodes can
+/// Members are swept as straight runs (`straight_runs`). Two nodes can
 /// quantise to one position, so two runs (or two supports) can describe the
 /// very same solid; each is built once, keyed by its exact end positions and
 /// type, since two copies of every face in one place make no closed surface.

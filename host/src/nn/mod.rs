@@ -3,7 +3,7 @@
 //! builds on it), and the exporter to the int8 model file.
 //!
 //! * [`FloatModel`] — parameters, random initialisation.
-//! * [`reference`] — the f32 decoder (same layout, same order of operations
+//! * [`mod@reference`] — the f32 decoder (same layout, same order of operations
 //!   as `procgen3d_core::model::decoder`, without quantisation).
 //! * [`export`] — float → int8 model file.
 

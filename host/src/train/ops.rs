@@ -216,7 +216,7 @@ pub fn visible_keys(i: usize, prefix: usize, n: usize) -> usize {
 
 /// Multi-head attention over `qkv[n×3d]` (Q, K, V blocks per row) with the
 /// prefix mask; returns the softmax probabilities `[heads × n × n]`. The
-/// products run through [`sgemm`] on strided views of `qkv`.
+/// products run through `sgemm` on strided views of `qkv`.
 pub fn attention_fwd(qkv: &[f32], n: usize, d: usize, heads: usize, prefix: usize, out: &mut [f32]) -> Buf {
     let hd = d / heads;
     let scale = 1.0 / (hd as f32).sqrt();
