@@ -164,7 +164,8 @@ pub enum Command {
         /// Category.
         #[arg(long, value_enum, default_value = "cactus")]
         category: CategoryArg,
-        /// Model file (default: models/CATEGORY/model.pg3d).
+        /// Model file (default: the category's model from $PROCGEN3D_MODELS,
+        /// then models/ beside the executable, then ./models).
         #[arg(long)]
         model: Option<PathBuf>,
         /// Retrieval bank a retrieval-augmented model reads its neighbour
@@ -313,7 +314,8 @@ pub enum Command {
         /// Baselines to run on the same seeds (repeatable).
         #[arg(long, value_enum)]
         baseline: Vec<BaselineArg>,
-        /// Model file (default: models/CATEGORY/model.pg3d).
+        /// Model file (default: the category's model from $PROCGEN3D_MODELS,
+        /// then models/ beside the executable, then ./models).
         #[arg(long)]
         model: Option<PathBuf>,
         /// Training samples in the retrieval bank.
@@ -654,7 +656,7 @@ pub fn run(cli: Cli) -> Result<()> {
             preview,
         } => {
             let category = Category::from(category);
-            let model = model.unwrap_or_else(|| crate::reconstruct::default_model(category));
+            let model = crate::reconstruct::find_model(category, model)?;
             let outputs = crate::reconstruct::Outputs {
                 graph: out_graph.as_deref(),
                 mesh: out_mesh.as_deref(),
@@ -751,7 +753,7 @@ pub fn run(cli: Cli) -> Result<()> {
                 split: split.into(),
                 limit,
                 methods,
-                model: model.unwrap_or_else(|| crate::reconstruct::default_model(category)),
+                model: crate::reconstruct::find_model(category, model)?,
                 report: report.clone(),
                 bank,
                 bank_side,

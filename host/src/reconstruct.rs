@@ -179,11 +179,54 @@ pub fn prepare_bytes(image: (&str, &[u8]), mask: Option<(&str, &[u8])>) -> Resul
     })
 }
 
-/// The default model of a category.
+/// The default model of a category, relative to a models folder:
+/// `<family>/model.pg3d` (leafy trees share the tree model).
 pub fn default_model(category: Category) -> PathBuf {
     PathBuf::from("models")
         .join(category.model_family().name())
         .join("model.pg3d")
+}
+
+/// Environment variable naming a folder of installed models.
+pub const MODELS_ENV: &str = "PROCGEN3D_MODELS";
+
+/// Where a category's model is looked for when `--model` is not given, in
+/// order: `$PROCGEN3D_MODELS/<family>/model.pg3d`, then `models/` beside the
+/// executable (an installed copy), then `models/` in the working folder
+/// (a checkout run from its root).
+pub fn model_candidates(category: Category) -> Vec<PathBuf> {
+    let relative = default_model(category);
+    let inside = relative.strip_prefix("models").unwrap_or(&relative).to_path_buf();
+    let mut places = Vec::new();
+    if let Some(dir) = std::env::var_os(MODELS_ENV).filter(|d| !d.is_empty()) {
+        places.push(PathBuf::from(dir).join(&inside));
+    }
+    if let Some(dir) = std::env::current_exe()
+        .ok()
+        .and_then(|e| e.parent().map(Path::to_path_buf))
+    {
+        places.push(dir.join(&relative));
+    }
+    places.push(relative);
+    places
+}
+
+/// The model file for `category`: `given` if there is one, else the first
+/// of [`model_candidates`] that exists; the error lists every place looked.
+pub fn find_model(category: Category, given: Option<PathBuf>) -> Result<PathBuf> {
+    if let Some(path) = given {
+        return Ok(path);
+    }
+    let places = model_candidates(category);
+    if let Some(found) = places.iter().find(|p| p.is_file()) {
+        return Ok(found.clone());
+    }
+    let list: Vec<String> = places.iter().map(|p| format!("  {}", p.display())).collect();
+    bail!(
+        "no {} model found (give --model FILE, or set {MODELS_ENV} to a folder of models); looked in:\n{}",
+        category.name(),
+        list.join("\n")
+    )
 }
 
 /// Heap buffers of a search (allocated once per reconstruction; the core's

@@ -829,3 +829,47 @@ fn reconstruct_reads_the_bank_beside_the_model() {
     let beside = run(&rag, &[]);
     assert!(beside.status.success(), "{}", String::from_utf8_lossy(&beside.stderr));
 }
+
+/// Run from a folder with no models in it, `reconstruct` finds the model
+/// through `PROCGEN3D_MODELS`; without it, the error lists every place it
+/// looked (the variable's, beside the executable, the working folder) and
+/// the command fails with no output file.
+#[test]
+fn the_model_is_found_from_anywhere_or_the_places_looked_are_listed() {
+    let dir = scratch("lookup");
+    let picture = root().join("examples/images/cactus.png");
+    let mesh = dir.join("cactus.glb");
+    let run = |models: Option<&Path>| {
+        let mut cmd = Command::new(env!("CARGO_BIN_EXE_procgen3d"));
+        cmd.args([
+            "reconstruct",
+            picture.to_str().unwrap(),
+            "--out-mesh",
+            mesh.to_str().unwrap(),
+        ])
+        .current_dir(&dir)
+        .env_remove("PROCGEN3D_MODELS");
+        if let Some(m) = models {
+            cmd.env("PROCGEN3D_MODELS", m);
+        }
+        cmd.output().expect("run procgen3d")
+    };
+    let lost = run(None);
+    let err = String::from_utf8_lossy(&lost.stderr);
+    assert!(!lost.status.success());
+    assert!(
+        err.contains("no cactus model found") && err.contains("PROCGEN3D_MODELS"),
+        "{err}"
+    );
+    let exe_dir = Path::new(env!("CARGO_BIN_EXE_procgen3d")).parent().unwrap();
+    assert!(
+        err.contains(&exe_dir.join("models/cactus/model.pg3d").display().to_string()),
+        "{err}"
+    );
+    assert!(err.contains("models/cactus/model.pg3d"), "{err}");
+    assert!(!mesh.exists(), "a failed run left {}", mesh.display());
+    let found = run(Some(&root().join("models")));
+    assert!(found.status.success(), "{}", String::from_utf8_lossy(&found.stderr));
+    assert!(String::from_utf8_lossy(&found.stdout).contains("silhouette IoU"));
+    assert!(mesh.is_file());
+}
