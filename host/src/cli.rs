@@ -305,6 +305,9 @@ pub enum Command {
         /// Samples from the start of the split.
         #[arg(long, default_value_t = 100)]
         limit: usize,
+        /// Seeds A to B−1 instead (`A..B`, within the split).
+        #[arg(long, conflicts_with = "limit")]
+        seeds: Option<String>,
         /// Also evaluate with MCTS.
         #[arg(long)]
         mcts: bool,
@@ -481,6 +484,27 @@ impl From<CategoryArg> for Category {
             CategoryArg::Bridge => Category::Bridge,
         }
     }
+}
+
+/// `--seeds A..B` as (seeds of `split` skipped, count): A to B−1, which
+/// must lie within the split.
+fn seed_range(text: &str, split: crate::dataset::Split) -> Result<(u64, usize)> {
+    let all = split.seeds();
+    let parsed = text
+        .split_once("..")
+        .and_then(|(a, b)| Some((a.trim().parse::<u64>().ok()?, b.trim().parse::<u64>().ok()?)));
+    let Some((a, b)) = parsed else {
+        anyhow::bail!("--seeds {text}: expected A..B, two seeds (B not included)");
+    };
+    if a >= b || a < all.start || b > all.end {
+        anyhow::bail!(
+            "--seeds {text}: the {:?} split has seeds {}..{}; give A < B within it",
+            split,
+            all.start,
+            all.end
+        );
+    }
+    Ok((a - all.start, (b - a) as usize))
 }
 
 /// Runs one parsed command line.
@@ -715,6 +739,7 @@ pub fn run(cli: Cli) -> Result<()> {
             category,
             split,
             limit,
+            seeds,
             mcts,
             search,
             baseline,
@@ -748,10 +773,16 @@ pub fn run(cli: Cli) -> Result<()> {
             if mcts {
                 methods.push(Method::WithMcts);
             }
+            let split: crate::dataset::Split = split.into();
+            let (first, limit) = match seeds {
+                Some(text) => seed_range(&text, split)?,
+                None => (0, limit),
+            };
             let options = crate::eval::EvalOptions {
                 category,
-                split: split.into(),
+                split,
                 limit,
+                first,
                 methods,
                 model: crate::reconstruct::find_model(category, model)?,
                 report: report.clone(),

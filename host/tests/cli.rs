@@ -873,3 +873,41 @@ fn the_model_is_found_from_anywhere_or_the_places_looked_are_listed() {
     assert!(String::from_utf8_lossy(&found.stdout).contains("silhouette IoU"));
     assert!(mesh.is_file());
 }
+
+/// `eval --seeds A..B` scores exactly seeds A to B−1 of the split (the
+/// report names them, the CSV holds them), and a range outside the split,
+/// empty or unparsable is refused with the split's seeds named.
+#[test]
+fn eval_scores_a_seed_range() {
+    let dir = scratch("eval-seeds");
+    let model = tiny_model(&dir, "eager.pg3d", "cactus", Some(40.0));
+    let report = dir.join("report");
+    let eval = |seeds: &str| {
+        procgen3d(&[
+            "eval",
+            "--category",
+            "cactus",
+            "--model",
+            model.to_str().unwrap(),
+            "--seeds",
+            seeds,
+            "--report",
+            report.to_str().unwrap(),
+        ])
+    };
+    let ok = eval("9610..9612");
+    assert!(ok.status.success(), "{}", String::from_utf8_lossy(&ok.stderr));
+    let md = std::fs::read_to_string(report.join("report.md")).unwrap();
+    assert!(md.contains("seeds 9610–9611"), "{md}");
+    let csv = std::fs::read_to_string(report.join("results.csv")).unwrap();
+    let seeds: std::collections::BTreeSet<&str> = csv.lines().skip(1).filter_map(|l| l.split(',').next()).collect();
+    assert_eq!(seeds.into_iter().collect::<Vec<_>>(), ["9610", "9611"]);
+    for bad in ["9590..9610", "9620..9610", "9999..10001", "ten..twenty"] {
+        let out = eval(bad);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(
+            !out.status.success() && err.contains(&format!("--seeds {bad}")),
+            "{bad}: {err}"
+        );
+    }
+}

@@ -81,8 +81,11 @@ pub struct EvalOptions {
     pub category: Category,
     /// Split (test by default).
     pub split: Split,
-    /// Samples, from the start of the split.
+    /// Samples, from `first` on.
     pub limit: usize,
+    /// Seeds of the split skipped before the first one scored (0: from its
+    /// start).
+    pub first: u64,
     /// Methods, in table order.
     pub methods: Vec<Method>,
     /// Model file.
@@ -282,7 +285,14 @@ pub fn run(o: &EvalOptions) -> Result<Vec<Summary>> {
     }
     let bytes = std::fs::read(&o.model).with_context(|| format!("{}: cannot read the model", o.model.display()))?;
     let model = Model::load(&bytes, Some(o.category)).map_err(|e| anyhow::anyhow!("{}: {e}", o.model.display()))?;
-    let seeds: Vec<u64> = o.split.seeds().take(o.limit).collect();
+    let seeds: Vec<u64> = o.split.seeds().skip(o.first as usize).take(o.limit).collect();
+    if seeds.is_empty() {
+        bail!(
+            "no seeds: the split has {} and {} are skipped",
+            o.split.seeds().count(),
+            o.first
+        );
+    }
     let reads =
         (model.config().retrieves() || (o.mcts.copy && o.methods.contains(&Method::WithMcts))) && !o.no_neighbour;
     // The bank beside the model when the model or the search reads one and
@@ -467,14 +477,14 @@ fn write_report(o: &EvalOptions, bank_note: &str, results: &[SeedResult], means:
         Split::Val => "val",
         Split::Test => "test",
     };
-    let seeds = o.split.seeds();
+    let first = o.split.seeds().start + o.first;
     let c = &o.mcts;
     let mut md = format!(
         "# Evaluation: {} ({} split, seeds {}–{})\n\nModel `{}`; {} surface samples per asset; renders {}²; retrieval bank: {}; MCTS c {}, λ {}, L {}, ratio {}, {} candidates, top-k {}, top-p {}, {} nodes, copy and edit {}.\n\n",
         o.category.name(),
         split,
-        seeds.start,
-        seeds.start + results.len() as u64 - 1,
+        first,
+        first + results.len() as u64 - 1,
         o.model.display(),
         SURFACE_SAMPLES,
         RENDER_SIDE,
