@@ -580,3 +580,47 @@ fn a_slot_memo_changes_no_draw() {
         }
     }
 }
+
+/// Misuse of the decoder gets an error that names it: a picture of the
+/// wrong size is `BadImage` with its length in the message, and an edge
+/// (pushed, restored, in lanes or saved) before any picture is
+/// `NotEncoded`, not a full sequence.
+#[test]
+fn decoder_errors_name_the_failure() {
+    use procgen3d_core::model::{LaneSizes, Lanes, StateSizes};
+    let config = small(8);
+    let fm = FloatModel::random(Category::Cactus, config, 3);
+    let bytes = export(&fm, PROVENANCE).unwrap();
+    let model = Model::load(&bytes, Some(Category::Cactus)).unwrap();
+    let mut ws = OwnedWorkspace::new(&config, Category::Cactus);
+    let mut dec = Decoder::new(&model, ws.view(), Kernel::Scalar).unwrap();
+    let short = vec![0u8; 100];
+    let err = dec.encode(&short, &[]).unwrap_err();
+    assert_eq!(err, ModelError::BadImage { bytes: 100 });
+    assert!(err.to_string().contains("100 bytes"), "{err}");
+    let edge = [0 as Token; 8];
+    assert_eq!(dec.push_edge(&edge), Err(ModelError::NotEncoded));
+    let (ss, ls) = (StateSizes::of(&config), LaneSizes::of(&config));
+    let (mut kv, mut sc, mut hd) = (vec![0i8; ss.kv], vec![0f32; ss.scales], vec![0f32; ss.hidden]);
+    assert_eq!(dec.save_last(&mut kv, &mut sc, &mut hd), Err(ModelError::NotEncoded));
+    assert_eq!(dec.restore_edge(&kv, &sc, &hd), Err(ModelError::NotEncoded));
+    let (mut lf, mut li) = (vec![0f32; 2 * ls.f32s], vec![0i8; 2 * ls.i8s]);
+    let mut lanes = Lanes {
+        f32s: &mut lf,
+        i8s: &mut li,
+    };
+    assert_eq!(
+        dec.push_lanes(&edge, &mut lanes, &mut kv, &mut sc, &mut hd),
+        Err(ModelError::NotEncoded)
+    );
+    assert!(ModelError::NotEncoded.to_string().contains("no picture"));
+    // Encoded, the same edge goes in.
+    dec.encode_image(&image(Category::Cactus, 9600)).unwrap();
+    let range = |j| {
+        procgen3d_core::tokens::grammar::slot_range(Category::Cactus.schema(), j)
+            .unwrap()
+            .start
+    };
+    let edge: Vec<Token> = (0..8).map(range).collect();
+    dec.push_edge(&edge).unwrap();
+}

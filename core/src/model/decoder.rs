@@ -410,7 +410,7 @@ impl<'m, 'w> Decoder<'m, 'w> {
     pub fn encode(&mut self, image: &[u8], neighbour: &[Token]) -> Result<(), ModelError> {
         let c = *self.model.config();
         if image.len() != IMAGE_SIDE * IMAGE_SIDE * 4 {
-            return Err(ModelError::BadToken);
+            return Err(ModelError::BadImage { bytes: image.len() });
         }
         let p = self.model.category().schema().tokens_per_edge();
         let (d, grid, patch) = (c.d as usize, c.grid(), c.patch as usize);
@@ -478,7 +478,10 @@ impl<'m, 'w> Decoder<'m, 'w> {
     pub fn save_last(&self, kv: &mut [i8], scales: &mut [f32], hidden: &mut [f32]) -> Result<(), ModelError> {
         let c = *self.model.config();
         let sizes = StateSizes::of(&c);
-        if self.len == 0 || kv.len() < sizes.kv || scales.len() < sizes.scales || hidden.len() < sizes.hidden {
+        if self.len == 0 {
+            return Err(ModelError::NotEncoded);
+        }
+        if kv.len() < sizes.kv || scales.len() < sizes.scales || hidden.len() < sizes.hidden {
             return Err(ModelError::WorkspaceTooSmall);
         }
         let (positions, hd, pos) = (c.max_positions(), c.head_dim(), self.len - 1);
@@ -503,7 +506,10 @@ impl<'m, 'w> Decoder<'m, 'w> {
         if kv.len() < sizes.kv || scales.len() < sizes.scales || hidden.len() < sizes.hidden {
             return Err(ModelError::WorkspaceTooSmall);
         }
-        if self.edges() >= c.max_edges as usize || self.len == 0 || self.len >= c.max_positions() {
+        if self.len == 0 {
+            return Err(ModelError::NotEncoded);
+        }
+        if self.edges() >= c.max_edges as usize || self.len >= c.max_positions() {
             return Err(ModelError::SequenceFull);
         }
         let (positions, hd, pos) = (c.max_positions(), c.head_dim(), self.len);
@@ -553,8 +559,11 @@ impl<'m, 'w> Decoder<'m, 'w> {
         {
             return Err(ModelError::WorkspaceTooSmall);
         }
+        if self.len == 0 {
+            return Err(ModelError::NotEncoded);
+        }
         let t = self.edges();
-        if t >= c.max_edges as usize || self.len == 0 || self.len >= c.max_positions() {
+        if t >= c.max_edges as usize || self.len >= c.max_positions() {
             return Err(ModelError::SequenceFull);
         }
         for e in edges.chunks_exact(p) {
@@ -709,8 +718,11 @@ impl<'m, 'w> Decoder<'m, 'w> {
         if tokens.len() != p {
             return Err(ModelError::BadToken);
         }
+        if self.len == 0 {
+            return Err(ModelError::NotEncoded);
+        }
         let t = self.edges();
-        if t >= c.max_edges as usize || self.len == 0 {
+        if t >= c.max_edges as usize {
             return Err(ModelError::SequenceFull);
         }
         self.embed_edge(tokens, t + 1, false)?;

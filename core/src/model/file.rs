@@ -182,6 +182,13 @@ pub enum ModelError {
     SequenceFull,
     /// A token is outside its slot's range.
     BadToken,
+    /// The picture is not 128×128 pixels of 4 bytes.
+    BadImage {
+        /// Its length in bytes.
+        bytes: usize,
+    },
+    /// An edge came before any picture was encoded.
+    NotEncoded,
 }
 
 impl core::fmt::Display for ModelError {
@@ -208,6 +215,12 @@ impl core::fmt::Display for ModelError {
             ModelError::WorkspaceTooSmall => write!(f, "workspace too small for this model"),
             ModelError::SequenceFull => write!(f, "the sequence is full"),
             ModelError::BadToken => write!(f, "token outside its slot's range"),
+            ModelError::BadImage { bytes } => write!(
+                f,
+                "the picture is {bytes} bytes, not 128×128 pixels of 4 bytes ({})",
+                crate::model::config::IMAGE_SIDE * crate::model::config::IMAGE_SIDE * 4
+            ),
+            ModelError::NotEncoded => write!(f, "no picture has been encoded yet"),
         }
     }
 }
