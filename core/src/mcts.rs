@@ -257,7 +257,8 @@ pub struct MctsStats {
     pub early: u32,
     /// Simulations run.
     pub simulations: u32,
-    /// Edges pushed through the decoder (path replays and rollouts).
+    /// Edge positions computed one at a time (tree states when first
+    /// needed, rollouts, commits).
     pub pushes: u32,
     /// Edges whose kept decoder position was put back instead ([`States`]).
     pub restores: u32,
@@ -601,12 +602,13 @@ impl<const N: usize> Search<'_, N> {
     fn push_children_in_lanes(&mut self, from: usize, to: usize, decoder: &mut Decoder<'_, '_>) {
         let p = self.p;
         let (kv, sc, hd) = (self.sizes.kv, self.sizes.scales, self.sizes.hidden);
-        let lanes = self.lane_count.min(MAX_LANES);
+        // `Lanes::count` is at most MAX_LANES; only kept nodes can take lanes.
+        let (lanes, to) = (self.lane_count, to.min(self.slots));
         if lanes < 2 {
             return;
         }
         let mut i = from;
-        while i < to.min(self.slots) {
+        while i < to {
             let node = &self.nodes[i];
             if node.end || node.cached {
                 i += 1;
@@ -615,7 +617,7 @@ impl<const N: usize> Search<'_, N> {
             // The run of edge children from `i`, up to the lanes there are.
             let mut n = 0;
             let mut edges = [0 as Token; MAX_LANES * MAX_TOKENS_PER_EDGE];
-            while n < lanes && i + n < to.min(self.slots) && !self.nodes[i + n].end && !self.nodes[i + n].cached {
+            while n < lanes && i + n < to && !self.nodes[i + n].end && !self.nodes[i + n].cached {
                 edges[n * p..(n + 1) * p].copy_from_slice(&self.nodes[i + n].edge[..p]);
                 n += 1;
             }
@@ -820,10 +822,7 @@ impl<const N: usize> Search<'_, N> {
                     self.stats.simulations += 1;
                     self.stats.repeated += 1;
                     self.propagate(at, reward);
-                    self.pending_len = 0;
-                    decoder.rollback();
-                    graph.truncate(self.committed.0, self.committed.1);
-                    self.sil.forget_from(self.committed.0);
+                    self.back_to_committed(decoder, graph);
                     return Ok(());
                 }
                 live = !self.nodes[at].end && self.follow(at, decoder, graph)?;
@@ -857,12 +856,18 @@ impl<const N: usize> Search<'_, N> {
         self.stats.simulations += 1;
         self.nodes[at].copied = completed && self.nodes[at].visits == 0;
         self.propagate(at, reward);
-        // Back to the committed prefix.
+        self.back_to_committed(decoder, graph);
+        Ok(())
+    }
+
+    /// Back to the committed prefix after a simulation: no pending
+    /// positions, the decoder rolled back, the graph and the drawer's
+    /// per-vertex state truncated.
+    fn back_to_committed<const M: usize>(&mut self, decoder: &mut Decoder<'_, '_>, graph: &mut Graph<N, M>) {
         self.pending_len = 0;
         decoder.rollback();
         graph.truncate(self.committed.0, self.committed.1);
         self.sil.forget_from(self.committed.0);
-        Ok(())
     }
 
     /// Reward propagation: `reward` added to `at` and every state above it.

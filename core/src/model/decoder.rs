@@ -473,6 +473,22 @@ impl<'m, 'w> Decoder<'m, 'w> {
         Ok(())
     }
 
+    /// Whether another edge position fits: a picture encoded
+    /// ([`ModelError::NotEncoded`] if not), fewer than `max_edges` edges and
+    /// a free position ([`ModelError::SequenceFull`] if not). The one check
+    /// of [`Decoder::push_edge`], [`Decoder::restore_edge`] and
+    /// [`Decoder::push_lanes`].
+    fn edge_room(&self) -> Result<(), ModelError> {
+        let c = self.model.config();
+        if self.len == 0 {
+            Err(ModelError::NotEncoded)
+        } else if self.edges() >= c.max_edges as usize || self.len >= c.max_positions() {
+            Err(ModelError::SequenceFull)
+        } else {
+            Ok(())
+        }
+    }
+
     /// Saves the state of the last position (an edge just pushed) into the
     /// three buffers ([`StateSizes`] long, or longer).
     pub fn save_last(&self, kv: &mut [i8], scales: &mut [f32], hidden: &mut [f32]) -> Result<(), ModelError> {
@@ -506,12 +522,7 @@ impl<'m, 'w> Decoder<'m, 'w> {
         if kv.len() < sizes.kv || scales.len() < sizes.scales || hidden.len() < sizes.hidden {
             return Err(ModelError::WorkspaceTooSmall);
         }
-        if self.len == 0 {
-            return Err(ModelError::NotEncoded);
-        }
-        if self.edges() >= c.max_edges as usize || self.len >= c.max_positions() {
-            return Err(ModelError::SequenceFull);
-        }
+        self.edge_room()?;
         let (positions, hd, pos) = (c.max_positions(), c.head_dim(), self.len);
         for (i, &scale) in scales[..sizes.scales].iter().enumerate() {
             let slot = i * positions + pos;
@@ -559,13 +570,8 @@ impl<'m, 'w> Decoder<'m, 'w> {
         {
             return Err(ModelError::WorkspaceTooSmall);
         }
-        if self.len == 0 {
-            return Err(ModelError::NotEncoded);
-        }
+        self.edge_room()?;
         let t = self.edges();
-        if t >= c.max_edges as usize || self.len >= c.max_positions() {
-            return Err(ModelError::SequenceFull);
-        }
         for e in edges.chunks_exact(p) {
             for (j, &tok) in e.iter().enumerate() {
                 if !slot_range(category.schema(), j).is_some_and(|r| r.contains(&tok)) {
@@ -711,20 +717,14 @@ impl<'m, 'w> Decoder<'m, 'w> {
 
     /// Appends edge `tokens` (p tokens, each in its slot's range).
     pub fn push_edge(&mut self, tokens: &[Token]) -> Result<(), ModelError> {
-        let c = *self.model.config();
         let category = self.model.category();
         let schema = category.schema();
         let p = schema.tokens_per_edge();
         if tokens.len() != p {
             return Err(ModelError::BadToken);
         }
-        if self.len == 0 {
-            return Err(ModelError::NotEncoded);
-        }
+        self.edge_room()?;
         let t = self.edges();
-        if t >= c.max_edges as usize {
-            return Err(ModelError::SequenceFull);
-        }
         self.embed_edge(tokens, t + 1, false)?;
         self.run_position(self.layout.x)
     }
