@@ -70,6 +70,8 @@ pub enum Error {
     },
     /// The graph (or stream) has no edge.
     EmptyGraph,
+    /// The bytes are not a postcard graph (truncated or garbled).
+    Malformed,
     /// A vertex cannot be reached from the root.
     Disconnected {
         /// First unreachable vertex.
@@ -123,6 +125,7 @@ impl fmt::Display for Error {
             Error::MissingEos => write!(f, "token stream ends without <EOS>"),
             Error::TrailingTokens { at } => write!(f, "tokens after <EOS> at position {at}"),
             Error::EmptyGraph => write!(f, "graph has no edge"),
+            Error::Malformed => write!(f, "not a postcard graph (truncated or corrupt)"),
             Error::Disconnected { node } => {
                 write!(f, "graph is disconnected: vertex {node} is not reachable from the root")
             }

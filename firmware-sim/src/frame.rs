@@ -9,30 +9,34 @@ use embedded_graphics::pixelcolor::Rgb565;
 use embedded_graphics::prelude::*;
 use embedded_graphics::primitives::{Line, PrimitiveStyle};
 use procgen3d_core::camera::Camera;
-use procgen3d_core::graph::ProcGraph;
+use procgen3d_core::graph::Graph;
 use procgen3d_core::raster::Bitmask;
 
-use crate::memory::FRAME;
+use crate::memory::{BAND, FRAME};
 
-/// A borrowed Rgb565 framebuffer, row-major.
+/// A band of [`BAND`] rows of a 128×128 Rgb565 framebuffer (rows `top..top
+/// + BAND`), borrowed, row-major: the firmware draws the picture one band
+/// at a time and sends each, so that 4 KiB of SRAM hold what would take 32.
+/// Drawing outside the band is clipped away.
 pub struct Frame<'a> {
-    pixels: &'a mut [u16; FRAME * FRAME],
+    pixels: &'a mut [u16; FRAME * BAND],
+    top: usize,
 }
 
 impl<'a> Frame<'a> {
-    /// A framebuffer over `pixels`.
-    pub fn new(pixels: &'a mut [u16; FRAME * FRAME]) -> Frame<'a> {
-        Frame { pixels }
+    /// The band of `pixels` starting at row `top`.
+    pub fn band(pixels: &'a mut [u16; FRAME * BAND], top: usize) -> Frame<'a> {
+        Frame { pixels, top }
     }
 
-    /// The raw pixels.
-    pub fn pixels(&self) -> &[u16; FRAME * FRAME] {
+    /// The band's raw pixels.
+    pub fn pixels(&self) -> &[u16; FRAME * BAND] {
         self.pixels
     }
 
     fn put(&mut self, x: usize, y: usize, c: Rgb565) {
-        if x < FRAME && y < FRAME {
-            self.pixels[y * FRAME + x] = RawU16::from(c).into_inner();
+        if x < FRAME && (self.top..self.top + BAND).contains(&y) {
+            self.pixels[(y - self.top) * FRAME + x] = RawU16::from(c).into_inner();
         }
     }
 }
@@ -66,8 +70,14 @@ fn rgb565(r: u8, g: u8, b: u8) -> Rgb565 {
 
 /// Draws the input (128×128×4: RGB, mask), the silhouette in `sil` blended
 /// orange over it, and the graph's edges projected by the canonical camera.
-pub fn draw(frame: &mut Frame<'_>, input: &[u8], sil: &Bitmask<'_>, graph: &ProcGraph) {
-    for (i, px) in input.chunks_exact(4).enumerate().take(FRAME * FRAME) {
+pub fn draw<const N: usize, const M: usize>(
+    frame: &mut Frame<'_>,
+    input: &[u8],
+    sil: &Bitmask<'_>,
+    graph: &Graph<N, M>,
+) {
+    let rows = frame.top * FRAME..(frame.top + BAND) * FRAME;
+    for (i, px) in input.chunks_exact(4).enumerate().take(rows.end).skip(rows.start) {
         let (x, y) = (i % FRAME, i / FRAME);
         let c = if sil.get(x as u32, y as u32) {
             rgb565(255, px[1] / 2, px[2] / 4)

@@ -1,44 +1,47 @@
 //! procgen3d as firmware.
 //!
-//! A `#![no_std]`, `#![no_main]` x86-64 Linux executable with **no global
-//! allocator** and no libc: the proof that the core runs where there is no
-//! operating system to lean on. Linux here only stands in for a board: the
-//! program's inputs are compiled in (`include_bytes!`), every buffer is a
-//! static ([`memory`]), its stack is a static painted to measure its peak
-//! ([`rt`]), and its outputs go to standard output through two system calls.
+//! A `#![no_std]`, `#![no_main]` program with **no global allocator** and no
+//! libc, built for two targets from the same code:
+//!
+//! * a **Cortex-M7** (`thumbv7em-none-eabihf`), run by QEMU's `mps2-an500`
+//!   machine (`tools/m7/run`): a real part's memory map (`cortex-m7.ld`:
+//!   2 MiB of internal flash for code and model, 512 KiB of SRAM for
+//!   everything writable, the retrieval bank and the test picture in a
+//!   memory-mapped external flash), output over semihosting;
+//! * an x86-64 Linux static executable, where Linux stands in for a board
+//!   and the output goes through two system calls.
+//!
+//! The program's inputs are compiled in (`include_bytes!`), every buffer is
+//! a static ([`memory`]), its stack is painted to measure its peak ([`rt`]).
 //!
 //! What it does:
 //!
-//! 1. decodes each example graph from its postcard bytes and emits its token
-//!    stream `S(G)` in the text form the host's `procgen3d tokenize` prints;
+//! 1. decodes each example graph from its postcard bytes, in place, and
+//!    emits its token stream `S(G)` in the text form the host's `procgen3d
+//!    tokenize` prints;
 //! 2. reconstructs the embedded cactus test image with the embedded int8
 //!    cactus model and MCTS (seed 0, the host's defaults) — the search
 //!    copying and editing, and a retrieval-augmented model reading, the
 //!    sample of the embedded retrieval bank whose mask best matches the
-//!    image, as the host does — draws the input,
-//!    the silhouette overlay and the projected graph on an embedded-graphics
-//!    Rgb565 framebuffer, and emits the graph (postcard) and the frame.
+//!    image, as the host does — draws the input, the silhouette overlay and
+//!    the projected graph on an embedded-graphics Rgb565 framebuffer, a band
+//!    of rows at a time, and emits the graph (postcard) and the frame.
 //!
 //! Output: `PG3F`, then records of a 4-byte tag, a little-endian u32 length
 //! and the payload: five `TOKS` (one stream each), `GRPH`, `FBUF` (128×128
 //! Rgb565, little-endian) and `STAT` (`key=value` lines). The host reads it
 //! with `procgen3d firmware-out`; the tests in `procgen3d-tests` check the
-//! streams and the graph against the host byte for byte.
+//! streams and the graph against the host byte for byte, on both targets.
 
 #![no_std]
 #![no_main]
-
-#[cfg(not(all(target_arch = "x86_64", target_os = "linux")))]
-compile_error!("procgen3d-firmware-sim simulates a board on x86-64 Linux only");
 
 mod frame;
 mod memory;
 mod out;
 mod rt;
 
-use core::fmt::Write as _;
-
-use procgen3d_core::graph::{Category, ProcGraph};
+use procgen3d_core::graph::Category;
 use procgen3d_core::mcts::{Buffers, MctsConfig, States, MASK_SIDE};
 use procgen3d_core::model::{Decoder, Lanes, Model, Workspace};
 use procgen3d_core::quant::Kernel;
@@ -47,7 +50,7 @@ use procgen3d_core::reconstruct::{reconstruct, retrieve, Method};
 use procgen3d_core::retrieval::Bank;
 use procgen3d_core::tokens::{text, Vocab};
 
-use out::{Out, SliceWriter};
+use out::{Counter, Out};
 
 /// The embedded graphs, in the order their streams are emitted.
 static GRAPHS: [(&str, &[u8]); 5] = [
@@ -61,70 +64,104 @@ static GRAPHS: [(&str, &[u8]); 5] = [
 /// The shipped int8 cactus model: flash.
 static MODEL: &[u8] = include_bytes!("../../models/cactus/model.pg3d");
 
-/// The retrieval bank shipped beside it (reduced masks and token streams):
-/// flash too, borrowed in place.
-static BANK: &[u8] = include_bytes!("../../models/cactus/cactus.pgbk");
+/// The retrieval bank shipped beside it (reduced masks and token streams),
+/// borrowed in place: on the Cortex-M7 in the external flash (`.xflash`,
+/// `cortex-m7.ld`), which the internal 2 MiB cannot hold beside the model.
+static BANK: &[u8] = &BANK_BYTES;
+
+#[cfg_attr(target_arch = "arm", link_section = ".xflash.bank")]
+static BANK_BYTES: [u8; include_bytes!("../../models/cactus/cactus.pgbk").len()] =
+    *include_bytes!("../../models/cactus/cactus.pgbk");
 
 /// The model input of cactus test seed 9600 (128×128 RGB with the
-/// background zeroed, and the mask), as `procgen3d generate` renders it.
-static INPUT: &[u8; 128 * 128 * 4] = include_bytes!("../assets/cactus_9600.rgba");
+/// background zeroed, and the mask), as `procgen3d generate` renders it: it
+/// stands in for a camera frame, and on the Cortex-M7 it sits in the
+/// external flash beside the bank.
+static INPUT: &[u8; 128 * 128 * 4] = &INPUT_BYTES;
+
+#[cfg_attr(target_arch = "arm", link_section = ".xflash.input")]
+static INPUT_BYTES: [u8; 128 * 128 * 4] = *include_bytes!("../assets/cactus_9600.rgba");
 
 /// Seed of the search (the host's default).
 const SEED: u64 = 0;
 
-/// Entry point, called by `_start` in [`rt`].
+/// Entry point, called by the runtime's reset or start code ([`rt`]).
 pub extern "C" fn firmware_main() -> ! {
     let mut out = Out::stdout();
     let Some(mem) = memory::take() else {
         fail(&mut out, "memory", "the static buffers were taken twice")
     };
+    let memory::Memory {
+        mut overlay,
+        f32s,
+        i8s,
+        kv_scales,
+        model: model_slot,
+        arena,
+        masks,
+        silhouette,
+        graph,
+        band,
+        neighbour: neighbour_buf,
+        query,
+    } = mem;
     if out.push(b"PG3F").is_err() {
         rt::exit(1);
     }
 
-    // 1. Token streams of the embedded graphs.
-    let (codec, stream) = (&mut *mem.codec, &mut mem.stream[..]);
-    for (name, bytes) in GRAPHS.iter() {
-        let graph: ProcGraph = match postcard::from_bytes(bytes) {
-            Ok(g) => g,
-            Err(_) => fail(&mut out, name, "cannot decode the embedded postcard graph"),
-        };
-        let len = match codec.encode(&graph, graph.category().default_order(), stream) {
-            Ok(len) => len,
-            Err(_) => fail(&mut out, name, "cannot tokenise the embedded graph"),
-        };
-        let mut w = SliceWriter::new(&mut mem.graph_bytes[..]);
-        if text::write_stream(&Vocab::of(graph.schema()), &stream[..len], &mut w).is_err() {
-            fail(&mut out, name, "the token text does not fit its buffer");
+    // 1. Token streams of the embedded graphs, each decoded in place.
+    {
+        let bufs = overlay.tokens();
+        let (codec, graph, stream) = (&mut bufs.codec, &mut bufs.graph, &mut bufs.stream[..]);
+        for (name, bytes) in GRAPHS.iter() {
+            if graph.read_postcard(bytes).is_err() {
+                fail(&mut out, name, "cannot decode the embedded postcard graph");
+            }
+            let len = match codec.encode(graph, graph.category().default_order(), stream) {
+                Ok(len) => len,
+                Err(_) => fail(&mut out, name, "cannot tokenise the embedded graph"),
+            };
+            let vocab = Vocab::of(graph.schema());
+            let tokens = &stream[..len];
+            if emit_text(&mut out, b"TOKS", |mut w| text::write_stream(&vocab, tokens, &mut w)).is_err() {
+                fail(&mut out, name, "the token text cannot be written");
+            }
         }
-        let n = w.len();
-        emit(&mut out, b"TOKS", &mem.graph_bytes[..n]);
     }
 
     let stack_after_tokens = rt::stack_peak();
 
     // 2. Reconstruction of the embedded image.
-    let model = match Model::load(MODEL, Some(Category::Cactus)) {
-        Ok(m) => m,
-        Err(_) => fail(&mut out, "model", "the embedded model does not load"),
+    if Model::load_in(model_slot, MODEL, Some(Category::Cactus)).is_err() {
+        fail(&mut out, "model", "the embedded model does not load");
+    }
+    let Some(model) = model_slot.as_ref() else {
+        fail(&mut out, "model", "the embedded model does not load")
     };
+    if model.config().max_edges as usize > memory::EDGES {
+        fail(
+            &mut out,
+            "model",
+            "the model draws more edges than the firmware's graph holds",
+        );
+    }
     let ws = Workspace {
-        f32s: &mut mem.f32s[..],
-        i8s: &mut mem.i8s[..],
-        kv: &mut mem.kv[..],
-        kv_scales: &mut mem.kv_scales[..],
+        f32s: &mut f32s[..],
+        i8s: &mut i8s[..],
+        kv: &mut overlay.kv()[..],
+        kv_scales: &mut kv_scales[..],
     };
-    let mut decoder = match Decoder::new(&model, ws, Kernel::detect()) {
+    let mut decoder = match Decoder::new(model, ws, Kernel::detect()) {
         Ok(d) => d,
         Err(_) => fail(&mut out, "model", "the static workspace is too small for the model"),
     };
-    let [target, base, scratch] = &mut *mem.masks;
+    let [target, base, scratch] = masks;
     let mut buffers = Buffers {
-        nodes: &mut mem.nodes[..],
+        nodes: &mut arena[..],
         target: &mut target[..],
         base: &mut base[..],
         scratch: &mut scratch[..],
-        silhouette: &mut *mem.silhouette,
+        silhouette,
         // No kept decoder states on the device: RAM goes to the model's
         // workspace; the graph is the same either way (mcts module docs).
         states: States::none(),
@@ -136,15 +173,14 @@ pub extern "C" fn firmware_main() -> ! {
     };
     let cfg = MctsConfig::for_category(Category::Cactus);
     let (neighbour_index, neighbour_len) = if model.config().retrieves() || cfg.copy {
-        match retrieve(&bank, &INPUT[..], &mut mem.query[..], &mut mem.stream[..]) {
+        match retrieve(&bank, &INPUT[..], &mut query[..], &mut neighbour_buf[..]) {
             Ok(Some((m, n))) => (m.index, n),
-            _ => fail(&mut out, "bank", "retrieval found no neighbour"),
+            _ => fail(&mut out, "bank", "retrieval found no neighbour that fits"),
         }
     } else {
         (usize::MAX, 0)
     };
-    let graph = &mut *mem.graph;
-    let neighbour = &mem.stream[..neighbour_len];
+    let neighbour = &neighbour_buf[..neighbour_len];
     let outcome = match reconstruct(
         &mut decoder,
         &INPUT[..],
@@ -157,69 +193,83 @@ pub extern "C" fn firmware_main() -> ! {
         Ok(o) => o,
         Err(_) => fail(&mut out, "reconstruct", "the reconstruction failed"),
     };
-    let n = match postcard::to_slice(&*graph, &mut mem.graph_bytes[..]) {
-        Ok(b) => b.len(),
-        Err(_) => fail(&mut out, "graph", "the graph does not fit its output buffer"),
-    };
-    emit(&mut out, b"GRPH", &mem.graph_bytes[..n]);
+    if emit_postcard(&mut out, b"GRPH", &*graph).is_err() {
+        fail(&mut out, "graph", "the graph cannot be written");
+    }
 
-    // 3. The display: input, silhouette overlay, projected graph.
+    // 3. The display: input, silhouette overlay, projected graph, drawn and
+    // sent one band of rows at a time.
     let Ok(mut sil) = Bitmask::new(buffers.scratch, MASK_SIDE) else {
         fail(&mut out, "frame", "no mask for the overlay")
     };
     buffers.silhouette.reset();
     buffers.silhouette.draw_graph(graph, &mut sil);
-    let mut fb = frame::Frame::new(mem.frame);
-    frame::draw(&mut fb, &INPUT[..], &sil, graph);
-    emit_frame(&mut out, fb.pixels());
+    let frame_bytes = ((memory::FRAME * memory::FRAME * 2) as u32).to_le_bytes();
+    if out.push(b"FBUF").is_err() || out.push(&frame_bytes).is_err() {
+        rt::exit(1);
+    }
+    for top in (0..memory::FRAME).step_by(memory::BAND) {
+        let mut fb = frame::Frame::band(band, top);
+        frame::draw(&mut fb, &INPUT[..], &sil, graph);
+        for p in fb.pixels() {
+            if out.push(&p.to_le_bytes()).is_err() {
+                rt::exit(1);
+            }
+        }
+    }
 
     // 4. Figures.
     let search = outcome.search.unwrap_or_default();
-    let mut w = SliceWriter::new(&mut mem.graph_bytes[..]);
-    let _ = write!(
-        w,
-        "edges={}\ncommits={}\nsimulations={}\npushes={}\niou_ppm={}\nkernel={}\nstack_peak_tokens={}\nstack_peak={}\nstack_size={}\nmodel_bytes={}\nbank_bytes={}\nneighbour={}\nneighbour_tokens={}\n",
-        outcome.edges,
-        search.commits,
-        search.simulations,
-        search.pushes,
-        (outcome.iou * 1e6) as u32,
-        decoder.kernel().name(),
-        stack_after_tokens,
-        rt::stack_peak(),
-        rt::STACK_SIZE,
-        MODEL.len(),
-        BANK.len(),
-        neighbour_index as isize,
-        neighbour_len
-    );
-    let n = w.len();
-    emit(&mut out, b"STAT", &mem.graph_bytes[..n]);
-    if out.flush().is_err() {
+    let kernel = decoder.kernel();
+    let stat = |w: &mut dyn core::fmt::Write| {
+        write!(
+            w,
+            "edges={}\ncommits={}\nsimulations={}\npushes={}\niou_ppm={}\nkernel={}\nstack_peak_tokens={}\nstack_peak={}\nstack_size={}\nmodel_bytes={}\nbank_bytes={}\nneighbour={}\nneighbour_tokens={}\n",
+            outcome.edges,
+            search.commits,
+            search.simulations,
+            search.pushes,
+            (outcome.iou * 1e6) as u32,
+            kernel.name(),
+            stack_after_tokens,
+            rt::stack_peak(),
+            rt::stack_size(),
+            MODEL.len(),
+            BANK.len(),
+            neighbour_index as isize,
+            neighbour_len
+        )
+    };
+    if emit_text(&mut out, b"STAT", stat).is_err() || out.flush().is_err() {
         rt::exit(1);
     }
     rt::exit(0)
 }
 
-/// Writes one record (exits on a write error: nothing else can be done).
-fn emit(out: &mut Out, tag: &[u8; 4], payload: &[u8]) {
-    let len = (payload.len() as u32).to_le_bytes();
-    if out.push(tag).is_err() || out.push(&len).is_err() || out.push(payload).is_err() {
-        rt::exit(1);
-    }
+/// Writes one record of text: its length (counted by a first pass of
+/// `write`), then the text (a second pass straight into the output).
+fn emit_text<F>(out: &mut Out, tag: &[u8; 4], mut write: F) -> Result<(), core::fmt::Error>
+where
+    F: FnMut(&mut dyn core::fmt::Write) -> core::fmt::Result,
+{
+    let mut count = Counter::default();
+    write(&mut count)?;
+    header(out, tag, count.bytes).map_err(|_| core::fmt::Error)?;
+    write(out)
 }
 
-/// The framebuffer record, pixels little-endian.
-fn emit_frame(out: &mut Out, pixels: &[u16]) {
-    let len = ((pixels.len() * 2) as u32).to_le_bytes();
-    if out.push(b"FBUF").is_err() || out.push(&len).is_err() {
-        rt::exit(1);
-    }
-    for p in pixels {
-        if out.push(&p.to_le_bytes()).is_err() {
-            rt::exit(1);
-        }
-    }
+/// Writes one record of postcard: length counted first, as [`emit_text`].
+fn emit_postcard(out: &mut Out, tag: &[u8; 4], value: &memory::CactusGraph) -> Result<(), postcard::Error> {
+    let mut count = Counter::default();
+    postcard::serialize_with_flavor(value, &mut count)?;
+    header(out, tag, count.bytes).map_err(|_| postcard::Error::SerializeBufferFull)?;
+    postcard::serialize_with_flavor(value, out)
+}
+
+/// A record's tag and little-endian u32 length.
+fn header(out: &mut Out, tag: &[u8; 4], len: usize) -> Result<(), out::WriteError> {
+    out.push(tag)?;
+    out.push(&(len as u32).to_le_bytes())
 }
 
 fn fail(out: &mut Out, name: &str, what: &str) -> ! {

@@ -1,22 +1,35 @@
-//! Every buffer the reconstruction needs, as statics: what a board's RAM
-//! holds. They are handed out once, as `&'static mut`, by [`take`]; a second
-//! call gets `None`, which is what makes handing them out sound.
+//! Every buffer the firmware needs, as statics: what a board's SRAM holds
+//! (the Cortex-M7 build's memory map, `cortex-m7.ld`, gives everything
+//! writable 512 KiB, the stack included, and the linker refuses a build
+//! that does not fit). They are handed out once, as `&'static mut`, by
+//! [`take`]; a second call gets `None`, which is what makes handing them out
+//! sound.
 //!
-//! Sizes fit the shipped cactus model (d 128, 4 layers, up to 128 edges
-//! and a neighbour of up to 128 edges: the decoder checks them and refuses
-//! a model that needs more).
+//! Sizes fit the shipped cactus model (d 128, 4 layers, up to 128 edges and
+//! a neighbour of up to 128 edges: the decoder checks them and refuses a
+//! model that needs more). Two things keep them inside 512 KiB:
+//!
+//! * the reconstruction's graph and drawer hold a cactus — at most
+//!   [`EDGES`] edges (the model's limit) and [`NODES`] vertices (two per
+//!   edge at most) — not the 640 vertices and 1,024 edges of every
+//!   category's [`ProcGraph`];
+//! * the tokeniser's buffers (scratch, a [`ProcGraph`] and a full token
+//!   stream: 72 KB), needed only while the example graphs are tokenised,
+//!   share their memory with the KV cache, needed only afterwards
+//!   ([`Overlay`]).
 
-use core::mem::MaybeUninit;
+use core::mem::{ManuallyDrop, MaybeUninit};
 use core::sync::atomic::{AtomicBool, Ordering};
 
-use procgen3d_core::graph::{Category, ProcGraph, MAX_NODES};
+use procgen3d_core::graph::{Category, Graph, ProcGraph};
 use procgen3d_core::mcts::{Node, MASK_WORDS};
+use procgen3d_core::model::Model;
 use procgen3d_core::raster::Silhouette;
 use procgen3d_core::retrieval::MAX_WORDS;
-use procgen3d_core::tokens::{ProcCodec, Token, MAX_STREAM_TOKENS};
+use procgen3d_core::tokens::{ProcCodec, Token, MAX_STREAM_TOKENS, MAX_TOKENS_PER_EDGE};
 
-/// f32 scratch of the decoder.
-pub const F32S: usize = 20_480;
+/// f32 scratch of the decoder (the model needs 11,457).
+pub const F32S: usize = 11_520;
 /// int8 activation scratch.
 pub const I8S: usize = 2_048;
 /// Positions: 64 image patches, 128 neighbour edges, BOS, 128 edges.
@@ -26,55 +39,120 @@ pub const KV: usize = 4 * 2 * POSITIONS * 128;
 /// KV scales: layers × 2 × heads × positions.
 pub const KV_SCALES: usize = 4 * 2 * 4 * POSITIONS;
 /// Search arena (the default node cap).
-pub const NODES: usize = 256;
-/// Output buffer of the postcard graph.
-pub const GRAPH_BYTES: usize = 48 * 1024;
+pub const ARENA: usize = 256;
+/// Edges of the reconstructed graph: the cactus model's limit.
+pub const EDGES: usize = 128;
+/// Vertices of the reconstructed graph: an edge adds at most two.
+pub const NODES: usize = 2 * EDGES;
+/// Tokens of the retrieved neighbour's stream: [`EDGES`] edges of at most
+/// [`MAX_TOKENS_PER_EDGE`] tokens and a separator each.
+pub const NEIGHBOUR_TOKENS: usize = EDGES * (MAX_TOKENS_PER_EDGE + 1);
 /// Framebuffer side (pixels).
 pub const FRAME: usize = 128;
+/// Rows of the framebuffer band drawn and sent at a time.
+pub const BAND: usize = 16;
+
+/// The graph a reconstruction builds.
+pub type CactusGraph = Graph<NODES, EDGES>;
+
+/// The tokeniser's buffers.
+pub struct TokenBufs {
+    /// Tokeniser scratch.
+    pub codec: ProcCodec,
+    /// The example graph being tokenised.
+    pub graph: ProcGraph,
+    /// Its token stream.
+    pub stream: [Token; MAX_STREAM_TOKENS],
+}
+
+/// The memory the tokeniser and the KV cache take turns at.
+#[repr(C)]
+union Shared {
+    tokens: ManuallyDrop<MaybeUninit<TokenBufs>>,
+    kv: [i8; KV],
+}
+
+const _: () = assert!(
+    core::mem::size_of::<TokenBufs>() <= KV,
+    "the tokeniser must fit in the KV cache's memory"
+);
+
+/// The shared memory, and through `&mut self` one of its two uses at a
+/// time: the borrow checker keeps the tokeniser's buffers and the KV cache
+/// from being alive together.
+pub struct Overlay {
+    shared: &'static mut Shared,
+}
+
+impl Overlay {
+    /// The tokeniser's buffers, freshly initialised.
+    pub fn tokens(&mut self) -> &mut TokenBufs {
+        // SAFETY: `tokens` is a `MaybeUninit` (behind a `ManuallyDrop`, both
+        // transparent), valid for any bytes; each
+        // field is written before the reference is handed out, so what
+        // the KV cache left there is never read as a graph or a codec.
+        unsafe {
+            let bufs = (&raw mut self.shared.tokens).cast::<TokenBufs>();
+            (&raw mut (*bufs).codec).write(ProcCodec::new());
+            (&raw mut (*bufs).graph).write(ProcGraph::new(Category::Cactus));
+            (&raw mut (*bufs).stream)
+                .cast::<Token>()
+                .write_bytes(0, MAX_STREAM_TOKENS);
+            &mut *bufs
+        }
+    }
+
+    /// The KV cache (whatever the tokeniser left in it: the decoder writes
+    /// every position before it reads it).
+    pub fn kv(&mut self) -> &mut [i8; KV] {
+        // SAFETY: every byte pattern is a valid `[i8; KV]`.
+        unsafe { &mut self.shared.kv }
+    }
+}
 
 /// The buffers, borrowed for the rest of the program.
 pub struct Memory {
+    /// The tokeniser's buffers, then the KV cache.
+    pub overlay: Overlay,
     /// Decoder f32 scratch.
     pub f32s: &'static mut [f32; F32S],
     /// Decoder int8 scratch.
     pub i8s: &'static mut [i8; I8S],
-    /// KV cache.
-    pub kv: &'static mut [i8; KV],
     /// KV scales.
     pub kv_scales: &'static mut [f32; KV_SCALES],
+    /// The loaded model (its tensor table; the weights stay in flash).
+    pub model: &'static mut Option<Model<'static>>,
     /// Search arena.
-    pub nodes: &'static mut [Node; NODES],
+    pub arena: &'static mut [Node; ARENA],
     /// Target, committed and scratch masks.
     pub masks: &'static mut [[u64; MASK_WORDS]; 3],
     /// Silhouette drawer.
-    pub silhouette: &'static mut Silhouette<MAX_NODES>,
+    pub silhouette: &'static mut Silhouette<NODES>,
     /// The graph being reconstructed.
-    pub graph: &'static mut ProcGraph,
-    /// Postcard bytes of the graph.
-    pub graph_bytes: &'static mut [u8; GRAPH_BYTES],
-    /// Rgb565 framebuffer, row-major.
-    pub frame: &'static mut [u16; FRAME * FRAME],
-    /// Tokeniser state.
-    pub codec: &'static mut ProcCodec,
-    /// A token stream (the examples', then the retrieved neighbour's).
-    pub stream: &'static mut [Token; MAX_STREAM_TOKENS],
+    pub graph: &'static mut CactusGraph,
+    /// Rgb565 framebuffer band, row-major.
+    pub band: &'static mut [u16; FRAME * BAND],
+    /// The retrieved neighbour's token stream.
+    pub neighbour: &'static mut [Token; NEIGHBOUR_TOKENS],
     /// The reduced mask retrieval compares against the bank.
     pub query: &'static mut [u64; MAX_WORDS],
 }
 
+static mut SHARED: Shared = Shared { kv: [0; KV] };
 static mut F32_BUF: [f32; F32S] = [0.0; F32S];
 static mut I8_BUF: [i8; I8S] = [0; I8S];
-static mut KV_BUF: [i8; KV] = [0; KV];
 static mut KV_SCALE_BUF: [f32; KV_SCALES] = [0.0; KV_SCALES];
-static mut NODE_BUF: [Node; NODES] = [Node::EMPTY; NODES];
+// Written at run time, so that neither takes flash for an initial image
+// (`None` and `Node::EMPTY` are not all zeros, which would put them in
+// `.data`: 19 KB of the 2 MiB).
+static mut MODEL: MaybeUninit<Option<Model<'static>>> = MaybeUninit::uninit();
+static mut ARENA_BUF: MaybeUninit<[Node; ARENA]> = MaybeUninit::uninit();
 static mut MASK_BUF: [[u64; MASK_WORDS]; 3] = [[0; MASK_WORDS]; 3];
 // The drawer's camera is computed at run time (libm), so it starts uninit.
-static mut SILHOUETTE: MaybeUninit<Silhouette<MAX_NODES>> = MaybeUninit::uninit();
-static mut GRAPH: ProcGraph = ProcGraph::new(Category::Cactus);
-static mut GRAPH_OUT: [u8; GRAPH_BYTES] = [0; GRAPH_BYTES];
-static mut FRAME_BUF: [u16; FRAME * FRAME] = [0; FRAME * FRAME];
-static mut CODEC: ProcCodec = ProcCodec::new();
-static mut STREAM: [Token; MAX_STREAM_TOKENS] = [0; MAX_STREAM_TOKENS];
+static mut SILHOUETTE: MaybeUninit<Silhouette<NODES>> = MaybeUninit::uninit();
+static mut GRAPH: CactusGraph = Graph::new(Category::Cactus);
+static mut BAND_BUF: [u16; FRAME * BAND] = [0; FRAME * BAND];
+static mut NEIGHBOUR: [Token; NEIGHBOUR_TOKENS] = [0; NEIGHBOUR_TOKENS];
 static mut QUERY: [u64; MAX_WORDS] = [0; MAX_WORDS];
 
 static TAKEN: AtomicBool = AtomicBool::new(false);
@@ -95,22 +173,29 @@ pub fn take() -> Option<Memory> {
     }
     // SAFETY: `TAKEN` lets this block run once in the program's life, so
     // each `&mut` below is the only reference to its static ever made; the
-    // statics are not touched anywhere else. The drawer is initialised by
-    // `write` before its reference is handed out.
+    // statics are not touched anywhere else. The model slot, the arena and
+    // the drawer are initialised before their references are handed out.
     unsafe {
         Some(Memory {
+            overlay: Overlay {
+                shared: own(&raw mut SHARED),
+            },
             f32s: own(&raw mut F32_BUF),
             i8s: own(&raw mut I8_BUF),
-            kv: own(&raw mut KV_BUF),
             kv_scales: own(&raw mut KV_SCALE_BUF),
-            nodes: own(&raw mut NODE_BUF),
+            model: own(&raw mut MODEL).write(None),
+            arena: {
+                let arena = (&raw mut ARENA_BUF).cast::<Node>();
+                for i in 0..ARENA {
+                    arena.add(i).write(Node::EMPTY);
+                }
+                own(&raw mut ARENA_BUF).assume_init_mut()
+            },
             masks: own(&raw mut MASK_BUF),
             silhouette: own(&raw mut SILHOUETTE).write(Silhouette::new()),
             graph: own(&raw mut GRAPH),
-            graph_bytes: own(&raw mut GRAPH_OUT),
-            frame: own(&raw mut FRAME_BUF),
-            codec: own(&raw mut CODEC),
-            stream: own(&raw mut STREAM),
+            band: own(&raw mut BAND_BUF),
+            neighbour: own(&raw mut NEIGHBOUR),
             query: own(&raw mut QUERY),
         })
     }

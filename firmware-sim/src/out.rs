@@ -1,13 +1,16 @@
-//! Buffered standard output over a fixed array (no allocation).
+//! Output without allocation: buffered standard output over a fixed array,
+//! and a counter, so that a record's length can be written before its
+//! payload without holding the payload anywhere (each payload is produced
+//! twice, deterministically: once counted, once sent).
 
 use core::fmt;
 
 use crate::rt;
 
-/// A 4 KiB write buffer in front of a file descriptor.
+/// A 1 KiB write buffer in front of a file descriptor.
 pub struct Out {
     fd: usize,
-    buf: [u8; 4096],
+    buf: [u8; 1024],
     len: usize,
 }
 
@@ -20,7 +23,7 @@ impl Out {
     pub const fn stdout() -> Out {
         Out {
             fd: 1,
-            buf: [0; 4096],
+            buf: [0; 1024],
             len: 0,
         }
     }
@@ -57,32 +60,51 @@ impl fmt::Write for Out {
     }
 }
 
-/// `fmt::Write` into a byte slice; fails (without writing) when full.
-pub struct SliceWriter<'a> {
-    buf: &'a mut [u8],
-    len: usize,
-}
+/// Postcard serialises straight into the output.
+impl postcard::ser_flavors::Flavor for &mut Out {
+    type Output = ();
 
-impl<'a> SliceWriter<'a> {
-    /// A writer at the start of `buf`.
-    pub fn new(buf: &'a mut [u8]) -> SliceWriter<'a> {
-        SliceWriter { buf, len: 0 }
+    fn try_push(&mut self, data: u8) -> postcard::Result<()> {
+        self.push(&[data]).map_err(|_| postcard::Error::SerializeBufferFull)
     }
 
-    /// Bytes written.
-    pub fn len(&self) -> usize {
-        self.len
+    fn try_extend(&mut self, data: &[u8]) -> postcard::Result<()> {
+        self.push(data).map_err(|_| postcard::Error::SerializeBufferFull)
+    }
+
+    fn finalize(self) -> postcard::Result<()> {
+        Ok(())
     }
 }
 
-impl fmt::Write for SliceWriter<'_> {
+/// Counts the bytes written to it (text or postcard) and keeps none.
+#[derive(Default)]
+pub struct Counter {
+    /// Bytes so far.
+    pub bytes: usize,
+}
+
+impl fmt::Write for Counter {
     fn write_str(&mut self, s: &str) -> fmt::Result {
-        let end = self.len + s.len();
-        if end > self.buf.len() {
-            return Err(fmt::Error);
-        }
-        self.buf[self.len..end].copy_from_slice(s.as_bytes());
-        self.len = end;
+        self.bytes += s.len();
+        Ok(())
+    }
+}
+
+impl postcard::ser_flavors::Flavor for &mut Counter {
+    type Output = ();
+
+    fn try_push(&mut self, _: u8) -> postcard::Result<()> {
+        self.bytes += 1;
+        Ok(())
+    }
+
+    fn try_extend(&mut self, data: &[u8]) -> postcard::Result<()> {
+        self.bytes += data.len();
+        Ok(())
+    }
+
+    fn finalize(self) -> postcard::Result<()> {
         Ok(())
     }
 }

@@ -10,6 +10,7 @@
 mod quant;
 mod schema;
 mod structure;
+mod wire;
 
 pub use quant::{dequantize, dequantize_coord, quantize, quantize_coord, BINS};
 pub use schema::{Attr, Category, CemType, EdgeType, ForceSign, NodeType, Schema};

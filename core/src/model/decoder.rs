@@ -163,15 +163,31 @@ impl Lanes<'_> {
 pub struct Model<'a> {
     /// The parsed file.
     pub file: ModelFile<'a>,
-    weights: Weights<'a>,
 }
 
 impl<'a> Model<'a> {
     /// Parses and checks `bytes` (see [`super::file::parse`]).
     pub fn load(bytes: &'a [u8], expected: Option<Category>) -> Result<Model<'a>, ModelError> {
         let file = super::file::parse(bytes, expected)?;
-        let weights = Weights::new(&file);
-        Ok(Model { file, weights })
+        Ok(Model { file })
+    }
+
+    /// [`Model::load`] into the caller's `slot`, in place: the tensor table
+    /// is read straight into it and never passes through the stack by value
+    /// (what a microcontroller needs, whose stack is small: the firmware
+    /// keeps the slot in a static). `Ok`: the slot holds the model; on an
+    /// error it is left empty.
+    pub fn load_in(
+        slot: &mut Option<Model<'a>>,
+        bytes: &'a [u8],
+        expected: Option<Category>,
+    ) -> Result<(), ModelError> {
+        let model = slot.insert(Model { file: ModelFile::EMPTY });
+        let parsed = super::file::parse_into(bytes, expected, &mut model.file);
+        if parsed.is_err() {
+            *slot = None;
+        }
+        parsed
     }
 
     /// Configuration.
@@ -198,7 +214,6 @@ impl<'a> Model<'a> {
 #[derive(Clone, Copy)]
 struct Layout {
     prefix_x: usize,
-    prefix_q: usize,
     x: usize,
     xn: usize,
     qkv: usize,
@@ -232,7 +247,6 @@ impl Layout {
         };
         let mut layout = Layout {
             prefix_x: take(prefix * d),
-            prefix_q: take(prefix * d),
             x: take(d),
             xn: take(d),
             qkv: take(3 * d),
@@ -390,8 +404,8 @@ impl<'m, 'w> Decoder<'m, 'w> {
         &self.ws.f32s[self.layout.last..self.layout.last + d]
     }
 
-    fn w(&self) -> &Weights<'m> {
-        &self.model.weights
+    fn w(&self) -> Weights<'w, 'm> {
+        Weights::new(&self.model.file)
     }
 
     /// Encodes the image (128×128 pixels × 4 channels, row-major, u8) as the
@@ -444,12 +458,19 @@ impl<'m, 'w> Decoder<'m, 'w> {
             }
         }
         for l in 0..c.layers as usize {
-            // Keys and values of every prefix position first, then full attention.
+            // Keys and values of every prefix position first, then full
+            // attention. A position's query is projected again from its
+            // input (unchanged until its own `finish_block`) rather than kept
+            // for all 64 positions: 32 KiB less scratch for d 128, which a
+            // microcontroller's SRAM needs more than the 1/3 extra projection
+            // of the prefix costs.
             for i in 0..prefix {
-                self.project_qkv(l, lay.prefix_x + i * d, i, Some(lay.prefix_q + i * d));
+                self.project_qkv(l, lay.prefix_x + i * d, i, None);
             }
             for i in 0..prefix {
-                self.attend(l, lay.prefix_q + i * d, prefix);
+                self.project(l, lay.prefix_x + i * d, d);
+                self.store_q(lay.tmp);
+                self.attend(l, lay.tmp, prefix);
                 self.finish_block(l, lay.prefix_x + i * d);
             }
         }
@@ -610,7 +631,7 @@ impl<'m, 'w> Decoder<'m, 'w> {
         };
         for l in 0..c.layers as usize {
             let l8 = l as u8;
-            let w = &self.model.weights;
+            let w = self.w();
             let (g1, b1n) = (w.f(Role::Ln1G(l8)), w.f(Role::Ln1B(l8)));
             let (wqkv, bqkv) = (w.q(Role::Wqkv(l8)), w.f(Role::Bqkv(l8)));
             let (wo, bo) = (w.q(Role::Wo(l8)), w.f(Role::Bo(l8)));
@@ -792,22 +813,35 @@ impl<'m, 'w> Decoder<'m, 'w> {
     /// LN1, fused QKV for the hidden at `x`; K and V go to the cache at
     /// `pos`, Q (scaled by 1/√head_dim) to `q_out`.
     fn project_qkv(&mut self, l: usize, x: usize, pos: usize, q_out: Option<usize>) {
-        let c = *self.model.config();
-        let d = c.d as usize;
+        let d = self.model.config().d as usize;
+        self.project(l, x, 3 * d);
+        self.store_kv_and_q(l, pos, q_out);
+    }
+
+    /// LN₁ of the input at `x`, times the first `rows` rows of layer `l`'s
+    /// fused QKV weights (`3·d`: Q, K and V; `d`: Q alone, the same values),
+    /// into `qkv`.
+    fn project(&mut self, l: usize, x: usize, rows: usize) {
+        let d = self.model.config().d as usize;
         let lay = self.layout;
         let l8 = l as u8;
         let (g, b) = (self.w().f(Role::Ln1G(l8)), self.w().f(Role::Ln1B(l8)));
         let (wqkv, bqkv) = (self.w().q(Role::Wqkv(l8)), self.w().f(Role::Bqkv(l8)));
-        {
-            let f = &mut *self.ws.f32s;
-            let (lo, hi) = f.split_at_mut(lay.xn);
-            layer_norm(&lo[x..x + d], g, b, &mut hi[..d]);
-            let (xn, rest) = hi.split_at_mut(d);
-            let qv = quantize(xn, &mut self.ws.i8s[..d]);
-            let qkv_off = lay.qkv - lay.xn - d;
-            gemv(self.kernel, &wqkv, &qv, Some(bqkv), &mut rest[qkv_off..qkv_off + 3 * d]);
-        }
-        self.store_kv_and_q(l, pos, q_out);
+        let f = &mut *self.ws.f32s;
+        let (lo, hi) = f.split_at_mut(lay.xn);
+        layer_norm(&lo[x..x + d], g, b, &mut hi[..d]);
+        let (xn, rest) = hi.split_at_mut(d);
+        let qv = quantize(xn, &mut self.ws.i8s[..d]);
+        let qkv_off = lay.qkv - lay.xn - d;
+        // `gemv` computes as many rows as its output holds, each the same
+        // whatever the count (blocks of four from the first row).
+        gemv(
+            self.kernel,
+            &wqkv,
+            &qv,
+            Some(bqkv),
+            &mut rest[qkv_off..qkv_off + rows.min(3 * d)],
+        );
     }
 
     /// From the fused projection in `qkv`: K and V quantised into the cache
@@ -817,7 +851,6 @@ impl<'m, 'w> Decoder<'m, 'w> {
         let (d, heads, hd) = (c.d as usize, c.heads as usize, c.head_dim());
         let positions = c.max_positions();
         let lay = self.layout;
-        let inv = 1.0 / libm::sqrtf(hd as f32);
         for h in 0..heads {
             for (kv, base) in [(0usize, d), (1, 2 * d)] {
                 let src = &self.ws.f32s[lay.qkv + base + h * hd..lay.qkv + base + (h + 1) * hd];
@@ -840,9 +873,18 @@ impl<'m, 'w> Decoder<'m, 'w> {
             }
         }
         if let Some(q) = q_out {
-            for k in 0..d {
-                self.ws.f32s[q + k] = self.ws.f32s[lay.qkv + k] * inv;
-            }
+            self.store_q(q);
+        }
+    }
+
+    /// Q from the projection in `qkv`, scaled by 1/√head_dim, to `q_out`.
+    fn store_q(&mut self, q_out: usize) {
+        let c = *self.model.config();
+        let (d, hd) = (c.d as usize, c.head_dim());
+        let qkv = self.layout.qkv;
+        let inv = 1.0 / libm::sqrtf(hd as f32);
+        for k in 0..d {
+            self.ws.f32s[q_out + k] = self.ws.f32s[qkv + k] * inv;
         }
     }
 

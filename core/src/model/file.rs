@@ -9,6 +9,7 @@
 //! [`ModelError`]; nothing panics on any input.
 
 use heapless::Vec;
+use serde::de::{self, DeserializeSeed, SeqAccess, Visitor};
 use serde::{Deserialize, Serialize};
 
 use super::config::{for_each_tensor, tensor_count, Config, Spec, TensorKind};
@@ -104,45 +105,126 @@ struct ConfigV1 {
     patch: u8,
 }
 
-/// A format-version-1 file: [`ModelFile`] with a [`ConfigV1`].
-#[derive(Deserialize)]
-struct FileV1<'a> {
-    magic: [u8; 4],
-    version: u16,
-    category: Category,
-    config: ConfigV1,
-    quant: Quantization,
-    #[serde(borrow)]
-    provenance: Provenance<'a>,
-    #[serde(borrow)]
-    tensors: Vec<Tensor<'a>, MAX_TENSORS>,
-    crc: u32,
+impl ConfigV1 {
+    /// The same configuration in the current form: a plain prior (no
+    /// neighbour).
+    fn upgrade(self) -> Config {
+        Config {
+            d: self.d,
+            layers: self.layers,
+            heads: self.heads,
+            ffn: self.ffn,
+            slot_dim: self.slot_dim,
+            head_hidden: self.head_hidden,
+            max_edges: self.max_edges,
+            patch: self.patch,
+            neighbours: 0,
+        }
+    }
 }
 
-impl<'a> FileV1<'a> {
-    /// The same model in the current form: a plain prior (no neighbour).
-    fn upgrade(self) -> ModelFile<'a> {
-        let c = self.config;
-        ModelFile {
-            magic: self.magic,
-            version: self.version,
-            category: self.category,
-            config: Config {
-                d: c.d,
-                layers: c.layers,
-                heads: c.heads,
-                ffn: c.ffn,
-                slot_dim: c.slot_dim,
-                head_hidden: c.head_hidden,
-                max_edges: c.max_edges,
-                patch: c.patch,
-                neighbours: 0,
-            },
-            quant: self.quant,
-            provenance: self.provenance,
-            tensors: self.tensors,
-            crc: self.crc,
+impl ModelFile<'_> {
+    /// A file with no tensors (what [`parse_into`] fills).
+    pub const EMPTY: ModelFile<'static> = ModelFile {
+        magic: MAGIC,
+        version: VERSION,
+        category: Category::Cactus,
+        config: Config {
+            d: 0,
+            layers: 0,
+            heads: 0,
+            ffn: 0,
+            slot_dim: 0,
+            head_hidden: 0,
+            max_edges: 0,
+            patch: 0,
+            neighbours: 0,
+        },
+        quant: Quantization::Int8PerRow,
+        provenance: Provenance {
+            seed_lo: 0,
+            seed_hi: 0,
+            steps: 0,
+            commit: "",
+        },
+        tensors: Vec::new(),
+        crc: 0,
+    };
+}
+
+/// Reads a file's fields into a [`ModelFile`] in place — the tensor table
+/// one tensor at a time — so that no copy of the table passes through the
+/// stack (a microcontroller's stack is a few tens of KiB; the table of 192
+/// tensors is 7–10 KB, and decoding it by value moves it several times).
+/// Format version 1 stores a [`ConfigV1`], upgraded here.
+struct FileSeed<'f, 'a> {
+    file: &'f mut ModelFile<'a>,
+}
+
+impl<'a> DeserializeSeed<'a> for FileSeed<'_, 'a> {
+    type Value = ();
+
+    fn deserialize<D: de::Deserializer<'a>>(self, d: D) -> Result<(), D::Error> {
+        d.deserialize_tuple(8, self)
+    }
+}
+
+impl<'a> Visitor<'a> for FileSeed<'_, 'a> {
+    type Value = ();
+
+    fn expecting(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.write_str("a procgen3d model file")
+    }
+
+    fn visit_seq<A: SeqAccess<'a>>(self, mut seq: A) -> Result<(), A::Error> {
+        fn next<'a, T: Deserialize<'a>, A: SeqAccess<'a>>(seq: &mut A, at: usize) -> Result<T, A::Error> {
+            seq.next_element()?
+                .ok_or_else(|| de::Error::invalid_length(at, &"a model file's eight fields"))
         }
+        let f = self.file;
+        f.magic = next(&mut seq, 0)?;
+        f.version = next(&mut seq, 1)?;
+        f.category = next(&mut seq, 2)?;
+        f.config = if f.version == VERSION_1 {
+            next::<ConfigV1, _>(&mut seq, 3)?.upgrade()
+        } else {
+            next(&mut seq, 3)?
+        };
+        f.quant = next(&mut seq, 4)?;
+        f.provenance = next(&mut seq, 5)?;
+        f.tensors.clear();
+        seq.next_element_seed(TensorsSeed(&mut f.tensors))?
+            .ok_or_else(|| de::Error::invalid_length(6, &"a model file's eight fields"))?;
+        f.crc = next(&mut seq, 7)?;
+        Ok(())
+    }
+}
+
+/// The tensor table, appended to the caller's list.
+struct TensorsSeed<'f, 'a>(&'f mut Vec<Tensor<'a>, MAX_TENSORS>);
+
+impl<'a> DeserializeSeed<'a> for TensorsSeed<'_, 'a> {
+    type Value = ();
+
+    fn deserialize<D: de::Deserializer<'a>>(self, d: D) -> Result<(), D::Error> {
+        d.deserialize_seq(self)
+    }
+}
+
+impl<'a> Visitor<'a> for TensorsSeed<'_, 'a> {
+    type Value = ();
+
+    fn expecting(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        write!(f, "at most {MAX_TENSORS} tensors")
+    }
+
+    fn visit_seq<A: SeqAccess<'a>>(self, mut seq: A) -> Result<(), A::Error> {
+        while let Some(t) = seq.next_element::<Tensor<'a>>()? {
+            self.0
+                .push(t)
+                .map_err(|_| de::Error::invalid_length(MAX_TENSORS + 1, &self))?;
+        }
+        Ok(())
     }
 }
 
@@ -241,6 +323,14 @@ pub fn tensors_crc(tensors: &[Tensor<'_>]) -> u32 {
 /// Parses and checks a model file; `expected` refuses models of another
 /// [`Category::model_family`] (a tree model serves leafy trees too).
 pub fn parse(bytes: &[u8], expected: Option<Category>) -> Result<ModelFile<'_>, ModelError> {
+    let mut file = ModelFile::EMPTY;
+    parse_into(bytes, expected, &mut file)?;
+    Ok(file)
+}
+
+/// [`parse`] into `file` in place (see [`FileSeed`]: no copy of the tensor
+/// table on the stack). On an error `file` holds a partial, unchecked parse.
+pub fn parse_into<'a>(bytes: &'a [u8], expected: Option<Category>, file: &mut ModelFile<'a>) -> Result<(), ModelError> {
     if bytes.len() >= 4 && bytes[..4] != MAGIC {
         return Err(ModelError::BadMagic);
     }
@@ -250,13 +340,13 @@ pub fn parse(bytes: &[u8], expected: Option<Category>) -> Result<ModelFile<'_>, 
     if magic != MAGIC {
         return Err(ModelError::BadMagic);
     }
-    let file: ModelFile<'_> = match version {
-        VERSION => postcard::from_bytes(bytes).map_err(|_| ModelError::Malformed)?,
-        VERSION_1 => postcard::from_bytes::<FileV1<'_>>(bytes)
-            .map_err(|_| ModelError::Malformed)?
-            .upgrade(),
-        v => return Err(ModelError::BadVersion(v)),
-    };
+    if version != VERSION && version != VERSION_1 {
+        return Err(ModelError::BadVersion(version));
+    }
+    let mut de = postcard::Deserializer::from_bytes(bytes);
+    FileSeed { file: &mut *file }
+        .deserialize(&mut de)
+        .map_err(|_| ModelError::Malformed)?;
     file.config.validate().map_err(|_| ModelError::BadConfig)?;
     if let Some(expected) = expected {
         if expected.model_family() != file.category.model_family() {
@@ -311,5 +401,5 @@ pub fn parse(bytes: &[u8], expected: Option<Category>) -> Result<ModelFile<'_>, 
             return Err(ModelError::BadRowSum(t.id));
         }
     }
-    Ok(file)
+    Ok(())
 }

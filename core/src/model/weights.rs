@@ -1,15 +1,15 @@
 //! Tensors of a parsed model file by role (ids are positions in the layout
 //! of [`super::config::for_each_tensor`]).
 
-use heapless::Vec;
-
 use super::config::Role;
-use super::file::{ModelFile, Tensor, MAX_TENSORS};
+use super::file::{ModelFile, Tensor};
 use crate::quant::{Le32, QMatrix};
 
-/// The tensors of one model.
-pub struct Weights<'a> {
-    tensors: Vec<Tensor<'a>, MAX_TENSORS>,
+/// The tensors of one model by role: a view of its file's table (made on
+/// every use; three words).
+#[derive(Clone, Copy)]
+pub struct Weights<'t, 'a> {
+    tensors: &'t [Tensor<'a>],
     p: usize,
     layers: usize,
 }
@@ -52,17 +52,17 @@ pub fn role_id(role: Role, p: usize, layers: usize) -> usize {
     }
 }
 
-impl<'a> Weights<'a> {
+impl<'t, 'a> Weights<'t, 'a> {
     /// Indexes a checked file.
-    pub fn new(file: &ModelFile<'a>) -> Weights<'a> {
+    pub fn new(file: &'t ModelFile<'a>) -> Weights<'t, 'a> {
         Weights {
-            tensors: file.tensors.clone(),
+            tensors: &file.tensors,
             p: file.category.schema().tokens_per_edge(),
             layers: file.config.layers as usize,
         }
     }
 
-    fn get(&self, role: Role) -> Option<&Tensor<'a>> {
+    fn get(&self, role: Role) -> Option<&'t Tensor<'a>> {
         self.tensors.get(role_id(role, self.p, self.layers))
     }
 

@@ -1,8 +1,7 @@
 //! The smallest runtime a freestanding x86-64 Linux program needs: an entry
 //! point, two system calls, the memory intrinsics the compiler may emit calls
-//! to, and a panic handler. This is where the simulator stands in for a
-//! board support package; everything above it is the same code a
-//! microcontroller would run.
+//! to, and a panic handler. Here Linux stands in for a board support
+//! package; everything above it is the same code the Cortex-M7 build runs.
 //!
 //! All `unsafe` of the firmware lives here, each block stating what makes it
 //! sound.
@@ -10,8 +9,14 @@
 use core::arch::{asm, global_asm};
 
 /// Bytes of the firmware's own stack (in `.bss`, as a board's linker script
-/// would reserve it).
-pub const STACK_SIZE: usize = 256 * 1024;
+/// would reserve it): the Cortex-M7 build's, so that a stack overflow here
+/// would be one there.
+const STACK_SIZE: usize = 256 * 1024;
+
+/// Bytes of the firmware's stack.
+pub fn stack_size() -> usize {
+    STACK_SIZE
+}
 
 /// The byte the stack is painted with before `main`, to measure its peak.
 const PAINT: u8 = 0xA5;
