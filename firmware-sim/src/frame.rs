@@ -1,4 +1,4 @@
-//! The display: a 128×128 Rgb565 framebuffer as an embedded-graphics
+//! The display: a 128×128 Rgb565 framebuffer, in bands, as an embedded-graphics
 //! `DrawTarget`, and the picture the firmware shows — the input, the
 //! reconstruction's silhouette over it, and the projected graph.
 
@@ -14,10 +14,10 @@ use procgen3d_core::raster::Bitmask;
 
 use crate::memory::{BAND, FRAME};
 
-/// A band of [`BAND`] rows of a 128×128 Rgb565 framebuffer (rows `top..top
-/// + BAND`), borrowed, row-major: the firmware draws the picture one band
-/// at a time and sends each, so that 4 KiB of SRAM hold what would take 32.
-/// Drawing outside the band is clipped away.
+/// A band of [`BAND`] rows (from row `top`) of a 128×128 Rgb565
+/// framebuffer, borrowed, row-major: the firmware draws the picture one
+/// band at a time and sends each, so that 4 KiB of SRAM hold what would
+/// take 32. Drawing outside the band is clipped away.
 pub struct Frame<'a> {
     pixels: &'a mut [u16; FRAME * BAND],
     top: usize,

@@ -43,11 +43,13 @@ mod rt;
 
 use procgen3d_core::graph::Category;
 use procgen3d_core::mcts::{Buffers, MctsConfig, States, MASK_SIDE};
+use procgen3d_core::model::config::TensorKind;
 use procgen3d_core::model::{Decoder, Lanes, Model, Workspace};
-use procgen3d_core::quant::Kernel;
+use procgen3d_core::quant::{agrees_with_scalar, Kernel, Le32, QMatrix};
 use procgen3d_core::raster::Bitmask;
 use procgen3d_core::reconstruct::{reconstruct, retrieve, Method};
 use procgen3d_core::retrieval::Bank;
+use procgen3d_core::rng::Rng;
 use procgen3d_core::tokens::{text, Vocab};
 
 use out::{Counter, Out};
@@ -218,19 +220,27 @@ pub extern "C" fn firmware_main() -> ! {
         }
     }
 
-    // 4. Figures.
-    let search = outcome.search.unwrap_or_default();
+    // 4. The kernel against its scalar twin, on this target: every int8
+    // tensor of the model with one pseudo-random activation vector.
     let kernel = decoder.kernel();
+    let checked = match check_kernel(kernel, model) {
+        Some(n) => n,
+        None => fail(&mut out, "kernel", "the int8 kernel disagrees with the scalar one"),
+    };
+
+    // 5. Figures.
+    let search = outcome.search.unwrap_or_default();
     let stat = |w: &mut dyn core::fmt::Write| {
         write!(
             w,
-            "edges={}\ncommits={}\nsimulations={}\npushes={}\niou_ppm={}\nkernel={}\nstack_peak_tokens={}\nstack_peak={}\nstack_size={}\nmodel_bytes={}\nbank_bytes={}\nneighbour={}\nneighbour_tokens={}\n",
+            "edges={}\ncommits={}\nsimulations={}\npushes={}\niou_ppm={}\nkernel={}\nkernel_matrices_equal_to_scalar={}\nstack_peak_tokens={}\nstack_peak={}\nstack_size={}\nmodel_bytes={}\nbank_bytes={}\nneighbour={}\nneighbour_tokens={}\n",
             outcome.edges,
             search.commits,
             search.simulations,
             search.pushes,
             (outcome.iou * 1e6) as u32,
             kernel.name(),
+            checked,
             stack_after_tokens,
             rt::stack_peak(),
             rt::stack_size(),
@@ -244,6 +254,29 @@ pub extern "C" fn firmware_main() -> ! {
         rt::exit(1);
     }
     rt::exit(0)
+}
+
+/// Compares `kernel`'s dots with the scalar kernel's over every int8
+/// tensor of `model`; the number of tensors, or `None` at the first that
+/// differs.
+fn check_kernel(kernel: Kernel, model: &Model<'_>) -> Option<usize> {
+    let mut x = [0i8; 1024];
+    let mut rng = Rng::new(SEED);
+    let mut n = 0;
+    for t in model.file.tensors.iter().filter(|t| t.kind == TensorKind::Int8) {
+        let (rows, cols) = (t.rows as usize, t.cols as usize);
+        let w = QMatrix::new(rows, cols, t.data, Le32(t.scales), Le32(t.rowsum)).ok()?;
+        let x = x.get_mut(..cols)?;
+        for v in x.iter_mut() {
+            // The whole range quantised activations take, ±127.
+            *v = ((rng.next_u32() % 255) as i32 - 127) as i8;
+        }
+        if !agrees_with_scalar(kernel, &w, x) {
+            return None;
+        }
+        n += 1;
+    }
+    Some(n)
 }
 
 /// Writes one record of text: its length (counted by a first pass of

@@ -20,9 +20,10 @@ fn variant(e: &Error) -> usize {
         Error::SelfLoop { .. } => 9,
         Error::DuplicateEdge { .. } => 10,
         Error::AttributeOutOfRange { .. } => 11,
+        Error::Malformed => 12,
     }
 }
-const VARIANTS: usize = 12;
+const VARIANTS: usize = 13;
 
 fn node(x: f32, y: f32) -> Node {
     Node {
@@ -81,6 +82,10 @@ fn every_error_variant_is_reached() {
         assert!(!e.to_string().is_empty());
         reached[variant(&e)] = true;
     };
+
+    // Postcard bytes that are not a graph.
+    let mut read: Box<ProcGraph> = Box::new(ProcGraph::new(Category::Tree));
+    expect(read.read_postcard(&[9, 200, 1]), Error::Malformed);
 
     // Capacity: vertices, edges and output tokens.
     let mut tiny: Graph<2, 1> = Graph::new(Category::Tree);

@@ -113,18 +113,18 @@ fn firmware_tokens_equal_host_tokens() {
     assert_eq!(firmware.streams, host);
 }
 
-/// The whole reconstruction as firmware: static buffers, no allocator, the
-/// int8 cactus model and MCTS — and the graph bit-identical to the host's
-/// for the same input and seed.
-#[test]
-fn firmware_reconstruction_equals_host_reconstruction() {
-    let firmware = run_firmware();
+/// The host's reconstruction of the picture the firmware embeds, with the
+/// same model, bank, search and seed.
+fn host_reconstruction() -> (
+    Box<procgen3d_core::graph::ProcGraph>,
+    procgen3d_core::reconstruct::Outcome,
+) {
     let input = std::fs::read(root().join("firmware-sim/assets/cactus_9600.rgba")).unwrap();
     let model = std::fs::read(root().join("models/cactus/model.pg3d")).unwrap();
     let bank = std::fs::read(root().join("models/cactus/cactus.pgbk")).unwrap();
     let bank = procgen3d_core::retrieval::Bank::parse(&bank, Some(Category::Cactus)).unwrap();
     let method = procgen3d_core::reconstruct::Method::Mcts(procgen3d::reconstruct::mcts_config(Category::Cactus));
-    let (graph, outcome) = procgen3d::reconstruct::run_core(
+    procgen3d::reconstruct::run_core(
         &input,
         Category::Cactus,
         &model,
@@ -133,7 +133,25 @@ fn firmware_reconstruction_equals_host_reconstruction() {
         &method,
         0,
     )
-    .unwrap();
+    .unwrap()
+}
+
+/// The int8 tensors of the shipped cactus model (what the firmware checks
+/// its kernel against the scalar one on).
+fn int8_tensors() -> usize {
+    let bytes = std::fs::read(root().join("models/cactus/model.pg3d")).unwrap();
+    let model = procgen3d_core::model::Model::load(&bytes, None).unwrap();
+    let int8 = procgen3d_core::model::config::TensorKind::Int8;
+    model.file.tensors.iter().filter(|t| t.kind == int8).count()
+}
+
+/// The whole reconstruction as firmware: static buffers, no allocator, the
+/// int8 cactus model and MCTS — and the graph bit-identical to the host's
+/// for the same input and seed.
+#[test]
+fn firmware_reconstruction_equals_host_reconstruction() {
+    let firmware = run_firmware();
+    let (graph, outcome) = host_reconstruction();
     assert_eq!(firmware.graph, graph, "firmware and host graphs differ");
     assert_eq!(
         procgen3d::graph_io::graph_to_postcard(&firmware.graph),
@@ -149,6 +167,10 @@ fn firmware_reconstruction_equals_host_reconstruction() {
         firmware.stat("iou_ppm"),
         Some(((outcome.iou * 1e6) as u32).to_string().as_str())
     );
+    assert_eq!(
+        firmware.stat("kernel_matrices_equal_to_scalar"),
+        Some(int8_tensors().to_string().as_str())
+    );
     // The frame shows something: the overlay's orange and the graph's white.
     let rgb = firmware.frame_rgb();
     assert!(
@@ -159,4 +181,51 @@ fn firmware_reconstruction_equals_host_reconstruction() {
     let peak: usize = firmware.stat("stack_peak").unwrap().parse().unwrap();
     let size: usize = firmware.stat("stack_size").unwrap().parse().unwrap();
     assert!(peak > 0 && peak < size, "stack peak {peak} of {size}");
+}
+
+/// The Cortex-M7 build under QEMU (`tools/m7/run`): inside a real part's
+/// memory map (its link fails otherwise), with the DSP kernel, it emits
+/// the x86 firmware's records byte for byte — token streams, graph (so the
+/// host's graph too) and frame — and its kernel equals the scalar one on
+/// every int8 tensor of the model.
+#[test]
+#[ignore = "needs the thumbv7em-none-eabihf target and qemu-system-arm, which tools/m7/run installs (as root); CI runs it: cargo test --release -p procgen3d-tests --test firmware -- --ignored m7"]
+fn m7_firmware_equals_x86_firmware_and_host() {
+    let dir = tempfile_dir();
+    let file = dir.join("m7.bin");
+    let status = Command::new(root().join("tools/m7/run"))
+        .arg(&file)
+        .current_dir(root())
+        .status()
+        .expect("run tools/m7/run");
+    assert!(status.success(), "tools/m7/run failed");
+    let bytes = std::fs::read(&file).unwrap();
+    let m7 = procgen3d::firmware::parse(&bytes, "Cortex-M7 firmware output").unwrap();
+    let x86 = run_firmware();
+    assert_eq!(m7.streams, x86.streams);
+    assert_eq!(m7.graph, x86.graph, "the M7 and x86 firmware graphs differ");
+    assert_eq!(
+        procgen3d::graph_io::graph_to_postcard(&m7.graph),
+        procgen3d::graph_io::graph_to_postcard(&host_reconstruction().0)
+    );
+    assert_eq!(m7.frame_rgb(), x86.frame_rgb());
+    assert_eq!(m7.stat("kernel"), Some("dsp"));
+    assert_eq!(
+        m7.stat("kernel_matrices_equal_to_scalar"),
+        Some(int8_tensors().to_string().as_str())
+    );
+    for key in ["edges", "commits", "simulations", "pushes", "iou_ppm", "neighbour"] {
+        assert_eq!(m7.stat(key), x86.stat(key), "{key}");
+    }
+    let peak: usize = m7.stat("stack_peak").unwrap().parse().unwrap();
+    let size: usize = m7.stat("stack_size").unwrap().parse().unwrap();
+    assert!(peak > 0 && peak < size, "stack peak {peak} of {size}");
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+/// A fresh folder for the test's files.
+fn tempfile_dir() -> std::path::PathBuf {
+    let dir = std::env::temp_dir().join(format!("procgen3d-m7-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
 }

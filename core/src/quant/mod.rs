@@ -179,6 +179,11 @@ impl<'a> QMatrix<'a> {
     }
 }
 
+/// Whether this build targets Armv7E-M's DSP extension (a build-time
+/// choice, `build.rs`: Cortex-M has no run-time feature detection to speak
+/// of).
+const DSP: bool = cfg!(procgen3d_dsp);
+
 /// Which dot-product kernel runs.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Kernel {
@@ -191,15 +196,28 @@ pub enum Kernel {
     VnniVex,
     /// The same instruction in its AVX-512 VNNI + VL (EVEX) encoding.
     VnniEvex,
+    /// Armv7E-M's DSP extension (`sxtb16` + `smlad`: two 16-bit
+    /// multiply-adds per instruction), on Cortex-M4/M7 builds.
+    Dsp,
 }
 
 impl Kernel {
     /// Every kernel, the scalar reference first.
-    pub const ALL: [Kernel; 4] = [Kernel::Scalar, Kernel::Avx2, Kernel::VnniVex, Kernel::VnniEvex];
+    pub const ALL: [Kernel; 5] = [
+        Kernel::Scalar,
+        Kernel::Avx2,
+        Kernel::VnniVex,
+        Kernel::VnniEvex,
+        Kernel::Dsp,
+    ];
 
     /// The fastest kernel this CPU supports (the VEX encoding where both
-    /// VNNI encodings exist: same instruction, shorter code).
+    /// VNNI encodings exist: same instruction, shorter code; on Arm, the
+    /// DSP kernel wherever the build targets the DSP extension).
     pub fn detect() -> Kernel {
+        if DSP {
+            return Kernel::Dsp;
+        }
         let f = cpu::features();
         if f.avx2 && f.avx_vnni {
             Kernel::VnniVex
@@ -220,6 +238,17 @@ impl Kernel {
             Kernel::Avx2 => f.avx2,
             Kernel::VnniVex => f.avx2 && f.avx_vnni,
             Kernel::VnniEvex => f.avx2 && f.avx512_vnni,
+            Kernel::Dsp => DSP,
+        }
+    }
+
+    /// Whether the kernel is one of this architecture's (an x86-64 kernel
+    /// cannot run on Arm, whatever the CPU).
+    pub fn native(self) -> bool {
+        match self {
+            Kernel::Scalar => true,
+            Kernel::Avx2 | Kernel::VnniVex | Kernel::VnniEvex => cfg!(target_arch = "x86_64"),
+            Kernel::Dsp => cfg!(target_arch = "arm"),
         }
     }
 
@@ -230,6 +259,7 @@ impl Kernel {
             Kernel::Avx2 => "avx2",
             Kernel::VnniVex => "vnni-vex",
             Kernel::VnniEvex => "vnni-evex",
+            Kernel::Dsp => "dsp",
         }
     }
 }
@@ -239,13 +269,13 @@ impl Kernel {
 /// or a comma list of [`Kernel::name`]s) but this CPU does not run. Test
 /// harnesses read `required` from `PROCGEN3D_REQUIRE_KERNELS`, so that no
 /// kernel goes untested unnoticed.
-pub fn simd_kernels_under_test(required: &str) -> Result<heapless::Vec<Kernel, 3>, Kernel> {
+pub fn simd_kernels_under_test(required: &str) -> Result<heapless::Vec<Kernel, 4>, Kernel> {
     let mut run = heapless::Vec::new();
     for kernel in Kernel::ALL.into_iter().skip(1) {
         if kernel.available() {
-            // Three SIMD kernels, three slots.
+            // Four SIMD kernels, four slots.
             let _ = run.push(kernel);
-        } else if required == "all" || required.split(',').any(|r| r.trim() == kernel.name()) {
+        } else if (required == "all" && kernel.native()) || required.split(',').any(|r| r.trim() == kernel.name()) {
             return Err(kernel);
         }
     }
@@ -425,6 +455,24 @@ pub fn gemm_lanes(
         }
         r += n;
     }
+}
+
+/// Whether `kernel` gives the scalar kernel's integer dots, bit for bit,
+/// for every row of `w` with `x`: the twin check a target without a test
+/// harness runs on itself (the Cortex-M firmware, over every int8 tensor of
+/// its model).
+pub fn agrees_with_scalar(kernel: Kernel, w: &QMatrix<'_>, x: &[i8]) -> bool {
+    let mut r = 0;
+    while r < w.rows() {
+        let (mut a, mut b) = ([0i32; 4], [0i32; 4]);
+        simd::dot_rows(kernel, w, r, 4, x, &mut a);
+        simd::dot_rows(Kernel::Scalar, w, r, 4, x, &mut b);
+        if a != b {
+            return false;
+        }
+        r += 4;
+    }
+    true
 }
 
 /// Row sum `r` of an int8 matrix (for [`QMatrix::new`]'s row sums).

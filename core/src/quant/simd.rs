@@ -1,8 +1,10 @@
 //! The dot-product kernels: `dot_rows` computes the exact int32 dot
 //! products of up to four consecutive weight rows with one int8 activation
 //! vector. The scalar loop is the reference; the x86-64 kernels are small
-//! `unsafe` blocks behind run-time feature checks, and the tests compare them
-//! with the scalar one bit for bit.
+//! `unsafe` blocks behind run-time feature checks, the Cortex-M kernel
+//! (Armv7E-M's DSP extension) is chosen at build time, and the tests compare
+//! each with the scalar one bit for bit (the Arm one on the target: the
+//! firmware's self-check and its graph, `tests/tests/firmware.rs`).
 //!
 //! Memory safety rests on two checks, both in safe code: [`QMatrix::new`]
 //! (every matrix holds exactly `rows · cols` bytes) and the clamping at the
@@ -33,7 +35,7 @@ pub fn dot_rows(kernel: Kernel, w: &QMatrix<'_>, r: usize, n: usize, x: &[i8], a
                 Kernel::Avx2 => x86::avx2_rows4(&rows, x, simd_cols, acc),
                 Kernel::VnniVex => x86::vnni_rows4(&rows, x, simd_cols, acc, true),
                 Kernel::VnniEvex => x86::vnni_rows4(&rows, x, simd_cols, acc, false),
-                Kernel::Scalar => false,
+                Kernel::Scalar | Kernel::Dsp => false,
             };
             if ran {
                 if vnni {
@@ -52,6 +54,16 @@ pub fn dot_rows(kernel: Kernel, w: &QMatrix<'_>, r: usize, n: usize, x: &[i8], a
                 tail(w, r, n, x, simd_cols, acc);
                 return;
             }
+        }
+    }
+    #[cfg(procgen3d_dsp)]
+    {
+        let words = x.len() / 4 * 4;
+        if kernel == Kernel::Dsp && n == 4 && words > 0 {
+            let rows = [w.row(r), w.row(r + 1), w.row(r + 2), w.row(r + 3)];
+            dsp::rows4(&rows, &x[..words], acc);
+            tail(w, r, n, x, words, acc);
+            return;
         }
     }
     let _ = kernel;
@@ -193,6 +205,73 @@ mod x86 {
         }
         for k in 0..4 {
             acc[k] = hsum(sums[k]);
+        }
+    }
+}
+
+/// The Cortex-M kernel: Armv7E-M's DSP extension, the CMSIS-NN way. A word
+/// of four int8 is split by `sxtb16` into its even and odd bytes, each pair
+/// sign-extended to two 16-bit halves, and `smlad` adds both halves'
+/// products to a 32-bit accumulator: four multiply-adds in four
+/// instructions per row, where the scalar loop needs eight or more. The
+/// integer sums are exact, so the result is the scalar loop's bit for bit.
+/// The instructions are reached through `asm!` (their intrinsics are not
+/// stable); they touch registers only.
+#[cfg(procgen3d_dsp)]
+#[allow(unsafe_code)]
+mod dsp {
+    use core::arch::asm;
+
+    /// Bytes 0 and 2 of `x`, each sign-extended to a 16-bit half.
+    #[inline(always)]
+    fn even(x: u32) -> u32 {
+        let r: u32;
+        // SAFETY: a register-to-register instruction of every Armv7E-M core.
+        unsafe {
+            asm!("sxtb16 {r}, {x}", r = lateout(reg) r, x = in(reg) x, options(pure, nomem, nostack, preserves_flags))
+        };
+        r
+    }
+
+    /// Bytes 1 and 3 of `x`, each sign-extended to a 16-bit half.
+    #[inline(always)]
+    fn odd(x: u32) -> u32 {
+        let r: u32;
+        // SAFETY: as `even`, with the operand rotated by 8 bits first.
+        unsafe {
+            asm!("sxtb16 {r}, {x}, ror #8", r = lateout(reg) r, x = in(reg) x, options(pure, nomem, nostack, preserves_flags))
+        };
+        r
+    }
+
+    /// `acc + lo(a)·lo(b) + hi(a)·hi(b)`, 16-bit signed halves.
+    #[inline(always)]
+    fn smlad(a: u32, b: u32, acc: i32) -> i32 {
+        let r: i32;
+        // SAFETY: a register-to-register instruction of every Armv7E-M core
+        // (it may set the sticky Q flag, which nothing here reads).
+        unsafe {
+            asm!("smlad {r}, {a}, {b}, {acc}", r = lateout(reg) r, a = in(reg) a, b = in(reg) b, acc = in(reg) acc, options(pure, nomem, nostack))
+        };
+        r
+    }
+
+    fn word(b: &[u8]) -> u32 {
+        u32::from_le_bytes([b[0], b[1], b[2], b[3]])
+    }
+
+    /// Dots of four rows with `x` (its length a multiple of 4, no longer
+    /// than any row: the caller clamps) added to `acc`.
+    pub fn rows4(rows: &[&[u8]; 4], x: &[i8], acc: &mut [i32; 4]) {
+        for (k, row) in rows.iter().enumerate() {
+            let mut s = acc[k];
+            for (w4, x4) in row.chunks_exact(4).zip(x.chunks_exact(4)) {
+                let xw = u32::from_le_bytes([x4[0] as u8, x4[1] as u8, x4[2] as u8, x4[3] as u8]);
+                let ww = word(w4);
+                s = smlad(even(ww), even(xw), s);
+                s = smlad(odd(ww), odd(xw), s);
+            }
+            acc[k] = s;
         }
     }
 }

@@ -11,7 +11,7 @@ use core::arch::{asm, global_asm};
 /// Bytes of the firmware's own stack (in `.bss`, as a board's linker script
 /// would reserve it): the Cortex-M7 build's, so that a stack overflow here
 /// would be one there.
-const STACK_SIZE: usize = 256 * 1024;
+const STACK_SIZE: usize = 64 * 1024;
 
 /// Bytes of the firmware's stack.
 pub fn stack_size() -> usize {
