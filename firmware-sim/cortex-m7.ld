@@ -12,7 +12,7 @@ MEMORY
 }
 
 /* The least stack the firmware may be left with. */
-__min_stack = 32K;
+__min_stack = 24K;
 
 ENTRY(__reset);
 EXTERN(__vectors);

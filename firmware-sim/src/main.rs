@@ -94,6 +94,7 @@ pub extern "C" fn firmware_main() -> ! {
         fail(&mut out, "memory", "the static buffers were taken twice")
     };
     let memory::Memory {
+        codec,
         mut overlay,
         f32s,
         i8s,
@@ -114,7 +115,7 @@ pub extern "C" fn firmware_main() -> ! {
     // 1. Token streams of the embedded graphs, each decoded in place.
     {
         let bufs = overlay.tokens();
-        let (codec, graph, stream) = (&mut bufs.codec, &mut bufs.graph, &mut bufs.stream[..]);
+        let (graph, stream) = (&mut bufs.graph, &mut bufs.stream[..]);
         for (name, bytes) in GRAPHS.iter() {
             if graph.read_postcard(bytes).is_err() {
                 fail(&mut out, name, "cannot decode the embedded postcard graph");

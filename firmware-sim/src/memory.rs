@@ -13,10 +13,13 @@
 //!   [`EDGES`] edges (the model's limit) and [`NODES`] vertices (two per
 //!   edge at most) — not the 640 vertices and 1,024 edges of every
 //!   category's [`ProcGraph`];
-//! * the tokeniser's buffers (scratch, a [`ProcGraph`] and a full token
-//!   stream: 72 KB), needed only while the example graphs are tokenised,
+//! * the tokeniser's graph and stream (a [`ProcGraph`] and a full token
+//!   stream: 45 KB), needed only while the example graphs are tokenised,
 //!   share their memory with the KV cache, needed only afterwards
-//!   ([`Overlay`]).
+//!   ([`Overlay`]). (The tokeniser's scratch is a static of its own: its
+//!   `const` initial value is all zeros, so it costs no flash and no stack,
+//!   where writing it into shared memory at run time would build its 27 KB
+//!   on the stack first.)
 
 use core::mem::{ManuallyDrop, MaybeUninit};
 use core::sync::atomic::{AtomicBool, Ordering};
@@ -55,10 +58,8 @@ pub const BAND: usize = 16;
 /// The graph a reconstruction builds.
 pub type CactusGraph = Graph<NODES, EDGES>;
 
-/// The tokeniser's buffers.
+/// The tokeniser's graph and stream.
 pub struct TokenBufs {
-    /// Tokeniser scratch.
-    pub codec: ProcCodec,
     /// The example graph being tokenised.
     pub graph: ProcGraph,
     /// Its token stream.
@@ -78,22 +79,21 @@ const _: () = assert!(
 );
 
 /// The shared memory, and through `&mut self` one of its two uses at a
-/// time: the borrow checker keeps the tokeniser's buffers and the KV cache
+/// time: the borrow checker keeps the tokeniser's graph and stream and the KV cache
 /// from being alive together.
 pub struct Overlay {
     shared: &'static mut Shared,
 }
 
 impl Overlay {
-    /// The tokeniser's buffers, freshly initialised.
+    /// The tokeniser's graph and stream, freshly initialised.
     pub fn tokens(&mut self) -> &mut TokenBufs {
         // SAFETY: `tokens` is a `MaybeUninit` (behind a `ManuallyDrop`, both
-        // transparent), valid for any bytes; each
-        // field is written before the reference is handed out, so what
-        // the KV cache left there is never read as a graph or a codec.
+        // transparent), valid for any bytes; both
+        // fields are written before the reference is handed out, so what
+        // the KV cache left there is never read as a graph.
         unsafe {
             let bufs = (&raw mut self.shared.tokens).cast::<TokenBufs>();
-            (&raw mut (*bufs).codec).write(ProcCodec::new());
             (&raw mut (*bufs).graph).write(ProcGraph::new(Category::Cactus));
             (&raw mut (*bufs).stream)
                 .cast::<Token>()
@@ -112,7 +112,9 @@ impl Overlay {
 
 /// The buffers, borrowed for the rest of the program.
 pub struct Memory {
-    /// The tokeniser's buffers, then the KV cache.
+    /// Tokeniser scratch.
+    pub codec: &'static mut ProcCodec,
+    /// The tokeniser's graph and stream, then the KV cache.
     pub overlay: Overlay,
     /// Decoder f32 scratch.
     pub f32s: &'static mut [f32; F32S],
@@ -138,6 +140,7 @@ pub struct Memory {
     pub query: &'static mut [u64; MAX_WORDS],
 }
 
+static mut CODEC: ProcCodec = ProcCodec::new();
 static mut SHARED: Shared = Shared { kv: [0; KV] };
 static mut F32_BUF: [f32; F32S] = [0.0; F32S];
 static mut I8_BUF: [i8; I8S] = [0; I8S];
@@ -177,6 +180,7 @@ pub fn take() -> Option<Memory> {
     // the drawer are initialised before their references are handed out.
     unsafe {
         Some(Memory {
+            codec: own(&raw mut CODEC),
             overlay: Overlay {
                 shared: own(&raw mut SHARED),
             },
