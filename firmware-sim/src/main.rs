@@ -39,6 +39,7 @@
 mod frame;
 mod memory;
 mod out;
+mod probe;
 mod rt;
 
 use procgen3d_core::graph::Category;
@@ -50,6 +51,7 @@ use procgen3d_core::raster::Bitmask;
 use procgen3d_core::reconstruct::{reconstruct, retrieve, Method};
 use procgen3d_core::retrieval::Bank;
 use procgen3d_core::rng::Rng;
+use procgen3d_core::sample::SamplerConfig;
 use procgen3d_core::tokens::{text, Vocab};
 
 use out::{Counter, Out};
@@ -111,6 +113,7 @@ pub extern "C" fn firmware_main() -> ! {
     if out.push(b"PG3F").is_err() {
         rt::exit(1);
     }
+    rt::start_ticks();
 
     // 1. Token streams of the embedded graphs, each decoded in place.
     {
@@ -184,6 +187,22 @@ pub extern "C" fn firmware_main() -> ! {
         (usize::MAX, 0)
     };
     let neighbour = &neighbour_buf[..neighbour_len];
+    // The costs of encoding the picture and the neighbour alone, and of a
+    // reconstruction without search (a greedy decode: its graph is not
+    // emitted; the search below encodes afresh, so its graph does not
+    // depend on either).
+    let ticks_at = || rt::ticks().unwrap_or(0);
+    let te = ticks_at();
+    if decoder.encode(&INPUT[..], neighbour).is_err() {
+        fail(&mut out, "model", "the picture does not encode");
+    }
+    let t0 = ticks_at();
+    let greedy = Method::Prior(SamplerConfig::GREEDY);
+    let greedy_edges = match reconstruct(&mut decoder, &INPUT[..], neighbour, graph, &greedy, SEED, &mut buffers) {
+        Ok(o) => o.edges,
+        Err(_) => fail(&mut out, "reconstruct", "the greedy reconstruction failed"),
+    };
+    let t1 = ticks_at();
     let outcome = match reconstruct(
         &mut decoder,
         &INPUT[..],
@@ -196,6 +215,7 @@ pub extern "C" fn firmware_main() -> ! {
         Ok(o) => o,
         Err(_) => fail(&mut out, "reconstruct", "the reconstruction failed"),
     };
+    let t2 = ticks_at();
     if emit_postcard(&mut out, b"GRPH", &*graph).is_err() {
         fail(&mut out, "graph", "the graph cannot be written");
     }
@@ -229,12 +249,27 @@ pub extern "C" fn firmware_main() -> ! {
         None => fail(&mut out, "kernel", "the int8 kernel disagrees with the scalar one"),
     };
 
-    // 5. Figures.
+    // 5. What the float functions cost here (the Cortex-M7's figures).
+    let floats = probe::measure();
+
+    // 6. Figures.
     let search = outcome.search.unwrap_or_default();
     let stat = |w: &mut dyn core::fmt::Write| {
         write!(
             w,
-            "edges={}\ncommits={}\nsimulations={}\npushes={}\niou_ppm={}\nkernel={}\nkernel_matrices_equal_to_scalar={}\nstack_peak_tokens={}\nstack_peak={}\nstack_size={}\nmodel_bytes={}\nbank_bytes={}\nneighbour={}\nneighbour_tokens={}\n",
+            "ticks_encode={}\ngreedy_edges={}\nticks_greedy={}\nticks_mcts={}\nticks_{}_calls_empty={}\nticks_libm_exp={}\nticks_micromath_exp={}\nticks_libm_sqrt={}\nticks_micromath_sqrt={}\nmicromath_exp_error_ppm={}\nmicromath_sqrt_error_ppm={}\nedges={}\ncommits={}\nsimulations={}\npushes={}\niou_ppm={}\nkernel={}\nkernel_matrices_equal_to_scalar={}\nstack_peak_tokens={}\nstack_peak={}\nstack_size={}\nmodel_bytes={}\nbank_bytes={}\nneighbour={}\nneighbour_tokens={}\n",
+            t0.wrapping_sub(te),
+            greedy_edges,
+            t1.wrapping_sub(t0),
+            t2.wrapping_sub(t1),
+            probe::CALLS,
+            floats.empty,
+            floats.libm_exp,
+            floats.micromath_exp,
+            floats.libm_sqrt,
+            floats.micromath_sqrt,
+            floats.exp_error_ppm,
+            floats.sqrt_error_ppm,
             outcome.edges,
             search.commits,
             search.simulations,

@@ -261,17 +261,24 @@ mod dsp {
     }
 
     /// Dots of four rows with `x` (its length a multiple of 4, no longer
-    /// than any row: the caller clamps) added to `acc`.
+    /// than any row: the caller clamps) added to `acc`, two rows at a
+    /// time: each word of `x` is loaded and split once for both, and the
+    /// loop's state (two accumulators, three pointers) stays in the
+    /// registers a Cortex-M has (four rows at a time spill to the stack).
     pub fn rows4(rows: &[&[u8]; 4], x: &[i8], acc: &mut [i32; 4]) {
-        for (k, row) in rows.iter().enumerate() {
-            let mut s = acc[k];
-            for (w4, x4) in row.chunks_exact(4).zip(x.chunks_exact(4)) {
+        let n = x.len() / 4 * 4;
+        for pair in 0..2 {
+            let (a, b) = (&rows[2 * pair][..n], &rows[2 * pair + 1][..n]);
+            let (mut sa, mut sb) = (acc[2 * pair], acc[2 * pair + 1]);
+            for ((x4, a4), b4) in x.chunks_exact(4).zip(a.chunks_exact(4)).zip(b.chunks_exact(4)) {
                 let xw = u32::from_le_bytes([x4[0] as u8, x4[1] as u8, x4[2] as u8, x4[3] as u8]);
-                let ww = word(w4);
-                s = smlad(even(ww), even(xw), s);
-                s = smlad(odd(ww), odd(xw), s);
+                let (xe, xo) = (even(xw), odd(xw));
+                let (wa, wb) = (word(a4), word(b4));
+                sa = smlad(odd(wa), xo, smlad(even(wa), xe, sa));
+                sb = smlad(odd(wb), xo, smlad(even(wb), xe, sb));
             }
-            acc[k] = s;
+            acc[2 * pair] = sa;
+            acc[2 * pair + 1] = sb;
         }
     }
 }

@@ -124,6 +124,32 @@ pub fn stack_peak() -> usize {
     stack_size() - 4 * untouched
 }
 
+/// The board's first CMSDK APB timer (mps2-an500: at `0x4000_0000`,
+/// counting down at the 25 MHz system clock): CTRL, VALUE, RELOAD.
+const TIMER_CTRL: *mut u32 = 0x4000_0000 as *mut u32;
+const TIMER_VALUE: *mut u32 = 0x4000_0004 as *mut u32;
+const TIMER_RELOAD: *mut u32 = 0x4000_0008 as *mut u32;
+
+/// Starts the free-running tick counter (the timer from its maximum down).
+pub fn start_ticks() {
+    // SAFETY: writes to the timer's memory-mapped registers, which nothing
+    // else in this firmware touches.
+    unsafe {
+        TIMER_RELOAD.write_volatile(u32::MAX);
+        TIMER_VALUE.write_volatile(u32::MAX);
+        TIMER_CTRL.write_volatile(1);
+    }
+}
+
+/// Ticks of the 25 MHz system clock since [`start_ticks`] (wrapping after
+/// 2³² ticks, 172 s). Under QEMU's `-icount shift=0` one instruction takes
+/// one nanosecond of virtual time, so a tick is 40 instructions.
+pub fn ticks() -> Option<u32> {
+    // SAFETY: a read of the timer's memory-mapped counter.
+    let value = unsafe { TIMER_VALUE.read_volatile() };
+    Some(u32::MAX - value)
+}
+
 /// Semihosting operations used here (Arm's "Semihosting for AArch32 and
 /// AArch64", §6).
 const SYS_OPEN: u32 = 0x01;

@@ -64,6 +64,14 @@ pub fn stack_peak() -> usize {
     STACK_SIZE - untouched
 }
 
+/// No tick counter here (the figures are the Cortex-M7's).
+pub fn start_ticks() {}
+
+/// None: see [`start_ticks`].
+pub fn ticks() -> Option<u32> {
+    None
+}
+
 const SYS_WRITE: usize = 1;
 const SYS_EXIT_GROUP: usize = 231;
 

@@ -1,7 +1,8 @@
 //! The board support: what differs between the two targets the firmware
-//! runs on. Each runtime gives the same five things — an entry point that
-//! sets up memory and calls [`crate::firmware_main`], [`write_all`],
-//! [`exit`], the painted stack's [`stack_peak`] and [`stack_size`] — and
+//! runs on. Each runtime gives the same things — an entry point that sets
+//! up memory and calls [`crate::firmware_main`], [`write_all`], [`exit`],
+//! the painted stack's [`stack_peak`] and [`stack_size`], and a tick
+//! counter ([`start_ticks`], [`ticks`]; the Cortex-M7's only) — and
 //! everything above it is the same code.
 //!
 //! * `linux`: a freestanding x86-64 Linux process (system calls stand in
