@@ -400,7 +400,9 @@ pub fn overlap<const N: usize, const M: usize>(
 /// reward compares against) by MCTS over `decoder`'s prior (reading
 /// `neighbour`, see [`Decoder::encode`]), into `graph`
 /// (cleared first). Stops at `<EOS>`, at the model's edge limit, or when the
-/// graph's capacity is reached.
+/// graph's capacity is reached. `watch` sees the figures after every
+/// committed edge (a host's progress display; the search does not depend on
+/// it).
 pub fn search<const N: usize, const M: usize>(
     decoder: &mut Decoder<'_, '_>,
     image: &[u8],
@@ -408,6 +410,7 @@ pub fn search<const N: usize, const M: usize>(
     graph: &mut Graph<N, M>,
     cfg: &MctsConfig,
     buffers: &mut Buffers<'_, N>,
+    watch: &mut dyn FnMut(&MctsStats),
 ) -> Result<MctsStats, ModelError> {
     let cap = buffers.nodes.len().min(cfg.nodes as usize);
     if cap < 2 {
@@ -469,6 +472,7 @@ pub fn search<const N: usize, const M: usize>(
         s.sil.reset();
         s.base.clear();
         s.sil.draw_graph(graph, &mut s.base);
+        watch(&s.stats);
     }
     Ok(s.stats)
 }

@@ -77,6 +77,23 @@ pub fn reconstruct<const N: usize, const M: usize>(
     seed: u64,
     buffers: &mut Buffers<'_, N>,
 ) -> Result<Outcome, ModelError> {
+    reconstruct_watched(decoder, image, neighbour, graph, method, seed, buffers, &mut |_| {})
+}
+
+/// [`reconstruct`], with `watch` called after every edge the search
+/// commits (see [`mcts::search`]; never without search). The graph does not
+/// depend on it.
+#[allow(clippy::too_many_arguments)]
+pub fn reconstruct_watched<const N: usize, const M: usize>(
+    decoder: &mut Decoder<'_, '_>,
+    image: &[u8],
+    neighbour: &[Token],
+    graph: &mut Graph<N, M>,
+    method: &Method,
+    seed: u64,
+    buffers: &mut Buffers<'_, N>,
+    watch: &mut dyn FnMut(&mcts::MctsStats),
+) -> Result<Outcome, ModelError> {
     let (lambda, search, stop) = match method {
         Method::Prior(cfg) => (
             0.5,
@@ -87,7 +104,7 @@ pub fn reconstruct<const N: usize, const M: usize>(
             let cfg = cfg.with_seed(seed);
             (
                 cfg.lambda,
-                Some(mcts::search(decoder, image, neighbour, graph, &cfg, buffers)?),
+                Some(mcts::search(decoder, image, neighbour, graph, &cfg, buffers, watch)?),
                 None,
             )
         }

@@ -45,10 +45,16 @@ pub fn build(category: Category, count: usize, side: usize) -> Result<Vec<u8>> {
         bail!("--side {side}: must be 8, 16, 32, 64 or 128");
     }
     let seeds: Vec<u64> = Split::Train.seeds().take(count).collect();
+    let bar = crate::progress::bar(seeds.len() as u64, &format!("bank {}", category.name()));
     let entries = seeds
         .par_iter()
-        .map(|&s| entry(category, s, side))
+        .map(|&s| {
+            let e = entry(category, s, side);
+            bar.inc(1);
+            e
+        })
         .collect::<Result<Vec<_>>>()?;
+    bar.finish_and_clear();
     let (mut masks, mut offsets, mut tokens) = (Vec::new(), Vec::new(), Vec::new());
     offsets.extend_from_slice(&0u32.to_le_bytes());
     for (mask, stream) in &entries {

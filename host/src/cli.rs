@@ -7,6 +7,7 @@ use std::path::PathBuf;
 use anyhow::{anyhow, Context, Result};
 use clap::{Parser, Subcommand, ValueEnum};
 use procgen3d_core::graph::Category;
+use procgen3d_core::mcts::MctsStats;
 use procgen3d_core::model::config::Config;
 use procgen3d_core::sample::Stop;
 use procgen3d_core::tokens::{Order, Vocab};
@@ -20,6 +21,10 @@ use crate::token_io;
 #[derive(Debug, Parser)]
 #[command(name = "procgen3d", version, about)]
 pub struct Cli {
+    /// No progress on standard error and no human summary on standard
+    /// output (errors still go to standard error; `--json` still prints).
+    #[arg(long, global = true)]
+    pub quiet: bool,
     /// What to do.
     #[command(subcommand)]
     pub command: Command,
@@ -192,6 +197,10 @@ pub enum Command {
         /// Output preview PNG (input | silhouette over input | asset).
         #[arg(long)]
         preview: Option<PathBuf>,
+        /// Print the result as one line of JSON (for scripts and regression
+        /// suites) instead of the human summary.
+        #[arg(long)]
+        json: bool,
     },
     /// Train a category's model (resumable).
     Train {
@@ -509,6 +518,8 @@ fn seed_range(text: &str, split: crate::dataset::Split) -> Result<(u64, usize)> 
 
 /// Runs one parsed command line.
 pub fn run(cli: Cli) -> Result<()> {
+    let quiet = cli.quiet;
+    crate::progress::set_quiet(quiet);
     match cli.command {
         Command::Tokenize { graph, order, out } => {
             let file = graph_io::read_graph(&graph)?;
@@ -678,6 +689,7 @@ pub fn run(cli: Cli) -> Result<()> {
             out_mesh,
             out_graph,
             preview,
+            json,
         } => {
             let category = Category::from(category);
             let model = crate::reconstruct::find_model(category, model)?;
@@ -691,7 +703,14 @@ pub fn run(cli: Cli) -> Result<()> {
                 seed,
             };
             let start = std::time::Instant::now();
-            let (g, outcome) = crate::reconstruct::reconstruct(
+            let spinner = crate::progress::spinner(if mcts { "searching" } else { "decoding" });
+            let mut watch = |s: &MctsStats| {
+                spinner.set_message(format!(
+                    "searching: {} edges committed, {} simulations",
+                    s.commits, s.simulations
+                ));
+            };
+            let result = crate::reconstruct::reconstruct(
                 &image,
                 mask.as_deref(),
                 category,
@@ -699,14 +718,27 @@ pub fn run(cli: Cli) -> Result<()> {
                 bank.as_deref(),
                 &options,
                 &outputs,
-            )?;
+                &mut watch,
+            );
+            spinner.finish_and_clear();
+            let (g, outcome) = result?;
+            let seconds = start.elapsed().as_secs_f64();
+            if json {
+                let summary =
+                    crate::reconstruct::summary_json(&image, category, &model, &g, &outcome, seconds, &outputs);
+                println!("{summary}");
+                return Ok(());
+            }
+            if quiet {
+                return Ok(());
+            }
             println!(
                 "{}: {} vertices, {} edges, silhouette IoU {:.3}, {:.2} s",
                 image.display(),
                 g.nodes().len(),
                 g.edges().len(),
                 outcome.iou,
-                start.elapsed().as_secs_f64()
+                seconds
             );
             match outcome.stop {
                 Some(Stop::Full) => {

@@ -5,7 +5,7 @@ use std::path::Path;
 use std::time::Instant;
 
 use anyhow::{Context, Result};
-use indicatif::{ProgressBar, ProgressStyle};
+use indicatif::ProgressBar;
 use procgen3d_core::graph::Category;
 use procgen3d_core::rng::Rng;
 
@@ -16,14 +16,7 @@ use crate::render::{render as render_mesh, RenderOptions};
 use crate::{generators, imageio};
 
 fn progress(len: u64, what: &str) -> ProgressBar {
-    let bar = ProgressBar::new(len);
-    bar.set_style(
-        ProgressStyle::with_template("{msg} [{bar:30}] {pos}/{len} {per_sec} eta {eta}")
-            .unwrap_or_else(|_| ProgressStyle::default_bar())
-            .progress_chars("=> "),
-    );
-    bar.set_message(what.to_string());
-    bar
+    crate::progress::bar(len, what)
 }
 
 fn decode_options(leafy: bool) -> DecodeOptions {

@@ -12,7 +12,7 @@ use std::path::{Path, PathBuf};
 use anyhow::{anyhow, bail, Context, Result};
 use image::{imageops::FilterType, DynamicImage, GenericImageView, GrayImage, RgbImage};
 use procgen3d_core::graph::{Category, ProcGraph, MAX_NODES};
-use procgen3d_core::mcts::{Buffers, MctsConfig, Node, States, MASK_WORDS};
+use procgen3d_core::mcts::{Buffers, MctsConfig, MctsStats, Node, States, MASK_WORDS};
 use procgen3d_core::model::{Config, Decoder, LaneSizes, Lanes, Model, StateSizes, MAX_LANES};
 use procgen3d_core::quant::Kernel;
 use procgen3d_core::raster::Silhouette;
@@ -362,11 +362,27 @@ pub fn run_model(
     seed: u64,
     kernel: Kernel,
 ) -> Result<(Box<ProcGraph>, Outcome)> {
+    run_model_watched(model, input, neighbour, category, method, seed, kernel, &mut |_| {})
+}
+
+/// [`run_model`], with `watch` called after every edge the search commits
+/// (the CLI's progress; the graph does not depend on it).
+#[allow(clippy::too_many_arguments)]
+pub fn run_model_watched(
+    model: &Model<'_>,
+    input: &[u8],
+    neighbour: &[Token],
+    category: Category,
+    method: &Method,
+    seed: u64,
+    kernel: Kernel,
+    watch: &mut dyn FnMut(&MctsStats),
+) -> Result<(Box<ProcGraph>, Outcome)> {
     let mut ws = OwnedWorkspace::new(model.config(), category);
     let mut dec = Decoder::new(model, ws.view(), kernel)?;
     let mut search = OwnedSearch::for_method(method, model.config());
     let mut graph = Box::new(ProcGraph::new(category));
-    let outcome = procgen3d_core::reconstruct::reconstruct(
+    let outcome = procgen3d_core::reconstruct::reconstruct_watched(
         &mut dec,
         input,
         neighbour,
@@ -374,6 +390,7 @@ pub fn run_model(
         method,
         seed,
         &mut search.view(),
+        watch,
     )?;
     Ok((graph, outcome))
 }
@@ -420,7 +437,9 @@ pub fn default_bank(model_path: &Path, category: Category) -> PathBuf {
 
 /// Runs the whole reconstruction: nothing is written unless every step
 /// before the writes succeeded. A retrieval-augmented model reads its
-/// neighbour from `bank_path` (default: [`default_bank`]).
+/// neighbour from `bank_path` (default: [`default_bank`]). `watch` sees the
+/// search's figures after every committed edge.
+#[allow(clippy::too_many_arguments)]
 pub fn reconstruct(
     image: &Path,
     mask: Option<&Path>,
@@ -429,6 +448,7 @@ pub fn reconstruct(
     bank_path: Option<&Path>,
     options: &Options,
     out: &Outputs<'_>,
+    watch: &mut dyn FnMut(&MctsStats),
 ) -> Result<(Box<ProcGraph>, Outcome)> {
     if let Some(p) = out.mesh {
         crate::mesh::export::check_extension(p)?;
@@ -458,15 +478,19 @@ pub fn reconstruct(
         (true, None) => Some(crate::bank::BankBytes::read(&beside)?),
     };
     let bank = bank_bytes.as_ref().map(|b| b.parse(category)).transpose()?;
-    let (graph, outcome) = run_core(
+    let neighbour = neighbour_of(&model, bank.as_ref(), &input.rgba, &method).map_err(|e| anyhow!("{name}: {e}"))?;
+    let seed = options.seed.unwrap_or(0);
+    let (graph, outcome) = run_model_watched(
+        &model,
         &input.rgba,
+        &neighbour,
         category,
-        &bytes,
-        &name,
-        bank.as_ref(),
         &method,
-        options.seed.unwrap_or(0),
-    )?;
+        seed,
+        Kernel::detect(),
+        watch,
+    )
+    .map_err(|e| anyhow!("{name}: {e}"))?;
     if graph.edges().is_empty() {
         bail!("{}: the model produced no edge for this image", image.display());
     }
@@ -485,6 +509,54 @@ pub fn reconstruct(
         crate::imageio::write_rgb(p, 384, 128, &canvas)?;
     }
     Ok((graph, outcome))
+}
+
+/// The one-line JSON summary of `reconstruct --json`: what was read, the
+/// graph's size, the fit, the search's figures and what was written.
+pub fn summary_json(
+    image: &Path,
+    category: Category,
+    model: &Path,
+    graph: &ProcGraph,
+    outcome: &Outcome,
+    seconds: f64,
+    out: &Outputs<'_>,
+) -> String {
+    use procgen3d_core::sample::Stop;
+    let path = |p: Option<&Path>| p.map(|p| p.display().to_string());
+    let stop = outcome.stop.map(|s| match s {
+        Stop::Eos => "eos",
+        Stop::Full => "full",
+        Stop::Stuck => "stuck",
+    });
+    let search = outcome.search.map(|s| {
+        serde_json::json!({
+            "commits": s.commits,
+            "direct": s.direct,
+            "early": s.early,
+            "simulations": s.simulations,
+            "pushes": s.pushes,
+            "restores": s.restores,
+        })
+    });
+    serde_json::json!({
+        "image": image.display().to_string(),
+        "category": category.name(),
+        "model": model.display().to_string(),
+        "vertices": graph.nodes().len(),
+        "edges": graph.edges().len(),
+        "iou": outcome.iou,
+        "reward": outcome.reward,
+        "stop": stop,
+        "search": search,
+        "seconds": seconds,
+        "outputs": {
+            "graph": path(out.graph),
+            "mesh": path(out.mesh),
+            "preview": path(out.preview),
+        },
+    })
+    .to_string()
 }
 
 /// The preview: input | silhouette over the input | asset render.

@@ -911,3 +911,44 @@ fn eval_scores_a_seed_range() {
         );
     }
 }
+
+/// `--json` prints the result as one line of JSON; `--quiet` prints
+/// nothing; progress never reaches a pipe.
+#[test]
+fn reconstruct_summaries_for_scripts_and_quiet_runs() {
+    let dir = scratch("json");
+    let mesh = dir.join("c.glb");
+    let out = procgen3d(&[
+        "reconstruct",
+        "examples/images/cactus.png",
+        "--mcts",
+        "--json",
+        "--out-mesh",
+        mesh.to_str().unwrap(),
+    ]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let text = String::from_utf8(out.stdout).unwrap();
+    assert_eq!(text.lines().count(), 1, "{text}");
+    let v: serde_json::Value = serde_json::from_str(&text).unwrap();
+    assert_eq!(v["category"], "cactus");
+    assert!(v["edges"].as_u64().unwrap() > 0);
+    let iou = v["iou"].as_f64().unwrap();
+    assert!(iou > 0.0 && iou <= 1.0, "{iou}");
+    assert!(v["search"]["simulations"].as_u64().unwrap() > 0);
+    assert_eq!(v["outputs"]["mesh"], mesh.to_str().unwrap());
+    assert!(v["outputs"]["graph"].is_null());
+    assert!(mesh.exists());
+    // Standard error is a pipe here: no progress drawn on it.
+    assert!(out.stderr.is_empty(), "{}", String::from_utf8_lossy(&out.stderr));
+
+    let quiet = procgen3d(&["--quiet", "reconstruct", "examples/images/cactus.png", "--mcts"]);
+    assert!(quiet.status.success());
+    assert!(quiet.stdout.is_empty() && quiet.stderr.is_empty());
+    let plain = procgen3d(&["reconstruct", "examples/images/cactus.png", "--mcts"]);
+    let said = String::from_utf8(plain.stdout).unwrap();
+    assert!(
+        said.contains("silhouette IoU") && said.contains("simulations"),
+        "{said}"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}

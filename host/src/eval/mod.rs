@@ -28,7 +28,6 @@ use std::time::Instant;
 
 use anyhow::{bail, Context, Result};
 use glam::Vec3;
-use indicatif::{ProgressBar, ProgressStyle};
 use procgen3d_core::graph::{BridgeStructure, Category, ProcGraph};
 use procgen3d_core::mcts::MctsConfig;
 use procgen3d_core::model::Model;
@@ -318,13 +317,7 @@ pub fn run(o: &EvalOptions) -> Result<Vec<Summary>> {
     let bank = bank_bytes.as_ref().map(|b| b.parse(o.category)).transpose()?;
     // The model reads its neighbour from the bank unless told not to.
     let model_bank = if reads { bank.as_ref() } else { None };
-    let bar = ProgressBar::new(seeds.len() as u64);
-    bar.set_style(
-        ProgressStyle::with_template("{msg} [{bar:30}] {pos}/{len} eta {eta}")
-            .unwrap_or_else(|_| ProgressStyle::default_bar())
-            .progress_chars("=> "),
-    );
-    bar.set_message(format!("eval {}", o.category.name()));
+    let bar = crate::progress::bar(seeds.len() as u64, &format!("eval {}", o.category.name()));
     let results: Vec<SeedResult> = seeds
         .par_iter()
         .map(|&seed| -> Result<SeedResult> {

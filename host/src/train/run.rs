@@ -8,7 +8,6 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use anyhow::{Context, Result};
-use indicatif::{ProgressBar, ProgressStyle};
 use procgen3d_core::graph::Category;
 use procgen3d_core::model::config::{Config, Role};
 use procgen3d_core::model::file::Provenance;
@@ -293,12 +292,7 @@ pub fn train(o: &TrainOptions) -> Result<()> {
     if new_log {
         writeln!(log, "step,loss,val_loss,lr,grad_norm,seq_per_s,elapsed_s")?;
     }
-    let bar = ProgressBar::new(o.steps);
-    bar.set_style(
-        ProgressStyle::with_template("{msg} [{bar:30}] {pos}/{len} eta {eta}")
-            .unwrap_or_else(|_| ProgressStyle::default_bar())
-            .progress_chars("=> "),
-    );
+    let bar = crate::progress::bar(o.steps, "train");
     bar.set_position(opt.step);
     opt.quant_aware |= o.qat;
     let start = Instant::now();
