@@ -358,7 +358,14 @@ fn kept_decoder_states_change_only_the_pushes() {
                 i8s: &mut li,
             };
             let mut graph = Box::new(ProcGraph::new(Category::Cactus));
-            let stats = search(&mut dec, &img, &stream, &mut graph, &cfg, &mut buffers).unwrap();
+            // The watcher sees every commit, in order.
+            let mut seen = 0;
+            let mut watch = |s: &procgen3d_core::mcts::MctsStats| {
+                seen += 1;
+                assert_eq!(s.commits, seen);
+            };
+            let stats = search(&mut dec, &img, &stream, &mut graph, &cfg, &mut buffers, &mut watch).unwrap();
+            assert_eq!(seen, stats.commits);
             (graph, stats)
         };
         let (none, none_stats) = go(0, 0, Kernel::Scalar);
