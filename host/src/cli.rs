@@ -33,6 +33,19 @@ pub struct Cli {
 /// Subcommands.
 #[derive(Debug, Subcommand)]
 pub enum Command {
+    /// Plot a training log's loss against the step, or an evaluation's
+    /// Chamfer distance per seed against retrieval's (what `train` and
+    /// `eval --report` draw, from their CSV files).
+    Plot {
+        /// Which plot.
+        #[arg(value_enum)]
+        kind: PlotKind,
+        /// The CSV: `train.csv` for `loss`, an eval's `results.csv` for `seeds`.
+        csv: PathBuf,
+        /// Output PNG.
+        #[arg(long)]
+        out: PathBuf,
+    },
     /// Print the token stream S(G) of a graph.
     Tokenize {
         /// Graph JSON file.
@@ -449,6 +462,15 @@ impl From<SplitArg> for Split {
     }
 }
 
+/// What `plot` draws.
+#[derive(Debug, Clone, Copy, ValueEnum)]
+pub enum PlotKind {
+    /// A training log's loss curve (`train.csv`).
+    Loss,
+    /// An evaluation's CD² per seed against retrieval's (`results.csv`).
+    Seeds,
+}
+
 /// `--order` values.
 #[derive(Debug, Clone, Copy, ValueEnum)]
 pub enum OrderArg {
@@ -521,6 +543,10 @@ pub fn run(cli: Cli) -> Result<()> {
     let quiet = cli.quiet;
     crate::progress::set_quiet(quiet);
     match cli.command {
+        Command::Plot { kind, csv, out } => match kind {
+            PlotKind::Loss => crate::plot::loss_curve(&csv, &out),
+            PlotKind::Seeds => crate::plot::per_seed(&csv, &out),
+        },
         Command::Tokenize { graph, order, out } => {
             let file = graph_io::read_graph(&graph)?;
             let order = order.map_or(file.graph.category().default_order(), Order::from);

@@ -32,6 +32,7 @@ pub mod imageio;
 pub mod mesh;
 pub mod nn;
 pub mod noise;
+pub mod plot;
 pub mod progress;
 pub mod reconstruct;
 pub mod render;

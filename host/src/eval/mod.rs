@@ -499,7 +499,11 @@ fn write_report(o: &EvalOptions, bank_note: &str, results: &[SeedResult], means:
     md.push_str(&table(means));
     md.push_str("\n`grid.png`: input | ground truth | ");
     md.push_str(&o.methods.iter().map(|m| m.name()).collect::<Vec<_>>().join(" | "));
-    md.push_str("; per-seed figures in `results.csv`.\n");
+    md.push_str("; per-seed figures in `results.csv`");
+    if o.methods.contains(&Method::Retrieval) && o.methods.len() > 1 {
+        md.push_str(", and `cd_per_seed.png`: each method's CD² of a seed against retrieval's");
+    }
+    md.push_str(".\n");
     let mut csv = String::from(
         "seed,method,cd_sq,cd,graph_cd,topo_sim,iou,precision,recall,ssim,seconds,edges,stop,valid_bridge\n",
     );
@@ -545,5 +549,8 @@ fn write_report(o: &EvalOptions, bank_note: &str, results: &[SeedResult], means:
     std::fs::create_dir_all(&o.report).with_context(|| format!("cannot create {}", o.report.display()))?;
     crate::imageio::write_rgb(&o.report.join("grid.png"), w as u32, h as u32, &grid)?;
     crate::fsio::write_atomic(&o.report.join("results.csv"), csv.as_bytes())?;
+    if o.methods.contains(&Method::Retrieval) && o.methods.len() > 1 {
+        crate::plot::per_seed(&o.report.join("results.csv"), &o.report.join("cd_per_seed.png"))?;
+    }
     crate::fsio::write_atomic(&o.report.join("report.md"), md.as_bytes())
 }

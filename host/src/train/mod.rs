@@ -11,7 +11,6 @@ pub mod data;
 pub mod model;
 pub mod ops;
 pub mod optim;
-pub mod plot;
 pub mod rollout;
 pub mod run;
 pub mod scratch;

@@ -343,7 +343,7 @@ pub fn train(o: &TrainOptions) -> Result<()> {
         if done {
             checkpoint::save(&ckpt, &model, &opt)?;
             log.flush()?;
-            super::plot::loss_curve(&log_path, &o.out.join("loss.png"))?;
+            crate::plot::loss_curve(&log_path, &o.out.join("loss.png"))?;
         }
     }
     bar.finish();
