@@ -361,9 +361,16 @@ pub enum Command {
         /// sample's figures do not depend on it.
         #[arg(long)]
         threads: Option<usize>,
-        /// Output folder: report.md, results.csv, grid.png.
+        /// Output folder: report.md, results.csv, grid.png, cd_per_seed.png
+        /// and index.html (the results page, with its viewer).
         #[arg(long)]
         report: PathBuf,
+        /// Seeds shown in interactive 3D on index.html (0: no page).
+        #[arg(long, default_value_t = 3)]
+        page: usize,
+        /// Print the means as one line of JSON instead of the table.
+        #[arg(long)]
+        json: bool,
     },
     /// Turn the firmware simulator's output into a graph JSON and a PNG.
     FirmwareOut {
@@ -808,6 +815,8 @@ pub fn run(cli: Cli) -> Result<()> {
             no_neighbour,
             threads,
             report,
+            page,
+            json,
         } => {
             use crate::eval::Method;
             if let Some(n) = threads {
@@ -849,11 +858,16 @@ pub fn run(cli: Cli) -> Result<()> {
                 bank_file,
                 no_neighbour,
                 grid_rows: 8,
+                page,
                 mcts: search.apply(crate::reconstruct::mcts_config(category)),
             };
             let means = crate::eval::run(&options)?;
-            print!("{}", crate::eval::table(&means));
-            println!("report: {}", report.join("report.md").display());
+            if json {
+                println!("{}", crate::eval::summary_json(&options, &means));
+            } else if !quiet {
+                print!("{}", crate::eval::table(&means));
+                println!("report: {}", report.join("report.md").display());
+            }
             Ok(())
         }
         Command::FirmwareOut { input, graph, png } => {

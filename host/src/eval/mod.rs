@@ -19,6 +19,7 @@
 //! counted.
 
 pub mod chamfer;
+pub mod page;
 pub mod ssim;
 pub mod topo;
 
@@ -104,6 +105,8 @@ pub struct EvalOptions {
     pub no_neighbour: bool,
     /// Rows of the picture grid.
     pub grid_rows: usize,
+    /// Seeds shown in 3D on the report's `index.html` (0: no page).
+    pub page: usize,
     /// Search settings of "w/ MCTS".
     pub mcts: MctsConfig,
 }
@@ -235,6 +238,8 @@ struct SeedResult {
     truth_rgb: Vec<[u8; 3]>,
     truth_render: Vec<[u8; 3]>,
     rows: Vec<(Method, Vec<[u8; 3]>, Metrics)>,
+    /// The seed's part of the results page (the first `page` seeds).
+    page: Option<page::PageSeed>,
 }
 
 /// Runs `method` on one seed: the graph, the seconds it took and, for the
@@ -320,8 +325,15 @@ pub fn run(o: &EvalOptions) -> Result<Vec<Summary>> {
     let bar = crate::progress::bar(seeds.len() as u64, &format!("eval {}", o.category.name()));
     let results: Vec<SeedResult> = seeds
         .par_iter()
-        .map(|&seed| -> Result<SeedResult> {
+        .enumerate()
+        .map(|(i, &seed)| -> Result<SeedResult> {
             let gt = truth(o.category, seed)?;
+            let on_page = i < o.page;
+            let mut assets = Vec::new();
+            if on_page {
+                let mesh = decode(&gt.graph, &DecodeOptions::auto());
+                assets.push(("ground truth".to_string(), crate::mesh::export::glb(&mesh)));
+            }
             let mut rows = Vec::new();
             for &m in &o.methods {
                 let bank = if m == Method::Retrieval {
@@ -330,18 +342,32 @@ pub fn run(o: &EvalOptions) -> Result<Vec<Summary>> {
                     model_bank
                 };
                 let (graph, seconds, stop) = reconstruct_one(m, &o.mcts, o.category, &model, bank, &gt, seed)?;
-                let a = asset(&decode(&graph, &DecodeOptions::auto()), seed);
+                let mesh = decode(&graph, &DecodeOptions::auto());
+                let a = asset(&mesh, seed);
+                if on_page {
+                    assets.push((m.name().to_string(), crate::mesh::export::glb(&mesh)));
+                }
                 let mut metrics = score(&graph, &a, &gt);
                 metrics.seconds = seconds;
                 metrics.stop = stop;
                 rows.push((m, a.render, metrics));
             }
             bar.inc(1);
+            let page = if on_page {
+                Some(page::PageSeed {
+                    seed,
+                    input_png: crate::imageio::png_rgb(RENDER_SIDE, RENDER_SIDE, &gt.rgb)?,
+                    assets,
+                })
+            } else {
+                None
+            };
             Ok(SeedResult {
                 seed,
                 truth_rgb: gt.rgb,
                 truth_render: gt.render,
                 rows,
+                page,
             })
         })
         .collect::<Result<_>>()?;
@@ -363,6 +389,44 @@ pub fn run(o: &EvalOptions) -> Result<Vec<Summary>> {
     };
     write_report(o, &bank_note, &results, &means)?;
     Ok(means)
+}
+
+/// The one-line JSON of `eval --json`: the run and each method's means.
+pub fn summary_json(o: &EvalOptions, means: &[Summary]) -> String {
+    let num = |v: f64| {
+        if v.is_finite() {
+            serde_json::json!(v)
+        } else {
+            serde_json::Value::Null
+        }
+    };
+    let methods: Vec<serde_json::Value> = means
+        .iter()
+        .map(|m| {
+            serde_json::json!({
+                "method": m.method.name(),
+                "cd_sq": num(m.mean.cd_sq),
+                "cd": num(m.mean.cd),
+                "graph_cd": num(m.mean.graph_cd),
+                "topo_sim": num(m.mean.topo),
+                "iou": num(m.mean.iou),
+                "ssim": num(m.mean.ssim),
+                "seconds": num(m.mean.seconds),
+                "failed": m.failed,
+                "eos": m.eos.map(|(n, of)| serde_json::json!([n, of])),
+                "valid_bridges": m.valid.map(|(n, of)| serde_json::json!([n, of])),
+            })
+        })
+        .collect();
+    let first = o.split.seeds().start + o.first;
+    serde_json::json!({
+        "category": o.category.name(),
+        "seeds": [first, first + o.limit as u64],
+        "model": o.model.display().to_string(),
+        "report": o.report.display().to_string(),
+        "methods": methods,
+    })
+    .to_string()
 }
 
 /// Means per method over the samples where the metric is defined, how many
@@ -504,6 +568,9 @@ fn write_report(o: &EvalOptions, bank_note: &str, results: &[SeedResult], means:
         md.push_str(", and `cd_per_seed.png`: each method's CD² of a seed against retrieval's");
     }
     md.push_str(".\n");
+    if o.page > 0 {
+        md.push_str("\n`index.html`: this table and the first seeds' input, ground truth and assets in interactive 3D (opens offline).\n");
+    }
     let mut csv = String::from(
         "seed,method,cd_sq,cd,graph_cd,topo_sim,iou,precision,recall,ssim,seconds,edges,stop,valid_bridge\n",
     );
@@ -551,6 +618,21 @@ fn write_report(o: &EvalOptions, bank_note: &str, results: &[SeedResult], means:
     crate::fsio::write_atomic(&o.report.join("results.csv"), csv.as_bytes())?;
     if o.methods.contains(&Method::Retrieval) && o.methods.len() > 1 {
         crate::plot::per_seed(&o.report.join("results.csv"), &o.report.join("cd_per_seed.png"))?;
+    }
+    if o.page > 0 {
+        let seeds: Vec<&page::PageSeed> = results.iter().filter_map(|r| r.page.as_ref()).collect();
+        let title = format!(
+            "procgen3d eval: {} ({split} seeds {first}–{})",
+            o.category.name(),
+            first + results.len() as u64 - 1
+        );
+        let intro = format!(
+            "Model {}; retrieval bank: {bank_note}. Means over {} seeds; the first {} in 3D below.",
+            o.model.display(),
+            results.len(),
+            seeds.len()
+        );
+        page::write(&o.report, &title, &intro, &table(means), &seeds)?;
     }
     crate::fsio::write_atomic(&o.report.join("report.md"), md.as_bytes())
 }
