@@ -883,6 +883,6 @@ pub fn run(cli: Cli) -> Result<()> {
             }
             Ok(())
         }
-        Command::Bench { samples } => commands::bench(samples),
+        Command::Bench { samples } => crate::bench::bench(samples),
     }
 }

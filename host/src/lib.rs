@@ -19,6 +19,7 @@
 //! * [`cli`] — the `procgen3d` command line.
 
 pub mod bank;
+pub mod bench;
 pub mod cem;
 pub mod cli;
 pub mod commands;

@@ -87,7 +87,7 @@ const status = document.getElementById('status');
 let drawn = 0, done = 0;
 function report() {
   const left = views.length - done;
-  status.textContent = `3D views drawn: ${drawn} of ${views.length}` + (left ? ` (${left} still loading)` : '');
+  status.textContent = `3D views drawn: ${drawn} of ${views.length}` + (left ? ` (${left} not yet: a view draws when it scrolls into sight)` : '');
   if (!left) document.body.dataset.drawn = String(drawn);
 }
 async function check(view) {
