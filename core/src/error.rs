@@ -18,8 +18,6 @@ pub enum Capacity {
     Edges,
     /// Tokens of an output stream buffer.
     Tokens,
-    /// Words of a bitmask (or a size outside 1–4096).
-    Pixels,
 }
 
 impl Capacity {
@@ -28,7 +26,6 @@ impl Capacity {
             Capacity::Nodes => "nodes",
             Capacity::Edges => "edges",
             Capacity::Tokens => "tokens",
-            Capacity::Pixels => "bitmask words",
         }
     }
 }
@@ -72,6 +69,21 @@ pub enum Error {
     EmptyGraph,
     /// The bytes are not a postcard graph (truncated or garbled).
     Malformed,
+    /// A bitmask of side `side` does not fit its buffer of `words` words
+    /// (or the side is outside 1–4096).
+    MaskBuffer {
+        /// The side asked for.
+        side: u32,
+        /// Words the buffer has.
+        words: u32,
+    },
+    /// Two bitmasks that must match have different sides.
+    MaskMismatch {
+        /// This mask's side.
+        side: u32,
+        /// The other's.
+        other: u32,
+    },
     /// A vertex cannot be reached from the root.
     Disconnected {
         /// First unreachable vertex.
@@ -126,6 +138,17 @@ impl fmt::Display for Error {
             Error::TrailingTokens { at } => write!(f, "tokens after <EOS> at position {at}"),
             Error::EmptyGraph => write!(f, "graph has no edge"),
             Error::Malformed => write!(f, "not a postcard graph (truncated or corrupt)"),
+            Error::MaskBuffer { side, words } => {
+                if side == 0 || side > crate::raster::MAX_SIZE {
+                    write!(f, "mask side {side} is outside 1–{}", crate::raster::MAX_SIZE)
+                } else {
+                    let need = crate::raster::Bitmask::words_for(side);
+                    write!(f, "a {side}×{side} mask needs {need} words; its buffer has {words}")
+                }
+            }
+            Error::MaskMismatch { side, other } => {
+                write!(f, "masks of different sides ({side} and {other}) cannot be combined")
+            }
             Error::Disconnected { node } => {
                 write!(f, "graph is disconnected: vertex {node} is not reachable from the root")
             }

@@ -387,7 +387,7 @@ pub fn overlap<const N: usize, const M: usize>(
     graph: &Graph<N, M>,
     buffers: &mut Buffers<'_, N>,
 ) -> Result<Overlap, ModelError> {
-    let bad = |_| ModelError::WorkspaceTooSmall;
+    let bad = ModelError::Mask;
     let mut target = Bitmask::new(&mut *buffers.target, MASK_SIDE).map_err(bad)?;
     mask_from_image(image, &mut target);
     let mut drawn = Bitmask::new(&mut *buffers.base, MASK_SIDE).map_err(bad)?;
@@ -421,7 +421,7 @@ pub fn search<const N: usize, const M: usize>(
     decoder.encode(image, neighbour)?;
     let sizes = StateSizes::of(decoder.config());
     let slots = buffers.states.slots(&sizes).min(cap);
-    let bad = |_| ModelError::WorkspaceTooSmall;
+    let bad = ModelError::Mask;
     let mut target = Bitmask::new(&mut *buffers.target, MASK_SIDE).map_err(bad)?;
     mask_from_image(image, &mut target);
     let target_count = target.count();

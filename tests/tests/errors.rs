@@ -3,6 +3,7 @@
 //! fails to compile until a case for it is added.
 
 use procgen3d_core::graph::{Category, Edge, Graph, Node, ProcGraph};
+use procgen3d_core::raster::Bitmask;
 use procgen3d_core::tokens::{Codec, Order, ProcCodec, Token, Vocab};
 use procgen3d_core::{Capacity, Error};
 
@@ -21,9 +22,11 @@ fn variant(e: &Error) -> usize {
         Error::DuplicateEdge { .. } => 10,
         Error::AttributeOutOfRange { .. } => 11,
         Error::Malformed => 12,
+        Error::MaskBuffer { .. } => 13,
+        Error::MaskMismatch { .. } => 14,
     }
 }
-const VARIANTS: usize = 13;
+const VARIANTS: usize = 15;
 
 fn node(x: f32, y: f32) -> Node {
     Node {
@@ -86,6 +89,25 @@ fn every_error_variant_is_reached() {
     // Postcard bytes that are not a graph.
     let mut read: Box<ProcGraph> = Box::new(ProcGraph::new(Category::Tree));
     expect(read.read_postcard(&[9, 200, 1]), Error::Malformed);
+
+    // Mask buffers: too short, a side out of range, sides that differ.
+    let mut words = [0u64; 256];
+    expect(
+        Bitmask::new(&mut words[..100], 128).map(|_| ()),
+        Error::MaskBuffer { side: 128, words: 100 },
+    );
+    expect(
+        Bitmask::new(&mut words, 0).map(|_| ()),
+        Error::MaskBuffer { side: 0, words: 256 },
+    );
+    let mut other = [0u64; 64];
+    let small = Bitmask::new(&mut other, 64).unwrap();
+    let mut big = Bitmask::new(&mut words, 128).unwrap();
+    expect(big.copy_from(&small), Error::MaskMismatch { side: 128, other: 64 });
+    assert_eq!(
+        Error::MaskBuffer { side: 128, words: 100 }.to_string(),
+        "a 128×128 mask needs 256 words; its buffer has 100"
+    );
 
     // Capacity: vertices, edges and output tokens.
     let mut tiny: Graph<2, 1> = Graph::new(Category::Tree);

@@ -153,6 +153,29 @@ fn an_arena_too_small_or_an_empty_mask_is_not_a_panic() {
         &mut search.view()
     )
     .is_err());
+    // A mask buffer too short for the 128×128 reward mask is named as such.
+    let mut roomy = OwnedSearch::new(64);
+    let mut short = [0u64; 10];
+    let mut view = roomy.view();
+    view.target = &mut short;
+    let err = reconstruct(
+        &mut dec,
+        &img,
+        &[],
+        &mut graph,
+        &Method::Mcts(MctsConfig::DEFAULT),
+        0,
+        &mut view,
+    )
+    .unwrap_err();
+    assert_eq!(
+        err,
+        procgen3d_core::model::ModelError::Mask(procgen3d_core::Error::MaskBuffer { side: 128, words: 10 })
+    );
+    assert_eq!(
+        err.to_string(),
+        "mask buffer: a 128×128 mask needs 256 words; its buffer has 10"
+    );
     // Nothing to overlap: every reward is 0, the search still ends.
     let (graph, outcome) = run(&model, &img, &Method::Mcts(MctsConfig::DEFAULT), 0, Kernel::detect());
     assert_eq!(outcome.iou, 0.0);

@@ -271,6 +271,8 @@ pub enum ModelError {
     },
     /// An edge came before any picture was encoded.
     NotEncoded,
+    /// A mask buffer of the search or the reward is the wrong size.
+    Mask(crate::Error),
 }
 
 impl core::fmt::Display for ModelError {
@@ -303,6 +305,7 @@ impl core::fmt::Display for ModelError {
                 crate::model::config::IMAGE_SIDE * crate::model::config::IMAGE_SIDE * 4
             ),
             ModelError::NotEncoded => write!(f, "no picture has been encoded yet"),
+            ModelError::Mask(e) => write!(f, "mask buffer: {e}"),
         }
     }
 }

@@ -2,7 +2,7 @@
 //! padded to whole words. Spans are filled word by word and counted with
 //! `popcount`, which is what makes the reward cheap.
 
-use crate::error::{Capacity, Error, Result};
+use crate::error::{Error, Result};
 
 /// Largest supported side (pixels).
 pub const MAX_SIZE: u32 = 4096;
@@ -26,9 +26,9 @@ impl<'a> Bitmask<'a> {
     pub fn new(words: &'a mut [u64], size: u32) -> Result<Bitmask<'a>> {
         let need = Self::words_for(size);
         if size == 0 || size > MAX_SIZE || words.len() < need {
-            return Err(Error::CapacityExceeded {
-                what: Capacity::Pixels,
-                limit: words.len() as u32,
+            return Err(Error::MaskBuffer {
+                side: size,
+                words: words.len().min(u32::MAX as usize) as u32,
             });
         }
         let words = &mut words[..need];
@@ -58,9 +58,9 @@ impl<'a> Bitmask<'a> {
     /// Copies `other` (same size) into `self`; a size mismatch is an error.
     pub fn copy_from(&mut self, other: &Bitmask<'_>) -> Result<()> {
         if other.size != self.size {
-            return Err(Error::CapacityExceeded {
-                what: Capacity::Pixels,
-                limit: self.words.len() as u32,
+            return Err(Error::MaskMismatch {
+                side: self.size,
+                other: other.size,
             });
         }
         self.words.copy_from_slice(other.words);
