@@ -118,28 +118,18 @@ fn lanes_bench() -> Result<()> {
 
     let err = |e: procgen3d_core::model::ModelError| anyhow::anyhow!("{e}");
     let provenance = BENCH_PROVENANCE;
-    let wide = Config {
-        d: 192,
-        layers: 6,
-        heads: 4,
-        ffn: 768,
-        slot_dim: 32,
-        head_hidden: 128,
-        max_edges: 640,
-        patch: 16,
-        neighbours: 0,
-    };
+    let shipped = crate::train::run::default_config;
     let shapes = [
         (
             "cactus (d128 L4, 128 neighbour edges)",
             Category::Cactus,
             Config {
                 neighbours: 128,
-                ..crate::train::run::default_config(Category::Cactus)
+                ..shipped(Category::Cactus)
             },
         ),
-        ("tree (d192 L6)", Category::Tree, wide),
-        ("pine (d192 L6)", Category::Pine, wide),
+        ("tree (d192 L6)", Category::Tree, shipped(Category::Tree)),
+        ("pine (d192 L6)", Category::Pine, shipped(Category::Pine)),
     ];
     for (name, category, config) in shapes {
         let fm = crate::nn::FloatModel::random(category, config, 3);
@@ -257,19 +247,9 @@ fn model_bench() -> Result<()> {
             crate::train::run::default_config(Category::Cactus),
         ),
         (
-            "pine (d192 L6)",
+            "pine (d192 L6, as shipped)",
             Category::Pine,
-            Config {
-                d: 192,
-                layers: 6,
-                heads: 6,
-                ffn: 768,
-                slot_dim: 32,
-                head_hidden: 192,
-                max_edges: 640,
-                patch: 16,
-                neighbours: 0,
-            },
+            crate::train::run::default_config(Category::Pine),
         ),
     ];
     for (name, category, config) in configs {
