@@ -3,12 +3,12 @@
 //! input gets an error naming the file and the field, a non-zero exit and no
 //! output file.
 
+mod common;
+
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
-fn root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap().to_path_buf()
-}
+use common::root;
 
 fn procgen3d(args: &[&str]) -> Output {
     Command::new(env!("CARGO_BIN_EXE_procgen3d"))
@@ -19,10 +19,7 @@ fn procgen3d(args: &[&str]) -> Output {
 }
 
 fn scratch(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("procgen3d-cli-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
+    common::scratch("cli", name)
 }
 
 const CATEGORIES: [&str; 5] = ["cactus", "tree", "leafy_tree", "pine", "bridge"];

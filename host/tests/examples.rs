@@ -3,18 +3,15 @@
 //! reconstruct --mcts` exports for the same picture, and the generation
 //! example's graph is `procgen3d generate`'s for the same seed.
 
-use std::path::{Path, PathBuf};
+mod common;
+
+use std::path::PathBuf;
 use std::process::{Command, Output};
 
-fn root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap().to_path_buf()
-}
+use common::root;
 
 fn scratch(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("procgen3d-examples-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
+    common::scratch("examples", name)
 }
 
 /// Runs an example through cargo (which builds it if it is not built).

@@ -4,12 +4,12 @@
 //! counts each view whose rendered pixels differ from its background), and
 //! a screenshot of the page is not blank.
 
-use std::path::{Path, PathBuf};
+mod common;
+
+use std::path::Path;
 use std::process::Command;
 
-fn root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap().to_path_buf()
-}
+use common::root;
 
 /// Runs headless Chromium on `page` with `args` (a fresh profile, no
 /// network chatter, software WebGL), waiting up to 30 s of virtual time.
@@ -39,8 +39,7 @@ fn chromium(page: &Path, args: &[&str]) -> std::process::Output {
 #[test]
 #[ignore = "needs Debian's chromium; CI installs it and runs: cargo test --release -p procgen3d --test page -- --ignored"]
 fn the_results_page_draws_every_3d_view_offline() {
-    let dir = std::env::temp_dir().join(format!("procgen3d-page-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
+    let dir = common::scratch("page", "eval");
     let out = Command::new(env!("CARGO_BIN_EXE_procgen3d"))
         .args([
             "--quiet",
