@@ -20,8 +20,12 @@ mod target;
 pub use bitmask::{Bitmask, MAX_SIZE};
 pub use fill::Point;
 pub use reward::Overlap;
+pub use silhouette::{PipeRule, RadiusRules, Silhouette};
+// The dimensions the host's mesh decoder shares with the rasterizer, so
+// that a graph's silhouette is its asset's (pipe rules for bark, cactus
+// pads, bridge members, piers and footings); the rasterizer's own tuning
+// stays private to it.
 pub use silhouette::{
-    bridge_radius, PipeRule, RadiusRules, Silhouette, BRIDGE_SCALE, CACTUS_RIB_SCALE, FOOTING_HALF, LEAF_BAND,
-    LEAF_REV_DEPTH, PAD_MARKER_MAX_DIST, PAD_MARKER_MAX_RADIUS, PAD_THICKNESS, PIER_RADIUS, PINE_NEEDLE_BAND,
-    PINE_PIPE, TREE_PIPE,
+    bridge_radius, FOOTING_HALF, PAD_MARKER_MAX_DIST, PAD_MARKER_MAX_RADIUS, PAD_THICKNESS, PIER_RADIUS, PINE_PIPE,
+    TREE_PIPE,
 };

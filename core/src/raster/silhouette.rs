@@ -21,7 +21,7 @@ use crate::graph::{Category, EdgeType, Graph, NodeType};
 /// Radius multiplier of cactus silhouettes: the decoder's rib crests stand
 /// 13% proud of the vertex radius, and spines beyond them (fitted on
 /// training seeds).
-pub const CACTUS_RIB_SCALE: f32 = 1.16;
+const CACTUS_RIB_SCALE: f32 = 1.16;
 
 /// The pipe rule (da Vinci / Murray): a tip has radius `tip`, a fork
 /// `(Σ r_child^γ)^(1/γ)`, capped at `max`. The asset decoder skins trees and
@@ -52,14 +52,14 @@ pub const PINE_PIPE: PipeRule = PipeRule {
 };
 
 /// Half-width of the band of needles around pine branches.
-pub const PINE_NEEDLE_BAND: f32 = 0.02;
+const PINE_NEEDLE_BAND: f32 = 0.02;
 /// Half-width of the band of leaves around the tip chains of leafy trees.
-pub const LEAF_BAND: f32 = 0.06;
+const LEAF_BAND: f32 = 0.06;
 
 /// Bridge member radius multiplier of the silhouette (fitted on training
 /// seeds: thin members cover more of the renderer's supersampled pixels than
 /// their centre-sampled width).
-pub const BRIDGE_SCALE: f32 = 1.2;
+const BRIDGE_SCALE: f32 = 1.2;
 
 /// Thickness of a prickly-pear pad relative to its width (the decoder
 /// flattens pad tubes by this ratio in the plane its marker gives).
@@ -71,7 +71,7 @@ pub const PAD_MARKER_MAX_RADIUS: f32 = 0.3;
 /// Pad vertices on each side of the marker's host along the pad axis.
 const PAD_REACH: usize = 4;
 /// Tip chains: vertices at most this many hops above a tip carry leaves.
-pub const LEAF_REV_DEPTH: u8 = 3;
+const LEAF_REV_DEPTH: u8 = 3;
 
 /// (cos, sin) of the 12 section points of [`Silhouette::tube_segment`].
 #[allow(clippy::excessive_precision)]
