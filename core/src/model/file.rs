@@ -331,8 +331,9 @@ pub fn parse(bytes: &[u8], expected: Option<Category>) -> Result<ModelFile<'_>, 
     Ok(file)
 }
 
-/// [`parse`] into `file` in place (see [`FileSeed`]: no copy of the tensor
-/// table on the stack). On an error `file` holds a partial, unchecked parse.
+/// [`parse`] into `file` in place: the tensor table is read one tensor at a
+/// time, so no copy of it passes through the stack. On an error `file`
+/// holds a partial, unchecked parse.
 pub fn parse_into<'a>(bytes: &'a [u8], expected: Option<Category>, file: &mut ModelFile<'a>) -> Result<(), ModelError> {
     if bytes.len() >= 4 && bytes[..4] != MAGIC {
         return Err(ModelError::BadMagic);

@@ -3,7 +3,7 @@
 //! AdamW with warmup and cosine decay ([`optim`]); data on the fly from the
 //! generators ([`data`]); the stop trained on the model's own greedy
 //! decodes ([`rollout`]); safetensors checkpoints with exact resume
-//! ([`checkpoint`]); the training loop ([`run`]); the loss curve ([`plot`]);
+//! ([`checkpoint`]); the training loop ([`run`]); the loss curve ([`crate::plot`]);
 //! reused temporaries ([`scratch`]).
 
 pub mod checkpoint;
