@@ -227,18 +227,19 @@ pub enum Command {
         /// checkpoint's extends its schedule: a warm restart of the cosine).
         #[arg(long, default_value_t = 2000)]
         steps: u64,
-        /// Sequences per step.
-        #[arg(long, default_value_t = 16)]
-        batch: usize,
+        /// Sequences per step [default: 16; on --resume, the checkpoint's].
+        #[arg(long)]
+        batch: Option<usize>,
         /// Peak learning rate.
         #[arg(long, default_value_t = 1e-3)]
         lr: f32,
         /// Continue from the folder's checkpoint.
         #[arg(long)]
         resume: bool,
-        /// Steps between checkpoints and validations.
-        #[arg(long, default_value_t = 50)]
-        every: u64,
+        /// Steps between checkpoints and validations [default: 50; on
+        /// --resume, the checkpoint's].
+        #[arg(long)]
+        every: Option<u64>,
         /// Stop after this many steps (checkpointed; continue with --resume).
         #[arg(long)]
         stop_after: Option<u64>,
@@ -252,9 +253,10 @@ pub enum Command {
         /// Weight of each sequence's final `<EOS>` row in the training loss
         /// (1: plain mean; > 1 teaches the stop harder and shifts the learnt
         /// stop odds by about this factor). The log's `loss` column is the
-        /// weighted loss, `val_loss` the plain one.
-        #[arg(long, default_value_t = 1.0)]
-        eos_weight: f32,
+        /// weighted loss, `val_loss` the plain one. [default: 1; on
+        /// --resume, the checkpoint's]
+        #[arg(long)]
+        eos_weight: Option<f32>,
         /// Quantisation-aware training: take each step's gradients at the
         /// int8 rounding of the weights (straight-through), so the export
         /// is the network trained and validated; a checkpoint keeps it on
@@ -263,24 +265,25 @@ pub enum Command {
         qat: bool,
         /// Input noise against exposure bias: the share of edges (0–1)
         /// whose input to the backbone has one vertex coordinate moved a
-        /// bin, the targets kept true. Not stored in checkpoints: pass it
-        /// again when resuming.
-        #[arg(long, default_value_t = 0.0)]
-        input_noise: f64,
+        /// bin, the targets kept true. [default: 0; on --resume, the
+        /// checkpoint's]
+        #[arg(long)]
+        input_noise: Option<f64>,
         /// Rollouts per step beside the batch: training pictures decoded
         /// greedily by the model as it stands; each decode that runs past
         /// twice its true edge count (and 16) without `<EOS>` is trained on
         /// the stop alone, `<EOS>` from its prefix that best matches the
-        /// mask on. Costs a greedy decode each. Not stored in checkpoints:
-        /// pass it again when resuming.
-        #[arg(long, default_value_t = 0)]
-        rollouts: usize,
+        /// mask on. Costs a greedy decode each. [default: 0; on --resume,
+        /// the checkpoint's]
+        #[arg(long)]
+        rollouts: Option<usize>,
         /// Train the stop alone: only the `<EOS>` row of slot 0's output
         /// layer is updated, so every other logit, and every greedy decode
         /// up to where it ends, stays bit-identical. For a fine-tune with
-        /// --rollouts. Not stored in checkpoints.
-        #[arg(long)]
-        stop_only: bool,
+        /// --rollouts. [`--stop-only` alone means true; default: false; on
+        /// --resume, the checkpoint's]
+        #[arg(long, num_args = 0..=1, default_missing_value = "true")]
+        stop_only: Option<bool>,
         /// A retrieval-augmented prior: the model reads up to this many
         /// edges of the nearest other bank sample between the picture and
         /// BOS (at most the category's edge limit; 0: the plain prior).
@@ -289,14 +292,15 @@ pub enum Command {
         neighbours: u16,
         /// The bank file (`procgen3d bank`) a --neighbours model trains
         /// with; repeat it for the tree model's bare and leafy banks (each
-        /// picture reads the bank of its kind). Not stored in checkpoints:
-        /// pass it again when resuming.
+        /// picture reads the bank of its kind). On --resume, the
+        /// checkpoint's unless given.
         #[arg(long)]
         bank: Vec<PathBuf>,
         /// Share of sequences (0–1) trained without their neighbour, so the
-        /// model also decodes without a bank.
-        #[arg(long, default_value_t = 0.2)]
-        neighbour_drop: f64,
+        /// model also decodes without a bank. [default: 0.2; on --resume,
+        /// the checkpoint's]
+        #[arg(long)]
+        neighbour_drop: Option<f64>,
         /// Start from this checkpoint's weights (sizes too; its optimiser
         /// state is not used): a fine-tune, say a plain prior into a
         /// --neighbours one. Not with --width/--layers or --resume.
@@ -632,6 +636,26 @@ pub fn run(cli: Cli) -> Result<()> {
             neighbour_drop,
             init,
         } => {
+            // On --resume, what the command line leaves out is the
+            // checkpoint's; otherwise the defaults.
+            let ckpt = out.join("checkpoint.safetensors");
+            let stored = if resume && ckpt.exists() {
+                crate::train::checkpoint::load_run(&ckpt)?
+            } else {
+                None
+            };
+            let s = stored.as_ref();
+            let batch = batch.or(s.map(|r| r.batch)).unwrap_or(16);
+            let every = every.or(s.map(|r| r.every)).unwrap_or(50);
+            let eos_weight = eos_weight.or(s.map(|r| r.eos_weight)).unwrap_or(1.0);
+            let input_noise = input_noise.or(s.map(|r| r.input_noise)).unwrap_or(0.0);
+            let rollouts = rollouts.or(s.map(|r| r.rollouts)).unwrap_or(0);
+            let stop_only = stop_only.or(s.map(|r| r.stop_only)).unwrap_or(false);
+            let neighbour_drop = neighbour_drop.or(s.map(|r| r.neighbour_drop)).unwrap_or(0.2);
+            let bank = match (bank.is_empty(), s) {
+                (true, Some(r)) => r.banks.clone(),
+                _ => bank,
+            };
             if !(eos_weight.is_finite() && eos_weight > 0.0) {
                 return Err(anyhow!("--eos-weight {eos_weight}: must be a positive number"));
             }

@@ -949,3 +949,56 @@ fn reconstruct_summaries_for_scripts_and_quiet_runs() {
     );
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// A resumed run needs none of its options repeated: the checkpoint keeps
+/// them, and one step plus a resume without them is the two-step run, bit
+/// for bit.
+#[test]
+fn train_resume_takes_the_runs_options_from_the_checkpoint() {
+    let dir = scratch("resume");
+    let (straight, split) = (dir.join("straight"), dir.join("split"));
+    let opts = [
+        "--category",
+        "cactus",
+        "--steps",
+        "2",
+        "--batch",
+        "2",
+        "--every",
+        "1",
+        "--eos-weight",
+        "2",
+        "--input-noise",
+        "0.1",
+        "--width",
+        "32",
+        "--layers",
+        "1",
+    ];
+    let train = |out: &Path, extra: &[&str]| {
+        let mut args = vec!["--quiet", "train", "--out", out.to_str().unwrap()];
+        args.extend_from_slice(extra);
+        let o = procgen3d(&args);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    };
+    train(&straight, &opts);
+    let mut first = opts.to_vec();
+    first.extend_from_slice(&["--stop-after", "1"]);
+    train(&split, &first);
+    // The resume names only what it must: where, how far, and that it resumes.
+    train(&split, &["--category", "cactus", "--steps", "2", "--resume"]);
+    let run = procgen3d::train::checkpoint::load_run(&split.join("checkpoint.safetensors"))
+        .unwrap()
+        .expect("the checkpoint stores its run's options");
+    assert_eq!(
+        (run.batch, run.every, run.eos_weight, run.input_noise),
+        (2, 1, 2.0, 0.1)
+    );
+    let load = |d: &Path| procgen3d::train::checkpoint::load(&d.join("checkpoint.safetensors")).unwrap();
+    let ((ma, oa), (mb, ob)) = (load(&straight), load(&split));
+    assert_eq!(oa.step, 2);
+    assert_eq!(ob.step, 2);
+    assert!(ma.tensors == mb.tensors, "one step and a resume differ from two steps");
+    assert!(oa.m == ob.m && oa.v == ob.v, "the optimiser moments differ");
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -31,16 +31,59 @@ fn bytes(v: &[f32]) -> Vec<u8> {
 
 /// Writes model and optimiser state atomically.
 pub fn save(path: &Path, model: &FloatModel, opt: &AdamW) -> Result<()> {
-    write(path, model, opt, true)
+    write(path, model, opt, true, None)
+}
+
+/// [`save`], with the run's options, so that `--resume` needs none of them
+/// repeated ([`load_run`]).
+pub fn save_with_run(path: &Path, model: &FloatModel, opt: &AdamW, run: &RunOptions) -> Result<()> {
+    write(path, model, opt, true, Some(run))
 }
 
 /// Writes the model and the schedule but not the AdamW moments: the
 /// checkpoint a model ships with when no run continues from it.
 pub fn save_weights(path: &Path, model: &FloatModel, opt: &AdamW) -> Result<()> {
-    write(path, model, opt, false)
+    write(path, model, opt, false, None)
 }
 
-fn write(path: &Path, model: &FloatModel, opt: &AdamW, moments: bool) -> Result<()> {
+/// The options of a training run that a resumed run takes over unless told
+/// otherwise (the sizes, the schedule and quantisation-aware training are
+/// the checkpoint's own).
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct RunOptions {
+    /// Sequences per step.
+    pub batch: usize,
+    /// Steps between checkpoints and validations.
+    pub every: u64,
+    /// Weight of the final `<EOS>` row.
+    pub eos_weight: f32,
+    /// Input noise share.
+    pub input_noise: f64,
+    /// Rollouts per step.
+    pub rollouts: usize,
+    /// Train the stop alone.
+    pub stop_only: bool,
+    /// Bank files a retrieval-augmented model trains with.
+    pub banks: Vec<std::path::PathBuf>,
+    /// Share of sequences trained without their neighbour.
+    pub neighbour_drop: f64,
+}
+
+/// The run options a checkpoint stores (`None` for one written before they
+/// were stored, or by [`save_weights`]).
+pub fn load_run(path: &Path) -> Result<Option<RunOptions>> {
+    let data = std::fs::read(path).with_context(|| format!("cannot read {}", path.display()))?;
+    let (_, header) = SafeTensors::read_metadata(&data)
+        .map_err(|e| anyhow!("{}: not a safetensors checkpoint: {e}", path.display()))?;
+    match header.metadata().as_ref().and_then(|m| m.get("run")) {
+        None => Ok(None),
+        Some(json) => serde_json::from_str(json)
+            .map(Some)
+            .map_err(|e| anyhow!("{}: checkpoint metadata `run`: {e}", path.display())),
+    }
+}
+
+fn write(path: &Path, model: &FloatModel, opt: &AdamW, moments: bool, run: Option<&RunOptions>) -> Result<()> {
     let mut blobs: Vec<(String, Vec<u8>, usize)> = Vec::new();
     for i in 0..model.tensors.len() {
         let n = model.tensors[i].len();
@@ -62,6 +105,9 @@ fn write(path: &Path, model: &FloatModel, opt: &AdamW, moments: bool) -> Result<
     meta.insert("warmup".to_string(), opt.warmup.to_string());
     meta.insert("total".to_string(), opt.total.to_string());
     meta.insert("quant_aware".to_string(), opt.quant_aware.to_string());
+    if let Some(run) = run {
+        meta.insert("run".to_string(), serde_json::to_string(run)?);
+    }
     let data = safetensors::serialize(views, &Some(meta))?;
     crate::fsio::write_atomic(path, &data)
 }

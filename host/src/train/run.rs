@@ -22,7 +22,10 @@ use super::optim::AdamW;
 use crate::dataset::Split;
 use crate::nn::FloatModel;
 
-/// What to train.
+/// What to train. Every checkpoint stores the run's batch, validation
+/// interval, `<EOS>` weight, input noise, rollouts, stop-only flag and
+/// banks ([`checkpoint::RunOptions`]); `procgen3d train --resume` takes them
+/// over wherever its command line is silent.
 #[derive(Clone, Debug)]
 pub struct TrainOptions {
     /// Category.
@@ -47,7 +50,7 @@ pub struct TrainOptions {
     pub stop_after: Option<u64>,
     /// Weight of each sequence's final `<EOS>` row in the training loss
     /// against 1 for every other row (1: the plain mean). Validation stays
-    /// unweighted, so logs compare across runs; not stored in checkpoints.
+    /// unweighted, so logs compare across runs.
     pub eos_weight: f32,
     /// Quantisation-aware training from this run on (kept by the
     /// checkpoint): each step's gradients are taken at the int8 rounding of
@@ -56,24 +59,20 @@ pub struct TrainOptions {
     /// Input noise (0: none): the share of edges whose backbone input has
     /// one vertex coordinate moved a bin, the targets kept
     /// ([`Sequence::jitter_inputs`]). Drawn from the step's seed, so a
-    /// resume with the same rate repeats the steps; not stored in
-    /// checkpoints (pass it again when resuming).
+    /// resume with the same rate repeats the steps.
     pub input_noise: f64,
     /// Rollouts per step (0: none), beside the batch: training pictures
     /// decoded greedily by the model as it stands; each decode that runs
     /// away becomes a stop sequence ([`super::rollout`]). Their seeds
-    /// continue the batch's draw; not stored in checkpoints (pass it again
-    /// when resuming).
+    /// continue the batch's draw.
     pub rollouts: usize,
     /// Train the stop alone: only the `<EOS>` row of slot 0's output layer
     /// (its weights and bias) is updated, so every other logit — and every
-    /// greedy decode up to where it stops — stays bit-identical. Not stored
-    /// in checkpoints.
+    /// greedy decode up to where it stops — stays bit-identical.
     pub stop_only: bool,
     /// The bank a retrieval-augmented model (`config.neighbours > 0`)
     /// trains with, and how often a sequence goes without its neighbour;
-    /// required for such a model, refused for a plain one. Not stored in
-    /// checkpoints (pass it again when resuming).
+    /// required for such a model, refused for a plain one.
     pub neighbours: Option<Neighbours>,
     /// A checkpoint whose weights start a fresh run (its optimiser state is
     /// not used): every tensor the new layout shares with it by role and
@@ -81,6 +80,24 @@ pub struct TrainOptions {
     /// vector starts at zero, so a plain prior fine-tuned into a
     /// retrieval-augmented one begins as the plain prior.
     pub init: Option<PathBuf>,
+}
+
+impl TrainOptions {
+    /// What the checkpoint stores for a resume ([`checkpoint::RunOptions`]).
+    pub fn run_options(&self) -> checkpoint::RunOptions {
+        checkpoint::RunOptions {
+            batch: self.batch,
+            every: self.every,
+            eos_weight: self.eos_weight,
+            input_noise: self.input_noise,
+            rollouts: self.rollouts,
+            stop_only: self.stop_only,
+            banks: self.neighbours.as_ref().map_or(Vec::new(), |n| {
+                n.banks.iter().map(|b| PathBuf::from(&b.source)).collect()
+            }),
+            neighbour_drop: self.neighbours.as_ref().map_or(0.2, |n| n.drop),
+        }
+    }
 }
 
 /// The size `train` gives a category's model unless told otherwise: the
@@ -350,7 +367,7 @@ pub fn train(o: &TrainOptions) -> Result<()> {
         bar.set_message(format!("loss {loss:.3} val {val:.3} {rate:.1} seq/s"));
         bar.set_position(opt.step);
         if done {
-            checkpoint::save(&ckpt, &model, &opt)?;
+            checkpoint::save_with_run(&ckpt, &model, &opt, &o.run_options())?;
             log.flush()?;
             crate::plot::loss_curve(&log_path, &o.out.join("loss.png"))?;
         }
