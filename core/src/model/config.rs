@@ -270,3 +270,26 @@ pub fn parameter_count(config: &Config, category: Category) -> usize {
     for_each_tensor(config, category, |_, s| n += s.rows * s.cols);
     n
 }
+
+/// The inputs of patch (`gx`, `gy`) of a 128×128×4 picture (`IMAGE_SIDE`
+/// square, row-major u8), each byte scaled to [0, 1], pixel by pixel within
+/// the patch, four channels each, into `out` (`patch² · 4` values): the one
+/// definition the int8 decoder, the float reference and the trainer share,
+/// so all three read the same numbers. Stops short where `image` or `out`
+/// do (the callers check their lengths).
+pub fn patch_input(image: &[u8], patch: usize, gx: usize, gy: usize, out: &mut [f32]) {
+    for py in 0..patch {
+        for px in 0..patch {
+            let (y, x) = (gy * patch + py, gx * patch + px);
+            for ch in 0..4 {
+                let (Some(o), Some(&v)) = (
+                    out.get_mut((py * patch + px) * 4 + ch),
+                    image.get((y * IMAGE_SIDE + x) * 4 + ch),
+                ) else {
+                    return;
+                };
+                *o = v as f32 * (1.0 / 255.0);
+            }
+        }
+    }
+}

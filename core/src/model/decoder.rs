@@ -435,18 +435,13 @@ impl<'m, 'w> Decoder<'m, 'w> {
         for gy in 0..grid {
             for gx in 0..grid {
                 let pi = gy * grid + gx;
-                {
-                    let input = &mut self.ws.f32s[lay.input..lay.input + c.patch_inputs()];
-                    for py in 0..patch {
-                        for px in 0..patch {
-                            let (y, x) = (gy * patch + py, gx * patch + px);
-                            for ch in 0..4 {
-                                input[(py * patch + px) * 4 + ch] =
-                                    image[(y * IMAGE_SIDE + x) * 4 + ch] as f32 * (1.0 / 255.0);
-                            }
-                        }
-                    }
-                }
+                super::config::patch_input(
+                    image,
+                    patch,
+                    gx,
+                    gy,
+                    &mut self.ws.f32s[lay.input..lay.input + c.patch_inputs()],
+                );
                 let (f, q) = (&mut *self.ws.f32s, &mut *self.ws.i8s);
                 let (head, tail) = f.split_at_mut(lay.input);
                 let qv = quantize(&tail[..c.patch_inputs()], &mut q[..c.patch_inputs()]);

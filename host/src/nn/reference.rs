@@ -2,7 +2,7 @@
 //! without quantisation. It checks the int8 decoder and is the forward pass
 //! the trainer differentiates.
 
-use procgen3d_core::model::config::{slot_outputs, Config, Role, IMAGE_SIDE};
+use procgen3d_core::model::config::{patch_input, slot_outputs, Config, Role};
 use procgen3d_core::model::decoder::gelu;
 use procgen3d_core::tokens::grammar::slot_range;
 use procgen3d_core::tokens::Token;
@@ -84,14 +84,7 @@ impl<'m> FloatDecoder<'m> {
         let mut input = vec![0.0f32; c.patch_inputs()];
         for gy in 0..grid {
             for gx in 0..grid {
-                for py in 0..patch {
-                    for px in 0..patch {
-                        let (y, x) = (gy * patch + py, gx * patch + px);
-                        for ch in 0..4 {
-                            input[(py * patch + px) * 4 + ch] = image[(y * IMAGE_SIDE + x) * 4 + ch] as f32 / 255.0;
-                        }
-                    }
-                }
+                patch_input(image, patch, gx, gy, &mut input);
                 let out = &mut xs[gy * grid + gx];
                 linear(self.model.get(Role::PatchW), self.model.get(Role::PatchB), &input, out);
                 let (re, ce) = (self.model.get(Role::RowEmb), self.model.get(Role::ColEmb));

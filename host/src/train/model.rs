@@ -14,7 +14,7 @@
 #![allow(clippy::needless_range_loop)]
 
 use procgen3d_core::graph::{Attr, Category, BINS};
-use procgen3d_core::model::config::{slot_outputs, Role, IMAGE_SIDE};
+use procgen3d_core::model::config::{patch_input, slot_outputs, Role};
 use procgen3d_core::model::weights::role_id;
 use procgen3d_core::rng::Rng;
 use procgen3d_core::tokens::grammar::slot_range;
@@ -197,14 +197,7 @@ pub fn weighted_loss_and_grads(model: &FloatModel, seq: &Sequence, eos_weight: f
     for gy in 0..grid {
         for gx in 0..grid {
             let row = &mut patches[(gy * grid + gx) * pin..(gy * grid + gx + 1) * pin];
-            for py in 0..patch {
-                for px in 0..patch {
-                    let (y, x) = (gy * patch + py, gx * patch + px);
-                    for ch in 0..4 {
-                        row[(py * patch + px) * 4 + ch] = seq.image[(y * IMAGE_SIDE + x) * 4 + ch] as f32 / 255.0;
-                    }
-                }
-            }
+            patch_input(&seq.image, patch, gx, gy, row);
         }
     }
     let mut h = scratch(t_len * d);
