@@ -5,11 +5,8 @@
 use std::path::PathBuf;
 
 use anyhow::{anyhow, Context, Result};
-use clap::{Parser, Subcommand, ValueEnum};
+use clap::{Args, Parser, Subcommand, ValueEnum};
 use procgen3d_core::graph::Category;
-use procgen3d_core::mcts::MctsStats;
-use procgen3d_core::model::config::Config;
-use procgen3d_core::sample::Stop;
 use procgen3d_core::tokens::{Order, Vocab};
 
 use crate::commands;
@@ -173,140 +170,9 @@ pub enum Command {
         eta: Option<f64>,
     },
     /// Reconstruct a procedural graph and its asset from a picture.
-    Reconstruct {
-        /// Input image (PNG or JPEG; the alpha channel is the mask unless --mask).
-        image: PathBuf,
-        /// Object mask (white = object).
-        #[arg(long)]
-        mask: Option<PathBuf>,
-        /// Category.
-        #[arg(long, value_enum, default_value = "cactus")]
-        category: CategoryArg,
-        /// Model file (default: the category's model from $PROCGEN3D_MODELS,
-        /// then models/ beside the executable, then ./models).
-        #[arg(long)]
-        model: Option<PathBuf>,
-        /// Retrieval bank a retrieval-augmented model reads its neighbour
-        /// and a copying search copies from (default: CATEGORY.pgbk beside
-        /// the model).
-        #[arg(long)]
-        bank: Option<PathBuf>,
-        /// Steer the prior with MCTS towards the mask (silhouette overlap).
-        #[arg(long)]
-        mcts: bool,
-        /// Search settings.
-        #[command(flatten)]
-        search: MctsArgs,
-        /// Seed of the search, or, without --mcts, sample with it (top-k 50,
-        /// top-p 0.95) instead of decoding greedily.
-        #[arg(long)]
-        seed: Option<u64>,
-        /// Output mesh (GLB, OBJ or PLY).
-        #[arg(long)]
-        out_mesh: Option<PathBuf>,
-        /// Output graph JSON.
-        #[arg(long)]
-        out_graph: Option<PathBuf>,
-        /// Output preview PNG (input | silhouette over input | asset).
-        #[arg(long)]
-        preview: Option<PathBuf>,
-        /// Print the result as one line of JSON (for scripts and regression
-        /// suites) instead of the human summary.
-        #[arg(long)]
-        json: bool,
-    },
+    Reconstruct(ReconstructArgs),
     /// Train a category's model (resumable).
-    Train {
-        /// Category.
-        #[arg(long, value_enum)]
-        category: CategoryArg,
-        /// Output folder (checkpoint.safetensors, train.csv, model.pg3d).
-        #[arg(long)]
-        out: PathBuf,
-        /// Total optimiser steps (with --resume, a larger value than the
-        /// checkpoint's extends its schedule: a warm restart of the cosine).
-        #[arg(long, default_value_t = 2000)]
-        steps: u64,
-        /// Sequences per step [default: 16; on --resume, the checkpoint's].
-        #[arg(long)]
-        batch: Option<usize>,
-        /// Peak learning rate.
-        #[arg(long, default_value_t = 1e-3)]
-        lr: f32,
-        /// Continue from the folder's checkpoint.
-        #[arg(long)]
-        resume: bool,
-        /// Steps between checkpoints and validations [default: 50; on
-        /// --resume, the checkpoint's].
-        #[arg(long)]
-        every: Option<u64>,
-        /// Stop after this many steps (checkpointed; continue with --resume).
-        #[arg(long)]
-        stop_after: Option<u64>,
-        /// Model width d (default: the category's size; the FFN is 4·d).
-        /// Ignored when resuming: the checkpoint fixes the sizes.
-        #[arg(long)]
-        width: Option<u16>,
-        /// Decoder blocks (default: the category's size; ignored when resuming).
-        #[arg(long)]
-        layers: Option<u8>,
-        /// Weight of each sequence's final `<EOS>` row in the training loss
-        /// (1: plain mean; > 1 teaches the stop harder and shifts the learnt
-        /// stop odds by about this factor). The log's `loss` column is the
-        /// weighted loss, `val_loss` the plain one. [default: 1; on
-        /// --resume, the checkpoint's]
-        #[arg(long)]
-        eos_weight: Option<f32>,
-        /// Quantisation-aware training: take each step's gradients at the
-        /// int8 rounding of the weights (straight-through), so the export
-        /// is the network trained and validated; a checkpoint keeps it on
-        /// for later resumes. Meant for a short fine-tune at the end.
-        #[arg(long)]
-        qat: bool,
-        /// Input noise against exposure bias: the share of edges (0–1)
-        /// whose input to the backbone has one vertex coordinate moved a
-        /// bin, the targets kept true. [default: 0; on --resume, the
-        /// checkpoint's]
-        #[arg(long)]
-        input_noise: Option<f64>,
-        /// Rollouts per step beside the batch: training pictures decoded
-        /// greedily by the model as it stands; each decode that runs past
-        /// twice its true edge count (and 16) without `<EOS>` is trained on
-        /// the stop alone, `<EOS>` from its prefix that best matches the
-        /// mask on. Costs a greedy decode each. [default: 0; on --resume,
-        /// the checkpoint's]
-        #[arg(long)]
-        rollouts: Option<usize>,
-        /// Train the stop alone: only the `<EOS>` row of slot 0's output
-        /// layer is updated, so every other logit, and every greedy decode
-        /// up to where it ends, stays bit-identical. For a fine-tune with
-        /// --rollouts. [`--stop-only` alone means true; default: false; on
-        /// --resume, the checkpoint's]
-        #[arg(long, num_args = 0..=1, default_missing_value = "true")]
-        stop_only: Option<bool>,
-        /// A retrieval-augmented prior: the model reads up to this many
-        /// edges of the nearest other bank sample between the picture and
-        /// BOS (at most the category's edge limit; 0: the plain prior).
-        /// Needs --bank. Ignored when resuming: the checkpoint fixes it.
-        #[arg(long, default_value_t = 0)]
-        neighbours: u16,
-        /// The bank file (`procgen3d bank`) a --neighbours model trains
-        /// with; repeat it for the tree model's bare and leafy banks (each
-        /// picture reads the bank of its kind). On --resume, the
-        /// checkpoint's unless given.
-        #[arg(long)]
-        bank: Vec<PathBuf>,
-        /// Share of sequences (0–1) trained without their neighbour, so the
-        /// model also decodes without a bank. [default: 0.2; on --resume,
-        /// the checkpoint's]
-        #[arg(long)]
-        neighbour_drop: Option<f64>,
-        /// Start from this checkpoint's weights (sizes too; its optimiser
-        /// state is not used): a fine-tune, say a plain prior into a
-        /// --neighbours one. Not with --width/--layers or --resume.
-        #[arg(long)]
-        init: Option<PathBuf>,
-    },
+    Train(TrainArgs),
     /// Export a float checkpoint to an int8 model file.
     Export {
         /// checkpoint.safetensors.
@@ -321,61 +187,7 @@ pub enum Command {
     },
     /// Score reconstructions of held-out samples against their ground truth
     /// (always without MCTS; with --mcts and baselines as asked).
-    Eval {
-        /// Category.
-        #[arg(long, value_enum)]
-        category: CategoryArg,
-        /// Split to evaluate on.
-        #[arg(long, value_enum, default_value = "test")]
-        split: SplitArg,
-        /// Samples from the start of the split.
-        #[arg(long, default_value_t = 100)]
-        limit: usize,
-        /// Seeds A to B−1 instead (`A..B`, within the split).
-        #[arg(long, conflicts_with = "limit")]
-        seeds: Option<String>,
-        /// Also evaluate with MCTS.
-        #[arg(long)]
-        mcts: bool,
-        /// Search settings.
-        #[command(flatten)]
-        search: MctsArgs,
-        /// Baselines to run on the same seeds (repeatable).
-        #[arg(long, value_enum)]
-        baseline: Vec<BaselineArg>,
-        /// Model file (default: the category's model from $PROCGEN3D_MODELS,
-        /// then models/ beside the executable, then ./models).
-        #[arg(long)]
-        model: Option<PathBuf>,
-        /// Training samples in the retrieval bank.
-        #[arg(long, default_value_t = 2000)]
-        bank: usize,
-        /// Side of the bank's reduced masks (8 to 128, a power of two).
-        #[arg(long, default_value_t = crate::bank::DEFAULT_SIDE)]
-        bank_side: usize,
-        /// Read the retrieval bank from this file (from `procgen3d bank`)
-        /// instead of building it.
-        #[arg(long)]
-        bank_file: Option<PathBuf>,
-        /// A retrieval-augmented model decodes with no neighbour (its
-        /// no-bank mode: the neighbour's ablation).
-        #[arg(long)]
-        no_neighbour: bool,
-        /// Threads the samples are spread over (default: every core); each
-        /// sample's figures do not depend on it.
-        #[arg(long)]
-        threads: Option<usize>,
-        /// Output folder: report.md, results.csv, grid.png, cd_per_seed.png
-        /// and index.html (the results page, with its viewer).
-        #[arg(long)]
-        report: PathBuf,
-        /// Seeds shown in interactive 3D on index.html (0: no page).
-        #[arg(long, default_value_t = 3)]
-        page: usize,
-        /// Print the means as one line of JSON instead of the table.
-        #[arg(long)]
-        json: bool,
-    },
+    Eval(EvalArgs),
     /// Turn the firmware simulator's output into a graph JSON and a PNG.
     FirmwareOut {
         /// The firmware's standard output, saved to a file.
@@ -482,6 +294,200 @@ pub enum PlotKind {
     Seeds,
 }
 
+#[derive(Debug, Args)]
+pub struct ReconstructArgs {
+    /// Input image (PNG or JPEG; the alpha channel is the mask unless --mask).
+    pub image: PathBuf,
+    /// Object mask (white = object).
+    #[arg(long)]
+    pub mask: Option<PathBuf>,
+    /// Category.
+    #[arg(long, value_enum, default_value = "cactus")]
+    pub category: CategoryArg,
+    /// Model file (default: the category's model from $PROCGEN3D_MODELS,
+    /// then models/ beside the executable, then ./models).
+    #[arg(long)]
+    pub model: Option<PathBuf>,
+    /// Retrieval bank a retrieval-augmented model reads its neighbour
+    /// and a copying search copies from (default: CATEGORY.pgbk beside
+    /// the model).
+    #[arg(long)]
+    pub bank: Option<PathBuf>,
+    /// Steer the prior with MCTS towards the mask (silhouette overlap).
+    #[arg(long)]
+    pub mcts: bool,
+    /// Search settings.
+    #[command(flatten)]
+    pub search: MctsArgs,
+    /// Seed of the search, or, without --mcts, sample with it (top-k 50,
+    /// top-p 0.95) instead of decoding greedily.
+    #[arg(long)]
+    pub seed: Option<u64>,
+    /// Output mesh (GLB, OBJ or PLY).
+    #[arg(long)]
+    pub out_mesh: Option<PathBuf>,
+    /// Output graph JSON.
+    #[arg(long)]
+    pub out_graph: Option<PathBuf>,
+    /// Output preview PNG (input | silhouette over input | asset).
+    #[arg(long)]
+    pub preview: Option<PathBuf>,
+    /// Print the result as one line of JSON (for scripts and regression
+    /// suites) instead of the human summary.
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(Debug, Args)]
+pub struct TrainArgs {
+    /// Category.
+    #[arg(long, value_enum)]
+    pub category: CategoryArg,
+    /// Output folder (checkpoint.safetensors, train.csv, model.pg3d).
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Total optimiser steps (with --resume, a larger value than the
+    /// checkpoint's extends its schedule: a warm restart of the cosine).
+    #[arg(long, default_value_t = 2000)]
+    pub steps: u64,
+    /// Sequences per step [default: 16; on --resume, the checkpoint's].
+    #[arg(long)]
+    pub batch: Option<usize>,
+    /// Peak learning rate.
+    #[arg(long, default_value_t = 1e-3)]
+    pub lr: f32,
+    /// Continue from the folder's checkpoint.
+    #[arg(long)]
+    pub resume: bool,
+    /// Steps between checkpoints and validations [default: 50; on
+    /// --resume, the checkpoint's].
+    #[arg(long)]
+    pub every: Option<u64>,
+    /// Stop after this many steps (checkpointed; continue with --resume).
+    #[arg(long)]
+    pub stop_after: Option<u64>,
+    /// Model width d (default: the category's size; the FFN is 4·d).
+    /// Ignored when resuming: the checkpoint fixes the sizes.
+    #[arg(long)]
+    pub width: Option<u16>,
+    /// Decoder blocks (default: the category's size; ignored when resuming).
+    #[arg(long)]
+    pub layers: Option<u8>,
+    /// Weight of each sequence's final `<EOS>` row in the training loss
+    /// (1: plain mean; > 1 teaches the stop harder and shifts the learnt
+    /// stop odds by about this factor). The log's `loss` column is the
+    /// weighted loss, `val_loss` the plain one. [default: 1; on
+    /// --resume, the checkpoint's]
+    #[arg(long)]
+    pub eos_weight: Option<f32>,
+    /// Quantisation-aware training: take each step's gradients at the
+    /// int8 rounding of the weights (straight-through), so the export
+    /// is the network trained and validated; a checkpoint keeps it on
+    /// for later resumes. Meant for a short fine-tune at the end.
+    #[arg(long)]
+    pub qat: bool,
+    /// Input noise against exposure bias: the share of edges (0–1)
+    /// whose input to the backbone has one vertex coordinate moved a
+    /// bin, the targets kept true. [default: 0; on --resume, the
+    /// checkpoint's]
+    #[arg(long)]
+    pub input_noise: Option<f64>,
+    /// Rollouts per step beside the batch: training pictures decoded
+    /// greedily by the model as it stands; each decode that runs past
+    /// twice its true edge count (and 16) without `<EOS>` is trained on
+    /// the stop alone, `<EOS>` from its prefix that best matches the
+    /// mask on. Costs a greedy decode each. [default: 0; on --resume,
+    /// the checkpoint's]
+    #[arg(long)]
+    pub rollouts: Option<usize>,
+    /// Train the stop alone: only the `<EOS>` row of slot 0's output
+    /// layer is updated, so every other logit, and every greedy decode
+    /// up to where it ends, stays bit-identical. For a fine-tune with
+    /// --rollouts. [`--stop-only` alone means true; default: false; on
+    /// --resume, the checkpoint's]
+    #[arg(long, num_args = 0..=1, default_missing_value = "true")]
+    pub stop_only: Option<bool>,
+    /// A retrieval-augmented prior: the model reads up to this many
+    /// edges of the nearest other bank sample between the picture and
+    /// BOS (at most the category's edge limit; 0: the plain prior).
+    /// Needs --bank. Ignored when resuming: the checkpoint fixes it.
+    #[arg(long, default_value_t = 0)]
+    pub neighbours: u16,
+    /// The bank file (`procgen3d bank`) a --neighbours model trains
+    /// with; repeat it for the tree model's bare and leafy banks (each
+    /// picture reads the bank of its kind). On --resume, the
+    /// checkpoint's unless given.
+    #[arg(long)]
+    pub bank: Vec<PathBuf>,
+    /// Share of sequences (0–1) trained without their neighbour, so the
+    /// model also decodes without a bank. [default: 0.2; on --resume,
+    /// the checkpoint's]
+    #[arg(long)]
+    pub neighbour_drop: Option<f64>,
+    /// Start from this checkpoint's weights (sizes too; its optimiser
+    /// state is not used): a fine-tune, say a plain prior into a
+    /// --neighbours one. Not with --width/--layers or --resume.
+    #[arg(long)]
+    pub init: Option<PathBuf>,
+}
+
+#[derive(Debug, Args)]
+pub struct EvalArgs {
+    /// Category.
+    #[arg(long, value_enum)]
+    pub category: CategoryArg,
+    /// Split to evaluate on.
+    #[arg(long, value_enum, default_value = "test")]
+    pub split: SplitArg,
+    /// Samples from the start of the split.
+    #[arg(long, default_value_t = 100)]
+    pub limit: usize,
+    /// Seeds A to B−1 instead (`A..B`, within the split).
+    #[arg(long, conflicts_with = "limit")]
+    pub seeds: Option<String>,
+    /// Also evaluate with MCTS.
+    #[arg(long)]
+    pub mcts: bool,
+    /// Search settings.
+    #[command(flatten)]
+    pub search: MctsArgs,
+    /// Baselines to run on the same seeds (repeatable).
+    #[arg(long, value_enum)]
+    pub baseline: Vec<BaselineArg>,
+    /// Model file (default: the category's model from $PROCGEN3D_MODELS,
+    /// then models/ beside the executable, then ./models).
+    #[arg(long)]
+    pub model: Option<PathBuf>,
+    /// Training samples in the retrieval bank.
+    #[arg(long, default_value_t = 2000)]
+    pub bank: usize,
+    /// Side of the bank's reduced masks (8 to 128, a power of two).
+    #[arg(long, default_value_t = crate::bank::DEFAULT_SIDE)]
+    pub bank_side: usize,
+    /// Read the retrieval bank from this file (from `procgen3d bank`)
+    /// instead of building it.
+    #[arg(long)]
+    pub bank_file: Option<PathBuf>,
+    /// A retrieval-augmented model decodes with no neighbour (its
+    /// no-bank mode: the neighbour's ablation).
+    #[arg(long)]
+    pub no_neighbour: bool,
+    /// Threads the samples are spread over (default: every core); each
+    /// sample's figures do not depend on it.
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// Output folder: report.md, results.csv, grid.png, cd_per_seed.png
+    /// and index.html (the results page, with its viewer).
+    #[arg(long)]
+    pub report: PathBuf,
+    /// Seeds shown in interactive 3D on index.html (0: no page).
+    #[arg(long, default_value_t = 3)]
+    pub page: usize,
+    /// Print the means as one line of JSON instead of the table.
+    #[arg(long)]
+    pub json: bool,
+}
+
 /// `--order` values.
 #[derive(Debug, Clone, Copy, ValueEnum)]
 pub enum OrderArg {
@@ -526,27 +532,6 @@ impl From<CategoryArg> for Category {
             CategoryArg::Bridge => Category::Bridge,
         }
     }
-}
-
-/// `--seeds A..B` as (seeds of `split` skipped, count): A to B−1, which
-/// must lie within the split.
-fn seed_range(text: &str, split: crate::dataset::Split) -> Result<(u64, usize)> {
-    let all = split.seeds();
-    let parsed = text
-        .split_once("..")
-        .and_then(|(a, b)| Some((a.trim().parse::<u64>().ok()?, b.trim().parse::<u64>().ok()?)));
-    let Some((a, b)) = parsed else {
-        anyhow::bail!("--seeds {text}: expected A..B, two seeds (B not included)");
-    };
-    if a >= b || a < all.start || b > all.end {
-        anyhow::bail!(
-            "--seeds {text}: the {:?} split has seeds {}..{}; give A < B within it",
-            split,
-            all.start,
-            all.end
-        );
-    }
-    Ok((a - all.start, (b - a) as usize))
 }
 
 /// Runs one parsed command line.
@@ -615,203 +600,8 @@ pub fn run(cli: Cli) -> Result<()> {
             tmax,
             eta,
         } => commands::cem(&topology, &out, tmax, eta),
-        Command::Train {
-            category,
-            out,
-            steps,
-            batch,
-            lr,
-            resume,
-            every,
-            stop_after,
-            width,
-            layers,
-            eos_weight,
-            qat,
-            input_noise,
-            rollouts,
-            stop_only,
-            neighbours,
-            bank,
-            neighbour_drop,
-            init,
-        } => {
-            // On --resume, what the command line leaves out is the
-            // checkpoint's; otherwise the defaults.
-            let ckpt = out.join("checkpoint.safetensors");
-            let stored = if resume && ckpt.exists() {
-                crate::train::checkpoint::load_run(&ckpt)?
-            } else {
-                None
-            };
-            let s = stored.as_ref();
-            let batch = batch.or(s.map(|r| r.batch)).unwrap_or(16);
-            let every = every.or(s.map(|r| r.every)).unwrap_or(50);
-            let eos_weight = eos_weight.or(s.map(|r| r.eos_weight)).unwrap_or(1.0);
-            let input_noise = input_noise.or(s.map(|r| r.input_noise)).unwrap_or(0.0);
-            let rollouts = rollouts.or(s.map(|r| r.rollouts)).unwrap_or(0);
-            let stop_only = stop_only.or(s.map(|r| r.stop_only)).unwrap_or(false);
-            let neighbour_drop = neighbour_drop.or(s.map(|r| r.neighbour_drop)).unwrap_or(0.2);
-            let bank = match (bank.is_empty(), s) {
-                (true, Some(r)) => r.banks.clone(),
-                _ => bank,
-            };
-            if !(eos_weight.is_finite() && eos_weight > 0.0) {
-                return Err(anyhow!("--eos-weight {eos_weight}: must be a positive number"));
-            }
-            if !(0.0..=1.0).contains(&input_noise) {
-                return Err(anyhow!("--input-noise {input_noise}: must be a share from 0 to 1"));
-            }
-            if !(0.0..=1.0).contains(&neighbour_drop) {
-                return Err(anyhow!(
-                    "--neighbour-drop {neighbour_drop}: must be a share from 0 to 1"
-                ));
-            }
-            let category = Category::from(category);
-            let base = match &init {
-                Some(path) if width.is_some() || layers.is_some() => {
-                    return Err(anyhow!(
-                        "--init {}: the checkpoint fixes the sizes; drop --width/--layers",
-                        path.display()
-                    ))
-                }
-                Some(path) => crate::train::checkpoint::load(path)?.0.config,
-                None => crate::train::run::default_config(category),
-            };
-            let d = width.unwrap_or(base.d);
-            let config = Config {
-                d,
-                ffn: width.map_or(Some(base.ffn), |d| d.checked_mul(4)).unwrap_or(0),
-                layers: layers.unwrap_or(base.layers),
-                neighbours,
-                ..base
-            };
-            if neighbours > config.max_edges {
-                return Err(anyhow!(
-                    "--neighbours {neighbours}: at most the model's edge limit, {}",
-                    config.max_edges
-                ));
-            }
-            let neighbours = if bank.is_empty() {
-                None
-            } else {
-                let banks = bank
-                    .iter()
-                    .map(|path| crate::bank::BankBytes::read(path))
-                    .collect::<Result<Vec<_>>>()?;
-                let nb = crate::train::data::Neighbours {
-                    banks,
-                    drop: neighbour_drop,
-                };
-                nb.parsed(category)?;
-                Some(nb)
-            };
-            config.validate().map_err(|_| {
-                anyhow!(
-                    "--width {d} --layers {} make no model: the width must be a positive multiple of the {} heads \
-                     (at most 16383) and the layers 1–{}",
-                    config.layers,
-                    config.heads,
-                    procgen3d_core::model::config::MAX_LAYERS
-                )
-            })?;
-            crate::train::run::train(&crate::train::run::TrainOptions {
-                category,
-                out,
-                steps,
-                batch,
-                lr,
-                resume,
-                config,
-                every: every.max(1),
-                stop_after,
-                eos_weight,
-                qat,
-                input_noise,
-                rollouts,
-                stop_only,
-                neighbours,
-                init,
-            })
-        }
-        Command::Reconstruct {
-            image,
-            mask,
-            category,
-            model,
-            bank,
-            mcts,
-            search,
-            seed,
-            out_mesh,
-            out_graph,
-            preview,
-            json,
-        } => {
-            let category = Category::from(category);
-            let model = crate::reconstruct::find_model(category, model)?;
-            let outputs = crate::reconstruct::Outputs {
-                graph: out_graph.as_deref(),
-                mesh: out_mesh.as_deref(),
-                preview: preview.as_deref(),
-            };
-            let options = crate::reconstruct::Options {
-                mcts: mcts.then(|| search.apply(crate::reconstruct::mcts_config(category))),
-                seed,
-            };
-            let start = std::time::Instant::now();
-            let spinner = crate::progress::spinner(if mcts { "searching" } else { "decoding" });
-            let mut watch = |s: &MctsStats| {
-                spinner.set_message(format!(
-                    "searching: {} edges committed, {} simulations",
-                    s.commits, s.simulations
-                ));
-            };
-            let result = crate::reconstruct::reconstruct(
-                &image,
-                mask.as_deref(),
-                category,
-                &model,
-                bank.as_deref(),
-                &options,
-                &outputs,
-                &mut watch,
-            );
-            spinner.finish_and_clear();
-            let (g, outcome) = result?;
-            let seconds = start.elapsed().as_secs_f64();
-            if json {
-                let summary =
-                    crate::reconstruct::summary_json(&image, category, &model, &g, &outcome, seconds, &outputs);
-                println!("{summary}");
-                return Ok(());
-            }
-            if quiet {
-                return Ok(());
-            }
-            println!(
-                "{}: {} vertices, {} edges, silhouette IoU {:.3}, {:.2} s",
-                image.display(),
-                g.nodes().len(),
-                g.edges().len(),
-                outcome.iou,
-                seconds
-            );
-            match outcome.stop {
-                Some(Stop::Full) => {
-                    println!("the prior filled the model's edge limit or the graph's capacity without <EOS>")
-                }
-                Some(Stop::Stuck) => println!("the prior stopped where the grammar left no edge, without <EOS>"),
-                Some(Stop::Eos) | None => {}
-            }
-            if let Some(s) = outcome.search {
-                println!(
-                    "search: {} commits ({} direct, {} early), {} simulations, {} edge pushes, {} kept positions restored",
-                    s.commits, s.direct, s.early, s.simulations, s.pushes, s.restores
-                );
-            }
-            Ok(())
-        }
+        Command::Train(args) => crate::train::command::command(args),
+        Command::Reconstruct(args) => crate::reconstruct::command::command(args, quiet),
         Command::Export {
             checkpoint,
             out,
@@ -824,76 +614,7 @@ pub fn run(cli: Cli) -> Result<()> {
             }
             Ok(())
         }
-        Command::Eval {
-            category,
-            split,
-            limit,
-            seeds,
-            mcts,
-            search,
-            baseline,
-            model,
-            bank,
-            bank_side,
-            bank_file,
-            no_neighbour,
-            threads,
-            report,
-            page,
-            json,
-        } => {
-            use crate::eval::Method;
-            if let Some(n) = threads {
-                if n == 0 {
-                    anyhow::bail!("--threads 0: give at least one thread");
-                }
-                rayon::ThreadPoolBuilder::new()
-                    .num_threads(n)
-                    .build_global()
-                    .map_err(|e| anyhow::anyhow!("--threads {n}: {e}"))?;
-            }
-            let category = Category::from(category);
-            let mut methods = Vec::new();
-            if baseline.contains(&BaselineArg::Retrieval) {
-                methods.push(Method::Retrieval);
-            }
-            if baseline.contains(&BaselineArg::Prior) {
-                methods.push(Method::Prior);
-            }
-            methods.push(Method::WithoutMcts);
-            if mcts {
-                methods.push(Method::WithMcts);
-            }
-            let split: crate::dataset::Split = split.into();
-            let (first, limit) = match seeds {
-                Some(text) => seed_range(&text, split)?,
-                None => (0, limit),
-            };
-            let options = crate::eval::EvalOptions {
-                category,
-                split,
-                limit,
-                first,
-                methods,
-                model: crate::reconstruct::find_model(category, model)?,
-                report: report.clone(),
-                bank,
-                bank_side,
-                bank_file,
-                no_neighbour,
-                grid_rows: 8,
-                page,
-                mcts: search.apply(crate::reconstruct::mcts_config(category)),
-            };
-            let means = crate::eval::run(&options)?;
-            if json {
-                println!("{}", crate::eval::summary_json(&options, &means));
-            } else if !quiet {
-                print!("{}", crate::eval::table(&means));
-                println!("report: {}", report.join("report.md").display());
-            }
-            Ok(())
-        }
+        Command::Eval(args) => crate::eval::command::command(args, quiet),
         Command::FirmwareOut { input, graph, png } => {
             let parsed = crate::firmware::convert(&input, graph.as_deref(), png.as_deref())?;
             println!(

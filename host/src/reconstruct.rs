@@ -7,6 +7,8 @@
 //! normalisation trains the model on), resized to 128×128, its background
 //! zeroed, and decoded by the core with the category's model.
 
+pub mod command;
+
 use std::path::{Path, PathBuf};
 
 use anyhow::{anyhow, bail, Context, Result};

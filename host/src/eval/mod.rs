@@ -19,6 +19,7 @@
 //! counted.
 
 pub mod chamfer;
+pub mod command;
 pub mod page;
 pub mod ssim;
 pub mod topo;

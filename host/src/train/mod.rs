@@ -7,6 +7,7 @@
 //! reused temporaries ([`scratch`]).
 
 pub mod checkpoint;
+pub mod command;
 pub mod data;
 pub mod model;
 pub mod ops;

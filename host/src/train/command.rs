@@ -1,0 +1,131 @@
+//! `procgen3d train`: the command line's options checked and resolved (on
+//! `--resume`, what the command line leaves out is the checkpoint's) into
+//! [`super::run::TrainOptions`], then the run.
+
+use anyhow::{anyhow, Result};
+use procgen3d_core::graph::Category;
+use procgen3d_core::model::config::Config;
+
+use crate::cli::TrainArgs;
+
+/// Runs `procgen3d train` with its parsed options.
+pub fn command(args: TrainArgs) -> Result<()> {
+    let TrainArgs {
+        category,
+        out,
+        steps,
+        batch,
+        lr,
+        resume,
+        every,
+        stop_after,
+        width,
+        layers,
+        eos_weight,
+        qat,
+        input_noise,
+        rollouts,
+        stop_only,
+        neighbours,
+        bank,
+        neighbour_drop,
+        init,
+    } = args;
+    // On --resume, what the command line leaves out is the
+    // checkpoint's; otherwise the defaults.
+    let ckpt = out.join("checkpoint.safetensors");
+    let stored = if resume && ckpt.exists() {
+        crate::train::checkpoint::load_run(&ckpt)?
+    } else {
+        None
+    };
+    let s = stored.as_ref();
+    let batch = batch.or(s.map(|r| r.batch)).unwrap_or(16);
+    let every = every.or(s.map(|r| r.every)).unwrap_or(50);
+    let eos_weight = eos_weight.or(s.map(|r| r.eos_weight)).unwrap_or(1.0);
+    let input_noise = input_noise.or(s.map(|r| r.input_noise)).unwrap_or(0.0);
+    let rollouts = rollouts.or(s.map(|r| r.rollouts)).unwrap_or(0);
+    let stop_only = stop_only.or(s.map(|r| r.stop_only)).unwrap_or(false);
+    let neighbour_drop = neighbour_drop.or(s.map(|r| r.neighbour_drop)).unwrap_or(0.2);
+    let bank = match (bank.is_empty(), s) {
+        (true, Some(r)) => r.banks.clone(),
+        _ => bank,
+    };
+    if !(eos_weight.is_finite() && eos_weight > 0.0) {
+        return Err(anyhow!("--eos-weight {eos_weight}: must be a positive number"));
+    }
+    if !(0.0..=1.0).contains(&input_noise) {
+        return Err(anyhow!("--input-noise {input_noise}: must be a share from 0 to 1"));
+    }
+    if !(0.0..=1.0).contains(&neighbour_drop) {
+        return Err(anyhow!(
+            "--neighbour-drop {neighbour_drop}: must be a share from 0 to 1"
+        ));
+    }
+    let category = Category::from(category);
+    let base = match &init {
+        Some(path) if width.is_some() || layers.is_some() => {
+            return Err(anyhow!(
+                "--init {}: the checkpoint fixes the sizes; drop --width/--layers",
+                path.display()
+            ))
+        }
+        Some(path) => crate::train::checkpoint::load(path)?.0.config,
+        None => crate::train::run::default_config(category),
+    };
+    let d = width.unwrap_or(base.d);
+    let config = Config {
+        d,
+        ffn: width.map_or(Some(base.ffn), |d| d.checked_mul(4)).unwrap_or(0),
+        layers: layers.unwrap_or(base.layers),
+        neighbours,
+        ..base
+    };
+    if neighbours > config.max_edges {
+        return Err(anyhow!(
+            "--neighbours {neighbours}: at most the model's edge limit, {}",
+            config.max_edges
+        ));
+    }
+    let neighbours = if bank.is_empty() {
+        None
+    } else {
+        let banks = bank
+            .iter()
+            .map(|path| crate::bank::BankBytes::read(path))
+            .collect::<Result<Vec<_>>>()?;
+        let nb = crate::train::data::Neighbours {
+            banks,
+            drop: neighbour_drop,
+        };
+        nb.parsed(category)?;
+        Some(nb)
+    };
+    config.validate().map_err(|_| {
+        anyhow!(
+            "--width {d} --layers {} make no model: the width must be a positive multiple of the {} heads \
+                 (at most 16383) and the layers 1–{}",
+            config.layers,
+            config.heads,
+            procgen3d_core::model::config::MAX_LAYERS
+        )
+    })?;
+    crate::train::run::train(&crate::train::run::TrainOptions {
+        category,
+        out,
+        steps,
+        batch,
+        lr,
+        resume,
+        config,
+        every: every.max(1),
+        stop_after,
+        eos_weight,
+        qat,
+        input_noise,
+        rollouts,
+        stop_only,
+        neighbours,
+        init,
+    })
+}
