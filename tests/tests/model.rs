@@ -624,3 +624,25 @@ fn decoder_errors_name_the_failure() {
     let edge: Vec<Token> = (0..8).map(range).collect();
     dec.push_edge(&edge).unwrap();
 }
+
+/// The shipped models have the sizes of the one table the trainer and the
+/// bench read (`Config::for_category`), up to the neighbour capacity a
+/// retrieval-augmented model adds.
+#[test]
+fn shipped_models_have_the_tables_sizes() {
+    use procgen3d_core::model::{Config, Model};
+    for (dir, category) in [
+        ("cactus", Category::Cactus),
+        ("tree", Category::Tree),
+        ("pine", Category::Pine),
+        ("bridge", Category::Bridge),
+    ] {
+        let bytes = std::fs::read(procgen3d_tests::root().join(format!("models/{dir}/model.pg3d"))).unwrap();
+        let model = Model::load(&bytes, Some(category)).unwrap();
+        let shipped = Config {
+            neighbours: 0,
+            ..*model.config()
+        };
+        assert_eq!(shipped, Config::for_category(category), "{dir}");
+    }
+}

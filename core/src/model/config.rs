@@ -47,6 +47,39 @@ pub struct Config {
 pub struct BadConfig;
 
 impl Config {
+    /// The shipped models' sizes, per category — the one table the
+    /// trainer's defaults, the bench's shapes and the model cards follow
+    /// (beside [`crate::mcts::MctsConfig::for_category`], the search's):
+    /// d 128, 4 layers, FFN 512 for cacti (up to 128 edges) and bridges
+    /// (384); d 192, 6 layers, FFN 768 for trees, leafy trees and pines (640
+    /// edges); 4 heads, 32-wide slot embeddings, a 128-wide head and 16×16
+    /// patches for all. A plain prior (no neighbour): a retrieval-augmented
+    /// model sets [`Config::neighbours`] on top.
+    pub const fn for_category(category: Category) -> Config {
+        let base = Config {
+            d: 128,
+            layers: 4,
+            heads: 4,
+            ffn: 512,
+            slot_dim: 32,
+            head_hidden: 128,
+            max_edges: 128,
+            patch: 16,
+            neighbours: 0,
+        };
+        match category {
+            Category::Cactus => base,
+            Category::Bridge => Config { max_edges: 384, ..base },
+            Category::Tree | Category::LeafyTree | Category::Pine => Config {
+                d: 192,
+                layers: 6,
+                ffn: 768,
+                max_edges: 640,
+                ..base
+            },
+        }
+    }
+
     /// Checks divisibility and bounds; every other method assumes it passed.
     pub fn validate(&self) -> Result<(), BadConfig> {
         let ok = self.d > 0

@@ -101,35 +101,9 @@ impl TrainOptions {
 }
 
 /// The size `train` gives a category's model unless told otherwise: the
-/// shipped models' (their cards in `models/`): d 128, 4 layers, FFN 512 for
-/// cacti (up to 128 edges) and bridges (384); d 192, 6 layers, FFN 768 for
-/// trees, leafy trees and pines (640 edges). DESIGN §5's starting points,
-/// scaled to what two CPU cores train.
+/// shipped models' ([`Config::for_category`]).
 pub fn default_config(category: Category) -> Config {
-    let base = Config {
-        d: 128,
-        layers: 4,
-        heads: 4,
-        ffn: 512,
-        slot_dim: 32,
-        head_hidden: 128,
-        max_edges: 128,
-        patch: 16,
-        neighbours: 0,
-    };
-    // Room for every edge of the category's largest graphs; the plants
-    // with hundreds of edges get the wider, deeper model they ship with.
-    match category {
-        Category::Cactus => base,
-        Category::Bridge => Config { max_edges: 384, ..base },
-        Category::Tree | Category::LeafyTree | Category::Pine => Config {
-            d: 192,
-            layers: 6,
-            ffn: 768,
-            max_edges: 640,
-            ..base
-        },
-    }
+    Config::for_category(category)
 }
 
 /// Training seeds (and picture variants) of the batch at `step`.
