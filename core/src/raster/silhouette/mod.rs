@@ -10,13 +10,25 @@
 //! * bridges — by member type ([`bridge_radius`], shared with the decoder),
 //!   plus deck slabs where two girders and two crossbeams close a panel and
 //!   piers from supports down to the lowest vertex.
+//!
+//! This module holds the drawer, its radius rules and the capsules of
+//! plain edges; the families of shapes with more to them are drawn in
+//! their own: [`pads`] (tubes as the decoder sweeps them, and prickly-pear
+//! pads) and [`bridge`] (member radii, slabs, piers and footings).
 
 use glam::Vec3;
 
+mod bridge;
+mod pads;
+
+use bridge::BRIDGE_SCALE;
+pub use bridge::{bridge_radius, FOOTING_HALF, PIER_RADIUS};
+pub use pads::{PAD_MARKER_MAX_DIST, PAD_MARKER_MAX_RADIUS, PAD_THICKNESS};
+
 use super::bitmask::Bitmask;
-use super::fill::{fill_capsule, fill_convex, Point};
+use super::fill::{fill_capsule, Point};
 use crate::camera::Camera;
-use crate::graph::{Category, EdgeType, Graph, NodeType};
+use crate::graph::{Category, EdgeType, Graph};
 
 /// Radius multiplier of cactus silhouettes: the decoder's rib crests stand
 /// 13% proud of the vertex radius, and spines beyond them (fitted on
@@ -56,68 +68,11 @@ const PINE_NEEDLE_BAND: f32 = 0.02;
 /// Half-width of the band of leaves around the tip chains of leafy trees.
 const LEAF_BAND: f32 = 0.06;
 
-/// Bridge member radius multiplier of the silhouette (fitted on training
-/// seeds: thin members cover more of the renderer's supersampled pixels than
-/// their centre-sampled width).
-const BRIDGE_SCALE: f32 = 1.2;
-
-/// Thickness of a prickly-pear pad relative to its width (the decoder
-/// flattens pad tubes by this ratio in the plane its marker gives).
-pub const PAD_THICKNESS: f32 = 0.28;
-/// A pad marker lies at most this many host radii from its host vertex...
-pub const PAD_MARKER_MAX_DIST: f32 = 1.2;
-/// ...and is at most this fraction of the host's radius.
-pub const PAD_MARKER_MAX_RADIUS: f32 = 0.3;
-/// Pad vertices on each side of the marker's host along the pad axis.
-const PAD_REACH: usize = 4;
 /// Tip chains: vertices at most this many hops above a tip carry leaves.
 const LEAF_REV_DEPTH: u8 = 3;
 
-/// (cos, sin) of the 12 section points of [`Silhouette::tube_segment`].
-#[allow(clippy::excessive_precision)]
-const RING: [(f32, f32); 12] = [
-    (1.000000000, 0.000000000),
-    (0.866025404, 0.500000000),
-    (0.500000000, 0.866025404),
-    (0.000000000, 1.000000000),
-    (-0.500000000, 0.866025404),
-    (-0.866025404, 0.500000000),
-    (-1.000000000, 0.000000000),
-    (-0.866025404, -0.500000000),
-    (-0.500000000, -0.866025404),
-    (-0.000000000, -1.000000000),
-    (0.500000000, -0.866025404),
-    (0.866025404, -0.500000000),
-];
-
 /// Unknown depth.
 const UNKNOWN: u8 = u8::MAX;
-
-/// The radius (normalised units) of a bridge member type, as the decoder
-/// draws it.
-pub const fn bridge_radius(kind: EdgeType) -> f32 {
-    match kind {
-        EdgeType::DeckGirder => 0.013,
-        EdgeType::Crossbeam => 0.007,
-        EdgeType::PierColumn => 0.02,
-        EdgeType::PylonLeg => 0.018,
-        EdgeType::PylonBeam => 0.011,
-        EdgeType::ArchRib => 0.015,
-        // Cables and light members stay about 1 px wide at 128²: thinner
-        // ones alias into dotted lines in any rasterizer.
-        EdgeType::MainCable => 0.009,
-        EdgeType::Hanger | EdgeType::Stay => 0.0075,
-        EdgeType::Strut => 0.009,
-        EdgeType::TrussChord => 0.011,
-        EdgeType::TrussDiagonal | EdgeType::TrussVertical => 0.008,
-        EdgeType::Bracing => 0.007,
-    }
-}
-
-/// Radius of the piers the decoder stands under bridge supports.
-pub const PIER_RADIUS: f32 = 0.016;
-/// Half-sizes of the footing box under every bridge support.
-pub const FOOTING_HALF: [f32; 3] = [0.03, 0.008, 0.03];
 
 /// The radius rules a [`Silhouette`] draws with; [`RadiusRules::default`]
 /// holds the constants above (the decoder's own, plus the foliage bands
@@ -329,183 +284,6 @@ impl<const N: usize> Silhouette<N> {
         }
     }
 
-    /// Finds prickly-pear pads: a marker is a tip beside an interior vertex
-    /// `c` with at least three neighbours, close to it and much thinner; the
-    /// pad's plane holds the axis at `c` and the direction to the marker, and
-    /// the pad runs [`PAD_REACH`] vertices up and down the axis from `c`.
-    fn find_pads<const M: usize>(&mut self, graph: &Graph<N, M>) {
-        let nodes = graph.nodes();
-        let n = nodes.len().min(N);
-        self.pad[..n].fill([0.0; 3]);
-        self.marker[..n].fill(false);
-        // Degrees, counted in `deep` (free for cacti).
-        self.deep[..n].fill(0);
-        for e in graph.edges() {
-            for v in [e.a as usize, e.b as usize] {
-                if v < n {
-                    self.deep[v] = self.deep[v].saturating_add(1);
-                }
-            }
-        }
-        for m in 0..n {
-            let c = self.parent[m] as usize;
-            if self.deep[m] != 1 || c >= n || self.deep[c] < 3 {
-                continue;
-            }
-            let pc = self.parent[c] as usize;
-            if pc >= n {
-                continue;
-            }
-            let (pm, pcv, ppc) = (
-                Vec3::from(nodes[m].pos),
-                Vec3::from(nodes[c].pos),
-                Vec3::from(nodes[pc].pos),
-            );
-            let rc = nodes[c].radius;
-            if pm.distance(pcv) > PAD_MARKER_MAX_DIST * rc + 1e-3 || nodes[m].radius > PAD_MARKER_MAX_RADIUS * rc + 4e-3
-            {
-                continue;
-            }
-            let axis = (pcv - ppc).normalize_or_zero();
-            let Some(normal) = axis.cross(pm - pcv).try_normalize() else {
-                continue;
-            };
-            self.marker[m] = true;
-            let nv = normal.to_array();
-            // Up the axis towards the pad's anchor...
-            let mut u = c;
-            for _ in 0..=PAD_REACH {
-                self.pad[u] = nv;
-                let p = self.parent[u] as usize;
-                if p >= n {
-                    break;
-                }
-                u = p;
-            }
-            // ...and down it, along the straightest child.
-            let mut u = c;
-            let mut dir = axis;
-            for _ in 0..PAD_REACH {
-                let here = Vec3::from(nodes[u].pos);
-                let mut best: Option<(usize, f32)> = None;
-                for e in graph.edges() {
-                    let (a, b) = (e.a as usize, e.b as usize);
-                    let w = if a == u {
-                        b
-                    } else if b == u {
-                        a
-                    } else {
-                        continue;
-                    };
-                    if w >= n || self.parent[w] as usize != u || w == m {
-                        continue;
-                    }
-                    let d = (Vec3::from(nodes[w].pos) - here).normalize_or_zero().dot(dir);
-                    if best.is_none_or(|(_, bd)| d > bd) {
-                        best = Some((w, d));
-                    }
-                }
-                let Some((w, _)) = best else { break };
-                dir = (Vec3::from(nodes[w].pos) - here).normalize_or(dir);
-                self.pad[w] = nv;
-                u = w;
-            }
-        }
-    }
-
-    /// The silhouette of one tube segment, as the decoder sweeps it: the
-    /// convex hull of its two projected cross-section ellipses (flattened by
-    /// `thickness` in the plane with `normal`, round when `normal` is zero),
-    /// plus the apex of the end cap where an end is a tip (`caps`: start and
-    /// end bulge in radii, 0 for none).
-    #[allow(clippy::too_many_arguments)]
-    fn tube_segment(
-        &self,
-        mask: &mut Bitmask<'_>,
-        (a, ra, ta): ([f32; 3], f32, Vec3),
-        (b, rb, tb): ([f32; 3], f32, Vec3),
-        normal: [f32; 3],
-        thickness: f32,
-        caps: (f32, f32),
-    ) {
-        const K: usize = 12;
-        let (pa, pb) = (Vec3::from(a), Vec3::from(b));
-        let t = (pb - pa).normalize_or(Vec3::Y);
-        let n = Vec3::from(normal);
-        let size = mask.size();
-        let mut pts = [Point::new(0.0, 0.0); 2 * K + 2];
-        for (end, (c, r, tc)) in [(pa, ra, ta), (pb, rb, tb)].into_iter().enumerate() {
-            // The cross-section at a vertex is perpendicular to the tube's
-            // tangent there, as the decoder's rings are.
-            let side = if n == Vec3::ZERO {
-                tc.any_orthonormal_vector()
-            } else {
-                n.cross(tc).normalize_or(tc.any_orthonormal_vector())
-            };
-            let thick = tc.cross(side);
-            for (k, &(co, s)) in RING.iter().enumerate() {
-                let p = c + (side * co + thick * (s * thickness)) * r;
-                match self.project(p.to_array(), 0.0, size) {
-                    Some((q, _)) => pts[end * K + k] = q,
-                    None => return,
-                }
-            }
-        }
-        let apexes = [pa - t * (ra * caps.0), pb + t * (rb * caps.1)];
-        for (i, apex) in apexes.into_iter().enumerate() {
-            match self.project(apex.to_array(), 0.0, size) {
-                Some((q, _)) => pts[2 * K + i] = q,
-                None => return,
-            }
-        }
-        let mut hull = [Point::new(0.0, 0.0); 2 * K + 3];
-        let h = convex_hull(&mut pts, &mut hull);
-        fill_convex(mask, &hull[..h]);
-    }
-
-    /// At a vertex `v` with exactly two neighbours, `other` and `w`, the
-    /// chain tangent from `w` through `v` towards `other`.
-    fn chain_tangent<const M: usize>(&self, graph: &Graph<N, M>, v: usize, other: usize) -> Option<Vec3> {
-        if self.deep.get(v).copied() != Some(2) {
-            return None;
-        }
-        let w = graph.edges().iter().find_map(|e| {
-            let (a, b) = (e.a as usize, e.b as usize);
-            if a == v && b != other {
-                Some(b)
-            } else if b == v && a != other {
-                Some(a)
-            } else {
-                None
-            }
-        })?;
-        let nodes = graph.nodes();
-        (Vec3::from(nodes.get(other)?.pos) - Vec3::from(nodes.get(w)?.pos)).try_normalize()
-    }
-
-    /// The decoder's footing box at `c`: the hull of its projected corners.
-    fn footing(&self, mask: &mut Bitmask<'_>, c: [f32; 3]) {
-        let size = mask.size();
-        let mut pts = [Point::new(0.0, 0.0); 8];
-        for (i, p) in pts.iter_mut().enumerate() {
-            let sx = if i & 1 == 0 { -1.0 } else { 1.0 };
-            let sy = if i & 2 == 0 { -1.0 } else { 1.0 };
-            let sz = if i & 4 == 0 { -1.0 } else { 1.0 };
-            let q = [
-                c[0] + sx * FOOTING_HALF[0],
-                c[1] + sy * FOOTING_HALF[1],
-                c[2] + sz * FOOTING_HALF[2],
-            ];
-            match self.project(q, 0.0, size) {
-                Some((pt, _)) => *p = pt,
-                None => return,
-            }
-        }
-        let mut hull = [Point::new(0.0, 0.0); 9];
-        let h = convex_hull(&mut pts, &mut hull);
-        fill_convex(mask, &hull[..h]);
-    }
-
     /// Depths by relaxation from the root (no queue needed; at most 255
     /// passes, deeper vertices saturate).
     fn compute_depths<const M: usize>(&mut self, graph: &Graph<N, M>) {
@@ -610,81 +388,6 @@ impl<const N: usize> Silhouette<N> {
                 let (ra, rb) = (self.plant_radius(category, a), self.plant_radius(category, b));
                 self.capsule(mask, na.pos, ra, nb.pos, rb);
             }
-        }
-    }
-
-    /// Deck slabs completed by edge `index`, and piers under its supports.
-    fn bridge_extras<const M: usize>(&self, graph: &Graph<N, M>, index: usize, mask: &mut Bitmask<'_>) {
-        let edges = graph.edges();
-        let nodes = graph.nodes();
-        let e = edges[index];
-        let has = |kind: EdgeType, u: u16, v: u16| {
-            edges[..=index]
-                .iter()
-                .any(|x| x.kind == kind as u8 && ((x.a, x.b) == (u, v) || (x.a, x.b) == (v, u)))
-        };
-        let partners = |u: u16| {
-            edges[..=index].iter().filter_map(move |x| {
-                if x.kind != EdgeType::Crossbeam as u8 {
-                    None
-                } else if x.a == u {
-                    Some(x.b)
-                } else if x.b == u {
-                    Some(x.a)
-                } else {
-                    None
-                }
-            })
-        };
-        let mut quad = |p: [u16; 4]| {
-            let size = mask.size();
-            let mut pts = [Point::new(0.0, 0.0); 4];
-            for (k, &v) in p.iter().enumerate() {
-                match nodes.get(v as usize).and_then(|n| self.project(n.pos, 0.0, size)) {
-                    Some((pt, _)) => pts[k] = pt,
-                    None => return,
-                }
-            }
-            fill_convex(mask, &pts);
-        };
-        if e.kind == EdgeType::DeckGirder as u8 {
-            for a2 in partners(e.a) {
-                for b2 in partners(e.b) {
-                    if has(EdgeType::DeckGirder, a2, b2) {
-                        quad([e.a, e.b, b2, a2]);
-                    }
-                }
-            }
-        } else if e.kind == EdgeType::Crossbeam as u8 {
-            for x in edges[..=index].iter().filter(|x| x.kind == EdgeType::DeckGirder as u8) {
-                let (p, q) = if x.a == e.a || x.b == e.a {
-                    (e.a, e.b)
-                } else if x.a == e.b || x.b == e.b {
-                    (e.b, e.a)
-                } else {
-                    continue;
-                };
-                let far = if x.a == p { x.b } else { x.a };
-                for far2 in partners(far) {
-                    if far2 != p && has(EdgeType::DeckGirder, q, far2) {
-                        quad([p, far, far2, q]);
-                    }
-                }
-            }
-        }
-        // Piers: from each support endpoint down to the lowest vertex.
-        let ground = nodes.iter().map(|n| n.pos[1]).fold(f32::INFINITY, f32::min) - 0.01;
-        for v in [e.a, e.b] {
-            let Some(n) = nodes.get(v as usize) else { continue };
-            let support = NodeType::from_index(n.kind).is_some_and(|k| k.is_support() || k == NodeType::Pier);
-            if !support {
-                continue;
-            }
-            if n.pos[1] - ground > 0.03 {
-                let foot = [n.pos[0], ground, n.pos[2]];
-                self.capsule(mask, n.pos, PIER_RADIUS, foot, PIER_RADIUS);
-            }
-            self.footing(mask, [n.pos[0], ground + FOOTING_HALF[1], n.pos[2]]);
         }
     }
 }
