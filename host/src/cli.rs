@@ -43,6 +43,20 @@ pub enum Command {
         #[arg(long)]
         out: PathBuf,
     },
+    /// Measure a model's card figures on validation seeds: validation loss
+    /// and slot accuracy, int8 agreement with the float network, how many
+    /// greedy decodes end and their silhouette IoU.
+    ModelCard {
+        /// The model's folder (checkpoint.safetensors and model.pg3d).
+        dir: PathBuf,
+        /// Validation seeds to measure on.
+        #[arg(long, default_value_t = 50)]
+        seeds: u64,
+        /// Pictures of this category (default: the model's; leafy_tree runs
+        /// the tree model on leafy pictures).
+        #[arg(long, value_enum)]
+        category: Option<CategoryArg>,
+    },
     /// Print the token stream S(G) of a graph.
     Tokenize {
         /// Graph JSON file.
@@ -543,6 +557,9 @@ pub fn run(cli: Cli) -> Result<()> {
             PlotKind::Loss => crate::plot::loss_curve(&csv, &out),
             PlotKind::Seeds => crate::plot::per_seed(&csv, &out),
         },
+        Command::ModelCard { dir, seeds, category } => {
+            crate::card::model_card(&dir, seeds, category.map(Category::from))
+        }
         Command::Tokenize { graph, order, out } => {
             let file = graph_io::read_graph(&graph)?;
             let order = order.map_or(file.graph.category().default_order(), Order::from);

@@ -20,6 +20,7 @@
 
 pub mod bank;
 pub mod bench;
+pub mod card;
 pub mod cem;
 pub mod cli;
 pub mod commands;

@@ -1002,3 +1002,26 @@ fn train_resume_takes_the_runs_options_from_the_checkpoint() {
     assert!(oa.m == ob.m && oa.v == ob.v, "the optimiser moments differ");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// `model-card` measures a shipped model's card figures; a folder without
+/// a model is an error naming it.
+#[test]
+fn model_card_prints_the_cards_figures() {
+    let out = procgen3d(&["model-card", "models/cactus", "--seeds", "2"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let text = String::from_utf8(out.stdout).unwrap();
+    for line in [
+        "category cactus",
+        "val loss",
+        "slot accuracy",
+        "argmax agreement",
+        "greedy int8 decodes ending in EOS",
+    ] {
+        assert!(text.contains(line), "no `{line}` in:\n{text}");
+    }
+    let dir = scratch("card");
+    let bad = procgen3d(&["model-card", dir.to_str().unwrap()]);
+    assert!(!bad.status.success());
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("checkpoint.safetensors"));
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -1,43 +1,44 @@
-//! Figures for a model card: validation loss and teacher-forced slot
-//! accuracy of the float checkpoint on validation seeds, the int8 model's
-//! validation loss and its next-slot argmax agreement with the float one
-//! (and that of the float model on the int8 file's rounded weights alone;
-//! for a quantisation-aware checkpoint the float reference *is* the rounded
-//! network, and the agreement with its float weights is printed as well),
-//! and the share of greedy int8 decodes that end in `<EOS>` and detokenise,
-//! with their silhouette IoU (each decode that does not end is printed to
-//! stderr with its edge count).
-//!
-//! `cargo run --release -p procgen3d --example model_card -- models/cactus [seeds] [category]`
-//! (the category defaults to the model's; `leafy_tree` runs the tree model
-//! on leafy pictures).
+//! `procgen3d model-card DIR`: the figures a model card states, measured on
+//! validation seeds — the float checkpoint's validation loss and
+//! teacher-forced slot accuracy, the int8 model's loss and its next-slot
+//! argmax agreement with the float one (and that of the float network on
+//! the int8 file's rounded weights alone; for a quantisation-aware
+//! checkpoint the float reference *is* the rounded network, and the
+//! agreement with its float weights is printed as well), and the share of
+//! greedy int8 decodes that end in `<EOS>` and detokenise, with their
+//! silhouette IoU (each decode that does not end is named on standard
+//! error with its edge count).
 
 use std::path::Path;
 
-use procgen3d::nn::reference::FloatDecoder;
-use procgen3d::nn::OwnedWorkspace;
-use procgen3d::silhouette::{iou, silhouette};
-use procgen3d::train::checkpoint;
-use procgen3d::train::data::sequence;
-use procgen3d::train::model::{loss_and_grads, zero_grads};
-use procgen3d_core::graph::ProcGraph;
+use anyhow::{Context, Result};
+use procgen3d_core::graph::{Category, ProcGraph};
 use procgen3d_core::model::{Decoder, Model};
 use procgen3d_core::quant::Kernel;
 use procgen3d_core::reconstruct::decode_graph;
 use procgen3d_core::sample::{SamplerConfig, Stop};
 
-fn main() -> anyhow::Result<()> {
-    let args: Vec<String> = std::env::args().skip(1).collect();
-    let dir = Path::new(args.first().map_or("models/cactus", String::as_str));
-    let n: u64 = args.get(1).and_then(|s| s.parse().ok()).unwrap_or(50);
+use crate::nn::reference::FloatDecoder;
+use crate::nn::OwnedWorkspace;
+use crate::silhouette::{iou, silhouette};
+use crate::train::checkpoint;
+use crate::train::data::sequence;
+use crate::train::model::{loss_and_grads, zero_grads};
+
+/// Measures and prints the card's figures for the model in `dir`
+/// (`checkpoint.safetensors` and `model.pg3d`) on the first `n` validation
+/// seeds, on pictures of `category` (default: the model's; `leafy_tree`
+/// runs the tree model on leafy pictures).
+pub fn model_card(dir: &Path, n: u64, category: Option<Category>) -> Result<()> {
+    if n == 0 {
+        anyhow::bail!("--seeds 0: measure on at least one validation seed");
+    }
     let (fm, opt) = checkpoint::load(&dir.join("checkpoint.safetensors"))?;
-    let bytes = std::fs::read(dir.join("model.pg3d"))?;
-    let model = Model::load(&bytes, Some(fm.category)).map_err(|e| anyhow::anyhow!("{e}"))?;
-    let category = match args.get(2) {
-        Some(name) => procgen3d_core::graph::Category::from_name(name)
-            .ok_or_else(|| anyhow::anyhow!("unknown category {name}"))?,
-        None => fm.category,
-    };
+    let model_path = dir.join("model.pg3d");
+    let bytes =
+        std::fs::read(&model_path).with_context(|| format!("{}: cannot read the model", model_path.display()))?;
+    let model = Model::load(&bytes, Some(fm.category)).map_err(|e| anyhow::anyhow!("{}: {e}", model_path.display()))?;
+    let category = category.unwrap_or(fm.category);
     let p = category.schema().tokens_per_edge();
     let (mut loss, mut slots, mut correct, mut agree) = (0.0f64, 0usize, 0usize, 0usize);
     // Teacher-forced cross-entropy over every slot and the final `<EOS>`,
@@ -52,12 +53,12 @@ fn main() -> anyhow::Result<()> {
     // The float network on the int8 file's rounded weights: against the
     // float weights, the part of the disagreement the weight format alone
     // causes; for a quantisation-aware checkpoint, the reference itself.
-    let fm_w = procgen3d::nn::export::rounded_weights(&fm);
+    let fm_w = crate::nn::export::rounded_weights(&fm);
     // What `checkpoint::reference` gives, without rounding a second time.
     let reference = if opt.quant_aware { &fm_w } else { &fm };
     // agree_w: rounded vs float weights; agree_s: int8 vs float weights.
     let (mut agree_w, mut agree_s) = (0usize, 0usize);
-    for seed in 9500..9500 + n {
+    for seed in crate::dataset::Split::Val.seeds().take(n as usize) {
         let seq = sequence(category, seed, 0)?;
         loss += loss_and_grads(reference, &seq, &mut zero_grads(&fm)).0 as f64;
         let mut sdec = FloatDecoder::new(&fm);
