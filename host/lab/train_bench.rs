@@ -14,16 +14,10 @@ use procgen3d_core::graph::Category;
 use procgen3d_core::model::config::Config;
 
 fn main() {
+    // The cactus shape (d 128, 4 layers) with the anchor's 63 edges.
     let config = Config {
-        d: 128,
-        layers: 4,
-        heads: 4,
-        ffn: 512,
-        slot_dim: 32,
-        head_hidden: 128,
         max_edges: 63,
-        patch: 16,
-        neighbours: 0,
+        ..Config::for_category(Category::Cactus)
     };
     let mut model = FloatModel::random(Category::Tree, config, 1);
     let mut opt = AdamW::new(&model, 1e-3, 10, 100);
