@@ -136,6 +136,17 @@ pub enum Stop {
     Stuck,
 }
 
+impl Stop {
+    /// `eos`, `full` or `stuck`: the name in reports and JSON summaries.
+    pub fn name(self) -> &'static str {
+        match self {
+            Stop::Eos => "eos",
+            Stop::Full => "full",
+            Stop::Stuck => "stuck",
+        }
+    }
+}
+
 /// The outcome of drawing one edge.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Drawn {

@@ -44,9 +44,8 @@ mod rt;
 
 use procgen3d_core::graph::Category;
 use procgen3d_core::mcts::{Buffers, MctsConfig, States, MASK_SIDE};
-use procgen3d_core::model::config::TensorKind;
 use procgen3d_core::model::{Decoder, Lanes, Model, Workspace};
-use procgen3d_core::quant::{agrees_with_scalar, Kernel, Le32, QMatrix};
+use procgen3d_core::quant::{agrees_with_scalar, Kernel};
 use procgen3d_core::raster::Bitmask;
 use procgen3d_core::reconstruct::{reconstruct, retrieve, Method};
 use procgen3d_core::retrieval::Bank;
@@ -299,10 +298,8 @@ fn check_kernel(kernel: Kernel, model: &Model<'_>) -> Option<usize> {
     let mut x = [0i8; 1024];
     let mut rng = Rng::new(SEED);
     let mut n = 0;
-    for t in model.file.tensors.iter().filter(|t| t.kind == TensorKind::Int8) {
-        let (rows, cols) = (t.rows as usize, t.cols as usize);
-        let w = QMatrix::new(rows, cols, t.data, Le32(t.scales), Le32(t.rowsum)).ok()?;
-        let x = x.get_mut(..cols)?;
+    for w in model.file.tensors.iter().filter_map(|t| t.matrix()) {
+        let x = x.get_mut(..w.cols())?;
         for v in x.iter_mut() {
             // The whole range quantised activations take, ±127.
             *v = ((rng.next_u32() % 255) as i32 - 127) as i8;

@@ -10,7 +10,7 @@ use std::path::Path;
 use std::sync::Once;
 
 use anyhow::{anyhow, bail, Context, Result};
-use plotters::coord::Shift;
+use plotters::coord::{CoordTranslate, Shift};
 use plotters::prelude::*;
 
 /// The labels' font.
@@ -47,6 +47,22 @@ fn png(
 /// plotters' errors as ours.
 fn drawn<T, E: std::fmt::Debug>(r: std::result::Result<T, E>) -> Result<T> {
     r.map_err(|e| anyhow!("cannot draw the plot: {e:?}"))
+}
+
+/// The chart's legend at `at`, boxed, in both plots' style.
+fn legend<'a, DB: DrawingBackend + 'a, CT: CoordTranslate>(
+    chart: &mut ChartContext<'a, DB, CT>,
+    at: SeriesLabelPosition,
+) -> Result<()> {
+    drawn(
+        chart
+            .configure_series_labels()
+            .position(at)
+            .label_font(("sans-serif", 14))
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .draw(),
+    )
 }
 
 /// A log-scale range around the positive values of `values`, padded.
@@ -141,15 +157,7 @@ pub fn loss_curve(csv: &Path, out: &Path) -> Result<()> {
         drawn(chart.draw_series(val.iter().map(|&p| Circle::new(p, 4, RED.filled()))))?
             .label("validation")
             .legend(|(x, y)| Circle::new((x + 10, y), 4, RED.filled()));
-        drawn(
-            chart
-                .configure_series_labels()
-                .position(SeriesLabelPosition::UpperRight)
-                .label_font(("sans-serif", 14))
-                .background_style(WHITE.mix(0.85))
-                .border_style(BLACK)
-                .draw(),
-        )?;
+        legend(&mut chart, SeriesLabelPosition::UpperRight)?;
         Ok(())
     })
 }
@@ -248,15 +256,7 @@ pub fn per_seed(csv: &Path, out: &Path) -> Result<()> {
                 .label(format!("{name} ({below} of {} below)", pts.len()))
                 .legend(move |(x, y)| Circle::new((x + 10, y), 4, c.filled()));
         }
-        drawn(
-            chart
-                .configure_series_labels()
-                .position(SeriesLabelPosition::UpperLeft)
-                .label_font(("sans-serif", 14))
-                .background_style(WHITE.mix(0.85))
-                .border_style(BLACK)
-                .draw(),
-        )?;
+        legend(&mut chart, SeriesLabelPosition::UpperLeft)?;
         Ok(())
     })
 }

@@ -524,13 +524,8 @@ pub fn summary_json(
     seconds: f64,
     out: &Outputs<'_>,
 ) -> String {
-    use procgen3d_core::sample::Stop;
     let path = |p: Option<&Path>| p.map(|p| p.display().to_string());
-    let stop = outcome.stop.map(|s| match s {
-        Stop::Eos => "eos",
-        Stop::Full => "full",
-        Stop::Stuck => "stuck",
-    });
+    let stop = outcome.stop.map(|s| s.name());
     let search = outcome.search.map(|s| {
         serde_json::json!({
             "commits": s.commits,

@@ -69,6 +69,18 @@ pub struct Tensor<'a> {
     pub rowsum: &'a [u8],
 }
 
+impl<'a> Tensor<'a> {
+    /// The int8 matrix this tensor holds (`None` for an f32 tensor, or bytes
+    /// that do not fit its shape — which [`parse`] refuses).
+    pub fn matrix(&self) -> Option<crate::quant::QMatrix<'a>> {
+        if self.kind != TensorKind::Int8 {
+            return None;
+        }
+        let (scales, rowsum) = (crate::quant::Le32(self.scales), crate::quant::Le32(self.rowsum));
+        crate::quant::QMatrix::new(self.rows as usize, self.cols as usize, self.data, scales, rowsum).ok()
+    }
+}
+
 /// The whole file.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct ModelFile<'a> {

@@ -69,9 +69,7 @@ impl<'t, 'a> Weights<'t, 'a> {
     /// An int8 matrix (empty if the role is missing or its bytes do not fit
     /// its shape; the loader checked both, so neither happens for a parsed file).
     pub fn q(&self, role: Role) -> QMatrix<'a> {
-        self.get(role)
-            .and_then(|t| QMatrix::new(t.rows as usize, t.cols as usize, t.data, Le32(t.scales), Le32(t.rowsum)).ok())
-            .unwrap_or(QMatrix::empty())
+        self.get(role).and_then(Tensor::matrix).unwrap_or(QMatrix::empty())
     }
 
     /// An f32 tensor.

@@ -521,12 +521,7 @@ pub fn table(summaries: &[Summary]) -> String {
 /// The `stop` column of `results.csv`: `eos`, `full` or `stuck` for a
 /// prior's decode, empty for the search and retrieval.
 fn stop_name(stop: Option<Stop>) -> &'static str {
-    match stop {
-        Some(Stop::Eos) => "eos",
-        Some(Stop::Full) => "full",
-        Some(Stop::Stuck) => "stuck",
-        None => "",
-    }
+    stop.map_or("", Stop::name)
 }
 
 fn write_report(o: &EvalOptions, bank_note: &str, results: &[SeedResult], means: &[Summary]) -> Result<()> {
@@ -565,7 +560,9 @@ fn write_report(o: &EvalOptions, bank_note: &str, results: &[SeedResult], means:
     md.push_str("\n`grid.png`: input | ground truth | ");
     md.push_str(&o.methods.iter().map(|m| m.name()).collect::<Vec<_>>().join(" | "));
     md.push_str("; per-seed figures in `results.csv`");
-    if o.methods.contains(&Method::Retrieval) && o.methods.len() > 1 {
+    // The per-seed plot compares each method with retrieval's.
+    let per_seed_plot = o.methods.contains(&Method::Retrieval) && o.methods.len() > 1;
+    if per_seed_plot {
         md.push_str(", and `cd_per_seed.png`: each method's CD² of a seed against retrieval's");
     }
     md.push_str(".\n");
@@ -617,7 +614,7 @@ fn write_report(o: &EvalOptions, bank_note: &str, results: &[SeedResult], means:
     std::fs::create_dir_all(&o.report).with_context(|| format!("cannot create {}", o.report.display()))?;
     crate::imageio::write_rgb(&o.report.join("grid.png"), w as u32, h as u32, &grid)?;
     crate::fsio::write_atomic(&o.report.join("results.csv"), csv.as_bytes())?;
-    if o.methods.contains(&Method::Retrieval) && o.methods.len() > 1 {
+    if per_seed_plot {
         crate::plot::per_seed(&o.report.join("results.csv"), &o.report.join("cd_per_seed.png"))?;
     }
     if o.page > 0 {

@@ -29,14 +29,9 @@ fn bytes(v: &[f32]) -> Vec<u8> {
     v.iter().flat_map(|x| x.to_le_bytes()).collect()
 }
 
-/// Writes model and optimiser state atomically.
-pub fn save(path: &Path, model: &FloatModel, opt: &AdamW) -> Result<()> {
-    write(path, model, opt, true, None)
-}
-
-/// [`save`], with the run's options, so that `--resume` needs none of them
-/// repeated ([`load_run`]).
-pub fn save_with_run(path: &Path, model: &FloatModel, opt: &AdamW, run: &RunOptions) -> Result<()> {
+/// Writes model and optimiser state atomically, with the run's options,
+/// so that `--resume` needs none of them repeated ([`load_run`]).
+pub fn save(path: &Path, model: &FloatModel, opt: &AdamW, run: &RunOptions) -> Result<()> {
     write(path, model, opt, true, Some(run))
 }
 
@@ -69,13 +64,43 @@ pub struct RunOptions {
     pub neighbour_drop: f64,
 }
 
+impl RunOptions {
+    /// What a fresh run uses where the command line is silent.
+    pub const DEFAULT: RunOptions = RunOptions {
+        batch: 16,
+        every: 50,
+        eos_weight: 1.0,
+        input_noise: 0.0,
+        rollouts: 0,
+        stop_only: false,
+        banks: Vec::new(),
+        neighbour_drop: 0.2,
+    };
+}
+
 /// The run options a checkpoint stores (`None` for one written before they
-/// were stored, or by [`save_weights`]).
+/// were stored, or by [`save_weights`]). Reads the file's header only (the
+/// safetensors format: a little-endian u64 length, then the JSON header),
+/// not its tensors, which the run reads afterwards anyway.
 pub fn load_run(path: &Path) -> Result<Option<RunOptions>> {
-    let data = std::fs::read(path).with_context(|| format!("cannot read {}", path.display()))?;
-    let (_, header) = SafeTensors::read_metadata(&data)
-        .map_err(|e| anyhow!("{}: not a safetensors checkpoint: {e}", path.display()))?;
-    match header.metadata().as_ref().and_then(|m| m.get("run")) {
+    use std::io::Read;
+    let bad = |what: &str| anyhow!("{}: not a safetensors checkpoint ({what})", path.display());
+    let mut file = std::fs::File::open(path).with_context(|| format!("cannot read {}", path.display()))?;
+    let mut len = [0u8; 8];
+    file.read_exact(&mut len).map_err(|_| bad("no header length"))?;
+    let len = u64::from_le_bytes(len);
+    // safetensors itself refuses headers over 100 MB.
+    if len > 100_000_000 {
+        return Err(bad("header too long"));
+    }
+    let mut header = vec![0u8; len as usize];
+    file.read_exact(&mut header).map_err(|_| bad("truncated header"))?;
+    let header: serde_json::Value = serde_json::from_slice(&header).map_err(|_| bad("header is not JSON"))?;
+    match header
+        .get("__metadata__")
+        .and_then(|m| m.get("run"))
+        .and_then(|r| r.as_str())
+    {
         None => Ok(None),
         Some(json) => serde_json::from_str(json)
             .map(Some)

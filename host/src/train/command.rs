@@ -7,6 +7,7 @@ use procgen3d_core::graph::Category;
 use procgen3d_core::model::config::Config;
 
 use crate::cli::TrainArgs;
+use crate::train::checkpoint::RunOptions;
 
 /// Runs `procgen3d train` with its parsed options.
 pub fn command(args: TrainArgs) -> Result<()> {
@@ -31,26 +32,23 @@ pub fn command(args: TrainArgs) -> Result<()> {
         neighbour_drop,
         init,
     } = args;
-    // On --resume, what the command line leaves out is the
-    // checkpoint's; otherwise the defaults.
+    // What the command line leaves out is the checkpoint's on --resume,
+    // otherwise the defaults.
     let ckpt = out.join("checkpoint.safetensors");
     let stored = if resume && ckpt.exists() {
         crate::train::checkpoint::load_run(&ckpt)?
     } else {
         None
     };
-    let s = stored.as_ref();
-    let batch = batch.or(s.map(|r| r.batch)).unwrap_or(16);
-    let every = every.or(s.map(|r| r.every)).unwrap_or(50);
-    let eos_weight = eos_weight.or(s.map(|r| r.eos_weight)).unwrap_or(1.0);
-    let input_noise = input_noise.or(s.map(|r| r.input_noise)).unwrap_or(0.0);
-    let rollouts = rollouts.or(s.map(|r| r.rollouts)).unwrap_or(0);
-    let stop_only = stop_only.or(s.map(|r| r.stop_only)).unwrap_or(false);
-    let neighbour_drop = neighbour_drop.or(s.map(|r| r.neighbour_drop)).unwrap_or(0.2);
-    let bank = match (bank.is_empty(), s) {
-        (true, Some(r)) => r.banks.clone(),
-        _ => bank,
-    };
+    let s = stored.unwrap_or(RunOptions::DEFAULT);
+    let batch = batch.unwrap_or(s.batch);
+    let every = every.unwrap_or(s.every);
+    let eos_weight = eos_weight.unwrap_or(s.eos_weight);
+    let input_noise = input_noise.unwrap_or(s.input_noise);
+    let rollouts = rollouts.unwrap_or(s.rollouts);
+    let stop_only = stop_only.unwrap_or(s.stop_only);
+    let neighbour_drop = neighbour_drop.unwrap_or(s.neighbour_drop);
+    let bank = if bank.is_empty() { s.banks } else { bank };
     if !(eos_weight.is_finite() && eos_weight > 0.0) {
         return Err(anyhow!("--eos-weight {eos_weight}: must be a positive number"));
     }

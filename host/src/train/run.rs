@@ -95,7 +95,10 @@ impl TrainOptions {
             banks: self.neighbours.as_ref().map_or(Vec::new(), |n| {
                 n.banks.iter().map(|b| PathBuf::from(&b.source)).collect()
             }),
-            neighbour_drop: self.neighbours.as_ref().map_or(0.2, |n| n.drop),
+            neighbour_drop: self
+                .neighbours
+                .as_ref()
+                .map_or(checkpoint::RunOptions::DEFAULT.neighbour_drop, |n| n.drop),
         }
     }
 }
@@ -341,7 +344,7 @@ pub fn train(o: &TrainOptions) -> Result<()> {
         bar.set_message(format!("loss {loss:.3} val {val:.3} {rate:.1} seq/s"));
         bar.set_position(opt.step);
         if done {
-            checkpoint::save_with_run(&ckpt, &model, &opt, &o.run_options())?;
+            checkpoint::save(&ckpt, &model, &opt, &o.run_options())?;
             log.flush()?;
             crate::plot::loss_curve(&log_path, &o.out.join("loss.png"))?;
         }
