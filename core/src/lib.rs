@@ -20,6 +20,8 @@
 //! * [`sample`] — greedy / top-k / top-p choice and edge sampling under the grammar.
 //! * [`raster`] — silhouettes into bitmasks and the overlap reward.
 //! * [`mcts`] — Monte Carlo Tree Search over the prior, rewarded by overlap.
+//! * [`fit`] — a reconstruction's vertices nudged in the picture's plane to
+//!   match its silhouette.
 //! * [`reconstruct`] — image in, graph out, with or without search.
 //! * [`retrieval`] — the training sample with the nearest mask, from a bank
 //!   borrowed zero-copy from its file.
@@ -40,6 +42,7 @@ extern crate std;
 pub mod camera;
 pub mod crc;
 pub mod error;
+pub mod fit;
 pub mod graph;
 pub mod mcts;
 pub mod model;

@@ -5,6 +5,7 @@
 //! for a retrieval-augmented model, the bank sample [`retrieve`] finds.
 //! Nothing allocates; every failure is a [`ModelError`].
 
+use crate::fit::{self, FitConfig, FitStats};
 use crate::graph::Graph;
 use crate::mcts::{self, Buffers, MctsConfig, MctsStats};
 use crate::model::{Decoder, ModelError};
@@ -23,6 +24,17 @@ pub enum Method {
     Mcts(MctsConfig),
 }
 
+impl Method {
+    /// The λ of the reward reported for this method's graphs: the search's,
+    /// or 0.5 (precision and recall alike) without search.
+    pub fn lambda(&self) -> f32 {
+        match self {
+            Method::Prior(_) => 0.5,
+            Method::Mcts(cfg) => cfg.lambda,
+        }
+    }
+}
+
 /// What a reconstruction produced, beside the graph.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Outcome {
@@ -38,6 +50,8 @@ pub struct Outcome {
     /// Why the prior's decode stopped (prior only: the search ends a graph
     /// where its tree does).
     pub stop: Option<Stop>,
+    /// What the silhouette fit did ([`refine`]; `None`: not fitted).
+    pub fit: Option<FitStats>,
 }
 
 /// The bank sample whose reduced mask best matches the mask of `image` (a
@@ -96,14 +110,14 @@ pub fn reconstruct_watched<const N: usize, const M: usize>(
 ) -> Result<Outcome, ModelError> {
     let (lambda, search, stop) = match method {
         Method::Prior(cfg) => (
-            0.5,
+            method.lambda(),
             None,
             Some(decode_graph(decoder, image, neighbour, graph, cfg, seed)?),
         ),
         Method::Mcts(cfg) => {
             let cfg = cfg.with_seed(seed);
             (
-                cfg.lambda,
+                method.lambda(),
                 Some(mcts::search(decoder, image, neighbour, graph, &cfg, buffers, watch)?),
                 None,
             )
@@ -116,7 +130,28 @@ pub fn reconstruct_watched<const N: usize, const M: usize>(
         iou: overlap.iou(),
         search,
         stop,
+        fit: None,
     })
+}
+
+/// Fits a reconstruction of `image` to its silhouette ([`crate::fit`]) in
+/// place with `cfg`, and updates `outcome` (from [`reconstruct`] with
+/// `method`) to the fitted graph's reward and IoU. The search's buffers are
+/// free again once it has returned, so the fit draws with them.
+pub fn refine<const N: usize, const M: usize>(
+    image: &[u8],
+    graph: &mut Graph<N, M>,
+    method: &Method,
+    cfg: &FitConfig,
+    buffers: &mut Buffers<'_, N>,
+    outcome: &mut Outcome,
+) -> Result<(), ModelError> {
+    let stats = fit::fit(image, graph, cfg, buffers)?;
+    let overlap = mcts::overlap(image, graph, buffers)?;
+    outcome.reward = overlap.reward(method.lambda());
+    outcome.iou = overlap.iou();
+    outcome.fit = Some(stats);
+    Ok(())
 }
 
 /// Decodes a graph for `image` (reading `neighbour`, see

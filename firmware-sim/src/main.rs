@@ -23,7 +23,8 @@
 //!    cactus model and MCTS (seed 0, the host's defaults) — the search
 //!    copying and editing, and a retrieval-augmented model reading, the
 //!    sample of the embedded retrieval bank whose mask best matches the
-//!    image, as the host does — draws the input, the silhouette overlay and
+//!    image, as the host does — fits it to the picture's silhouette
+//!    ([`procgen3d_core::fit`], as the host's `reconstruct`), draws the input, the silhouette overlay and
 //!    the projected graph on an embedded-graphics Rgb565 framebuffer, a band
 //!    of rows at a time, and emits the graph (postcard) and the frame.
 //!
@@ -42,12 +43,13 @@ mod out;
 mod probe;
 mod rt;
 
+use procgen3d_core::fit::FitConfig;
 use procgen3d_core::graph::Category;
 use procgen3d_core::mcts::{Buffers, MctsConfig, States, MASK_SIDE};
 use procgen3d_core::model::{Decoder, Lanes, Model, Workspace};
 use procgen3d_core::quant::{agrees_with_scalar, Kernel};
 use procgen3d_core::raster::Bitmask;
-use procgen3d_core::reconstruct::{reconstruct, retrieve, Method};
+use procgen3d_core::reconstruct::{reconstruct, refine, retrieve, Method};
 use procgen3d_core::retrieval::Bank;
 use procgen3d_core::rng::Rng;
 use procgen3d_core::sample::SamplerConfig;
@@ -202,19 +204,18 @@ pub extern "C" fn firmware_main() -> ! {
         Err(_) => fail(&mut out, "reconstruct", "the greedy reconstruction failed"),
     };
     let t1 = ticks_at();
-    let outcome = match reconstruct(
-        &mut decoder,
-        &INPUT[..],
-        neighbour,
-        graph,
-        &Method::Mcts(cfg),
-        SEED,
-        &mut buffers,
-    ) {
+    let method = Method::Mcts(cfg);
+    let mut outcome = match reconstruct(&mut decoder, &INPUT[..], neighbour, graph, &method, SEED, &mut buffers) {
         Ok(o) => o,
         Err(_) => fail(&mut out, "reconstruct", "the reconstruction failed"),
     };
     let t2 = ticks_at();
+    // The silhouette fit, as the host's `reconstruct` does after the search.
+    let fit = FitConfig::for_category(Category::Cactus);
+    if refine(&INPUT[..], graph, &method, &fit, &mut buffers, &mut outcome).is_err() {
+        fail(&mut out, "reconstruct", "the silhouette fit failed");
+    }
+    let t3 = ticks_at();
     if emit_postcard(&mut out, b"GRPH", &*graph).is_err() {
         fail(&mut out, "graph", "the graph cannot be written");
     }
@@ -256,11 +257,14 @@ pub extern "C" fn firmware_main() -> ! {
     let stat = |w: &mut dyn core::fmt::Write| {
         write!(
             w,
-            "ticks_encode={}\ngreedy_edges={}\nticks_greedy={}\nticks_mcts={}\nticks_{}_calls_empty={}\nticks_libm_exp={}\nticks_micromath_exp={}\nticks_libm_sqrt={}\nticks_micromath_sqrt={}\nmicromath_exp_error_ppm={}\nmicromath_sqrt_error_ppm={}\nedges={}\ncommits={}\nsimulations={}\npushes={}\niou_ppm={}\nkernel={}\nkernel_matrices_equal_to_scalar={}\nstack_peak_tokens={}\nstack_peak={}\nstack_size={}\nmodel_bytes={}\nbank_bytes={}\nneighbour={}\nneighbour_tokens={}\n",
+            "ticks_encode={}\ngreedy_edges={}\nticks_greedy={}\nticks_mcts={}\nticks_fit={}\nfit_trials={}\nfit_moves={}\nticks_{}_calls_empty={}\nticks_libm_exp={}\nticks_micromath_exp={}\nticks_libm_sqrt={}\nticks_micromath_sqrt={}\nmicromath_exp_error_ppm={}\nmicromath_sqrt_error_ppm={}\nedges={}\ncommits={}\nsimulations={}\npushes={}\niou_ppm={}\nkernel={}\nkernel_matrices_equal_to_scalar={}\nstack_peak_tokens={}\nstack_peak={}\nstack_size={}\nmodel_bytes={}\nbank_bytes={}\nneighbour={}\nneighbour_tokens={}\n",
             t0.wrapping_sub(te),
             greedy_edges,
             t1.wrapping_sub(t0),
             t2.wrapping_sub(t1),
+            t3.wrapping_sub(t2),
+            outcome.fit.map_or(0, |f| f.trials),
+            outcome.fit.map_or(0, |f| f.moves),
             probe::CALLS,
             floats.empty,
             floats.libm_exp,

@@ -350,6 +350,10 @@ pub struct ReconstructArgs {
     /// suites) instead of the human summary.
     #[arg(long)]
     pub json: bool,
+    /// Keep the graph as the prior or the search drew it: no silhouette fit
+    /// of its branches and vertices to the mask afterwards.
+    #[arg(long)]
+    pub no_fit: bool,
 }
 
 #[derive(Debug, Args)]
@@ -500,6 +504,10 @@ pub struct EvalArgs {
     /// Print the means as one line of JSON instead of the table.
     #[arg(long)]
     pub json: bool,
+    /// Also score each method's graph after the silhouette fit (rows
+    /// "… + fit", from the same graphs).
+    #[arg(long)]
+    pub fit: bool,
 }
 
 /// `--order` values.

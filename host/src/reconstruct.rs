@@ -13,6 +13,7 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{anyhow, bail, Context, Result};
 use image::{imageops::FilterType, DynamicImage, GenericImageView, GrayImage, RgbImage};
+use procgen3d_core::fit::{fit, FitConfig, FitStats};
 use procgen3d_core::graph::{Category, ProcGraph, MAX_NODES};
 use procgen3d_core::mcts::{Buffers, MctsConfig, MctsStats, Node, States, MASK_WORDS};
 use procgen3d_core::model::{Config, Decoder, LaneSizes, Lanes, Model, StateSizes, MAX_LANES};
@@ -305,6 +306,15 @@ impl OwnedSearch {
     }
 }
 
+/// Fits `graph` to the mask of `input` (a model input) in place with the
+/// category's shipped settings ([`procgen3d_core::fit`]; what `reconstruct`
+/// does after the prior or the search unless told not to).
+pub fn fit_graph(input: &[u8], graph: &mut ProcGraph) -> Result<FitStats> {
+    let cfg = FitConfig::for_category(graph.category());
+    let mut buffers = OwnedSearch::new(2);
+    fit(input, graph, &cfg, &mut buffers.view()).map_err(|e| anyhow!("silhouette fit: {e}"))
+}
+
 /// The search settings `reconstruct` uses for a category
 /// ([`MctsConfig::for_category`], shared with the firmware).
 pub fn mcts_config(category: Category) -> MctsConfig {
@@ -312,7 +322,8 @@ pub fn mcts_config(category: Category) -> MctsConfig {
 }
 
 /// Runs the core on a prepared input with the model in `bytes` (and, for
-/// a retrieval-augmented model, its bank): the graph and what the core
+/// a retrieval-augmented model, its bank), then the category's silhouette
+/// fit, as `reconstruct` does by default: the graph and what the core
 /// reports. `model_name` names the model in errors.
 pub fn run_core(
     input: &[u8],
@@ -323,10 +334,21 @@ pub fn run_core(
     method: &Method,
     seed: u64,
 ) -> Result<(Box<ProcGraph>, Outcome)> {
+    let fit = Some(FitConfig::for_category(category));
     let model = Model::load(bytes, Some(category)).map_err(|e| anyhow!("{model_name}: {e}"))?;
     let neighbour = neighbour_of(&model, bank, input, method).map_err(|e| anyhow!("{model_name}: {e}"))?;
-    run_model(&model, input, &neighbour, category, method, seed, Kernel::detect())
-        .map_err(|e| anyhow!("{model_name}: {e}"))
+    run_model_watched(
+        &model,
+        input,
+        &neighbour,
+        category,
+        method,
+        seed,
+        Kernel::detect(),
+        fit.as_ref(),
+        &mut |_| {},
+    )
+    .map_err(|e| anyhow!("{model_name}: {e}"))
 }
 
 /// Whether `method` with `model` uses a retrieved neighbour: the model
@@ -364,11 +386,22 @@ pub fn run_model(
     seed: u64,
     kernel: Kernel,
 ) -> Result<(Box<ProcGraph>, Outcome)> {
-    run_model_watched(model, input, neighbour, category, method, seed, kernel, &mut |_| {})
+    run_model_watched(
+        model,
+        input,
+        neighbour,
+        category,
+        method,
+        seed,
+        kernel,
+        None,
+        &mut |_| {},
+    )
 }
 
-/// [`run_model`], with `watch` called after every edge the search commits
-/// (the CLI's progress; the graph does not depend on it).
+/// [`run_model`], then the silhouette fit with `fit` (none: unfitted), with
+/// `watch` called after every edge the search commits (the CLI's progress;
+/// the graph does not depend on it).
 #[allow(clippy::too_many_arguments)]
 pub fn run_model_watched(
     model: &Model<'_>,
@@ -378,13 +411,14 @@ pub fn run_model_watched(
     method: &Method,
     seed: u64,
     kernel: Kernel,
+    fit: Option<&FitConfig>,
     watch: &mut dyn FnMut(&MctsStats),
 ) -> Result<(Box<ProcGraph>, Outcome)> {
     let mut ws = OwnedWorkspace::new(model.config(), category);
     let mut dec = Decoder::new(model, ws.view(), kernel)?;
     let mut search = OwnedSearch::for_method(method, model.config());
     let mut graph = Box::new(ProcGraph::new(category));
-    let outcome = procgen3d_core::reconstruct::reconstruct_watched(
+    let mut outcome = procgen3d_core::reconstruct::reconstruct_watched(
         &mut dec,
         input,
         neighbour,
@@ -394,6 +428,9 @@ pub fn run_model_watched(
         &mut search.view(),
         watch,
     )?;
+    if let Some(cfg) = fit {
+        procgen3d_core::reconstruct::refine(input, &mut graph, method, cfg, &mut search.view(), &mut outcome)?;
+    }
     Ok((graph, outcome))
 }
 
@@ -405,6 +442,9 @@ pub struct Options {
     /// Seed (search, or sampling without search; greedy without search
     /// when absent).
     pub seed: Option<u64>,
+    /// The silhouette fit after the prior or the search (`None`: the graph
+    /// as drawn).
+    pub fit: Option<FitConfig>,
 }
 
 impl Options {
@@ -490,6 +530,7 @@ pub fn reconstruct(
         &method,
         seed,
         Kernel::detect(),
+        options.fit.as_ref(),
         watch,
     )
     .map_err(|e| anyhow!("{name}: {e}"))?;
@@ -526,6 +567,13 @@ pub fn summary_json(
 ) -> String {
     let path = |p: Option<&Path>| p.map(|p| p.display().to_string());
     let stop = outcome.stop.map(|s| s.name());
+    let fit = outcome.fit.map(|f| {
+        serde_json::json!({
+            "trials": f.trials,
+            "moves": f.moves,
+            "iou_before": f.iou_before,
+        })
+    });
     let search = outcome.search.map(|s| {
         serde_json::json!({
             "commits": s.commits,
@@ -546,6 +594,7 @@ pub fn summary_json(
         "reward": outcome.reward,
         "stop": stop,
         "search": search,
+        "fit": fit,
         "seconds": seconds,
         "outputs": {
             "graph": path(out.graph),

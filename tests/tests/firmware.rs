@@ -114,7 +114,7 @@ fn firmware_tokens_equal_host_tokens() {
 }
 
 /// The host's reconstruction of the picture the firmware embeds, with the
-/// same model, bank, search and seed.
+/// same model, bank, search, seed and silhouette fit.
 fn host_reconstruction() -> (
     Box<procgen3d_core::graph::ProcGraph>,
     procgen3d_core::reconstruct::Outcome,
@@ -167,6 +167,10 @@ fn firmware_reconstruction_equals_host_reconstruction() {
         firmware.stat("iou_ppm"),
         Some(((outcome.iou * 1e6) as u32).to_string().as_str())
     );
+    let fit = outcome.fit.unwrap();
+    assert!(fit.moves > 0, "the fit moved nothing on the firmware's picture");
+    assert_eq!(firmware.stat("fit_trials"), Some(fit.trials.to_string().as_str()));
+    assert_eq!(firmware.stat("fit_moves"), Some(fit.moves.to_string().as_str()));
     assert_eq!(
         firmware.stat("kernel_matrices_equal_to_scalar"),
         Some(int8_tensors().to_string().as_str())
@@ -214,7 +218,16 @@ fn m7_firmware_equals_x86_firmware_and_host() {
         m7.stat("kernel_matrices_equal_to_scalar"),
         Some(int8_tensors().to_string().as_str())
     );
-    for key in ["edges", "commits", "simulations", "pushes", "iou_ppm", "neighbour"] {
+    for key in [
+        "edges",
+        "commits",
+        "simulations",
+        "pushes",
+        "iou_ppm",
+        "neighbour",
+        "fit_trials",
+        "fit_moves",
+    ] {
         assert_eq!(m7.stat(key), x86.stat(key), "{key}");
     }
     let peak: usize = m7.stat("stack_peak").unwrap().parse().unwrap();

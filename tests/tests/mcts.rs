@@ -185,8 +185,8 @@ fn an_arena_too_small_or_an_empty_mask_is_not_a_panic() {
 /// Every bridge the product reconstructs is a bridge: one connected
 /// structure on at least two supports, every member's force and CEM role
 /// admitted by its type. Checked on the shipped bridge prior (greedy and
-/// with the search, with and without the retrieved sample) for four test
-/// pictures, and on a random prior whose
+/// with the search, with and without the retrieved sample, as drawn and
+/// silhouette-fitted) for four test pictures, and on a random prior whose
 /// `<EOS>` bias is pinned high, which would end each decode as early as the
 /// grammar lets it: it must still stand on two supports.
 #[test]
@@ -209,18 +209,27 @@ fn every_reconstructed_bridge_stands_on_two_supports() {
             let near = procgen3d::reconstruct::neighbour_of(&model, Some(&bank), &img, &method).unwrap();
             assert!(!near.is_empty());
             for neighbour in [&near[..], &[]] {
-                let (graph, outcome) = procgen3d::reconstruct::run_model(
-                    &model,
-                    &img,
-                    neighbour,
-                    Category::Bridge,
-                    &method,
-                    1,
-                    Kernel::detect(),
-                )
-                .unwrap();
-                let s = BridgeStructure::of(&graph);
-                assert!(s.is_valid(), "seed {seed} {method:?}: {s:?}, {outcome:?}");
+                // As drawn, and after the silhouette fit `reconstruct` runs.
+                let fit = procgen3d_core::fit::FitConfig::for_category(Category::Bridge);
+                let mut ious = Vec::new();
+                for fit in [None, Some(&fit)] {
+                    let (graph, outcome) = procgen3d::reconstruct::run_model_watched(
+                        &model,
+                        &img,
+                        neighbour,
+                        Category::Bridge,
+                        &method,
+                        1,
+                        Kernel::detect(),
+                        fit,
+                        &mut |_| {},
+                    )
+                    .unwrap();
+                    let s = BridgeStructure::of(&graph);
+                    assert!(s.is_valid(), "seed {seed} {method:?} fit {fit:?}: {s:?}, {outcome:?}");
+                    ious.push(outcome.iou);
+                }
+                assert!(ious[1] >= ious[0], "seed {seed}: the fit lowered the IoU {ious:?}");
             }
         }
     }

@@ -1,7 +1,7 @@
 //! The hot path never allocates: a counting global allocator watches the
 //! decoder encode an image, push edges, compute slot logits and sample, the
 //! silhouette rasterizer draw and score, and a whole reconstruction with
-//! and without MCTS. Allocations are counted per thread, so tests running
+//! and without MCTS, and its silhouette fit. Allocations are counted per thread, so tests running
 //! side by side do not see each other's.
 
 use std::alloc::{GlobalAlloc, Layout, System};
@@ -12,13 +12,14 @@ use common::{small, PROVENANCE};
 use procgen3d::nn::export::export;
 use procgen3d::nn::{FloatModel, OwnedWorkspace};
 use procgen3d::reconstruct::OwnedSearch;
+use procgen3d_core::fit::FitConfig;
 use procgen3d_core::graph::{Category, ProcGraph, MAX_NODES};
 use procgen3d_core::mcts::MctsConfig;
 use procgen3d_core::model::config::Config;
 use procgen3d_core::model::{Decoder, Model};
 use procgen3d_core::quant::Kernel;
 use procgen3d_core::raster::{Bitmask, Overlap, Silhouette};
-use procgen3d_core::reconstruct::{reconstruct, retrieve, Method};
+use procgen3d_core::reconstruct::{reconstruct, refine, retrieve, Method};
 use procgen3d_core::retrieval::Bank;
 use procgen3d_core::rng::Rng;
 use procgen3d_core::sample::{sample_edge, Drawn, SamplerConfig};
@@ -141,7 +142,7 @@ fn reconstruction_with_and_without_search_allocates_nothing() {
                 0 => 0,
                 _ => retrieve(&bank, &image, &mut query, &mut stream).unwrap().unwrap().1,
             };
-            let outcome = reconstruct(
+            let mut outcome = reconstruct(
                 &mut dec,
                 &image,
                 &stream[..n],
@@ -151,6 +152,9 @@ fn reconstruction_with_and_without_search_allocates_nothing() {
                 &mut search.view(),
             )
             .unwrap();
+            let fit = FitConfig::for_category(category);
+            refine(&image, &mut graph, method, &fit, &mut search.view(), &mut outcome).unwrap();
+            assert!(outcome.fit.is_some());
             assert_eq!(dec.neighbour_edges() > 0, neighbours > 0);
             let after = allocations();
             assert_eq!(

@@ -25,6 +25,7 @@ pub fn command(args: EvalArgs, quiet: bool) -> Result<()> {
         report,
         page,
         json,
+        fit,
     } = args;
     use crate::eval::Method;
     if let Some(n) = threads {
@@ -47,6 +48,10 @@ pub fn command(args: EvalArgs, quiet: bool) -> Result<()> {
     methods.push(Method::WithoutMcts);
     if mcts {
         methods.push(Method::WithMcts);
+    }
+    if fit {
+        let fitted: Vec<Method> = methods.iter().filter_map(|m| m.fitted()).collect();
+        methods.extend(fitted);
     }
     let split: crate::dataset::Split = split.into();
     let (first, limit) = match seeds {

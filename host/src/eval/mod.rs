@@ -61,6 +61,12 @@ pub enum Method {
     WithoutMcts,
     /// MCTS over the conditioned prior.
     WithMcts,
+    /// The retrieved sample, then the silhouette fit ([`procgen3d_core::fit`]).
+    RetrievalFit,
+    /// The greedy decode, then the silhouette fit.
+    WithoutMctsFit,
+    /// The search's graph, then the silhouette fit.
+    WithMctsFit,
 }
 
 impl Method {
@@ -71,6 +77,29 @@ impl Method {
             Method::Prior => "prior",
             Method::WithoutMcts => "w/o MCTS",
             Method::WithMcts => "w/ MCTS",
+            Method::RetrievalFit => "retrieval + fit",
+            Method::WithoutMctsFit => "w/o MCTS + fit",
+            Method::WithMctsFit => "w/ MCTS + fit",
+        }
+    }
+
+    /// The method whose graph this one fits (`None`: it makes its own).
+    pub fn base(self) -> Option<Method> {
+        match self {
+            Method::RetrievalFit => Some(Method::Retrieval),
+            Method::WithoutMctsFit => Some(Method::WithoutMcts),
+            Method::WithMctsFit => Some(Method::WithMcts),
+            _ => None,
+        }
+    }
+
+    /// The fitted form of this method, if it has one.
+    pub fn fitted(self) -> Option<Method> {
+        match self {
+            Method::Retrieval => Some(Method::RetrievalFit),
+            Method::WithoutMcts => Some(Method::WithoutMctsFit),
+            Method::WithMcts => Some(Method::WithMctsFit),
+            _ => None,
         }
     }
 }
@@ -278,6 +307,9 @@ fn reconstruct_one(
             let nearest = crate::bank::nearest(bank, &gt.input, None).context("the retrieval bank is empty")?;
             (crate::bank::graph(bank, nearest.index)?, None)
         }
+        Method::RetrievalFit | Method::WithoutMctsFit | Method::WithMctsFit => {
+            bail!("{} is made from its base method's graph", method.name())
+        }
     };
     Ok((graph, start.elapsed().as_secs_f64(), stop))
 }
@@ -336,22 +368,33 @@ pub fn run(o: &EvalOptions) -> Result<Vec<Summary>> {
                 assets.push(("ground truth".to_string(), crate::mesh::export::glb(&mesh)));
             }
             let mut rows = Vec::new();
-            for &m in &o.methods {
+            for &m in o.methods.iter().filter(|m| m.base().is_none()) {
                 let bank = if m == Method::Retrieval {
                     bank.as_ref()
                 } else {
                     model_bank
                 };
                 let (graph, seconds, stop) = reconstruct_one(m, &o.mcts, o.category, &model, bank, &gt, seed)?;
-                let mesh = decode(&graph, &DecodeOptions::auto());
-                let a = asset(&mesh, seed);
-                if on_page {
-                    assets.push((m.name().to_string(), crate::mesh::export::glb(&mesh)));
+                let fitted = match m.fitted().filter(|f| o.methods.contains(f)) {
+                    Some(f) => {
+                        let start = Instant::now();
+                        let mut g = graph.clone();
+                        crate::reconstruct::fit_graph(&gt.input, &mut g)?;
+                        Some((f, g, seconds + start.elapsed().as_secs_f64()))
+                    }
+                    None => None,
+                };
+                for (m, graph, seconds) in std::iter::once((m, graph, seconds)).chain(fitted) {
+                    let mesh = decode(&graph, &DecodeOptions::auto());
+                    let a = asset(&mesh, seed);
+                    if on_page {
+                        assets.push((m.name().to_string(), crate::mesh::export::glb(&mesh)));
+                    }
+                    let mut metrics = score(&graph, &a, &gt);
+                    metrics.seconds = seconds;
+                    metrics.stop = if m.base().is_none() { stop } else { None };
+                    rows.push((m, a.render, metrics));
                 }
-                let mut metrics = score(&graph, &a, &gt);
-                metrics.seconds = seconds;
-                metrics.stop = stop;
-                rows.push((m, a.render, metrics));
             }
             bar.inc(1);
             let page = if on_page {

@@ -24,6 +24,7 @@ pub fn command(args: ReconstructArgs, quiet: bool) -> Result<()> {
         out_graph,
         preview,
         json,
+        no_fit,
     } = args;
     let category = Category::from(category);
     let model = crate::reconstruct::find_model(category, model)?;
@@ -35,6 +36,7 @@ pub fn command(args: ReconstructArgs, quiet: bool) -> Result<()> {
     let options = crate::reconstruct::Options {
         mcts: mcts.then(|| search.apply(crate::reconstruct::mcts_config(category))),
         seed,
+        fit: (!no_fit).then(|| procgen3d_core::fit::FitConfig::for_category(category)),
     };
     let start = std::time::Instant::now();
     let spinner = crate::progress::spinner(if mcts { "searching" } else { "decoding" });

@@ -168,6 +168,12 @@ impl<const N: usize> Silhouette<N> {
         self.forget_from(0);
     }
 
+    /// The parent of vertex `v` in the tree from the root (as last
+    /// prepared; `None` for the root and unreached vertices).
+    pub fn parent(&self, v: usize) -> Option<usize> {
+        self.parent.get(v).filter(|&&p| p != u16::MAX).map(|&p| p as usize)
+    }
+
     /// The radius the rules give vertex `v` of a plant (as last prepared).
     pub fn plant_radius(&self, category: Category, v: usize) -> f32 {
         let Some(&r) = self.radius.get(v) else { return 0.0 };

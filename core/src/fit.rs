@@ -1,0 +1,559 @@
+//! Silhouette fit (DESIGN §8): a reconstruction's vertices nudged, a few
+//! quantisation bins at a time, in the picture's plane until its silhouette
+//! matches the input mask as well as such moves allow.
+//!
+//! The prior and the search choose a graph's *structure* — how many arms,
+//! where branches fork, which bank sample to copy — and their coordinates
+//! come from the prior's bins or from another object (a copied neighbour).
+//! The fit keeps the structure and moves only what the silhouette measures
+//! directly, along x and y: a branch (a vertex whose parent has another
+//! child, with everything hanging off it) rigidly, a plant's tip (its last
+//! segment stretches), a bridge's vertex, a cactus vertex's radius. Inner
+//! chain vertices never move alone (that kinks an arm), and depth (z),
+//! which one picture does not show, stays as the prior left it. Which moves
+//! each category gets was measured on validation seeds (docs/results.md).
+//!
+//! The rule, deterministic for a graph and a mask: coordinate descent over
+//! the vertices in index order, each trying its moves at a step of 4, then
+//! 2, then 1 bins; a move stays when it raises the silhouette IoU by more
+//! than [`FitConfig::min_gain`], and a step repeats while a pass improves
+//! (at most [`FitConfig::passes`]); [`FitConfig::max_trials`] bounds the
+//! silhouettes drawn. A move is refused without drawing when it would push
+//! a vertex past the end bins, change which vertex is lowest (the root the
+//! drawer and the decoders grow from), or give a vertex another's quantised
+//! key (they would become one when tokenised). Bridge supports stay on
+//! their footings. Coordinates stay on bin centres, as decoded graphs have
+//! them.
+//!
+//! Nothing allocates: the graph is edited in place; the masks and the
+//! drawer are the search's [`Buffers`] (free once the search is done).
+
+use crate::graph::{dequantize, dequantize_coord, quantize, quantize_coord, Category, Graph, BINS};
+use crate::mcts::{mask_from_image, Buffers, MASK_SIDE};
+use crate::model::ModelError;
+use crate::raster::{Bitmask, Overlap, Silhouette};
+
+/// How hard the fit tries.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct FitConfig {
+    /// Steps in bins, coarse to fine (0 ends the list).
+    pub steps: [u8; 3],
+    /// Passes over the vertices per step at most.
+    pub passes: u8,
+    /// The IoU gain a move must exceed to stay.
+    pub min_gain: f32,
+    /// Silhouettes drawn at most (bounds the time on large graphs).
+    pub max_trials: u32,
+    /// Which moves are tried: [`FitConfig::SUBTREE`], [`FitConfig::VERTEX`],
+    /// [`FitConfig::RADIUS`] or'd together.
+    pub moves: u8,
+}
+
+impl FitConfig {
+    /// Translate a vertex with everything hanging off it (plants).
+    pub const SUBTREE: u8 = 1;
+    /// Translate one vertex.
+    pub const VERTEX: u8 = 2;
+    /// Change a vertex's radius (cacti).
+    pub const RADIUS: u8 = 4;
+
+    /// No fit at all.
+    pub const OFF: FitConfig = FitConfig {
+        steps: [0; 3],
+        passes: 0,
+        min_gain: 0.0,
+        max_trials: 0,
+        moves: 0,
+    };
+
+    /// The shipped settings for `category`, host and firmware alike: cacti
+    /// move branches and radii (single-vertex moves made arms zigzag);
+    /// trees and pines move branches and tips; bridges single vertices.
+    pub const fn for_category(category: Category) -> FitConfig {
+        let (moves, max_trials) = match category {
+            Category::Cactus => (FitConfig::SUBTREE | FitConfig::RADIUS, 4_000),
+            Category::Tree | Category::LeafyTree | Category::Pine => (FitConfig::SUBTREE | FitConfig::VERTEX, 3_000),
+            Category::Bridge => (FitConfig::VERTEX, 3_000),
+        };
+        FitConfig {
+            steps: [4, 2, 1],
+            passes: 3,
+            min_gain: 1e-4,
+            max_trials,
+            moves,
+        }
+    }
+
+    /// Whether the fit does anything.
+    pub fn is_off(&self) -> bool {
+        self.passes == 0 || self.max_trials == 0 || self.steps[0] == 0
+    }
+}
+
+/// What a fit did.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct FitStats {
+    /// Silhouettes drawn.
+    pub trials: u32,
+    /// Moves kept.
+    pub moves: u32,
+    /// IoU before the fit.
+    pub iou_before: f32,
+    /// IoU after it.
+    pub iou_after: f32,
+}
+
+/// One candidate move of vertex `v`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Move {
+    /// Translate `v` and its descendants along an axis (0 x, 1 y) by bins.
+    Subtree(u8, i8),
+    /// Translate `v` alone.
+    Vertex(u8, i8),
+    /// Change `v`'s radius by bins (cacti).
+    Radius(i8),
+}
+
+/// The moves tried for a vertex of `category` at step `s`, in order.
+fn moves(category: Category, set: u8, s: i8, out: &mut [Move; 10]) -> usize {
+    let mut n = 0;
+    let mut push = |m: Move| {
+        out[n] = m;
+        n += 1;
+    };
+    for axis in 0..2u8 {
+        for d in [s, -s] {
+            if category.is_plant() && set & FitConfig::SUBTREE != 0 {
+                push(Move::Subtree(axis, d));
+            }
+            if set & FitConfig::VERTEX != 0 {
+                push(Move::Vertex(axis, d));
+            }
+        }
+    }
+    if category == Category::Cactus && set & FitConfig::RADIUS != 0 {
+        push(Move::Radius(s));
+        push(Move::Radius(-s));
+    }
+    n
+}
+
+/// Fits `graph` to the mask of `image` (a model input, 128×128×4; channel 3
+/// is the mask) in place, drawing with `buffers`' drawer into its scratch
+/// masks. A graph without vertices, or an `OFF` config, is left as it is.
+pub fn fit<const N: usize, const M: usize>(
+    image: &[u8],
+    graph: &mut Graph<N, M>,
+    cfg: &FitConfig,
+    buffers: &mut Buffers<'_, N>,
+) -> Result<FitStats, ModelError> {
+    let bad = ModelError::Mask;
+    let mut target = Bitmask::new(&mut *buffers.target, MASK_SIDE).map_err(bad)?;
+    mask_from_image(image, &mut target);
+    let target_count = target.count();
+    let mut drawn = Bitmask::new(&mut *buffers.scratch, MASK_SIDE).map_err(bad)?;
+    let drawer = &mut *buffers.silhouette;
+    let mut best = score(drawer, graph, &target, target_count, &mut drawn, false);
+    let mut stats = FitStats {
+        trials: 1,
+        moves: 0,
+        iou_before: best,
+        iou_after: best,
+    };
+    let n = graph.nodes().len().min(N);
+    if cfg.is_off() || n == 0 {
+        return Ok(stats);
+    }
+    let category = graph.category();
+    let schema = graph.schema();
+    let root = lowest(graph);
+    // The drawer's tree from the root (derived by every draw; the moves keep
+    // the edges and the root, so it stays the same).
+    let tree = Tree(drawer);
+    let mut list = [Move::Radius(0); 10];
+    'steps: for &step in cfg.steps.iter().take_while(|&&s| s > 0) {
+        let count = moves(category, cfg.moves, step as i8, &mut list);
+        for _ in 0..cfg.passes {
+            let mut improved = false;
+            for v in 0..n {
+                if category == Category::Bridge && graph.nodes()[v].is_support() {
+                    continue;
+                }
+                let branch = starts_branch(&tree, n, v);
+                // Plants move single vertices only at their tips: an inner
+                // chain vertex moved alone would kink the chain.
+                let single = !category.is_plant() || is_tip(&tree, n, v);
+                for &mv in &list[..count] {
+                    if stats.trials >= cfg.max_trials {
+                        break 'steps;
+                    }
+                    let whole = match mv {
+                        Move::Subtree(..) => branch,
+                        Move::Vertex(..) => single,
+                        Move::Radius(_) => true,
+                    };
+                    if !whole {
+                        continue;
+                    }
+                    if !apply(graph, &tree, v, mv, 1) {
+                        continue;
+                    }
+                    if lowest(graph) != root || collides(graph, &tree, v, mv, schema) {
+                        apply(graph, &tree, v, mv, -1);
+                        continue;
+                    }
+                    stats.trials += 1;
+                    let s = score(tree.0, graph, &target, target_count, &mut drawn, true);
+                    if s > best + cfg.min_gain {
+                        best = s;
+                        stats.moves += 1;
+                        improved = true;
+                    } else {
+                        apply(graph, &tree, v, mv, -1);
+                    }
+                }
+            }
+            if !improved {
+                break;
+            }
+        }
+    }
+    stats.iou_after = best;
+    Ok(stats)
+}
+
+/// The silhouette IoU of `graph` against `target`, drawn into `drawn`.
+/// With `prepared`, the drawer's derived radii and depths are those of the
+/// last graph it drew: true while only positions moved, for every category
+/// but the cactus, whose pad planes follow its vertices.
+fn score<const N: usize, const M: usize>(
+    drawer: &mut Silhouette<N>,
+    graph: &Graph<N, M>,
+    target: &Bitmask<'_>,
+    target_count: u32,
+    drawn: &mut Bitmask<'_>,
+    prepared: bool,
+) -> f32 {
+    drawn.clear();
+    if prepared && graph.category() != Category::Cactus {
+        for i in 0..graph.edges().len() {
+            drawer.draw_edge(graph, i, drawn);
+        }
+    } else {
+        drawer.reset();
+        drawer.draw_graph(graph, drawn);
+    }
+    Overlap::with_target_count(target, target_count, drawn).iou()
+}
+
+/// The parents of the drawer's last drawn graph.
+struct Tree<'a, const N: usize>(&'a mut Silhouette<N>);
+
+/// The lowest vertex (smallest y, then index): the root plants grow from.
+fn lowest<const N: usize, const M: usize>(graph: &Graph<N, M>) -> usize {
+    let nodes = graph.nodes();
+    (0..nodes.len())
+        .min_by(|&a, &b| nodes[a].pos[1].total_cmp(&nodes[b].pos[1]).then(a.cmp(&b)))
+        .unwrap_or(0)
+}
+
+/// Whether `v` starts a branch: its parent has another child, so moving `v`
+/// with what hangs off it moves a whole arm rigidly (a chain's inner vertex
+/// would bend the chain instead).
+fn starts_branch<const N: usize>(tree: &Tree<'_, N>, n: usize, v: usize) -> bool {
+    let Some(p) = tree.0.parent(v) else { return false };
+    (0..n).any(|u| u != v && tree.0.parent(u) == Some(p))
+}
+
+/// Whether nothing hangs off `v`.
+fn is_tip<const N: usize>(tree: &Tree<'_, N>, n: usize, v: usize) -> bool {
+    tree.0.parent(v).is_some() && !(0..n).any(|u| tree.0.parent(u) == Some(v))
+}
+
+/// Whether `u` is `v` or hangs off it.
+fn descends<const N: usize>(tree: &Tree<'_, N>, mut u: usize, v: usize) -> bool {
+    // A tree's depth is below its vertex count; the bound also ends cycles.
+    for _ in 0..=N {
+        if u == v {
+            return true;
+        }
+        match tree.0.parent(u) {
+            Some(p) => u = p,
+            None => return false,
+        }
+    }
+    false
+}
+
+/// Whether vertex `u` moves under `mv` of `v`.
+fn moved<const N: usize>(tree: &Tree<'_, N>, u: usize, v: usize, mv: Move) -> bool {
+    match mv {
+        Move::Subtree(..) => descends(tree, u, v),
+        Move::Vertex(..) | Move::Radius(_) => u == v,
+    }
+}
+
+/// Applies `mv` of `v` times `sign` (1 to do, −1 to undo). Returns false,
+/// changing nothing, when a moved attribute would leave its bins.
+fn apply<const N: usize, const M: usize>(
+    graph: &mut Graph<N, M>,
+    tree: &Tree<'_, N>,
+    v: usize,
+    mv: Move,
+    sign: i8,
+) -> bool {
+    let radius_max = graph.schema().radius_max;
+    let n = graph.nodes().len();
+    let in_range = |b: i32| (0..BINS as i32).contains(&b);
+    let shifted = |bin: u8, d: i8| bin as i32 + d as i32 * sign as i32;
+    // Check every moved attribute first, then write.
+    for u in 0..n {
+        if !moved(tree, u, v, mv) {
+            continue;
+        }
+        let node = &graph.nodes()[u];
+        let ok = match mv {
+            Move::Subtree(axis, d) | Move::Vertex(axis, d) => {
+                in_range(shifted(quantize_coord(node.pos[axis as usize]), d))
+            }
+            Move::Radius(d) => in_range(shifted(quantize(node.radius, 0.0, radius_max), d)) && radius_max > 0.0,
+        };
+        if !ok {
+            return false;
+        }
+    }
+    for u in 0..n {
+        if !moved(tree, u, v, mv) {
+            continue;
+        }
+        let node = &mut graph.nodes_mut()[u];
+        match mv {
+            Move::Subtree(axis, d) | Move::Vertex(axis, d) => {
+                let a = axis as usize;
+                node.pos[a] = dequantize_coord(shifted(quantize_coord(node.pos[a]), d) as u8);
+            }
+            Move::Radius(d) => {
+                node.radius = dequantize(
+                    shifted(quantize(node.radius, 0.0, radius_max), d) as u8,
+                    0.0,
+                    radius_max,
+                );
+            }
+        }
+    }
+    true
+}
+
+/// Whether a vertex moved by `mv` of `v` now has the key of one that did not
+/// move (vertices that moved together kept their distinct keys).
+fn collides<const N: usize, const M: usize>(
+    graph: &Graph<N, M>,
+    tree: &Tree<'_, N>,
+    v: usize,
+    mv: Move,
+    schema: &crate::graph::Schema,
+) -> bool {
+    let nodes = graph.nodes();
+    (0..nodes.len()).filter(|&u| moved(tree, u, v, mv)).any(|u| {
+        let key = nodes[u].key(schema);
+        nodes
+            .iter()
+            .enumerate()
+            .any(|(w, other)| !moved(tree, w, v, mv) && other.has_key(schema, &key))
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::graph::{Edge, Node};
+    use crate::mcts::{Node as SearchNode, States, MASK_WORDS};
+    use crate::model::Lanes;
+    use std::boxed::Box;
+    use std::vec;
+    use std::vec::Vec;
+
+    type G = Graph<64, 64>;
+
+    /// A vertex at bin centres `(x, y, z)` with radius bin `r`.
+    fn node(x: u8, y: u8, z: u8, r: u8, category: Category) -> Node {
+        Node::from_key([x, y, z, r], category.schema())
+    }
+
+    /// A trunk of five vertices up the middle with a two-vertex branch off
+    /// its third, in `category`; the branch shifted by `dx` bins.
+    fn plant(category: Category, dx: i8) -> G {
+        let mut g = G::new(category);
+        let r = 10;
+        for i in 0..5u8 {
+            g.push_node(node(64, 30 + 14 * i, 64, r, category)).unwrap();
+        }
+        let bx = |x: u8| (x as i16 + dx as i16) as u8;
+        g.push_node(node(bx(80), 62, 64, r, category)).unwrap();
+        g.push_node(node(bx(92), 76, 64, r, category)).unwrap();
+        for (a, b) in [(0, 1), (1, 2), (2, 3), (3, 4), (2, 5), (5, 6)] {
+            g.push_edge(Edge {
+                a,
+                b,
+                ..Edge::default()
+            })
+            .unwrap();
+        }
+        g
+    }
+
+    struct Owned {
+        arena: Vec<SearchNode>,
+        masks: [Vec<u64>; 3],
+        drawer: Box<Silhouette<64>>,
+    }
+
+    impl Owned {
+        fn new() -> Owned {
+            Owned {
+                arena: vec![SearchNode::EMPTY; 2],
+                masks: [vec![0; MASK_WORDS], vec![0; MASK_WORDS], vec![0; MASK_WORDS]],
+                drawer: Box::new(Silhouette::new()),
+            }
+        }
+
+        fn view(&mut self) -> Buffers<'_, 64> {
+            let [t, b, s] = &mut self.masks;
+            Buffers {
+                nodes: &mut self.arena,
+                target: t,
+                base: b,
+                scratch: s,
+                silhouette: &mut self.drawer,
+                states: States::none(),
+                lanes: Lanes::none(),
+            }
+        }
+    }
+
+    /// A model input whose mask is `graph`'s silhouette.
+    fn picture_of(graph: &G) -> Vec<u8> {
+        let mut words = vec![0u64; MASK_WORDS];
+        let mut mask = Bitmask::new(&mut words, MASK_SIDE).unwrap();
+        let mut drawer = Box::new(Silhouette::<64>::new());
+        drawer.draw_graph(graph, &mut mask);
+        let side = MASK_SIDE as usize;
+        let mut image = vec![0u8; side * side * 4];
+        for y in 0..side {
+            for x in 0..side {
+                if mask.get(x as u32, y as u32) {
+                    image[(y * side + x) * 4 + 3] = 255;
+                }
+            }
+        }
+        image
+    }
+
+    #[test]
+    fn a_shifted_branch_moves_back() {
+        for category in [Category::Tree, Category::Pine, Category::Cactus] {
+            let truth = plant(category, 0);
+            let image = picture_of(&truth);
+            let mut g = plant(category, 5);
+            let mut owned = Owned::new();
+            let stats = fit(&image, &mut g, &FitConfig::for_category(category), &mut owned.view()).unwrap();
+            assert!(stats.moves > 0, "{category:?}");
+            assert!(stats.iou_after > stats.iou_before + 0.05, "{category:?}: {stats:?}");
+            assert!(stats.iou_after > 0.85, "{category:?}: {stats:?}");
+            // The trunk never moved and the branch came back to within a
+            // bin where it starts (a thin tip may stop a few bins short:
+            // the greedy descent's local optimum).
+            assert_eq!(g.nodes()[..5], truth.nodes()[..5], "{category:?}");
+            let (got, want) = (g.nodes()[5].key(g.schema()), truth.nodes()[5].key(g.schema()));
+            assert!(
+                got.iter().zip(want).all(|(a, b)| a.abs_diff(b) <= 1),
+                "{category:?}: {got:?} {want:?}"
+            );
+            assert_eq!(g.edges(), truth.edges());
+        }
+    }
+
+    #[test]
+    fn the_fit_keeps_structure_root_and_distinct_keys() {
+        let category = Category::Tree;
+        let image = picture_of(&plant(category, -9));
+        let mut g = plant(category, 6);
+        let before = g.clone();
+        let mut owned = Owned::new();
+        let cfg = FitConfig::for_category(category);
+        let stats = fit(&image, &mut g, &cfg, &mut owned.view()).unwrap();
+        assert!(stats.iou_after >= stats.iou_before);
+        assert_eq!(g.edges(), before.edges());
+        assert_eq!(g.nodes().len(), before.nodes().len());
+        assert_eq!(lowest(&g), lowest(&before));
+        let schema = g.schema();
+        for (i, a) in g.nodes().iter().enumerate() {
+            assert_eq!(a.pos[2], before.nodes()[i].pos[2], "depth moved");
+            for b in &g.nodes()[i + 1..] {
+                assert_ne!(a.key(schema), b.key(schema));
+            }
+        }
+        // Deterministic: the same graph and picture give the same result.
+        let mut again = before.clone();
+        let stats2 = fit(&image, &mut again, &cfg, &mut Owned::new().view()).unwrap();
+        assert_eq!(again, g);
+        assert_eq!(stats2, stats);
+    }
+
+    #[test]
+    fn off_or_capped_does_nothing_more() {
+        let image = picture_of(&plant(Category::Tree, 0));
+        let mut g = plant(Category::Tree, 5);
+        let before = g.clone();
+        let stats = fit(&image, &mut g, &FitConfig::OFF, &mut Owned::new().view()).unwrap();
+        assert_eq!(g, before);
+        assert_eq!((stats.trials, stats.moves), (1, 0));
+        let capped = FitConfig {
+            max_trials: 3,
+            ..FitConfig::for_category(Category::Tree)
+        };
+        let stats = fit(&image, &mut g, &capped, &mut Owned::new().view()).unwrap();
+        assert!(stats.trials <= 3);
+        // An empty graph and an empty mask are no error.
+        let mut empty = G::new(Category::Tree);
+        fit(&image, &mut empty, &capped, &mut Owned::new().view()).unwrap();
+        let blank = vec![0u8; image.len()];
+        fit(&blank, &mut g, &capped, &mut Owned::new().view()).unwrap();
+    }
+
+    #[test]
+    fn bridge_supports_stay_put() {
+        use crate::graph::NodeType;
+        let category = Category::Bridge;
+        let mut g = G::new(category);
+        let support = NodeType::Abutment as u8;
+        let deck = NodeType::Deck as u8;
+        for (x, kind) in [(20, support), (64, deck), (108, support)] {
+            let mut n = Node::from_key([x, 50, 64, kind], category.schema());
+            n.kind = kind;
+            g.push_node(n).unwrap();
+        }
+        for (a, b) in [(0, 1), (1, 2)] {
+            g.push_edge(Edge {
+                a,
+                b,
+                ..Edge::default()
+            })
+            .unwrap();
+        }
+        let mut truth = g.clone();
+        truth.nodes_mut()[1].pos[1] = dequantize_coord(58);
+        let image = picture_of(&truth);
+        let stats = fit(
+            &image,
+            &mut g,
+            &FitConfig::for_category(category),
+            &mut Owned::new().view(),
+        )
+        .unwrap();
+        assert!(stats.moves > 0);
+        assert_eq!(g.nodes()[0], truth.nodes()[0]);
+        assert_eq!(g.nodes()[2], truth.nodes()[2]);
+        assert_eq!(quantize_coord(g.nodes()[1].pos[1]), 58);
+    }
+}
