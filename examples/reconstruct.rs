@@ -1,7 +1,7 @@
 //! A reconstruction in a page of Rust, through the library rather than the
 //! CLI: load a picture and the shipped model, retrieve the bank's nearest
-//! sample, decode with MCTS over the core's buffers, decode the graph into a
-//! mesh and export it.
+//! sample, decode with MCTS over the core's buffers, fit the graph to the
+//! mask, decode it into a mesh and export it.
 //!
 //! ```sh
 //! cargo run --release -p procgen3d --example reconstruct -- examples/images/cactus.png cactus.glb
@@ -14,10 +14,11 @@ use procgen3d::bank::BankBytes;
 use procgen3d::mesh::{decode, export::write_mesh, DecodeOptions};
 use procgen3d::nn::OwnedWorkspace;
 use procgen3d::reconstruct::{default_bank, find_model, mcts_config, neighbour_of, prepare, OwnedSearch};
+use procgen3d_core::fit::FitConfig;
 use procgen3d_core::graph::{Category, ProcGraph};
 use procgen3d_core::model::{Decoder, Model};
 use procgen3d_core::quant::Kernel;
-use procgen3d_core::reconstruct::{reconstruct, Method};
+use procgen3d_core::reconstruct::{reconstruct, refine, Method};
 
 fn main() -> Result<()> {
     let mut args = std::env::args().skip(1);
@@ -35,10 +36,11 @@ fn main() -> Result<()> {
     let bank_bytes = BankBytes::read(&default_bank(&model_path, category))?;
     let bank = bank_bytes.parse(category)?;
 
-    // The search the CLI's `--mcts` runs, copying and editing the bank's
-    // nearest sample.
+    // The search the CLI's `--mcts` runs, copying and editing the bank
+    // sample the silhouette fit chooses among the nearest masks.
     let method = Method::Mcts(mcts_config(category));
-    let neighbour = neighbour_of(&model, Some(&bank), &input.rgba, &method)?;
+    let fit = FitConfig::for_category(category);
+    let neighbour = neighbour_of(&model, Some(&bank), &input.rgba, &method, Some(&fit))?;
 
     // The core allocates nothing: the decoder's workspace and the search's
     // arena and masks are buffers we own and lend it.
@@ -47,7 +49,7 @@ fn main() -> Result<()> {
     let mut search = OwnedSearch::for_method(&method, model.config());
     let mut graph = Box::new(ProcGraph::new(category));
     let seed = 0;
-    let outcome = reconstruct(
+    let mut outcome = reconstruct(
         &mut decoder,
         &input.rgba,
         &neighbour,
@@ -56,6 +58,9 @@ fn main() -> Result<()> {
         seed,
         &mut search.view(),
     )?;
+    // Then the silhouette fit the CLI runs: branches and tips nudged in the
+    // picture's plane to match the mask, structure and depth kept.
+    refine(&input.rgba, &mut graph, &method, &fit, &mut search.view(), &mut outcome)?;
 
     // The graph decoded into a mesh, written as GLB (or OBJ / PLY, by the
     // extension).

@@ -47,6 +47,10 @@ pub struct FitConfig {
     /// Which moves are tried: [`FitConfig::SUBTREE`], [`FitConfig::VERTEX`],
     /// [`FitConfig::RADIUS`] or'd together.
     pub moves: u8,
+    /// Bank samples fitted to choose the neighbour from (the nearest masks;
+    /// the best fitted IoU wins, see
+    /// [`crate::reconstruct::retrieve_fitted`]); 1: the nearest mask.
+    pub candidates: u8,
 }
 
 impl FitConfig {
@@ -64,16 +68,18 @@ impl FitConfig {
         min_gain: 0.0,
         max_trials: 0,
         moves: 0,
+        candidates: 1,
     };
 
     /// The shipped settings for `category`, host and firmware alike: cacti
-    /// move branches and radii (single-vertex moves made arms zigzag);
+    /// move branches and radii (single-vertex moves made arms zigzag) and
+    /// choose their neighbour among the 4 nearest masks by fitted IoU;
     /// trees and pines move branches and tips; bridges single vertices.
     pub const fn for_category(category: Category) -> FitConfig {
-        let (moves, max_trials) = match category {
-            Category::Cactus => (FitConfig::SUBTREE | FitConfig::RADIUS, 4_000),
-            Category::Tree | Category::LeafyTree | Category::Pine => (FitConfig::SUBTREE | FitConfig::VERTEX, 3_000),
-            Category::Bridge => (FitConfig::VERTEX, 3_000),
+        let (moves, max_trials, candidates) = match category {
+            Category::Cactus => (FitConfig::SUBTREE | FitConfig::RADIUS, 4_000, 4),
+            Category::Tree | Category::LeafyTree | Category::Pine => (FitConfig::SUBTREE | FitConfig::VERTEX, 3_000, 1),
+            Category::Bridge => (FitConfig::VERTEX, 3_000, 4),
         };
         FitConfig {
             steps: [4, 2, 1],
@@ -81,6 +87,18 @@ impl FitConfig {
             min_gain: 1e-4,
             max_trials,
             moves,
+            candidates,
+        }
+    }
+
+    /// The lighter fit that ranks a neighbour's candidates: the first two
+    /// steps, one pass each, a quarter of the budget.
+    pub const fn quick(&self) -> FitConfig {
+        FitConfig {
+            steps: [self.steps[0], self.steps[1], 0],
+            passes: 1,
+            max_trials: self.max_trials / 4,
+            ..*self
         }
     }
 

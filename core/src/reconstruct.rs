@@ -9,7 +9,7 @@ use crate::fit::{self, FitConfig, FitStats};
 use crate::graph::Graph;
 use crate::mcts::{self, Buffers, MctsConfig, MctsStats};
 use crate::model::{Decoder, ModelError};
-use crate::retrieval::{reduce_input, words_for, Bank, Match};
+use crate::retrieval::{reduce_input, words_for, Bank, Match, MAX_CANDIDATES};
 use crate::rng::Rng;
 use crate::sample::{sample_edge, Drawn, SamplerConfig, Stop};
 use crate::tokens::builder::append_edge;
@@ -70,6 +70,50 @@ pub fn retrieve(
     let query = query.get_mut(..words).ok_or(ModelError::WorkspaceTooSmall)?;
     reduce_input(image, bank.side(), query).ok_or(ModelError::BadToken)?;
     let Some(m) = bank.nearest(query, None) else {
+        return Ok(None);
+    };
+    let n = bank.copy_tokens(m.index, out).ok_or(ModelError::WorkspaceTooSmall)?;
+    Ok(Some((m, n)))
+}
+
+/// [`retrieve`], choosing among the `cfg.candidates` bank samples with the
+/// nearest reduced masks the one whose graph, fitted to the mask of `image`
+/// ([`crate::fit`] with `cfg`), has the highest silhouette IoU — the nearer
+/// mask on ties; with one candidate (or a fit that is off) it is
+/// [`retrieve`]. Each candidate is decoded into `graph`, which is left
+/// holding scratch; `buffers` provides the fit's masks and drawer.
+#[allow(clippy::too_many_arguments)]
+pub fn retrieve_fitted<const N: usize, const M: usize>(
+    bank: &Bank<'_>,
+    image: &[u8],
+    query: &mut [u64],
+    graph: &mut Graph<N, M>,
+    cfg: &FitConfig,
+    buffers: &mut Buffers<'_, N>,
+    out: &mut [Token],
+) -> Result<Option<(Match, usize)>, ModelError> {
+    let k = (cfg.candidates as usize).clamp(1, MAX_CANDIDATES);
+    if k == 1 || cfg.is_off() {
+        return retrieve(bank, image, query, out);
+    }
+    let words = words_for(bank.side());
+    let query = query.get_mut(..words).ok_or(ModelError::WorkspaceTooSmall)?;
+    reduce_input(image, bank.side(), query).ok_or(ModelError::BadToken)?;
+    let mut near = [Match { index: 0, iou: 0.0 }; MAX_CANDIDATES];
+    let found = bank.nearest_k(query, None, &mut near[..k]);
+    let mut best: Option<(f32, Match)> = None;
+    let rank = cfg.quick();
+    for m in &near[..found] {
+        // A sample that does not decode into `graph` is passed over.
+        if bank.graph_into(m.index, graph).is_err() {
+            continue;
+        }
+        let iou = fit::fit(image, graph, &rank, buffers)?.iou_after;
+        if best.is_none_or(|(b, _)| iou > b) {
+            best = Some((iou, *m));
+        }
+    }
+    let Some((_, m)) = best else {
         return Ok(None);
     };
     let n = bank.copy_tokens(m.index, out).ok_or(ModelError::WorkspaceTooSmall)?;

@@ -17,9 +17,10 @@
 use serde::{Deserialize, Serialize};
 
 use crate::crc::Crc32;
-use crate::graph::Category;
+use crate::graph::{Category, Graph};
 use crate::quant::Le32;
-use crate::tokens::{Token, Vocab};
+use crate::tokens::builder::append_edge;
+use crate::tokens::{Token, Vocab, MAX_TOKENS_PER_EDGE};
 
 /// Bank file magic.
 pub const BANK_MAGIC: [u8; 4] = *b"PGBK";
@@ -31,6 +32,8 @@ pub const INPUT_SIDE: usize = 128;
 pub const MAX_SIDE: usize = INPUT_SIDE;
 /// Words of the largest reduced mask.
 pub const MAX_WORDS: usize = MAX_SIDE * MAX_SIDE / 64;
+/// The most samples [`Bank::nearest_k`] ranks at once.
+pub const MAX_CANDIDATES: usize = 16;
 
 /// The serialised bank (see the module docs).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -298,6 +301,66 @@ impl<'a> Bank<'a> {
             index,
             iou: if union == 0 { 0.0 } else { inter as f32 / union as f32 },
         })
+    }
+
+    /// The `out.len()` samples whose reduced masks best match `query`, best
+    /// first (ties: the lower index, so `out[0]` is [`Bank::nearest`]'s);
+    /// `exclude` leaves one out. Returns how many were written (fewer for a
+    /// small bank; 0 for a query of the wrong length).
+    pub fn nearest_k(&self, query: &[u64], exclude: Option<usize>, out: &mut [Match]) -> usize {
+        let words = words_for(self.side);
+        if query.len() != words || out.is_empty() {
+            return 0;
+        }
+        // (inter, union) per kept entry, compared exactly in integers.
+        let mut kept = 0usize;
+        let mut counts = [(0u32, 0u32); MAX_CANDIDATES];
+        let cap = out.len().min(MAX_CANDIDATES);
+        for i in (0..self.count).filter(|&i| Some(i) != exclude) {
+            let (mut inter, mut union) = (0u32, 0u32);
+            for (w, q) in query.iter().enumerate() {
+                let m = self.mask_word(i, w);
+                inter += (m & q).count_ones();
+                union += (m | q).count_ones();
+            }
+            let beats =
+                |(bi, bu): (u32, u32)| (inter as u64) * (bu.max(1) as u64) > (bi as u64) * (union.max(1) as u64);
+            // Insertion: the first kept entry this one beats.
+            let at = (0..kept).find(|&j| beats(counts[j])).unwrap_or(kept);
+            if at >= cap {
+                continue;
+            }
+            let end = kept.min(cap - 1);
+            for j in (at..end).rev() {
+                counts[j + 1] = counts[j];
+                out[j + 1] = out[j];
+            }
+            counts[at] = (inter, union);
+            out[at] = Match {
+                index: i,
+                iou: if union == 0 { 0.0 } else { inter as f32 / union as f32 },
+            };
+            kept = (kept + 1).min(cap);
+        }
+        kept
+    }
+
+    /// Decodes sample `i`'s stream into `graph` (reset first, to the
+    /// bank's category) edge by edge, as the copying search would copy it.
+    pub fn graph_into<const N: usize, const M: usize>(&self, i: usize, graph: &mut Graph<N, M>) -> crate::Result<()> {
+        graph.reset(self.category);
+        let p = self.category.schema().tokens_per_edge();
+        let mut edge = [0 as Token; MAX_TOKENS_PER_EDGE];
+        for chunk in self.tokens(i).chunks(p + 1) {
+            if chunk.len() < p {
+                break;
+            }
+            for (e, &t) in edge.iter_mut().zip(&chunk[..p]) {
+                *e = t as Token;
+            }
+            append_edge(graph, &edge[..p])?;
+        }
+        Ok(())
     }
 }
 

@@ -49,7 +49,7 @@ use procgen3d_core::mcts::{Buffers, MctsConfig, States, MASK_SIDE};
 use procgen3d_core::model::{Decoder, Lanes, Model, Workspace};
 use procgen3d_core::quant::{agrees_with_scalar, Kernel};
 use procgen3d_core::raster::Bitmask;
-use procgen3d_core::reconstruct::{reconstruct, refine, retrieve, Method};
+use procgen3d_core::reconstruct::{reconstruct, refine, retrieve_fitted, Method};
 use procgen3d_core::retrieval::Bank;
 use procgen3d_core::rng::Rng;
 use procgen3d_core::sample::SamplerConfig;
@@ -179,8 +179,20 @@ pub extern "C" fn firmware_main() -> ! {
         Err(_) => fail(&mut out, "bank", "the embedded retrieval bank does not load"),
     };
     let cfg = MctsConfig::for_category(Category::Cactus);
+    let fit = FitConfig::for_category(Category::Cactus);
+    // The neighbour: of the bank's nearest masks, the sample that fits the
+    // picture best (the graph buffer is its scratch until the search).
     let (neighbour_index, neighbour_len) = if model.config().retrieves() || cfg.copy {
-        match retrieve(&bank, &INPUT[..], &mut query[..], &mut neighbour_buf[..]) {
+        let chosen = retrieve_fitted(
+            &bank,
+            &INPUT[..],
+            &mut query[..],
+            graph,
+            &fit,
+            &mut buffers,
+            &mut neighbour_buf[..],
+        );
+        match chosen {
             Ok(Some((m, n))) => (m.index, n),
             _ => fail(&mut out, "bank", "retrieval found no neighbour that fits"),
         }
@@ -211,7 +223,6 @@ pub extern "C" fn firmware_main() -> ! {
     };
     let t2 = ticks_at();
     // The silhouette fit, as the host's `reconstruct` does after the search.
-    let fit = FitConfig::for_category(Category::Cactus);
     if refine(&INPUT[..], graph, &method, &fit, &mut buffers, &mut outcome).is_err() {
         fail(&mut out, "reconstruct", "the silhouette fit failed");
     }

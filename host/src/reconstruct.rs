@@ -19,8 +19,8 @@ use procgen3d_core::mcts::{Buffers, MctsConfig, MctsStats, Node, States, MASK_WO
 use procgen3d_core::model::{Config, Decoder, LaneSizes, Lanes, Model, StateSizes, MAX_LANES};
 use procgen3d_core::quant::Kernel;
 use procgen3d_core::raster::Silhouette;
-use procgen3d_core::reconstruct::{Method, Outcome};
-use procgen3d_core::retrieval::Bank;
+use procgen3d_core::reconstruct::{retrieve_fitted, Method, Outcome};
+use procgen3d_core::retrieval::{words_for, Bank, Match};
 use procgen3d_core::sample::SamplerConfig;
 use procgen3d_core::tokens::Token;
 
@@ -336,7 +336,8 @@ pub fn run_core(
 ) -> Result<(Box<ProcGraph>, Outcome)> {
     let fit = Some(FitConfig::for_category(category));
     let model = Model::load(bytes, Some(category)).map_err(|e| anyhow!("{model_name}: {e}"))?;
-    let neighbour = neighbour_of(&model, bank, input, method).map_err(|e| anyhow!("{model_name}: {e}"))?;
+    let neighbour =
+        neighbour_of(&model, bank, input, method, fit.as_ref()).map_err(|e| anyhow!("{model_name}: {e}"))?;
     run_model_watched(
         &model,
         input,
@@ -358,8 +359,16 @@ pub fn uses_neighbour(model: &Model<'_>, method: &Method) -> bool {
 }
 
 /// The neighbour `model` and `method` use for `input` ([`uses_neighbour`]):
-/// the nearest sample of `bank` (which fails without a bank), or nothing.
-pub fn neighbour_of(model: &Model<'_>, bank: Option<&Bank<'_>>, input: &[u8], method: &Method) -> Result<Vec<Token>> {
+/// the nearest sample of `bank` (which fails without a bank) — with a
+/// `fit` of several candidates, the one of them that fits the mask best
+/// ([`retrieve_fitted`]) — or nothing.
+pub fn neighbour_of(
+    model: &Model<'_>,
+    bank: Option<&Bank<'_>>,
+    input: &[u8],
+    method: &Method,
+    fit: Option<&FitConfig>,
+) -> Result<Vec<Token>> {
     if !uses_neighbour(model, method) {
         return Ok(Vec::new());
     }
@@ -368,10 +377,38 @@ pub fn neighbour_of(model: &Model<'_>, bank: Option<&Bank<'_>>, input: &[u8], me
             "the model or the search uses a retrieved neighbour and needs a bank (--bank; `procgen3d bank` makes one)"
         )
     })?;
-    match crate::bank::nearest(bank, input, None) {
-        Some(m) => Ok(crate::bank::stream(bank, m.index)),
+    let index = match fit {
+        Some(cfg) => nearest_fitted(bank, input, cfg)?.map(|(m, _)| m.index),
+        None => crate::bank::nearest(bank, input, None).map(|m| m.index),
+    };
+    match index {
+        Some(i) => Ok(crate::bank::stream(bank, i)),
         None => bail!("the retrieval bank is empty"),
     }
+}
+
+/// The bank sample [`retrieve_fitted`] chooses for `input` with `cfg`, and
+/// its graph fitted to the mask (`None` for an empty bank).
+pub fn nearest_fitted(bank: &Bank<'_>, input: &[u8], cfg: &FitConfig) -> Result<Option<(Match, Box<ProcGraph>)>> {
+    let mut query = vec![0u64; words_for(bank.side())];
+    let mut graph = Box::new(ProcGraph::new(bank.category()));
+    let mut buffers = OwnedSearch::new(2);
+    let longest = (0..bank.len()).map(|i| bank.tokens(i).len()).max().unwrap_or(0);
+    let mut stream = vec![0 as Token; longest];
+    let chosen = retrieve_fitted(
+        bank,
+        input,
+        &mut query,
+        &mut graph,
+        cfg,
+        &mut buffers.view(),
+        &mut stream,
+    )
+    .map_err(|e| anyhow!("retrieval: {e}"))?;
+    let Some((m, _)) = chosen else { return Ok(None) };
+    let mut g = crate::bank::graph(bank, m.index)?;
+    fit(input, &mut g, cfg, &mut buffers.view()).map_err(|e| anyhow!("silhouette fit: {e}"))?;
+    Ok(Some((m, g)))
 }
 
 /// Runs the core with a loaded model, the neighbour it reads (empty for a
@@ -520,7 +557,8 @@ pub fn reconstruct(
         (true, None) => Some(crate::bank::BankBytes::read(&beside)?),
     };
     let bank = bank_bytes.as_ref().map(|b| b.parse(category)).transpose()?;
-    let neighbour = neighbour_of(&model, bank.as_ref(), &input.rgba, &method).map_err(|e| anyhow!("{name}: {e}"))?;
+    let neighbour = neighbour_of(&model, bank.as_ref(), &input.rgba, &method, options.fit.as_ref())
+        .map_err(|e| anyhow!("{name}: {e}"))?;
     let seed = options.seed.unwrap_or(0);
     let (graph, outcome) = run_model_watched(
         &model,

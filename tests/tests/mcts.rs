@@ -206,7 +206,9 @@ fn every_reconstructed_bridge_stands_on_two_supports() {
         // As shipped: the model reads, and the search copies and edits, the
         // retrieved sample; and without it.
         for method in [Method::Prior(SamplerConfig::GREEDY), mcts] {
-            let near = procgen3d::reconstruct::neighbour_of(&model, Some(&bank), &img, &method).unwrap();
+            let shipped = procgen3d_core::fit::FitConfig::for_category(Category::Bridge);
+            let near =
+                procgen3d::reconstruct::neighbour_of(&model, Some(&bank), &img, &method, Some(&shipped)).unwrap();
             assert!(!near.is_empty());
             for neighbour in [&near[..], &[]] {
                 // As drawn, and after the silhouette fit `reconstruct` runs.

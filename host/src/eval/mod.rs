@@ -41,8 +41,9 @@ use rayon::prelude::*;
 
 use crate::dataset::{self, Split};
 use crate::mesh::{decode, DecodeOptions, Mesh};
-use crate::reconstruct::run_model;
+use crate::reconstruct::run_model_watched;
 use crate::render::{render, RenderOptions};
+use procgen3d_core::fit::FitConfig;
 
 /// Surface samples per asset for the Chamfer distance.
 pub const SURFACE_SAMPLES: usize = 10_000;
@@ -284,19 +285,34 @@ fn reconstruct_one(
     seed: u64,
 ) -> Result<(Box<ProcGraph>, f64, Option<Stop>)> {
     let start = Instant::now();
+    // The fitted methods are the unfitted ones with the neighbour chosen by
+    // the fit and the graph fitted afterwards, as `reconstruct` runs them.
+    let fit = method.base().map(|_| FitConfig::for_category(category));
     let run = |input: &[u8], core: CoreMethod, seed: u64| -> Result<(Box<ProcGraph>, Option<Stop>)> {
         // The neighbour is retrieved from the input (a zero image, the
         // prior's, reads none).
         let neighbour = match bank {
-            Some(b) if input.iter().any(|&v| v != 0) => crate::reconstruct::neighbour_of(model, Some(b), input, &core)?,
+            Some(b) if input.iter().any(|&v| v != 0) => {
+                crate::reconstruct::neighbour_of(model, Some(b), input, &core, fit.as_ref())?
+            }
             _ => Vec::new(),
         };
-        let (graph, outcome) = run_model(model, input, &neighbour, category, &core, seed, Kernel::detect())?;
+        let (graph, outcome) = run_model_watched(
+            model,
+            input,
+            &neighbour,
+            category,
+            &core,
+            seed,
+            Kernel::detect(),
+            fit.as_ref(),
+            &mut |_| {},
+        )?;
         Ok((graph, outcome.stop))
     };
     let (graph, stop) = match method {
-        Method::WithoutMcts => run(&gt.input, CoreMethod::Prior(SamplerConfig::GREEDY), 0)?,
-        Method::WithMcts => run(&gt.input, CoreMethod::Mcts(*mcts), seed)?,
+        Method::WithoutMcts | Method::WithoutMctsFit => run(&gt.input, CoreMethod::Prior(SamplerConfig::GREEDY), 0)?,
+        Method::WithMcts | Method::WithMctsFit => run(&gt.input, CoreMethod::Mcts(*mcts), seed)?,
         Method::Prior => run(
             &vec![0u8; gt.input.len()],
             CoreMethod::Prior(SamplerConfig::SEARCH),
@@ -307,8 +323,12 @@ fn reconstruct_one(
             let nearest = crate::bank::nearest(bank, &gt.input, None).context("the retrieval bank is empty")?;
             (crate::bank::graph(bank, nearest.index)?, None)
         }
-        Method::RetrievalFit | Method::WithoutMctsFit | Method::WithMctsFit => {
-            bail!("{} is made from its base method's graph", method.name())
+        Method::RetrievalFit => {
+            let bank = bank.context("retrieval needs its bank")?;
+            let cfg = FitConfig::for_category(category);
+            let (_, graph) =
+                crate::reconstruct::nearest_fitted(bank, &gt.input, &cfg)?.context("the retrieval bank is empty")?;
+            (graph, None)
         }
     };
     Ok((graph, start.elapsed().as_secs_f64(), stop))
@@ -375,7 +395,14 @@ pub fn run(o: &EvalOptions) -> Result<Vec<Summary>> {
                     model_bank
                 };
                 let (graph, seconds, stop) = reconstruct_one(m, &o.mcts, o.category, &model, bank, &gt, seed)?;
+                // A fitted method whose neighbour is the nearest mask's fits
+                // this method's graph; one that chooses its neighbour among
+                // several runs afresh.
                 let fitted = match m.fitted().filter(|f| o.methods.contains(f)) {
+                    Some(f) if FitConfig::for_category(o.category).candidates > 1 => {
+                        let (g, s, _) = reconstruct_one(f, &o.mcts, o.category, &model, bank, &gt, seed)?;
+                        Some((f, g, s))
+                    }
                     Some(f) => {
                         let start = Instant::now();
                         let mut g = graph.clone();

@@ -1,0 +1,99 @@
+//! Choosing the neighbour: the bank's nearest masks in order, and among
+//! them the sample whose graph fits the picture best (`retrieve_fitted`).
+
+mod common;
+
+use procgen3d::reconstruct::OwnedSearch;
+use procgen3d_core::fit::{fit, FitConfig};
+use procgen3d_core::graph::{Category, ProcGraph};
+use procgen3d_core::reconstruct::{retrieve, retrieve_fitted};
+use procgen3d_core::retrieval::{reduce_input, words_for, Bank, Match};
+use procgen3d_core::tokens::Token;
+
+/// A bank of the first 24 training samples of `category`, masks 32².
+fn bank_bytes(category: Category) -> Vec<u8> {
+    procgen3d::bank::build(category, 24, 32).unwrap()
+}
+
+#[test]
+fn nearest_k_ranks_like_nearest_and_sorts_by_iou() {
+    let bytes = bank_bytes(Category::Cactus);
+    let bank = Bank::parse(&bytes, Some(Category::Cactus)).unwrap();
+    let input = common::image(Category::Cactus, 9600);
+    let mut query = vec![0u64; words_for(bank.side())];
+    reduce_input(&input, bank.side(), &mut query).unwrap();
+    let mut out = [Match { index: 0, iou: 0.0 }; 6];
+    assert_eq!(bank.nearest_k(&query, None, &mut out), 6);
+    assert_eq!(out[0], bank.nearest(&query, None).unwrap());
+    for w in out.windows(2) {
+        assert!(w[0].iou >= w[1].iou, "{out:?}");
+        assert_ne!(w[0].index, w[1].index);
+    }
+    // Leaving the best out moves the rest up.
+    let mut rest = [Match { index: 0, iou: 0.0 }; 5];
+    bank.nearest_k(&query, Some(out[0].index), &mut rest);
+    assert_eq!(rest[..], out[1..]);
+    // More than the bank holds: all of it; a wrong query: nothing.
+    let mut all = [Match { index: 0, iou: 0.0 }; 16];
+    assert_eq!(bank.nearest_k(&query, None, &mut all), 16);
+    assert_eq!(bank.nearest_k(&query[1..], None, &mut all), 0);
+}
+
+#[test]
+fn the_fitted_choice_is_the_candidate_that_fits_best() {
+    let category = Category::Cactus;
+    let bytes = bank_bytes(category);
+    let bank = Bank::parse(&bytes, Some(category)).unwrap();
+    let cfg = FitConfig::for_category(category);
+    assert!(cfg.candidates > 1);
+    let mut search = OwnedSearch::new(2);
+    let mut scratch = Box::new(ProcGraph::new(category));
+    let mut query = vec![0u64; words_for(bank.side())];
+    let mut tokens = vec![0 as Token; 4096];
+    let mut changed = 0;
+    for seed in 9600..9606 {
+        let input = common::image(category, seed);
+        let (m, n) = retrieve_fitted(
+            &bank,
+            &input,
+            &mut query,
+            &mut scratch,
+            &cfg,
+            &mut search.view(),
+            &mut tokens,
+        )
+        .unwrap()
+        .unwrap();
+        assert_eq!(&tokens[..n], &procgen3d::bank::stream(&bank, m.index)[..]);
+        // By hand: each of the nearest masks fitted with the ranking fit.
+        reduce_input(&input, bank.side(), &mut query).unwrap();
+        let mut near = vec![Match { index: 0, iou: 0.0 }; cfg.candidates as usize];
+        bank.nearest_k(&query, None, &mut near);
+        let fitted: Vec<f32> = near
+            .iter()
+            .map(|c| {
+                let mut g = procgen3d::bank::graph(&bank, c.index).unwrap();
+                fit(&input, &mut g, &cfg.quick(), &mut search.view()).unwrap().iou_after
+            })
+            .collect();
+        let best = (0..near.len()).fold(0, |b, i| if fitted[i] > fitted[b] { i } else { b });
+        assert_eq!(m.index, near[best].index, "seed {seed}: {fitted:?}");
+        changed += usize::from(best != 0);
+        // One candidate is plain retrieval.
+        let one = FitConfig { candidates: 1, ..cfg };
+        let (a, _) = retrieve_fitted(
+            &bank,
+            &input,
+            &mut query,
+            &mut scratch,
+            &one,
+            &mut search.view(),
+            &mut tokens,
+        )
+        .unwrap()
+        .unwrap();
+        let (b, _) = retrieve(&bank, &input, &mut query, &mut tokens).unwrap().unwrap();
+        assert_eq!(a, b);
+    }
+    assert!(changed > 0, "the fit never chose another than the nearest mask");
+}
