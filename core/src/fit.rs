@@ -72,12 +72,12 @@ impl FitConfig {
     };
 
     /// The shipped settings for `category`, host and firmware alike: cacti
-    /// move branches and radii (single-vertex moves made arms zigzag) and
-    /// choose their neighbour among the 4 nearest masks by fitted IoU;
-    /// trees and pines move branches and tips; bridges single vertices.
+    /// move branches and radii (single-vertex moves made arms zigzag);
+    /// trees and pines move branches and tips; bridges single vertices and
+    /// choose their neighbour among the 4 nearest masks by fitted IoU.
     pub const fn for_category(category: Category) -> FitConfig {
         let (moves, max_trials, candidates) = match category {
-            Category::Cactus => (FitConfig::SUBTREE | FitConfig::RADIUS, 4_000, 4),
+            Category::Cactus => (FitConfig::SUBTREE | FitConfig::RADIUS, 4_000, 1),
             Category::Tree | Category::LeafyTree | Category::Pine => (FitConfig::SUBTREE | FitConfig::VERTEX, 3_000, 1),
             Category::Bridge => (FitConfig::VERTEX, 3_000, 4),
         };

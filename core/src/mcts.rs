@@ -503,15 +503,6 @@ impl<const N: usize> Search<'_, N> {
         if n == 0 {
             return Ok(None);
         }
-        // A margin of 1 or more is one no edit can beat (rewards lie in
-        // [0, 1]): the neighbour's edge, when offered, is committed without
-        // simulating.
-        let first = root.first as usize;
-        let copy = &self.nodes[first];
-        if self.cfg.edit_margin >= 1.0 && copy.cursor > root.cursor && !copy.end {
-            self.stats.direct += 1;
-            return Ok(Some((first, copy.cursor)));
-        }
         if n > 1 {
             let budget = n * self.cfg.ratio as u32;
             for _ in 0..budget {
@@ -526,6 +517,7 @@ impl<const N: usize> Search<'_, N> {
         }
         // The child with the best mean (ties and the unvisited: the first
         // drawn, i.e. the prior's own choice).
+        let first = root.first as usize;
         let mut best = first;
         for i in first..first + n as usize {
             let (c, b) = (&self.nodes[i], &self.nodes[best]);

@@ -41,7 +41,7 @@ fn nearest_k_ranks_like_nearest_and_sorts_by_iou() {
 
 #[test]
 fn the_fitted_choice_is_the_candidate_that_fits_best() {
-    let category = Category::Cactus;
+    let category = Category::Bridge;
     let bytes = bank_bytes(category);
     let bank = Bank::parse(&bytes, Some(category)).unwrap();
     let cfg = FitConfig::for_category(category);
