@@ -276,31 +276,8 @@ impl<'a> Bank<'a> {
     /// `exclude` leaves one sample out (a training sample's own entry).
     /// `None` for an empty bank or a query of the wrong length.
     pub fn nearest(&self, query: &[u64], exclude: Option<usize>) -> Option<Match> {
-        let words = words_for(self.side);
-        if query.len() != words {
-            return None;
-        }
-        let mut best: Option<(u32, u32, usize)> = None;
-        for i in (0..self.count).filter(|&i| Some(i) != exclude) {
-            let (mut inter, mut union) = (0u32, 0u32);
-            for (w, q) in query.iter().enumerate() {
-                let m = self.mask_word(i, w);
-                inter += (m & q).count_ones();
-                union += (m | q).count_ones();
-            }
-            // inter/union > bi/bu, compared exactly in integers.
-            let better = match best {
-                None => true,
-                Some((bi, bu, _)) => (inter as u64) * (bu.max(1) as u64) > (bi as u64) * (union.max(1) as u64),
-            };
-            if better {
-                best = Some((inter, union, i));
-            }
-        }
-        best.map(|(inter, union, index)| Match {
-            index,
-            iou: if union == 0 { 0.0 } else { inter as f32 / union as f32 },
-        })
+        let mut one = [Match { index: 0, iou: 0.0 }];
+        (self.nearest_k(query, exclude, &mut one) == 1).then_some(one[0])
     }
 
     /// The `out.len()` samples whose reduced masks best match `query`, best
@@ -317,12 +294,7 @@ impl<'a> Bank<'a> {
         let mut counts = [(0u32, 0u32); MAX_CANDIDATES];
         let cap = out.len().min(MAX_CANDIDATES);
         for i in (0..self.count).filter(|&i| Some(i) != exclude) {
-            let (mut inter, mut union) = (0u32, 0u32);
-            for (w, q) in query.iter().enumerate() {
-                let m = self.mask_word(i, w);
-                inter += (m & q).count_ones();
-                union += (m | q).count_ones();
-            }
+            let (inter, union) = self.overlap(i, query);
             let beats =
                 |(bi, bu): (u32, u32)| (inter as u64) * (bu.max(1) as u64) > (bi as u64) * (union.max(1) as u64);
             // Insertion: the first kept entry this one beats.
@@ -343,6 +315,17 @@ impl<'a> Bank<'a> {
             kept = (kept + 1).min(cap);
         }
         kept
+    }
+
+    /// Intersection and union of sample `i`'s reduced mask with `query`.
+    fn overlap(&self, i: usize, query: &[u64]) -> (u32, u32) {
+        let (mut inter, mut union) = (0u32, 0u32);
+        for (w, q) in query.iter().enumerate() {
+            let m = self.mask_word(i, w);
+            inter += (m & q).count_ones();
+            union += (m | q).count_ones();
+        }
+        (inter, union)
     }
 
     /// Decodes sample `i`'s stream into `graph` (reset first, to the
