@@ -932,11 +932,28 @@ fn reconstruct_summaries_for_scripts_and_quiet_runs() {
     let iou = v["iou"].as_f64().unwrap();
     assert!(iou > 0.0 && iou <= 1.0, "{iou}");
     assert!(v["search"]["simulations"].as_u64().unwrap() > 0);
+    // The silhouette fit ran and raised the IoU the search left.
+    assert!(v["fit"]["moves"].as_u64().unwrap() > 0, "{v}");
+    assert!(iou > v["fit"]["iou_before"].as_f64().unwrap(), "{v}");
     assert_eq!(v["outputs"]["mesh"], mesh.to_str().unwrap());
     assert!(v["outputs"]["graph"].is_null());
     assert!(mesh.exists());
     // Standard error is a pipe here: no progress drawn on it.
     assert!(out.stderr.is_empty(), "{}", String::from_utf8_lossy(&out.stderr));
+
+    // --no-fit: the search's own graph, with the IoU the fit started from.
+    let unfitted = procgen3d(&[
+        "reconstruct",
+        "examples/images/cactus.png",
+        "--mcts",
+        "--json",
+        "--no-fit",
+    ]);
+    assert!(unfitted.status.success());
+    let u: serde_json::Value = serde_json::from_slice(&unfitted.stdout).unwrap();
+    assert!(u["fit"].is_null(), "{u}");
+    assert_eq!(u["iou"].as_f64(), v["fit"]["iou_before"].as_f64());
+    assert_eq!(u["edges"], v["edges"]);
 
     let quiet = procgen3d(&["--quiet", "reconstruct", "examples/images/cactus.png", "--mcts"]);
     assert!(quiet.status.success());
