@@ -31,7 +31,7 @@ fn main() {
     let steps = 5;
     let start = Instant::now();
     for _ in 0..steps {
-        let (_, grads) = batch_grads(&model, &batch, 1.0);
+        let (_, grads) = batch_grads(&model, &batch);
         opt.update(&mut model, &grads);
     }
     let per_step = start.elapsed().as_secs_f64() / steps as f64;

@@ -391,13 +391,6 @@ pub struct TrainArgs {
     /// Decoder blocks (default: the category's size; ignored when resuming).
     #[arg(long)]
     pub layers: Option<u8>,
-    /// Weight of each sequence's final `<EOS>` row in the training loss
-    /// (1: plain mean; > 1 teaches the stop harder and shifts the learnt
-    /// stop odds by about this factor). The log's `loss` column is the
-    /// weighted loss, `val_loss` the plain one. [default: 1; on
-    /// --resume, the checkpoint's]
-    #[arg(long)]
-    pub eos_weight: Option<f32>,
     /// Quantisation-aware training: take each step's gradients at the
     /// int8 rounding of the weights (straight-through), so the export
     /// is the network trained and validated; a checkpoint keeps it on
@@ -418,13 +411,6 @@ pub struct TrainArgs {
     /// the checkpoint's]
     #[arg(long)]
     pub rollouts: Option<usize>,
-    /// Train the stop alone: only the `<EOS>` row of slot 0's output
-    /// layer is updated, so every other logit, and every greedy decode
-    /// up to where it ends, stays bit-identical. For a fine-tune with
-    /// --rollouts. [`--stop-only` alone means true; default: false; on
-    /// --resume, the checkpoint's]
-    #[arg(long, num_args = 0..=1, default_missing_value = "true")]
-    pub stop_only: Option<bool>,
     /// A retrieval-augmented prior: the model reads up to this many
     /// edges of the nearest other bank sample between the picture and
     /// BOS (at most the category's edge limit; 0: the plain prior).

@@ -648,7 +648,7 @@ fn eval_scores_every_method_and_counts_the_stops() {
 }
 
 #[test]
-fn train_takes_sizes_an_eos_weight_and_qat_and_refuses_impossible_ones() {
+fn train_takes_sizes_and_qat_and_refuses_impossible_ones() {
     let dir = scratch("train");
     let out = dir.join("run");
     let train = |extra: &[&str]| {
@@ -662,7 +662,7 @@ fn train_takes_sizes_an_eos_weight_and_qat_and_refuses_impossible_ones() {
             "30",
             "--width 30 --layers 4 make no model: the width must be a positive multiple of the 4 heads",
         ),
-        ("--eos-weight", "0", "--eos-weight 0: must be a positive number"),
+        ("--input-noise", "2", "--input-noise 2: must be a share from 0 to 1"),
     ] {
         let bad = train(&[flag, value]);
         assert!(!bad.status.success());
@@ -671,17 +671,7 @@ fn train_takes_sizes_an_eos_weight_and_qat_and_refuses_impossible_ones() {
         assert!(!out.exists(), "{flag}: a refused run leaves nothing behind");
     }
     let run = train(&[
-        "--steps",
-        "1",
-        "--batch",
-        "1",
-        "--width",
-        "16",
-        "--layers",
-        "1",
-        "--eos-weight",
-        "2.5",
-        "--qat",
+        "--steps", "1", "--batch", "1", "--width", "16", "--layers", "1", "--qat",
     ]);
     assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
     let (model, opt) = procgen3d::train::checkpoint::load(&out.join("checkpoint.safetensors")).unwrap();
@@ -983,8 +973,6 @@ fn train_resume_takes_the_runs_options_from_the_checkpoint() {
         "2",
         "--every",
         "1",
-        "--eos-weight",
-        "2",
         "--input-noise",
         "0.1",
         "--width",
@@ -1007,10 +995,7 @@ fn train_resume_takes_the_runs_options_from_the_checkpoint() {
     let run = procgen3d::train::checkpoint::load_run(&split.join("checkpoint.safetensors"))
         .unwrap()
         .expect("the checkpoint stores its run's options");
-    assert_eq!(
-        (run.batch, run.every, run.eos_weight, run.input_noise),
-        (2, 1, 2.0, 0.1)
-    );
+    assert_eq!((run.batch, run.every, run.input_noise), (2, 1, 0.1));
     let load = |d: &Path| procgen3d::train::checkpoint::load(&d.join("checkpoint.safetensors")).unwrap();
     let ((ma, oa), (mb, ob)) = (load(&straight), load(&split));
     assert_eq!(oa.step, 2);

@@ -31,15 +31,12 @@ fn options(out: &Path, steps: u64, resume: bool) -> TrainOptions {
         },
         every: 3,
         stop_after: None,
-        // Weighted, so the resume check covers the weighted loss too.
-        eos_weight: 2.0,
         qat: false,
         // Noisy inputs too: their draws must repeat on resume.
         input_noise: 0.25,
         // And rollouts, decoded by the model at each step (the tiny
         // model's decodes run away: stop sequences).
         rollouts: 2,
-        stop_only: false,
         neighbours: None,
         init: None,
     }
@@ -164,7 +161,7 @@ fn batch_gradients_are_the_same_on_one_thread_and_on_many() {
             .num_threads(threads)
             .build()
             .unwrap()
-            .install(|| batch_grads(&model, &seqs, 1.0))
+            .install(|| batch_grads(&model, &seqs))
     };
     let (l1, g1) = on(1);
     let (l3, g3) = on(3);
@@ -189,37 +186,6 @@ fn rollouts_enter_the_step() {
     };
     let (with, without) = (run("with", 2), run("without", 0));
     assert!(with.tensors != without.tensors);
-    let _ = std::fs::remove_dir_all(&base);
-}
-
-/// A stop-only step moves the `<EOS>` row of slot 0's output layer and its
-/// bias, and nothing else.
-#[test]
-fn a_stop_only_step_moves_the_stop_logit_alone() {
-    use procgen3d::train::run::stop_parameters;
-    let base = std::env::temp_dir().join(format!("procgen3d-stoponly-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&base);
-    let mut o = options(&base, 2, false);
-    o.stop_after = Some(1);
-    train(&o).unwrap();
-    let (before, _) = checkpoint::load(&base.join("checkpoint.safetensors")).unwrap();
-    let mut o = options(&base, 2, true);
-    o.stop_only = true;
-    train(&o).unwrap();
-    let (after, _) = checkpoint::load(&base.join("checkpoint.safetensors")).unwrap();
-    let only = stop_parameters(&after);
-    let mut moved = 0;
-    for (t, (a, b)) in before.tensors.iter().zip(&after.tensors).enumerate() {
-        for (i, (x, y)) in a.iter().zip(b).enumerate() {
-            let listed = only.iter().any(|(u, r)| *u == t && r.contains(&i));
-            if listed {
-                moved += (x != y) as usize;
-            } else {
-                assert_eq!(x.to_bits(), y.to_bits(), "tensor {t} [{i}] moved");
-            }
-        }
-    }
-    assert!(moved > 0, "the stop logit did not move");
     let _ = std::fs::remove_dir_all(&base);
 }
 
@@ -265,7 +231,7 @@ fn quant_aware_steps_take_gradients_at_the_rounded_weights() {
         } else {
             model.clone()
         };
-        let (_, grads) = batch_grads(&at, &seqs, 2.0);
+        let (_, grads) = batch_grads(&at, &seqs);
         opt.update(&mut model, &grads);
         model
     };

@@ -50,14 +50,10 @@ pub struct RunOptions {
     pub batch: usize,
     /// Steps between checkpoints and validations.
     pub every: u64,
-    /// Weight of the final `<EOS>` row.
-    pub eos_weight: f32,
     /// Input noise share.
     pub input_noise: f64,
     /// Rollouts per step.
     pub rollouts: usize,
-    /// Train the stop alone.
-    pub stop_only: bool,
     /// Bank files a retrieval-augmented model trains with.
     pub banks: Vec<std::path::PathBuf>,
     /// Share of sequences trained without their neighbour.
@@ -69,10 +65,8 @@ impl RunOptions {
     pub const DEFAULT: RunOptions = RunOptions {
         batch: 16,
         every: 50,
-        eos_weight: 1.0,
         input_noise: 0.0,
         rollouts: 0,
-        stop_only: false,
         banks: Vec::new(),
         neighbour_drop: 0.2,
     };

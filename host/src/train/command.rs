@@ -22,11 +22,9 @@ pub fn command(args: TrainArgs) -> Result<()> {
         stop_after,
         width,
         layers,
-        eos_weight,
         qat,
         input_noise,
         rollouts,
-        stop_only,
         neighbours,
         bank,
         neighbour_drop,
@@ -43,15 +41,10 @@ pub fn command(args: TrainArgs) -> Result<()> {
     let s = stored.unwrap_or(RunOptions::DEFAULT);
     let batch = batch.unwrap_or(s.batch);
     let every = every.unwrap_or(s.every);
-    let eos_weight = eos_weight.unwrap_or(s.eos_weight);
     let input_noise = input_noise.unwrap_or(s.input_noise);
     let rollouts = rollouts.unwrap_or(s.rollouts);
-    let stop_only = stop_only.unwrap_or(s.stop_only);
     let neighbour_drop = neighbour_drop.unwrap_or(s.neighbour_drop);
     let bank = if bank.is_empty() { s.banks } else { bank };
-    if !(eos_weight.is_finite() && eos_weight > 0.0) {
-        return Err(anyhow!("--eos-weight {eos_weight}: must be a positive number"));
-    }
     if !(0.0..=1.0).contains(&input_noise) {
         return Err(anyhow!("--input-noise {input_noise}: must be a share from 0 to 1"));
     }
@@ -118,11 +111,9 @@ pub fn command(args: TrainArgs) -> Result<()> {
         config,
         every: every.max(1),
         stop_after,
-        eos_weight,
         qat,
         input_noise,
         rollouts,
-        stop_only,
         neighbours,
         init,
     })

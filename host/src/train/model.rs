@@ -4,11 +4,9 @@
 //! mask, final LayerNorm, within-edge head) with every activation kept, and
 //! the backward through it. The loss is the mean cross-entropy over every
 //! predicted slot: at decision position t (BOS, then each edge read) the p
-//! slots of target edge t, and at the last position `<EOS>` on slot 0 —
-//! optionally with the `<EOS>` row weighted (the stop is one row among
-//! thousands; a weight w moves the learnt stop odds by about w, see
-//! `examples/eos_probe.rs`). A stop sequence has one row per position, on
-//! slot 0 only: "not `<EOS>`", then `<EOS>`.
+//! slots of target edge t, and at the last position `<EOS>` on slot 0. A
+//! stop sequence has one row per position, on slot 0 only: "not `<EOS>`",
+//! then `<EOS>`.
 
 // Index loops mirror the maths (llm.c style); iterator chains would hide it.
 #![allow(clippy::needless_range_loop)]
@@ -162,12 +160,6 @@ fn slot_index(model: &FloatModel, j: usize, t: Token) -> usize {
 /// Mean loss over the sequence's predicted slots, and its count; gradients
 /// (of the mean) are added into `grads`.
 pub fn loss_and_grads(model: &FloatModel, seq: &Sequence, grads: &mut Grads) -> (f32, usize) {
-    weighted_loss_and_grads(model, seq, 1.0, grads)
-}
-
-/// [`loss_and_grads`] with the final `<EOS>` row weighted `eos_weight`
-/// against 1 for every other row: Σ wᵣ·CEᵣ / Σ wᵣ, and its gradients.
-pub fn weighted_loss_and_grads(model: &FloatModel, seq: &Sequence, eos_weight: f32, grads: &mut Grads) -> (f32, usize) {
     let c = model.config;
     let (d, ffn, hh, heads) = (c.d as usize, c.ffn as usize, c.head_hidden as usize, c.heads as usize);
     let (grid, patch, pin) = (c.grid(), c.patch as usize, c.patch_inputs());
@@ -323,14 +315,7 @@ pub fn weighted_loss_and_grads(model: &FloatModel, seq: &Sequence, eos_weight: f
     let mut u = scratch(r * hh);
     gelu_fwd(&upre, &mut u);
     let count = r;
-    let weight = |n: usize| {
-        if seq.stop_at.is_none() && rows[n].1 == 0 && rows[n].2 == Target::Is(eos) {
-            eos_weight
-        } else {
-            1.0
-        }
-    };
-    let total: f32 = (0..r).map(weight).sum();
+    let total = r as f32;
     let mut loss = 0.0f32;
     let mut du = zeros(r * hh);
     for j in 0..p {
@@ -354,11 +339,11 @@ pub fn weighted_loss_and_grads(model: &FloatModel, seq: &Sequence, eos_weight: f
             v,
             &mut logits,
         );
-        let targets: Vec<(Target, f32)> = members.iter().map(|&n| (rows[n].2, weight(n))).collect();
-        let group: f32 = targets.iter().map(|t| t.1).sum();
+        let targets: Vec<(Target, f32)> = members.iter().map(|&n| (rows[n].2, 1.0)).collect();
+        let group = m as f32;
         let mut dl = zeros(m * v);
-        // cross_entropy averages over its rows' weight; rescale to the
-        // weighted mean over all rows.
+        // cross_entropy averages over its rows; rescale to the mean over
+        // all rows.
         loss += cross_entropy(&logits, &targets, v, &mut dl) * group;
         for g in dl.iter_mut() {
             *g *= group / total;
@@ -575,13 +560,13 @@ mod tests {
     #[test]
     fn whole_model_gradients_match_finite_differences() {
         let cases = [
-            (Category::Cactus, 1.0, 0),
-            (Category::Bridge, 3.0, 0),
-            (Category::Tree, 1.0, 0),
-            (Category::Cactus, 1.0, 3),
-            (Category::Bridge, 3.0, 3),
+            (Category::Cactus, 0),
+            (Category::Bridge, 0),
+            (Category::Tree, 0),
+            (Category::Cactus, 3),
+            (Category::Bridge, 3),
         ];
-        for (category, eos_weight, neighbours) in cases {
+        for (category, neighbours) in cases {
             let mut model = FloatModel::random(category, Config { neighbours, ..tiny() }, 4);
             let mut seq = short_sequence(category);
             if neighbours > 0 {
@@ -593,8 +578,7 @@ mod tests {
             if category == Category::Tree {
                 seq = Sequence::stop(seq.image, seq.edges, 2);
             }
-            let loss =
-                |model: &FloatModel, grads: &mut Grads| weighted_loss_and_grads(model, &seq, eos_weight, grads).0;
+            let loss = |model: &FloatModel, grads: &mut Grads| loss_and_grads(model, &seq, grads).0;
             let mut grads = zero_grads(&model);
             loss(&model, &mut grads);
             let mut worst = (0.0f64, String::new());
@@ -639,30 +623,6 @@ mod tests {
                 worst.1
             );
         }
-    }
-
-    /// The weighted loss is Σ wᵣ·CEᵣ / Σ wᵣ: from the plain mean and one
-    /// weighted value the `<EOS>` row's own loss follows, and it predicts the
-    /// loss at any other weight.
-    #[test]
-    fn the_eos_weight_reweights_one_row() {
-        let model = FloatModel::random(Category::Cactus, tiny(), 4);
-        let seq = short_sequence(Category::Cactus);
-        let at = |w: f32| weighted_loss_and_grads(&model, &seq, w, &mut zero_grads(&model));
-        let (plain, rows) = at(1.0);
-        assert_eq!(plain, loss_and_grads(&model, &seq, &mut zero_grads(&model)).0);
-        let r = rows as f64;
-        let l3 = at(3.0).0 as f64;
-        let eos = (l3 * (r + 2.0) - plain as f64 * r) / 2.0;
-        for w in [0.5f64, 8.0] {
-            let predicted = (plain as f64 * r + (w - 1.0) * eos) / (r - 1.0 + w);
-            let got = at(w as f32).0 as f64;
-            assert!((got - predicted).abs() < 1e-4, "weight {w}: {got} against {predicted}");
-        }
-        assert!(
-            eos > 0.0 && (l3 - plain as f64).abs() > 1e-4,
-            "the weight moved the loss"
-        );
     }
 
     /// A stop sequence's loss is the mean over its positions of −log(1 − p)

@@ -2,8 +2,6 @@
 //! clipping. Weight decay applies to weight matrices only (not to
 //! embeddings, LayerNorm parameters or biases).
 
-use std::ops::Range;
-
 use procgen3d_core::model::config::TensorKind;
 
 use super::model::Grads;
@@ -71,25 +69,10 @@ impl AdamW {
 
     /// One update; returns (learning rate, gradient norm before clipping).
     pub fn update(&mut self, model: &mut FloatModel, grads: &Grads) -> (f32, f32) {
-        self.update_only(model, grads, None)
-    }
-
-    /// [`AdamW::update`] of the parameters `only` lists (tensor index,
-    /// element range), if given: every other parameter, with its moments,
-    /// stays exactly as it is (no decay either), and the gradient norm is
-    /// that of the listed ones. `None` updates all.
-    pub fn update_only(
-        &mut self,
-        model: &mut FloatModel,
-        grads: &Grads,
-        only: Option<&[(usize, Range<usize>)]>,
-    ) -> (f32, f32) {
-        let listed = |t: usize, i: usize| only.is_none_or(|o| o.iter().any(|(u, r)| *u == t && r.contains(&i)));
         let norm = grads
             .iter()
-            .enumerate()
-            .flat_map(|(t, g)| g.iter().enumerate().filter(move |&(i, _)| listed(t, i)))
-            .map(|(_, g)| (*g as f64) * (*g as f64))
+            .flat_map(|g| g.iter())
+            .map(|g| (*g as f64) * (*g as f64))
             .sum::<f64>()
             .sqrt() as f32;
         let scale = if norm > self.clip && norm.is_finite() {
@@ -115,9 +98,6 @@ impl AdamW {
                 0.0
             };
             for i in 0..p.len() {
-                if !listed(t, i) {
-                    continue;
-                }
                 let gi = g[i] * scale;
                 m[i] = b1 * m[i] + (1.0 - b1) * gi;
                 v[i] = b2 * v[i] + (1.0 - b2) * gi * gi;

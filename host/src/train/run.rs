@@ -11,20 +11,18 @@ use anyhow::{Context, Result};
 use procgen3d_core::graph::Category;
 use procgen3d_core::model::config::{Config, Role};
 use procgen3d_core::model::file::Provenance;
-use procgen3d_core::model::weights::role_id;
 use procgen3d_core::rng::Rng;
 use rayon::prelude::*;
 
 use super::checkpoint;
 use super::data::{sequence, Neighbours};
-use super::model::{loss_and_grads, weighted_loss_and_grads, zero_grads, Grads, Sequence};
+use super::model::{loss_and_grads, zero_grads, Grads, Sequence};
 use super::optim::AdamW;
 use crate::dataset::Split;
 use crate::nn::FloatModel;
 
 /// What to train. Every checkpoint stores the run's batch, validation
-/// interval, `<EOS>` weight, input noise, rollouts, stop-only flag and
-/// banks ([`checkpoint::RunOptions`]); `procgen3d train --resume` takes them
+/// interval, input noise, rollouts and banks ([`checkpoint::RunOptions`]); `procgen3d train --resume` takes them
 /// over wherever its command line is silent.
 #[derive(Clone, Debug)]
 pub struct TrainOptions {
@@ -48,10 +46,6 @@ pub struct TrainOptions {
     /// Stop (with a checkpoint) once this many steps are done, to continue
     /// later with `resume` (a session-sized slice of a longer schedule).
     pub stop_after: Option<u64>,
-    /// Weight of each sequence's final `<EOS>` row in the training loss
-    /// against 1 for every other row (1: the plain mean). Validation stays
-    /// unweighted, so logs compare across runs.
-    pub eos_weight: f32,
     /// Quantisation-aware training from this run on (kept by the
     /// checkpoint): each step's gradients are taken at the int8 rounding of
     /// the weights, so the exported model is the network that was trained.
@@ -66,10 +60,6 @@ pub struct TrainOptions {
     /// away becomes a stop sequence ([`super::rollout`]). Their seeds
     /// continue the batch's draw.
     pub rollouts: usize,
-    /// Train the stop alone: only the `<EOS>` row of slot 0's output layer
-    /// (its weights and bias) is updated, so every other logit — and every
-    /// greedy decode up to where it stops — stays bit-identical.
-    pub stop_only: bool,
     /// The bank a retrieval-augmented model (`config.neighbours > 0`)
     /// trains with, and how often a sequence goes without its neighbour;
     /// required for such a model, refused for a plain one.
@@ -88,10 +78,8 @@ impl TrainOptions {
         checkpoint::RunOptions {
             batch: self.batch,
             every: self.every,
-            eos_weight: self.eos_weight,
             input_noise: self.input_noise,
             rollouts: self.rollouts,
-            stop_only: self.stop_only,
             banks: self.neighbours.as_ref().map_or(Vec::new(), |n| {
                 n.banks.iter().map(|b| PathBuf::from(&b.source)).collect()
             }),
@@ -146,19 +134,6 @@ fn with_input_noise(mut seqs: Vec<Sequence>, category: Category, rate: f64, step
     seqs
 }
 
-/// The parameters of the stop logit alone: the `<EOS>` row of slot 0's
-/// output weights (`[outputs × head hidden]`) and its bias.
-pub fn stop_parameters(model: &FloatModel) -> Vec<(usize, std::ops::Range<usize>)> {
-    let p = model.category.schema().tokens_per_edge();
-    let layers = model.config.layers as usize;
-    let v = procgen3d_core::model::config::slot_outputs(model.category, 0);
-    let hh = model.config.head_hidden as usize;
-    vec![
-        (role_id(Role::OutW(0), p, layers), (v - 1) * hh..v * hh),
-        (role_id(Role::OutB(0), p, layers), v - 1..v),
-    ]
-}
-
 /// The stop sequences of those pictures `seeds` (seed, variant) whose
 /// greedy decode runs away, decoded by the int8 export of `model` — the
 /// network the evaluation decodes.
@@ -195,25 +170,22 @@ fn stop_sequences(
         .collect()
 }
 
-/// Mean loss and gradients of a batch (each sequence's `<EOS>` row weighted
-/// `eos_weight`): [`batch_losses_and_grads`], its losses averaged.
-pub fn batch_grads(model: &FloatModel, seqs: &[Sequence], eos_weight: f32) -> (f32, Grads) {
-    let (losses, grads) = batch_losses_and_grads(model, seqs, eos_weight);
+/// Mean loss and gradients of a batch: [`batch_losses_and_grads`], its
+/// losses averaged.
+pub fn batch_grads(model: &FloatModel, seqs: &[Sequence]) -> (f32, Grads) {
+    let (losses, grads) = batch_losses_and_grads(model, seqs);
     (losses.iter().sum::<f32>() / seqs.len().max(1) as f32, grads)
 }
 
 /// Each sequence's loss and the gradients of their mean: fixed chunks of
 /// [`GRAD_CHUNK`] sequences in parallel over all cores, each accumulated in
 /// order into its own buffer, then the chunks summed in batch order.
-pub fn batch_losses_and_grads(model: &FloatModel, seqs: &[Sequence], eos_weight: f32) -> (Vec<f32>, Grads) {
+pub fn batch_losses_and_grads(model: &FloatModel, seqs: &[Sequence]) -> (Vec<f32>, Grads) {
     let parts: Vec<(Vec<f32>, Grads)> = seqs
         .par_chunks(GRAD_CHUNK)
         .map(|chunk| {
             let mut g = zero_grads(model);
-            let losses = chunk
-                .iter()
-                .map(|s| weighted_loss_and_grads(model, s, eos_weight, &mut g).0)
-                .collect();
+            let losses = chunk.iter().map(|s| loss_and_grads(model, s, &mut g).0).collect();
             (losses, g)
         })
         .collect();
@@ -322,12 +294,11 @@ pub fn train(o: &TrainOptions) -> Result<()> {
                 o.neighbours.as_ref(),
             )?);
         }
-        let (losses, grads) = batch_losses_and_grads(&checkpoint::reference(&model, &opt), &seqs, o.eos_weight);
+        let (losses, grads) = batch_losses_and_grads(&checkpoint::reference(&model, &opt), &seqs);
         // The log's loss is the batch's own (teacher-forced), comparable
         // from step to step whatever the rollouts added.
         let loss = losses[..o.batch.min(losses.len())].iter().sum::<f32>() / o.batch.max(1) as f32;
-        let only = o.stop_only.then(|| stop_parameters(&model));
-        let (lr, norm) = opt.update_only(&mut model, &grads, only.as_deref());
+        let (lr, norm) = opt.update(&mut model, &grads);
         let rate = o.batch as f64 / t0.elapsed().as_secs_f64();
         let done = opt.step == stop || opt.step.is_multiple_of(o.every);
         let val = if done {
