@@ -274,3 +274,30 @@ fn a_weights_only_checkpoint_exports_the_same_model() {
     );
     let _ = std::fs::remove_dir_all(&base);
 }
+
+/// Every committed checkpoint's run options still read (options a later
+/// version dropped, such as `eos_weight` and `stop_only`, are ignored), so
+/// each run can be resumed.
+#[test]
+fn committed_checkpoints_keep_resumable_run_options() {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    let mut found = 0;
+    for dir in [
+        "models/cactus",
+        "models/tree",
+        "models/tree/rag-run",
+        "models/pine",
+        "models/bridge",
+    ] {
+        let path = root.join(dir).join("checkpoint.safetensors");
+        if path.exists() {
+            checkpoint::load_run(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+            found += 1;
+        }
+    }
+    assert!(found > 0, "no committed checkpoint found");
+    // Run options as session 13 stored them, with the two dropped fields.
+    let old = r#"{"batch":16,"every":50,"eos_weight":2.7,"input_noise":0.0,"rollouts":16,"stop_only":true,"banks":[],"neighbour_drop":0.2}"#;
+    let run: checkpoint::RunOptions = serde_json::from_str(old).unwrap();
+    assert_eq!((run.batch, run.rollouts), (16, 16));
+}
