@@ -66,12 +66,22 @@ pub fn retrieve(
     query: &mut [u64],
     out: &mut [Token],
 ) -> Result<Option<(Match, usize)>, ModelError> {
-    let words = words_for(bank.side());
-    let query = query.get_mut(..words).ok_or(ModelError::WorkspaceTooSmall)?;
+    let query = reduced_query(bank, image, query)?;
+    copied(bank, bank.nearest(query, None), out)
+}
+
+/// `image`'s mask reduced to `bank`'s side in the front of `query`.
+fn reduced_query<'q>(bank: &Bank<'_>, image: &[u8], query: &'q mut [u64]) -> Result<&'q [u64], ModelError> {
+    let query = query
+        .get_mut(..words_for(bank.side()))
+        .ok_or(ModelError::WorkspaceTooSmall)?;
     reduce_input(image, bank.side(), query).ok_or(ModelError::BadToken)?;
-    let Some(m) = bank.nearest(query, None) else {
-        return Ok(None);
-    };
+    Ok(query)
+}
+
+/// The match `m` (if any) with its sample's stream copied into `out`.
+fn copied(bank: &Bank<'_>, m: Option<Match>, out: &mut [Token]) -> Result<Option<(Match, usize)>, ModelError> {
+    let Some(m) = m else { return Ok(None) };
     let n = bank.copy_tokens(m.index, out).ok_or(ModelError::WorkspaceTooSmall)?;
     Ok(Some((m, n)))
 }
@@ -96,9 +106,7 @@ pub fn retrieve_fitted<const N: usize, const M: usize>(
     if k == 1 || cfg.is_off() {
         return retrieve(bank, image, query, out);
     }
-    let words = words_for(bank.side());
-    let query = query.get_mut(..words).ok_or(ModelError::WorkspaceTooSmall)?;
-    reduce_input(image, bank.side(), query).ok_or(ModelError::BadToken)?;
+    let query = reduced_query(bank, image, query)?;
     let mut near = [Match { index: 0, iou: 0.0 }; MAX_CANDIDATES];
     let found = bank.nearest_k(query, None, &mut near[..k]);
     let mut best: Option<(f32, Match)> = None;
@@ -113,11 +121,7 @@ pub fn retrieve_fitted<const N: usize, const M: usize>(
             best = Some((iou, *m));
         }
     }
-    let Some((_, m)) = best else {
-        return Ok(None);
-    };
-    let n = bank.copy_tokens(m.index, out).ok_or(ModelError::WorkspaceTooSmall)?;
-    Ok(Some((m, n)))
+    copied(bank, best.map(|(_, m)| m), out)
 }
 
 /// Reconstructs a graph for `image` (see [`Decoder::encode_image`]; channel 3
@@ -152,16 +156,11 @@ pub fn reconstruct_watched<const N: usize, const M: usize>(
     buffers: &mut Buffers<'_, N>,
     watch: &mut dyn FnMut(&mcts::MctsStats),
 ) -> Result<Outcome, ModelError> {
-    let (lambda, search, stop) = match method {
-        Method::Prior(cfg) => (
-            method.lambda(),
-            None,
-            Some(decode_graph(decoder, image, neighbour, graph, cfg, seed)?),
-        ),
+    let (search, stop) = match method {
+        Method::Prior(cfg) => (None, Some(decode_graph(decoder, image, neighbour, graph, cfg, seed)?)),
         Method::Mcts(cfg) => {
             let cfg = cfg.with_seed(seed);
             (
-                method.lambda(),
                 Some(mcts::search(decoder, image, neighbour, graph, &cfg, buffers, watch)?),
                 None,
             )
@@ -170,7 +169,7 @@ pub fn reconstruct_watched<const N: usize, const M: usize>(
     let overlap = mcts::overlap(image, graph, buffers)?;
     Ok(Outcome {
         edges: graph.edges().len(),
-        reward: overlap.reward(lambda),
+        reward: overlap.reward(method.lambda()),
         iou: overlap.iou(),
         search,
         stop,

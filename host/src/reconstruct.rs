@@ -377,38 +377,52 @@ pub fn neighbour_of(
             "the model or the search uses a retrieved neighbour and needs a bank (--bank; `procgen3d bank` makes one)"
         )
     })?;
-    let index = match fit {
-        Some(cfg) => nearest_fitted(bank, input, cfg)?.map(|(m, _)| m.index),
-        None => crate::bank::nearest(bank, input, None).map(|m| m.index),
+    let chosen = match fit {
+        Some(cfg) => chosen_sample(bank, input, cfg, &mut Box::new(ProcGraph::new(bank.category())))?.map(|(_, s)| s),
+        None => crate::bank::nearest(bank, input, None).map(|m| crate::bank::stream(bank, m.index)),
     };
-    match index {
-        Some(i) => Ok(crate::bank::stream(bank, i)),
-        None => bail!("the retrieval bank is empty"),
-    }
+    chosen.ok_or_else(|| anyhow!("the retrieval bank is empty"))
 }
 
 /// The bank sample [`retrieve_fitted`] chooses for `input` with `cfg`, and
 /// its graph fitted to the mask (`None` for an empty bank).
 pub fn nearest_fitted(bank: &Bank<'_>, input: &[u8], cfg: &FitConfig) -> Result<Option<(Match, Box<ProcGraph>)>> {
-    let mut query = vec![0u64; words_for(bank.side())];
     let mut graph = Box::new(ProcGraph::new(bank.category()));
-    let mut buffers = OwnedSearch::new(2);
+    let Some((m, _)) = chosen_sample(bank, input, cfg, &mut graph)? else {
+        return Ok(None);
+    };
+    // The graph the ranking scored (as the copying search copies it), fitted.
+    bank.graph_into(m.index, &mut *graph)
+        .map_err(|e| anyhow!("bank sample {}: {e}", m.index))?;
+    fit(input, &mut graph, cfg, &mut OwnedSearch::new(2).view()).map_err(|e| anyhow!("silhouette fit: {e}"))?;
+    Ok(Some((m, graph)))
+}
+
+/// [`retrieve_fitted`] over owned scratch (`graph` among it): the chosen
+/// sample and its stream.
+fn chosen_sample(
+    bank: &Bank<'_>,
+    input: &[u8],
+    cfg: &FitConfig,
+    graph: &mut ProcGraph,
+) -> Result<Option<(Match, Vec<Token>)>> {
+    let mut query = vec![0u64; words_for(bank.side())];
     let longest = (0..bank.len()).map(|i| bank.tokens(i).len()).max().unwrap_or(0);
     let mut stream = vec![0 as Token; longest];
     let chosen = retrieve_fitted(
         bank,
         input,
         &mut query,
-        &mut graph,
+        graph,
         cfg,
-        &mut buffers.view(),
+        &mut OwnedSearch::new(2).view(),
         &mut stream,
     )
     .map_err(|e| anyhow!("retrieval: {e}"))?;
-    let Some((m, _)) = chosen else { return Ok(None) };
-    let mut g = crate::bank::graph(bank, m.index)?;
-    fit(input, &mut g, cfg, &mut buffers.view()).map_err(|e| anyhow!("silhouette fit: {e}"))?;
-    Ok(Some((m, g)))
+    Ok(chosen.map(|(m, n)| {
+        stream.truncate(n);
+        (m, stream)
+    }))
 }
 
 /// Runs the core with a loaded model, the neighbour it reads (empty for a

@@ -97,3 +97,22 @@ fn the_fitted_choice_is_the_candidate_that_fits_best() {
     }
     assert!(changed > 0, "the fit never chose another than the nearest mask");
 }
+
+/// A bank sample decoded in place (`Bank::graph_into`, what the fitted
+/// choice scores) is the graph the stream's decoder gives.
+#[test]
+fn a_sample_decoded_in_place_is_the_detokenised_graph() {
+    for category in Category::ALL {
+        let bytes = bank_bytes(category);
+        let bank = Bank::parse(&bytes, Some(category)).unwrap();
+        let mut graph = Box::new(ProcGraph::new(category));
+        for i in 0..bank.len() {
+            bank.graph_into(i, &mut *graph).unwrap();
+            assert_eq!(
+                *graph,
+                *procgen3d::bank::graph(&bank, i).unwrap(),
+                "{category:?} sample {i}"
+            );
+        }
+    }
+}
