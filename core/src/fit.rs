@@ -10,8 +10,12 @@
 //! child, with everything hanging off it) rigidly, a plant's tip (its last
 //! segment stretches), a bridge's vertex, a cactus vertex's radius. Inner
 //! chain vertices never move alone (that kinks an arm), and depth (z),
-//! which one picture does not show, stays as the prior left it. Which moves
-//! each category gets was measured on validation seeds (docs/results.md).
+//! which one picture does not show, stays as the prior left it — but for
+//! one move: the whole graph mirrored in depth (z → −z), tried first for
+//! bridges, whose copied neighbour may be the picture's bridge turned the
+//! other way (the two silhouettes differ only by perspective and the
+//! camera's elevation). Which moves each category gets was measured on
+//! validation seeds (docs/results.md).
 //!
 //! The rule, deterministic for a graph and a mask: coordinate descent over
 //! the vertices in index order, each trying its moves at a step of 4, then
@@ -45,12 +49,16 @@ pub struct FitConfig {
     /// Silhouettes drawn at most (bounds the time on large graphs).
     pub max_trials: u32,
     /// Which moves are tried: [`FitConfig::SUBTREE`], [`FitConfig::VERTEX`],
-    /// [`FitConfig::RADIUS`] or'd together.
+    /// [`FitConfig::RADIUS`], [`FitConfig::MIRROR`] or'd together.
     pub moves: u8,
     /// Bank samples fitted to choose the neighbour from (the nearest masks;
     /// the best fitted IoU wins, see
     /// [`crate::reconstruct::retrieve_fitted`]); 1: the nearest mask.
     pub candidates: u8,
+    /// Whether the neighbour is chosen among the bank samples of the
+    /// family the prior decodes for the picture ([`crate::family`], see
+    /// [`crate::reconstruct::prior_family`]); false: among all.
+    pub family: bool,
 }
 
 impl FitConfig {
@@ -60,6 +68,10 @@ impl FitConfig {
     pub const VERTEX: u8 = 2;
     /// Change a vertex's radius (cacti).
     pub const RADIUS: u8 = 4;
+    /// First try the whole graph mirrored in depth (z → −z): the same
+    /// object seen from the other side, whose silhouette differs only by
+    /// perspective and the camera's elevation (bridges).
+    pub const MIRROR: u8 = 8;
 
     /// No fit at all.
     pub const OFF: FitConfig = FitConfig {
@@ -69,17 +81,22 @@ impl FitConfig {
         max_trials: 0,
         moves: 0,
         candidates: 1,
+        family: false,
     };
 
     /// The shipped settings for `category`, host and firmware alike: cacti
-    /// move branches and radii (single-vertex moves made arms zigzag);
-    /// trees and pines move branches and tips; bridges single vertices and
-    /// choose their neighbour among the 4 nearest masks by fitted IoU.
+    /// copy the nearest mask of the prior's family and move branches and
+    /// radii (single-vertex moves made arms zigzag);
+    /// trees and pines move branches and tips; bridges try the mirror in
+    /// depth, move single vertices and choose their neighbour among the 4
+    /// nearest masks by fitted IoU.
     pub const fn for_category(category: Category) -> FitConfig {
-        let (moves, max_trials, candidates) = match category {
-            Category::Cactus => (FitConfig::SUBTREE | FitConfig::RADIUS, 4_000, 1),
-            Category::Tree | Category::LeafyTree | Category::Pine => (FitConfig::SUBTREE | FitConfig::VERTEX, 3_000, 1),
-            Category::Bridge => (FitConfig::VERTEX, 3_000, 4),
+        let (moves, max_trials, candidates, family) = match category {
+            Category::Cactus => (FitConfig::SUBTREE | FitConfig::RADIUS, 4_000, 1, true),
+            Category::Tree | Category::LeafyTree | Category::Pine => {
+                (FitConfig::SUBTREE | FitConfig::VERTEX, 3_000, 1, false)
+            }
+            Category::Bridge => (FitConfig::VERTEX | FitConfig::MIRROR, 3_000, 4, false),
         };
         FitConfig {
             steps: [4, 2, 1],
@@ -88,6 +105,7 @@ impl FitConfig {
             max_trials,
             moves,
             candidates,
+            family,
         }
     }
 
@@ -100,6 +118,12 @@ impl FitConfig {
             max_trials: self.max_trials / 4,
             ..*self
         }
+    }
+
+    /// Whether the neighbour is chosen otherwise than as the nearest mask
+    /// (several fitted candidates, or the prior's family).
+    pub fn chooses_neighbour(&self) -> bool {
+        !self.is_off() && (self.candidates > 1 || self.family)
     }
 
     /// Whether the fit does anything.
@@ -185,6 +209,20 @@ pub fn fit<const N: usize, const M: usize>(
     let category = graph.category();
     let schema = graph.schema();
     let root = lowest(graph);
+    if cfg.moves & FitConfig::MIRROR != 0 {
+        mirror(graph);
+        stats.trials += 1;
+        let s = score(drawer, graph, &target, target_count, &mut drawn, false);
+        if s > best + cfg.min_gain {
+            best = s;
+            stats.moves += 1;
+        } else {
+            mirror(graph);
+            // Redraw: the drawer's derived depths must be the kept graph's.
+            stats.trials += 1;
+            score(drawer, graph, &target, target_count, &mut drawn, false);
+        }
+    }
     // The drawer's tree from the root (derived by every draw; the moves keep
     // the edges and the root, so it stays the same).
     let tree = Tree(drawer);
@@ -238,6 +276,15 @@ pub fn fit<const N: usize, const M: usize>(
     }
     stats.iou_after = best;
     Ok(stats)
+}
+
+/// Mirrors `graph` in depth about z = 0. Negation is exact, so this is its
+/// own inverse, and a bin centre's negation lies at the centre of the
+/// mirrored bin (`BINS − 1 − b`): a decoded graph stays on its bins.
+fn mirror<const N: usize, const M: usize>(graph: &mut Graph<N, M>) {
+    for node in graph.nodes_mut() {
+        node.pos[2] = -node.pos[2];
+    }
 }
 
 /// The silhouette IoU of `graph` against `target`, drawn into `drawn`.
@@ -573,5 +620,52 @@ mod tests {
         assert_eq!(g.nodes()[0], truth.nodes()[0]);
         assert_eq!(g.nodes()[2], truth.nodes()[2]);
         assert_eq!(quantize_coord(g.nodes()[1].pos[1]), 58);
+    }
+
+    #[test]
+    fn a_bridge_turned_the_other_way_is_mirrored_back() {
+        use crate::graph::NodeType;
+        let category = Category::Bridge;
+        // A span from the far left to the near right: seen from 15° above,
+        // the near end sits lower in the picture than the far one.
+        let mut truth = G::new(category);
+        let support = NodeType::Abutment as u8;
+        let deck = NodeType::Deck as u8;
+        for (x, y, z, kind) in [(20, 50, 24, support), (64, 60, 64, deck), (108, 50, 104, support)] {
+            let mut n = Node::from_key([x, y, z, kind], category.schema());
+            n.kind = kind;
+            truth.push_node(n).unwrap();
+        }
+        for (a, b) in [(0, 1), (1, 2)] {
+            truth
+                .push_edge(Edge {
+                    a,
+                    b,
+                    ..Edge::default()
+                })
+                .unwrap();
+        }
+        let image = picture_of(&truth);
+        let mut g = truth.clone();
+        mirror(&mut g);
+        assert_eq!(quantize_coord(g.nodes()[0].pos[2]), 103);
+        let cfg = FitConfig::for_category(category);
+        let stats = fit(&image, &mut g, &cfg, &mut Owned::new().view()).unwrap();
+        assert!(stats.iou_after > stats.iou_before + 0.05, "{stats:?}");
+        for (got, want) in g.nodes().iter().zip(truth.nodes()) {
+            assert_eq!(got.pos[2], want.pos[2]);
+        }
+        // Without the mirror move, depth stays; the true bridge stays put.
+        let mut kept = truth.clone();
+        mirror(&mut kept);
+        let plain = FitConfig {
+            moves: FitConfig::VERTEX,
+            ..cfg
+        };
+        fit(&image, &mut kept, &plain, &mut Owned::new().view()).unwrap();
+        assert_eq!(kept.nodes()[2].pos[2], -truth.nodes()[2].pos[2]);
+        let mut same = truth.clone();
+        let stats = fit(&image, &mut same, &cfg, &mut Owned::new().view()).unwrap();
+        assert_eq!(same, truth, "{stats:?}");
     }
 }

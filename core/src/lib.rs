@@ -20,6 +20,8 @@
 //! * [`sample`] — greedy / top-k / top-p choice and edge sampling under the grammar.
 //! * [`raster`] — silhouettes into bitmasks and the overlap reward.
 //! * [`mcts`] — Monte Carlo Tree Search over the prior, rewarded by overlap.
+//! * [`family`] — the coarse kind of a graph's shape (a cactus's columnar,
+//!   globular or prickly pear), which the neighbour's choice follows.
 //! * [`fit`] — a reconstruction's vertices nudged in the picture's plane to
 //!   match its silhouette.
 //! * [`reconstruct`] — image in, graph out, with or without search.
@@ -42,6 +44,7 @@ extern crate std;
 pub mod camera;
 pub mod crc;
 pub mod error;
+pub mod family;
 pub mod fit;
 pub mod graph;
 pub mod mcts;

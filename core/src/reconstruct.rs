@@ -5,6 +5,7 @@
 //! for a retrieval-augmented model, the bank sample [`retrieve`] finds.
 //! Nothing allocates; every failure is a [`ModelError`].
 
+use crate::family::Family;
 use crate::fit::{self, FitConfig, FitStats};
 use crate::graph::Graph;
 use crate::mcts::{self, Buffers, MctsConfig, MctsStats};
@@ -87,11 +88,12 @@ fn copied(bank: &Bank<'_>, m: Option<Match>, out: &mut [Token]) -> Result<Option
 }
 
 /// [`retrieve`], choosing among the `cfg.candidates` bank samples with the
-/// nearest reduced masks the one whose graph, fitted to the mask of `image`
-/// ([`crate::fit`] with `cfg`), has the highest silhouette IoU — the nearer
-/// mask on ties; with one candidate (or a fit that is off) it is
-/// [`retrieve`]. Each candidate is decoded into `graph`, which is left
-/// holding scratch; `buffers` provides the fit's masks and drawer.
+/// nearest reduced masks — of `family` only, when given and the bank holds
+/// any ([`prior_family`]) — the one whose graph, fitted to the mask of
+/// `image` ([`crate::fit`] with `cfg`), has the highest silhouette IoU, the
+/// nearer mask on ties; with one candidate (or a fit that is off) the
+/// nearest mask of the family. Candidates are decoded into `graph`, which
+/// is left holding scratch; `buffers` provides the fit's masks and drawer.
 #[allow(clippy::too_many_arguments)]
 pub fn retrieve_fitted<const N: usize, const M: usize>(
     bank: &Bank<'_>,
@@ -99,16 +101,29 @@ pub fn retrieve_fitted<const N: usize, const M: usize>(
     query: &mut [u64],
     graph: &mut Graph<N, M>,
     cfg: &FitConfig,
+    family: Option<Family>,
     buffers: &mut Buffers<'_, N>,
     out: &mut [Token],
 ) -> Result<Option<(Match, usize)>, ModelError> {
     let k = (cfg.candidates as usize).clamp(1, MAX_CANDIDATES);
-    if k == 1 || cfg.is_off() {
+    let family = family.filter(|_| !cfg.is_off());
+    if (k == 1 || cfg.is_off()) && family.is_none() {
         return retrieve(bank, image, query, out);
     }
     let query = reduced_query(bank, image, query)?;
     let mut near = [Match { index: 0, iou: 0.0 }; MAX_CANDIDATES];
-    let found = bank.nearest_k(query, None, &mut near[..k]);
+    let mut found = 0;
+    if let Some(f) = family {
+        // A sample that does not decode is of no family.
+        let mut of_family = |i: usize| bank.graph_into(i, graph).is_ok() && Family::of(graph) == f;
+        found = bank.nearest_k_where(query, None, &mut near[..k], &mut of_family);
+    }
+    if found == 0 {
+        found = bank.nearest_k(query, None, &mut near[..k]);
+    }
+    if found <= 1 {
+        return copied(bank, (found == 1).then_some(near[0]), out);
+    }
     let mut best: Option<(f32, Match)> = None;
     let rank = cfg.quick();
     for m in &near[..found] {
@@ -122,6 +137,22 @@ pub fn retrieve_fitted<const N: usize, const M: usize>(
         }
     }
     copied(bank, best.map(|(_, m)| m), out)
+}
+
+/// The [`Family`] of the graph the prior decodes greedily for `image` with
+/// no neighbour (decoded into `graph`, left holding it): the kind of shape
+/// the model reads in the picture, which [`retrieve_fitted`] then copies
+/// from. It tells a cactus's family from colours and shading that the mask
+/// alone lacks (docs/results.md).
+pub fn prior_family<const N: usize, const M: usize>(
+    decoder: &mut Decoder<'_, '_>,
+    image: &[u8],
+    graph: &mut Graph<N, M>,
+    buffers: &mut Buffers<'_, N>,
+) -> Result<Family, ModelError> {
+    let greedy = Method::Prior(SamplerConfig::GREEDY);
+    reconstruct(decoder, image, &[], graph, &greedy, 0, buffers)?;
+    Ok(Family::of(graph))
 }
 
 /// Reconstructs a graph for `image` (see [`Decoder::encode_image`]; channel 3

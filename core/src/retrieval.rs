@@ -285,6 +285,19 @@ impl<'a> Bank<'a> {
     /// `exclude` leaves one out. Returns how many were written (fewer for a
     /// small bank; 0 for a query of the wrong length).
     pub fn nearest_k(&self, query: &[u64], exclude: Option<usize>, out: &mut [Match]) -> usize {
+        self.nearest_k_where(query, exclude, out, &mut |_| true)
+    }
+
+    /// [`Bank::nearest_k`] among the samples `keep` accepts. `keep` is asked
+    /// only about a sample that would enter the best `out.len()` so far, so
+    /// a costly test (decoding the sample's graph) runs on few of them.
+    pub fn nearest_k_where(
+        &self,
+        query: &[u64],
+        exclude: Option<usize>,
+        out: &mut [Match],
+        keep: &mut dyn FnMut(usize) -> bool,
+    ) -> usize {
         let words = words_for(self.side);
         if query.len() != words || out.is_empty() {
             return 0;
@@ -299,7 +312,7 @@ impl<'a> Bank<'a> {
                 |(bi, bu): (u32, u32)| (inter as u64) * (bu.max(1) as u64) > (bi as u64) * (union.max(1) as u64);
             // Insertion: the first kept entry this one beats.
             let at = (0..kept).find(|&j| beats(counts[j])).unwrap_or(kept);
-            if at >= cap {
+            if at >= cap || !keep(i) {
                 continue;
             }
             let end = kept.min(cap - 1);

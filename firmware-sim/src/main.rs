@@ -49,7 +49,7 @@ use procgen3d_core::mcts::{Buffers, MctsConfig, States, MASK_SIDE};
 use procgen3d_core::model::{Decoder, Lanes, Model, Workspace};
 use procgen3d_core::quant::{agrees_with_scalar, Kernel};
 use procgen3d_core::raster::Bitmask;
-use procgen3d_core::reconstruct::{reconstruct, refine, retrieve_fitted, Method};
+use procgen3d_core::reconstruct::{prior_family, reconstruct, refine, retrieve_fitted, Method};
 use procgen3d_core::retrieval::Bank;
 use procgen3d_core::rng::Rng;
 use procgen3d_core::sample::SamplerConfig;
@@ -180,15 +180,26 @@ pub extern "C" fn firmware_main() -> ! {
     };
     let cfg = MctsConfig::for_category(Category::Cactus);
     let fit = FitConfig::for_category(Category::Cactus);
-    // The neighbour: of the bank's nearest masks, the sample that fits the
-    // picture best (the graph buffer is its scratch until the search).
+    let ticks_at = || rt::ticks().unwrap_or(0);
+    // The neighbour: the nearest mask of the family the prior reads in the
+    // picture (the graph buffer is the scratch of both until the search).
+    let tf = ticks_at();
     let (neighbour_index, neighbour_len) = if model.config().retrieves() || cfg.copy {
+        let family = if fit.family {
+            match prior_family(&mut decoder, &INPUT[..], graph, &mut buffers) {
+                Ok(f) => Some(f),
+                Err(_) => fail(&mut out, "reconstruct", "the prior's family could not be decoded"),
+            }
+        } else {
+            None
+        };
         let chosen = retrieve_fitted(
             &bank,
             &INPUT[..],
             &mut query[..],
             graph,
             &fit,
+            family,
             &mut buffers,
             &mut neighbour_buf[..],
         );
@@ -204,7 +215,6 @@ pub extern "C" fn firmware_main() -> ! {
     // reconstruction without search (a greedy decode: its graph is not
     // emitted; the search below encodes afresh, so its graph does not
     // depend on either).
-    let ticks_at = || rt::ticks().unwrap_or(0);
     let te = ticks_at();
     if decoder.encode(&INPUT[..], neighbour).is_err() {
         fail(&mut out, "model", "the picture does not encode");
@@ -268,7 +278,8 @@ pub extern "C" fn firmware_main() -> ! {
     let stat = |w: &mut dyn core::fmt::Write| {
         write!(
             w,
-            "ticks_encode={}\ngreedy_edges={}\nticks_greedy={}\nticks_mcts={}\nticks_fit={}\nfit_trials={}\nfit_moves={}\nticks_{}_calls_empty={}\nticks_libm_exp={}\nticks_micromath_exp={}\nticks_libm_sqrt={}\nticks_micromath_sqrt={}\nmicromath_exp_error_ppm={}\nmicromath_sqrt_error_ppm={}\nedges={}\ncommits={}\nsimulations={}\npushes={}\niou_ppm={}\nkernel={}\nkernel_matrices_equal_to_scalar={}\nstack_peak_tokens={}\nstack_peak={}\nstack_size={}\nmodel_bytes={}\nbank_bytes={}\nneighbour={}\nneighbour_tokens={}\n",
+            "ticks_neighbour={}\nticks_encode={}\ngreedy_edges={}\nticks_greedy={}\nticks_mcts={}\nticks_fit={}\nfit_trials={}\nfit_moves={}\nticks_{}_calls_empty={}\nticks_libm_exp={}\nticks_micromath_exp={}\nticks_libm_sqrt={}\nticks_micromath_sqrt={}\nmicromath_exp_error_ppm={}\nmicromath_sqrt_error_ppm={}\nedges={}\ncommits={}\nsimulations={}\npushes={}\niou_ppm={}\nkernel={}\nkernel_matrices_equal_to_scalar={}\nstack_peak_tokens={}\nstack_peak={}\nstack_size={}\nmodel_bytes={}\nbank_bytes={}\nneighbour={}\nneighbour_tokens={}\n",
+            te.wrapping_sub(tf),
             t0.wrapping_sub(te),
             greedy_edges,
             t1.wrapping_sub(t0),

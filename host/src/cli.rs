@@ -351,7 +351,9 @@ pub struct ReconstructArgs {
     #[arg(long)]
     pub json: bool,
     /// Keep the graph as the prior or the search drew it: no silhouette fit
-    /// of its branches and vertices to the mask afterwards.
+    /// of its branches and vertices to the mask afterwards, and the
+    /// neighbour is the nearest mask (not chosen by the fit or the prior's
+    /// family).
     #[arg(long)]
     pub no_fit: bool,
 }

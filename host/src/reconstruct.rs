@@ -13,13 +13,14 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{anyhow, bail, Context, Result};
 use image::{imageops::FilterType, DynamicImage, GenericImageView, GrayImage, RgbImage};
+use procgen3d_core::family::Family;
 use procgen3d_core::fit::{fit, FitConfig, FitStats};
 use procgen3d_core::graph::{Category, ProcGraph, MAX_NODES};
 use procgen3d_core::mcts::{Buffers, MctsConfig, MctsStats, Node, States, MASK_WORDS};
 use procgen3d_core::model::{Config, Decoder, LaneSizes, Lanes, Model, StateSizes, MAX_LANES};
 use procgen3d_core::quant::Kernel;
 use procgen3d_core::raster::Silhouette;
-use procgen3d_core::reconstruct::{retrieve_fitted, Method, Outcome};
+use procgen3d_core::reconstruct::{prior_family, retrieve_fitted, Method, Outcome};
 use procgen3d_core::retrieval::{words_for, Bank, Match};
 use procgen3d_core::sample::SamplerConfig;
 use procgen3d_core::tokens::Token;
@@ -360,8 +361,9 @@ pub fn uses_neighbour(model: &Model<'_>, method: &Method) -> bool {
 
 /// The neighbour `model` and `method` use for `input` ([`uses_neighbour`]):
 /// the nearest sample of `bank` (which fails without a bank) — with a
-/// `fit` of several candidates, the one of them that fits the mask best
-/// ([`retrieve_fitted`]) — or nothing.
+/// `fit` that chooses it, of the family `model` decodes for the picture
+/// ([`prior_family`]) and of several candidates the one that fits the mask
+/// best ([`retrieve_fitted`]) — or nothing.
 pub fn neighbour_of(
     model: &Model<'_>,
     bank: Option<&Bank<'_>>,
@@ -378,17 +380,30 @@ pub fn neighbour_of(
         )
     })?;
     let chosen = match fit {
-        Some(cfg) => chosen_sample(bank, input, cfg, &mut Box::new(ProcGraph::new(bank.category())))?.map(|(_, s)| s),
+        Some(cfg) => {
+            let mut graph = Box::new(ProcGraph::new(bank.category()));
+            let family = if cfg.family && !cfg.is_off() {
+                let mut ws = OwnedWorkspace::new(model.config(), bank.category());
+                let mut dec = Decoder::new(model, ws.view(), Kernel::detect())?;
+                let family = prior_family(&mut dec, input, &mut *graph, &mut OwnedSearch::new(2).view())
+                    .map_err(|e| anyhow!("the prior's family: {e}"))?;
+                Some(family)
+            } else {
+                None
+            };
+            chosen_sample(bank, input, cfg, family, &mut graph)?.map(|(_, s)| s)
+        }
         None => crate::bank::nearest(bank, input, None).map(|m| crate::bank::stream(bank, m.index)),
     };
     chosen.ok_or_else(|| anyhow!("the retrieval bank is empty"))
 }
 
-/// The bank sample [`retrieve_fitted`] chooses for `input` with `cfg`, and
-/// its graph fitted to the mask (`None` for an empty bank).
+/// The bank sample [`retrieve_fitted`] chooses for `input` with `cfg` and
+/// no model (so of any family), and its graph fitted to the mask (`None`
+/// for an empty bank): the "retrieval + fit" baseline.
 pub fn nearest_fitted(bank: &Bank<'_>, input: &[u8], cfg: &FitConfig) -> Result<Option<(Match, Box<ProcGraph>)>> {
     let mut graph = Box::new(ProcGraph::new(bank.category()));
-    let Some((m, _)) = chosen_sample(bank, input, cfg, &mut graph)? else {
+    let Some((m, _)) = chosen_sample(bank, input, cfg, None, &mut graph)? else {
         return Ok(None);
     };
     // The graph the ranking scored (as the copying search copies it), fitted.
@@ -404,6 +419,7 @@ fn chosen_sample(
     bank: &Bank<'_>,
     input: &[u8],
     cfg: &FitConfig,
+    family: Option<Family>,
     graph: &mut ProcGraph,
 ) -> Result<Option<(Match, Vec<Token>)>> {
     let mut query = vec![0u64; words_for(bank.side())];
@@ -415,6 +431,7 @@ fn chosen_sample(
         &mut query,
         graph,
         cfg,
+        family,
         &mut OwnedSearch::new(2).view(),
         &mut stream,
     )

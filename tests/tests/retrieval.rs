@@ -1,9 +1,11 @@
-//! Choosing the neighbour: the bank's nearest masks in order, and among
-//! them the sample whose graph fits the picture best (`retrieve_fitted`).
+//! Choosing the neighbour: the bank's nearest masks in order, of the
+//! prior's family, and among them the sample whose graph fits the picture
+//! best (`retrieve_fitted`).
 
 mod common;
 
 use procgen3d::reconstruct::OwnedSearch;
+use procgen3d_core::family::Family;
 use procgen3d_core::fit::{fit, FitConfig};
 use procgen3d_core::graph::{Category, ProcGraph};
 use procgen3d_core::reconstruct::{retrieve, retrieve_fitted};
@@ -59,6 +61,7 @@ fn the_fitted_choice_is_the_candidate_that_fits_best() {
             &mut query,
             &mut scratch,
             &cfg,
+            None,
             &mut search.view(),
             &mut tokens,
         )
@@ -87,6 +90,7 @@ fn the_fitted_choice_is_the_candidate_that_fits_best() {
             &mut query,
             &mut scratch,
             &one,
+            None,
             &mut search.view(),
             &mut tokens,
         )
@@ -115,4 +119,78 @@ fn a_sample_decoded_in_place_is_the_detokenised_graph() {
             );
         }
     }
+}
+
+/// With a family, the neighbour is the nearest mask among the bank samples
+/// of that family (and plain retrieval when the bank has none of it).
+#[test]
+fn the_neighbour_of_a_family_is_its_nearest_mask() {
+    let category = Category::Cactus;
+    let bytes = procgen3d::bank::build(category, 60, 32).unwrap();
+    let bank = Bank::parse(&bytes, Some(category)).unwrap();
+    let cfg = FitConfig::for_category(category);
+    assert!(cfg.family && cfg.chooses_neighbour());
+    let families: Vec<Family> = (0..bank.len())
+        .map(|i| Family::of(&*procgen3d::bank::graph(&bank, i).unwrap()))
+        .collect();
+    let mut search = OwnedSearch::new(2);
+    let mut scratch = Box::new(ProcGraph::new(category));
+    let mut query = vec![0u64; words_for(bank.side())];
+    let mut tokens = vec![0 as Token; 4096];
+    let mut moved = 0;
+    for seed in 9600..9604 {
+        let input = common::image(category, seed);
+        reduce_input(&input, bank.side(), &mut query).unwrap();
+        let mut all = vec![Match { index: 0, iou: 0.0 }; 16];
+        bank.nearest_k(&query, None, &mut all);
+        let nearest = all[0];
+        for family in [Family::Columnar, Family::Globular, Family::PricklyPear] {
+            assert!(families.contains(&family), "the test bank lacks {family:?}");
+            // By hand: the best IoU of the family, the lower index on ties.
+            let want = (0..bank.len())
+                .filter(|&i| families[i] == family)
+                .max_by(|&a, &b| {
+                    let iou = |i: usize| {
+                        let (mut inter, mut union) = (0u32, 0u32);
+                        for (w, q) in query.iter().enumerate() {
+                            inter += (bank.mask_word(i, w) & q).count_ones();
+                            union += (bank.mask_word(i, w) | q).count_ones();
+                        }
+                        inter as f64 / union.max(1) as f64
+                    };
+                    iou(a).total_cmp(&iou(b)).then(b.cmp(&a))
+                })
+                .unwrap();
+            let (m, n) = retrieve_fitted(
+                &bank,
+                &input,
+                &mut query,
+                &mut scratch,
+                &cfg,
+                Some(family),
+                &mut search.view(),
+                &mut tokens,
+            )
+            .unwrap()
+            .unwrap();
+            assert_eq!(m.index, want, "seed {seed}, {family:?}");
+            assert_eq!(&tokens[..n], &procgen3d::bank::stream(&bank, m.index)[..]);
+            moved += usize::from(m.index != nearest.index);
+        }
+        // A family the bank lacks: the nearest mask.
+        let (m, _) = retrieve_fitted(
+            &bank,
+            &input,
+            &mut query,
+            &mut scratch,
+            &cfg,
+            Some(Family::Single),
+            &mut search.view(),
+            &mut tokens,
+        )
+        .unwrap()
+        .unwrap();
+        assert_eq!(m, nearest);
+    }
+    assert!(moved > 0);
 }

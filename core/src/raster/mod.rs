@@ -26,6 +26,6 @@ pub use silhouette::{PipeRule, RadiusRules, Silhouette};
 // pads, bridge members, piers and footings); the rasterizer's own tuning
 // stays private to it.
 pub use silhouette::{
-    bridge_radius, FOOTING_HALF, PAD_MARKER_MAX_DIST, PAD_MARKER_MAX_RADIUS, PAD_THICKNESS, PIER_RADIUS, PINE_PIPE,
-    TREE_PIPE,
+    bridge_radius, is_pad_marker, FOOTING_HALF, PAD_MARKER_MAX_DIST, PAD_MARKER_MAX_RADIUS, PAD_THICKNESS, PIER_RADIUS,
+    PINE_PIPE, TREE_PIPE,
 };

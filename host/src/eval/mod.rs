@@ -396,10 +396,11 @@ pub fn run(o: &EvalOptions) -> Result<Vec<Summary>> {
                 };
                 let (graph, seconds, stop) = reconstruct_one(m, &o.mcts, o.category, &model, bank, &gt, seed)?;
                 // A fitted method whose neighbour is the nearest mask's fits
-                // this method's graph; one that chooses its neighbour among
-                // several runs afresh.
+                // this method's graph; one that chooses its neighbour
+                // otherwise (among several, or of the prior's family) runs
+                // afresh.
                 let fitted = match m.fitted().filter(|f| o.methods.contains(f)) {
-                    Some(f) if FitConfig::for_category(o.category).candidates > 1 => {
+                    Some(f) if FitConfig::for_category(o.category).chooses_neighbour() => {
                         let (g, s, _) = reconstruct_one(f, &o.mcts, o.category, &model, bank, &gt, seed)?;
                         Some((f, g, s))
                     }

@@ -4,9 +4,7 @@ use std::f32::consts::TAU;
 
 use glam::Vec3;
 use procgen3d_core::graph::ProcGraph;
-use procgen3d_core::raster::{
-    PipeRule, PAD_MARKER_MAX_DIST, PAD_MARKER_MAX_RADIUS, PAD_THICKNESS, PINE_PIPE, TREE_PIPE,
-};
+use procgen3d_core::raster::{is_pad_marker, PipeRule, PAD_THICKNESS, PINE_PIPE, TREE_PIPE};
 use procgen3d_core::rng::Rng;
 
 use super::chains::{Continue, Rooted};
@@ -65,8 +63,7 @@ pub fn cactus(graph: &ProcGraph, rng: &mut Rng) -> Mesh {
         if !rooted.children[m].is_empty() || rooted.children[c].len() < 2 {
             continue;
         }
-        let (d, rc) = (pos[m].distance(pos[c]), radius[c]);
-        if d <= PAD_MARKER_MAX_DIST * rc + 1e-3 && radius[m] <= PAD_MARKER_MAX_RADIUS * rc + 4e-3 {
+        if is_pad_marker(pos[m].distance(pos[c]), radius[c], radius[m]) {
             let axis = (pos[c] - pos[pc]).normalize_or(Vec3::Y);
             if let Some(n) = axis.cross(pos[m] - pos[c]).try_normalize() {
                 pad_normal[c] = Some(n);

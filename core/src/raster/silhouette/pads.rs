@@ -17,6 +17,14 @@ pub const PAD_THICKNESS: f32 = 0.28;
 pub const PAD_MARKER_MAX_DIST: f32 = 1.2;
 /// ...and is at most this fraction of the host's radius.
 pub const PAD_MARKER_MAX_RADIUS: f32 = 0.3;
+/// Whether a tip `distance` from its host vertex, of radius
+/// `marker_radius` beside a host of radius `host_radius`, is close and thin
+/// enough to mark a pad's plane (the rasterizer, the mesh decoder and
+/// [`crate::family`] share the rule; the slack absorbs quantisation).
+pub fn is_pad_marker(distance: f32, host_radius: f32, marker_radius: f32) -> bool {
+    distance <= PAD_MARKER_MAX_DIST * host_radius + 1e-3 && marker_radius <= PAD_MARKER_MAX_RADIUS * host_radius + 4e-3
+}
+
 /// Pad vertices on each side of the marker's host along the pad axis.
 const PAD_REACH: usize = 4;
 
@@ -70,9 +78,7 @@ impl<const N: usize> Silhouette<N> {
                 Vec3::from(nodes[c].pos),
                 Vec3::from(nodes[pc].pos),
             );
-            let rc = nodes[c].radius;
-            if pm.distance(pcv) > PAD_MARKER_MAX_DIST * rc + 1e-3 || nodes[m].radius > PAD_MARKER_MAX_RADIUS * rc + 4e-3
-            {
+            if !is_pad_marker(pm.distance(pcv), nodes[c].radius, nodes[m].radius) {
                 continue;
             }
             let axis = (pcv - ppc).normalize_or_zero();
