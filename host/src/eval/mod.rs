@@ -445,9 +445,17 @@ pub fn run(o: &EvalOptions) -> Result<Vec<Summary>> {
         .collect::<Result<_>>()?;
     bar.finish();
     let means = summarise(&o.methods, &results);
+    let fitted = FitConfig::for_category(o.category);
+    let fitted_choice = if !o.methods.iter().any(|m| m.base().is_some()) || !fitted.chooses_neighbour() {
+        ""
+    } else if fitted.family {
+        "; the fitted methods' neighbour is the nearest sample of the family the prior decodes"
+    } else {
+        "; the fitted methods' neighbour is the best fitted of the nearest samples"
+    };
     let bank_note = match (&bank, &bank_bytes) {
         (Some(b), Some(bytes)) => format!(
-            "{} ({} samples, masks {}²); the model {}",
+            "{} ({} samples, masks {}²); the model {}{}",
             bytes.source,
             b.len(),
             b.side(),
@@ -455,7 +463,8 @@ pub fn run(o: &EvalOptions) -> Result<Vec<Summary>> {
                 "reads its nearest sample as its neighbour"
             } else {
                 "reads no neighbour"
-            }
+            },
+            if reads { fitted_choice } else { "" }
         ),
         _ => "none".to_string(),
     };
