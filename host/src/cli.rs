@@ -4,15 +4,13 @@
 
 use std::path::PathBuf;
 
-use anyhow::{anyhow, Context, Result};
+use anyhow::Result;
 use clap::{Args, Parser, Subcommand, ValueEnum};
 use procgen3d_core::graph::Category;
-use procgen3d_core::tokens::{Order, Vocab};
+use procgen3d_core::tokens::Order;
 
 use crate::commands;
 use crate::dataset::Split;
-use crate::graph_io::{self, GraphFile};
-use crate::token_io;
 
 /// Image-to-3D reconstruction through procedural graphs.
 #[derive(Debug, Parser)]
@@ -33,192 +31,248 @@ pub enum Command {
     /// Plot a training log's loss against the step, or an evaluation's
     /// Chamfer distance per seed against retrieval's (what `train` and
     /// `eval --report` draw, from their CSV files).
-    Plot {
-        /// Which plot.
-        #[arg(value_enum)]
-        kind: PlotKind,
-        /// The CSV: `train.csv` for `loss`, an eval's `results.csv` for `seeds`.
-        csv: PathBuf,
-        /// Output PNG.
-        #[arg(long)]
-        out: PathBuf,
-    },
+    Plot(PlotArgs),
     /// Measure a model's card figures on validation seeds: validation loss
     /// and slot accuracy, int8 agreement with the float network, how many
     /// greedy decodes end and their silhouette IoU.
-    ModelCard {
-        /// The model's folder (checkpoint.safetensors and model.pg3d).
-        dir: PathBuf,
-        /// Validation seeds to measure on.
-        #[arg(long, default_value_t = 50)]
-        seeds: u64,
-        /// Pictures of this category (default: the model's; leafy_tree runs
-        /// the tree model on leafy pictures).
-        #[arg(long, value_enum)]
-        category: Option<CategoryArg>,
-    },
+    ModelCard(ModelCardArgs),
     /// Print the token stream S(G) of a graph.
-    Tokenize {
-        /// Graph JSON file.
-        graph: PathBuf,
-        /// Edge order (default: dfs for plants, bfs for bridges).
-        #[arg(long, value_enum)]
-        order: Option<OrderArg>,
-        /// Write the stream to this file instead of standard output.
-        #[arg(long)]
-        out: Option<PathBuf>,
-    },
+    Tokenize(TokenizeArgs),
     /// Turn a token stream back into a graph.
-    Detokenize {
-        /// Token stream in text form (as printed by `tokenize`).
-        tokens: PathBuf,
-        /// Category of the stream.
-        #[arg(long, value_enum)]
-        category: CategoryArg,
-        /// Output graph JSON file.
-        #[arg(long)]
-        out: PathBuf,
-    },
+    Detokenize(DetokenizeArgs),
     /// Write dataset samples: image, mask, graph and tokens per seed.
-    Generate {
-        /// Category.
-        #[arg(long, value_enum)]
-        category: CategoryArg,
-        /// Number of samples.
-        #[arg(long)]
-        count: u64,
-        /// Offset of the first seed within the split.
-        #[arg(long, default_value_t = 0)]
-        seed: u64,
-        /// Split whose seeds to use.
-        #[arg(long, value_enum, default_value = "train")]
-        split: SplitArg,
-        /// Image size in pixels.
-        #[arg(long, default_value_t = 128)]
-        size: u32,
-        /// Output folder.
-        #[arg(long)]
-        out: PathBuf,
-    },
+    Generate(GenerateArgs),
     /// Render a graph's asset under the canonical camera.
-    Render {
-        /// Graph JSON file.
-        graph: PathBuf,
-        /// Output PNG.
-        #[arg(long)]
-        out: PathBuf,
-        /// Also write the object mask.
-        #[arg(long)]
-        mask: Option<PathBuf>,
-        /// Add leaves (trees).
-        #[arg(long)]
-        leafy: bool,
-        /// Image size in pixels.
-        #[arg(long, default_value_t = 128)]
-        size: u32,
-        /// Random background and light from this seed (default: studio light).
-        #[arg(long)]
-        seed: Option<u64>,
-    },
+    Render(RenderArgs),
     /// Decode a graph into a mesh (GLB, OBJ or PLY by extension).
-    Mesh {
-        /// Graph JSON file.
-        graph: PathBuf,
-        /// Output mesh.
-        #[arg(long)]
-        out: PathBuf,
-        /// Add leaves (trees).
-        #[arg(long)]
-        leafy: bool,
-    },
+    Mesh(MeshArgs),
     /// Render the sample gallery: per category, samples as image, mask and a second view.
-    Gallery {
-        /// Output PNG.
-        #[arg(long, default_value = "docs/gallery.png")]
-        out: PathBuf,
-        /// Samples per category.
-        #[arg(long, default_value_t = 8)]
-        per_category: u64,
-    },
+    Gallery(GalleryArgs),
     /// Draw a graph's silhouette with the core rasterizer.
-    Silhouette {
-        /// Graph JSON file.
-        graph: PathBuf,
-        /// Output mask PNG.
-        #[arg(long)]
-        out: PathBuf,
-        /// Side in pixels.
-        #[arg(long, default_value_t = 128)]
-        size: u32,
-    },
+    Silhouette(SilhouetteArgs),
     /// Build a retrieval bank: the first training samples' reduced masks
     /// and token streams, for `eval --bank-file` and the core's retrieval.
-    Bank {
-        /// Category.
-        #[arg(long, value_enum)]
-        category: CategoryArg,
-        /// Training samples, from seed 0.
-        #[arg(long, default_value_t = 2000)]
-        count: usize,
-        /// Side of the reduced masks (8 to 128, a power of two).
-        #[arg(long, default_value_t = crate::bank::DEFAULT_SIDE)]
-        side: usize,
-        /// Output bank file.
-        #[arg(long)]
-        out: PathBuf,
-    },
+    Bank(BankArgs),
     /// Solve a CEM topology (the `input` of a reference file, or a bare input object).
-    Cem {
-        /// Topology JSON.
-        topology: PathBuf,
-        /// Output form JSON (node_xyz, reaction_forces, edges, iterations_t).
-        #[arg(long)]
-        out: PathBuf,
-        /// Most sweeps, as compas_cem's `tmax` (default: the file's, else 100).
-        #[arg(long)]
-        tmax: Option<usize>,
-        /// Convergence threshold on the summed node displacement of a sweep,
-        /// checked from the second sweep (t = 1) on, as compas_cem's `eta`
-        /// (default: the file's, else 1e-6).
-        #[arg(long)]
-        eta: Option<f64>,
-    },
+    Cem(CemArgs),
     /// Reconstruct a procedural graph and its asset from a picture.
     Reconstruct(ReconstructArgs),
     /// Train a category's model (resumable).
     Train(TrainArgs),
     /// Export a float checkpoint to an int8 model file.
-    Export {
-        /// checkpoint.safetensors.
-        checkpoint: PathBuf,
-        /// Output model file.
-        #[arg(long)]
-        out: PathBuf,
-        /// Also write the checkpoint here without its optimiser moments
-        /// (what a shipped model keeps when no run continues from it).
-        #[arg(long)]
-        weights_only: Option<PathBuf>,
-    },
+    Export(ExportArgs),
     /// Score reconstructions of held-out samples against their ground truth
     /// (always without MCTS; with --mcts and baselines as asked).
     Eval(EvalArgs),
     /// Turn the firmware simulator's output into a graph JSON and a PNG.
-    FirmwareOut {
-        /// The firmware's standard output, saved to a file.
-        input: PathBuf,
-        /// Output graph JSON.
-        #[arg(long)]
-        graph: Option<PathBuf>,
-        /// Output PNG of its framebuffer.
-        #[arg(long)]
-        png: Option<PathBuf>,
-    },
+    FirmwareOut(FirmwareOutArgs),
     /// Throughput figures of the hot paths.
-    Bench {
-        /// Samples per category for the generate figure.
-        #[arg(long, default_value_t = 40)]
-        samples: u64,
-    },
+    Bench(BenchArgs),
+}
+
+/// Arguments of `procgen3d plot`.
+#[derive(Debug, Args)]
+pub struct PlotArgs {
+    /// Which plot.
+    #[arg(value_enum)]
+    pub kind: PlotKind,
+    /// The CSV: `train.csv` for `loss`, an eval's `results.csv` for `seeds`.
+    pub csv: PathBuf,
+    /// Output PNG.
+    #[arg(long)]
+    pub out: PathBuf,
+}
+
+/// Arguments of `procgen3d model-card`.
+#[derive(Debug, Args)]
+pub struct ModelCardArgs {
+    /// The model's folder (checkpoint.safetensors and model.pg3d).
+    pub dir: PathBuf,
+    /// Validation seeds to measure on.
+    #[arg(long, default_value_t = 50)]
+    pub seeds: u64,
+    /// Pictures of this category (default: the model's; leafy_tree runs
+    /// the tree model on leafy pictures).
+    #[arg(long, value_enum)]
+    pub category: Option<CategoryArg>,
+}
+
+/// Arguments of `procgen3d tokenize`.
+#[derive(Debug, Args)]
+pub struct TokenizeArgs {
+    /// Graph JSON file.
+    pub graph: PathBuf,
+    /// Edge order (default: dfs for plants, bfs for bridges).
+    #[arg(long, value_enum)]
+    pub order: Option<OrderArg>,
+    /// Write the stream to this file instead of standard output.
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+}
+
+/// Arguments of `procgen3d detokenize`.
+#[derive(Debug, Args)]
+pub struct DetokenizeArgs {
+    /// Token stream in text form (as printed by `tokenize`).
+    pub tokens: PathBuf,
+    /// Category of the stream.
+    #[arg(long, value_enum)]
+    pub category: CategoryArg,
+    /// Output graph JSON file.
+    #[arg(long)]
+    pub out: PathBuf,
+}
+
+/// Arguments of `procgen3d generate`.
+#[derive(Debug, Args)]
+pub struct GenerateArgs {
+    /// Category.
+    #[arg(long, value_enum)]
+    pub category: CategoryArg,
+    /// Number of samples.
+    #[arg(long)]
+    pub count: u64,
+    /// Offset of the first seed within the split.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Split whose seeds to use.
+    #[arg(long, value_enum, default_value = "train")]
+    pub split: SplitArg,
+    /// Image size in pixels.
+    #[arg(long, default_value_t = 128)]
+    pub size: u32,
+    /// Output folder.
+    #[arg(long)]
+    pub out: PathBuf,
+}
+
+/// Arguments of `procgen3d render`.
+#[derive(Debug, Args)]
+pub struct RenderArgs {
+    /// Graph JSON file.
+    pub graph: PathBuf,
+    /// Output PNG.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Also write the object mask.
+    #[arg(long)]
+    pub mask: Option<PathBuf>,
+    /// Add leaves (trees).
+    #[arg(long)]
+    pub leafy: bool,
+    /// Image size in pixels.
+    #[arg(long, default_value_t = 128)]
+    pub size: u32,
+    /// Random background and light from this seed (default: studio light).
+    #[arg(long)]
+    pub seed: Option<u64>,
+}
+
+/// Arguments of `procgen3d mesh`.
+#[derive(Debug, Args)]
+pub struct MeshArgs {
+    /// Graph JSON file.
+    pub graph: PathBuf,
+    /// Output mesh.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Add leaves (trees).
+    #[arg(long)]
+    pub leafy: bool,
+}
+
+/// Arguments of `procgen3d gallery`.
+#[derive(Debug, Args)]
+pub struct GalleryArgs {
+    /// Output PNG.
+    #[arg(long, default_value = "docs/gallery.png")]
+    pub out: PathBuf,
+    /// Samples per category.
+    #[arg(long, default_value_t = 8)]
+    pub per_category: u64,
+}
+
+/// Arguments of `procgen3d silhouette`.
+#[derive(Debug, Args)]
+pub struct SilhouetteArgs {
+    /// Graph JSON file.
+    pub graph: PathBuf,
+    /// Output mask PNG.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Side in pixels.
+    #[arg(long, default_value_t = 128)]
+    pub size: u32,
+}
+
+/// Arguments of `procgen3d bank`.
+#[derive(Debug, Args)]
+pub struct BankArgs {
+    /// Category.
+    #[arg(long, value_enum)]
+    pub category: CategoryArg,
+    /// Training samples, from seed 0.
+    #[arg(long, default_value_t = 2000)]
+    pub count: usize,
+    /// Side of the reduced masks (8 to 128, a power of two).
+    #[arg(long, default_value_t = crate::bank::DEFAULT_SIDE)]
+    pub side: usize,
+    /// Output bank file.
+    #[arg(long)]
+    pub out: PathBuf,
+}
+
+/// Arguments of `procgen3d cem`.
+#[derive(Debug, Args)]
+pub struct CemArgs {
+    /// Topology JSON.
+    pub topology: PathBuf,
+    /// Output form JSON (node_xyz, reaction_forces, edges, iterations_t).
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Most sweeps, as compas_cem's `tmax` (default: the file's, else 100).
+    #[arg(long)]
+    pub tmax: Option<usize>,
+    /// Convergence threshold on the summed node displacement of a sweep,
+    /// checked from the second sweep (t = 1) on, as compas_cem's `eta`
+    /// (default: the file's, else 1e-6).
+    #[arg(long)]
+    pub eta: Option<f64>,
+}
+
+/// Arguments of `procgen3d export`.
+#[derive(Debug, Args)]
+pub struct ExportArgs {
+    /// checkpoint.safetensors.
+    pub checkpoint: PathBuf,
+    /// Output model file.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Also write the checkpoint here without its optimiser moments
+    /// (what a shipped model keeps when no run continues from it).
+    #[arg(long)]
+    pub weights_only: Option<PathBuf>,
+}
+
+/// Arguments of `procgen3d firmware-out`.
+#[derive(Debug, Args)]
+pub struct FirmwareOutArgs {
+    /// The firmware's standard output, saved to a file.
+    pub input: PathBuf,
+    /// Output graph JSON.
+    #[arg(long)]
+    pub graph: Option<PathBuf>,
+    /// Output PNG of its framebuffer.
+    #[arg(long)]
+    pub png: Option<PathBuf>,
+}
+
+/// Arguments of `procgen3d bench`.
+#[derive(Debug, Args)]
+pub struct BenchArgs {
+    /// Samples per category for the generate figure.
+    #[arg(long, default_value_t = 40)]
+    pub samples: u64,
 }
 
 /// Overrides of the search's settings (defaults: `MctsConfig::for_category`).
@@ -549,98 +603,25 @@ pub fn run(cli: Cli) -> Result<()> {
     let quiet = cli.quiet;
     crate::progress::set_quiet(quiet);
     match cli.command {
-        Command::Plot { kind, csv, out } => match kind {
-            PlotKind::Loss => crate::plot::loss_curve(&csv, &out),
-            PlotKind::Seeds => crate::plot::per_seed(&csv, &out),
+        Command::Plot(a) => match a.kind {
+            PlotKind::Loss => crate::plot::loss_curve(&a.csv, &a.out),
+            PlotKind::Seeds => crate::plot::per_seed(&a.csv, &a.out),
         },
-        Command::ModelCard { dir, seeds, category } => {
-            crate::card::model_card(&dir, seeds, category.map(Category::from))
-        }
-        Command::Tokenize { graph, order, out } => {
-            let file = graph_io::read_graph(&graph)?;
-            let order = order.map_or(file.graph.category().default_order(), Order::from);
-            let stream = token_io::tokenize(&file.graph, order).map_err(|e| anyhow!("{}: {e}", graph.display()))?;
-            let text = token_io::stream_to_text(&Vocab::of(file.graph.schema()), &stream);
-            match out {
-                Some(path) => crate::fsio::write_atomic(&path, text.as_bytes())?,
-                None => print!("{text}"),
-            }
-            Ok(())
-        }
-        Command::Detokenize { tokens, category, out } => {
-            let category = Category::from(category);
-            let stream = token_io::read_stream(&Vocab::of_category(category), &tokens)?;
-            let graph = token_io::detokenize(category, &stream).map_err(|e| anyhow!("{}: {e}", tokens.display()))?;
-            graph_io::write_graph(&out, &GraphFile::new(graph)).context("detokenize")
-        }
-        Command::Generate {
-            category,
-            count,
-            seed,
-            split,
-            size,
-            out,
-        } => commands::generate(category.into(), count, seed, split.into(), size, &out),
-        Command::Render {
-            graph,
-            out,
-            mask,
-            leafy,
-            size,
-            seed,
-        } => commands::render(&graph, &out, mask.as_deref(), leafy, size, seed),
-        Command::Mesh { graph, out, leafy } => commands::mesh(&graph, &out, leafy),
-        Command::Gallery { out, per_category } => commands::gallery(&out, per_category),
-        Command::Silhouette { graph, out, size } => commands::silhouette(&graph, &out, size),
-        Command::Bank {
-            category,
-            count,
-            side,
-            out,
-        } => {
-            let bytes = crate::bank::build(Category::from(category), count, side)?;
-            crate::fsio::write_atomic(&out, &bytes)?;
-            println!(
-                "{}: {count} samples, masks {side}², {} bytes",
-                out.display(),
-                bytes.len()
-            );
-            Ok(())
-        }
-        Command::Cem {
-            topology,
-            out,
-            tmax,
-            eta,
-        } => commands::cem(&topology, &out, tmax, eta),
-        Command::Train(args) => crate::train::command::command(args),
-        Command::Reconstruct(args) => crate::reconstruct::command::command(args, quiet),
-        Command::Export {
-            checkpoint,
-            out,
-            weights_only,
-        } => {
-            crate::train::run::export_checkpoint(&checkpoint, &out)?;
-            if let Some(path) = weights_only {
-                let (model, opt) = crate::train::checkpoint::load(&checkpoint)?;
-                crate::train::checkpoint::save_weights(&path, &model, &opt)?;
-            }
-            Ok(())
-        }
-        Command::Eval(args) => crate::eval::command::command(args, quiet),
-        Command::FirmwareOut { input, graph, png } => {
-            let parsed = crate::firmware::convert(&input, graph.as_deref(), png.as_deref())?;
-            println!(
-                "{}: {} streams, graph of {} edges",
-                input.display(),
-                parsed.streams.len(),
-                parsed.graph.edges().len()
-            );
-            for (k, v) in &parsed.stats {
-                println!("{k}: {v}");
-            }
-            Ok(())
-        }
-        Command::Bench { samples } => crate::bench::bench(samples),
+        Command::ModelCard(a) => crate::card::model_card(&a.dir, a.seeds, a.category.map(Category::from)),
+        Command::Tokenize(a) => commands::tokenize(&a.graph, a.order.map(Order::from), a.out.as_deref()),
+        Command::Detokenize(a) => commands::detokenize(&a.tokens, a.category.into(), &a.out),
+        Command::Generate(a) => commands::generate(a.category.into(), a.count, a.seed, a.split.into(), a.size, &a.out),
+        Command::Render(a) => commands::render(&a.graph, &a.out, a.mask.as_deref(), a.leafy, a.size, a.seed),
+        Command::Mesh(a) => commands::mesh(&a.graph, &a.out, a.leafy),
+        Command::Gallery(a) => commands::gallery(&a.out, a.per_category),
+        Command::Silhouette(a) => commands::silhouette(&a.graph, &a.out, a.size),
+        Command::Bank(a) => commands::bank(a.category.into(), a.count, a.side, &a.out),
+        Command::Cem(a) => commands::cem(&a.topology, &a.out, a.tmax, a.eta),
+        Command::Train(a) => crate::train::command::command(a),
+        Command::Reconstruct(a) => crate::reconstruct::command::command(a, quiet),
+        Command::Export(a) => commands::export(&a.checkpoint, &a.out, a.weights_only.as_deref()),
+        Command::Eval(a) => crate::eval::command::command(a, quiet),
+        Command::FirmwareOut(a) => commands::firmware_out(&a.input, a.graph.as_deref(), a.png.as_deref()),
+        Command::Bench(a) => crate::bench::bench(a.samples),
     }
 }

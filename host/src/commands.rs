@@ -1,19 +1,22 @@
-//! The work behind the CLI's dataset, render, mesh, gallery, CEM and
-//! silhouette commands (argument parsing stays in [`crate::cli`]; `bench`
-//! is [`crate::bench`]).
+//! The work behind the CLI's smaller commands — tokens, dataset, render,
+//! mesh, gallery, silhouette, bank, CEM, export and the firmware's output
+//! (argument parsing stays in [`crate::cli`]; `reconstruct`, `train` and
+//! `eval` have their own modules' `command`, `bench` is [`crate::bench`]).
 
 use std::path::Path;
 
-use anyhow::{Context, Result};
+use anyhow::{anyhow, Context, Result};
 use indicatif::ProgressBar;
 use procgen3d_core::graph::Category;
 use procgen3d_core::rng::Rng;
+use procgen3d_core::tokens::{Order, Vocab};
 
 use crate::dataset::{self, Split};
-use crate::graph_io::read_graph;
+use crate::graph_io::{read_graph, write_graph, GraphFile};
 use crate::imageio;
 use crate::mesh::{decode, export::write_mesh, DecodeOptions};
 use crate::render::{render as render_mesh, RenderOptions};
+use crate::token_io;
 
 fn progress(len: u64, what: &str) -> ProgressBar {
     crate::progress::bar(len, what)
@@ -144,4 +147,69 @@ pub fn silhouette(graph: &Path, out: &Path, size: u32) -> Result<()> {
     let file = read_graph(graph)?;
     let mask = crate::silhouette::silhouette(&file.graph, size)?;
     imageio::write_mask(out, size, &mask)
+}
+
+/// Prints (or writes to `out`) the token stream of the graph in `graph`, in
+/// `order` (default: the category's).
+pub fn tokenize(graph: &Path, order: Option<Order>, out: Option<&Path>) -> Result<()> {
+    let file = read_graph(graph)?;
+    let order = order.unwrap_or(file.graph.category().default_order());
+    let stream = token_io::tokenize(&file.graph, order).map_err(|e| anyhow!("{}: {e}", graph.display()))?;
+    let text = token_io::stream_to_text(&Vocab::of(file.graph.schema()), &stream);
+    match out {
+        Some(path) => crate::fsio::write_atomic(path, text.as_bytes()),
+        None => {
+            print!("{text}");
+            Ok(())
+        }
+    }
+}
+
+/// Turns the token stream in `tokens` (text, as `tokenize` prints it) of
+/// `category` back into a graph JSON at `out`.
+pub fn detokenize(tokens: &Path, category: Category, out: &Path) -> Result<()> {
+    let stream = token_io::read_stream(&Vocab::of_category(category), tokens)?;
+    let graph = token_io::detokenize(category, &stream).map_err(|e| anyhow!("{}: {e}", tokens.display()))?;
+    write_graph(out, &GraphFile::new(graph)).context("detokenize")
+}
+
+/// Builds the retrieval bank of `category`'s first `count` training
+/// samples, masks reduced to `side`², and writes it to `out`.
+pub fn bank(category: Category, count: usize, side: usize, out: &Path) -> Result<()> {
+    let bytes = crate::bank::build(category, count, side)?;
+    crate::fsio::write_atomic(out, &bytes)?;
+    println!(
+        "{}: {count} samples, masks {side}², {} bytes",
+        out.display(),
+        bytes.len()
+    );
+    Ok(())
+}
+
+/// Exports the float `checkpoint` to the int8 model file `out`, and with
+/// `weights_only` also writes the checkpoint there without its optimiser
+/// moments.
+pub fn export(checkpoint: &Path, out: &Path, weights_only: Option<&Path>) -> Result<()> {
+    crate::train::run::export_checkpoint(checkpoint, out)?;
+    if let Some(path) = weights_only {
+        let (model, opt) = crate::train::checkpoint::load(checkpoint)?;
+        crate::train::checkpoint::save_weights(path, &model, &opt)?;
+    }
+    Ok(())
+}
+
+/// Reads the firmware's output saved in `input`, writes its graph (JSON)
+/// and framebuffer (PNG) where asked, and prints its figures.
+pub fn firmware_out(input: &Path, graph: Option<&Path>, png: Option<&Path>) -> Result<()> {
+    let parsed = crate::firmware::convert(input, graph, png)?;
+    println!(
+        "{}: {} streams, graph of {} edges",
+        input.display(),
+        parsed.streams.len(),
+        parsed.graph.edges().len()
+    );
+    for (k, v) in &parsed.stats {
+        println!("{k}: {v}");
+    }
+    Ok(())
 }

@@ -2,7 +2,7 @@
 //! and across kernels, commits early when its arena is full, and ends.
 
 mod common;
-use common::{image, small, PROVENANCE};
+use common::{image, random_model_bytes, small, PROVENANCE};
 
 use procgen3d::nn::export::export;
 use procgen3d::nn::{FloatModel, OwnedWorkspace};
@@ -87,8 +87,7 @@ fn search_beats_greedy_decoding_on_reward() {
 
 #[test]
 fn search_is_deterministic_across_runs_and_kernels() {
-    let fm = FloatModel::random(Category::Tree, small(48), 12);
-    let bytes = export(&fm, PROVENANCE).unwrap();
+    let bytes = random_model_bytes(Category::Tree, small(48), 12);
     let model = Model::load(&bytes, Some(Category::Tree)).unwrap();
     let img = image(Category::Tree, 9600);
     let method = Method::Mcts(MctsConfig::DEFAULT);
@@ -113,8 +112,7 @@ fn search_is_deterministic_across_runs_and_kernels() {
 
 #[test]
 fn a_full_arena_commits_early_instead_of_failing() {
-    let fm = FloatModel::random(Category::Bridge, small(48), 13);
-    let bytes = export(&fm, PROVENANCE).unwrap();
+    let bytes = random_model_bytes(Category::Bridge, small(48), 13);
     let model = Model::load(&bytes, Some(Category::Bridge)).unwrap();
     let img = image(Category::Bridge, 9600);
     let cfg = MctsConfig {
@@ -131,8 +129,7 @@ fn a_full_arena_commits_early_instead_of_failing() {
 
 #[test]
 fn an_arena_too_small_or_an_empty_mask_is_not_a_panic() {
-    let fm = FloatModel::random(Category::Cactus, small(48), 14);
-    let bytes = export(&fm, PROVENANCE).unwrap();
+    let bytes = random_model_bytes(Category::Cactus, small(48), 14);
     let model = Model::load(&bytes, Some(Category::Cactus)).unwrap();
     let img = vec![0u8; 128 * 128 * 4];
     let mut ws = OwnedWorkspace::new(model.config(), Category::Cactus);
@@ -317,8 +314,7 @@ fn the_copying_search_is_deterministic_across_kernels() {
         neighbours: 48,
         ..small(48)
     };
-    let fm = FloatModel::random(Category::Tree, config, 13);
-    let bytes = export(&fm, PROVENANCE).unwrap();
+    let bytes = random_model_bytes(Category::Tree, config, 13);
     let model = Model::load(&bytes, Some(Category::Tree)).unwrap();
     let img = image(Category::Tree, 9601);
     let near = procgen3d::generators::sample(Category::Tree, 77).unwrap();

@@ -3,7 +3,7 @@
 //! keeps plants trees).
 
 mod common;
-use common::{image, small, PROVENANCE};
+use common::{image, random_model_bytes, small, PROVENANCE};
 
 use procgen3d::nn::export::{export, rounded_weights};
 use procgen3d::nn::reference::FloatDecoder;
@@ -291,8 +291,7 @@ fn a_neighbour_is_read_as_the_float_reference_reads_it() {
 
 #[test]
 fn every_kernel_decodes_bit_identically() {
-    let fm = FloatModel::random(Category::Pine, small(96), 5);
-    let bytes = export(&fm, PROVENANCE).unwrap();
+    let bytes = random_model_bytes(Category::Pine, small(96), 5);
     let model = Model::load(&bytes, None).unwrap();
     let img = image(Category::Pine, 3);
     let reference = generate(&model, &img, &SamplerConfig::SEARCH, 7, Kernel::Scalar);
@@ -305,8 +304,7 @@ fn every_kernel_decodes_bit_identically() {
 
 #[test]
 fn rollback_reuses_the_scratch_positions() {
-    let fm = FloatModel::random(Category::Cactus, small(96), 6);
-    let bytes = export(&fm, PROVENANCE).unwrap();
+    let bytes = random_model_bytes(Category::Cactus, small(96), 6);
     let model = Model::load(&bytes, None).unwrap();
     let img = image(Category::Cactus, 2);
     let g = procgen3d::generators::sample(Category::Cactus, 2).unwrap();
@@ -339,8 +337,7 @@ fn rollback_reuses_the_scratch_positions() {
 #[test]
 fn sampled_sequences_always_detokenise() {
     for (k, category) in Category::ALL.into_iter().enumerate() {
-        let fm = FloatModel::random(category, small(96), 20 + k as u64);
-        let bytes = export(&fm, PROVENANCE).unwrap();
+        let bytes = random_model_bytes(category, small(96), 20 + k as u64);
         let model = Model::load(&bytes, None).unwrap();
         let img = image(category, 1);
         for seed in 0..6 {
@@ -415,8 +412,7 @@ fn lanes_leave_the_states_single_pushes_leave() {
         neighbours: 12,
         ..small(24)
     };
-    let fm = FloatModel::random(category, config, 21);
-    let bytes = export(&fm, PROVENANCE).unwrap();
+    let bytes = random_model_bytes(category, config, 21);
     let model = Model::load(&bytes, Some(category)).unwrap();
     let img = image(category, 9604);
     let g = procgen3d::generators::sample(category, 5).unwrap();
@@ -552,8 +548,7 @@ fn lanes_leave_the_states_single_pushes_leave() {
 fn a_slot_memo_changes_no_draw() {
     use procgen3d_core::sample::{sample_edge_memo, SlotMemo};
     for category in Category::ALL {
-        let fm = FloatModel::random(category, small(32), 17);
-        let bytes = export(&fm, PROVENANCE).unwrap();
+        let bytes = random_model_bytes(category, small(32), 17);
         let model = Model::load(&bytes, Some(category)).unwrap();
         let mut ws = OwnedWorkspace::new(&small(32), category);
         let mut dec = Decoder::new(&model, ws.view(), Kernel::detect()).unwrap();
@@ -589,8 +584,7 @@ fn a_slot_memo_changes_no_draw() {
 fn decoder_errors_name_the_failure() {
     use procgen3d_core::model::{LaneSizes, Lanes, StateSizes};
     let config = small(8);
-    let fm = FloatModel::random(Category::Cactus, config, 3);
-    let bytes = export(&fm, PROVENANCE).unwrap();
+    let bytes = random_model_bytes(Category::Cactus, config, 3);
     let model = Model::load(&bytes, Some(Category::Cactus)).unwrap();
     let mut ws = OwnedWorkspace::new(&config, Category::Cactus);
     let mut dec = Decoder::new(&model, ws.view(), Kernel::Scalar).unwrap();

@@ -8,9 +8,8 @@ use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
 
 mod common;
-use common::{small, PROVENANCE};
-use procgen3d::nn::export::export;
-use procgen3d::nn::{FloatModel, OwnedWorkspace};
+use common::{random_model_bytes, small};
+use procgen3d::nn::OwnedWorkspace;
 use procgen3d::reconstruct::OwnedSearch;
 use procgen3d_core::fit::FitConfig;
 use procgen3d_core::graph::{Category, ProcGraph, MAX_NODES};
@@ -62,8 +61,7 @@ static GLOBAL: Counting = Counting;
 #[test]
 fn decoding_and_rasterizing_allocate_nothing() {
     let config = small(64);
-    let fm = FloatModel::random(Category::Cactus, config, 3);
-    let bytes = export(&fm, PROVENANCE).unwrap();
+    let bytes = random_model_bytes(Category::Cactus, config, 3);
     let image = vec![100u8; 128 * 128 * 4];
     let mut ws = OwnedWorkspace::new(&config, Category::Cactus);
     let mut graph = Box::new(ProcGraph::new(Category::Cactus));
@@ -116,8 +114,7 @@ fn reconstruction_with_and_without_search_allocates_nothing() {
         };
         let bank_bytes = procgen3d::bank::build(category, 6, 32).unwrap();
         let (mut query, mut stream) = (vec![0u64; 256], vec![0u16; 8192]);
-        let fm = FloatModel::random(category, config, 4);
-        let bytes = export(&fm, PROVENANCE).unwrap();
+        let bytes = random_model_bytes(category, config, 4);
         let mut image = vec![0u8; 128 * 128 * 4];
         for (i, px) in image.chunks_exact_mut(4).enumerate() {
             let (x, y) = (i % 128, i / 128);

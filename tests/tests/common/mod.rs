@@ -1,11 +1,14 @@
 //! What several test files share: the small random-model shape, a
-//! provenance for test exports, and a sample's model input.
+//! provenance for test exports, a random model's int8 file, and a sample's
+//! model input.
 //!
 //! Each integration test is its own crate and uses only part of this
 //! module, hence the `dead_code` allowance.
 #![allow(dead_code)]
 
 use procgen3d::dataset;
+use procgen3d::nn::export::export;
+use procgen3d::nn::FloatModel;
 use procgen3d_core::graph::Category;
 use procgen3d_core::model::config::Config;
 use procgen3d_core::model::file::Provenance;
@@ -33,6 +36,12 @@ pub const PROVENANCE: Provenance<'static> = Provenance {
     steps: 0,
     commit: "test",
 };
+
+/// The int8 model file of a random float model of `category` and shape
+/// `config` (weights seeded by `seed`): what most model tests load.
+pub fn random_model_bytes(category: Category, config: Config, seed: u64) -> Vec<u8> {
+    export(&FloatModel::random(category, config, seed), PROVENANCE).unwrap()
+}
 
 /// The model input of a dataset sample: its picture and mask, 128×128×4.
 pub fn image(category: Category, seed: u64) -> Vec<u8> {
