@@ -6,7 +6,8 @@
 //!   which a partial graph knows as soon as the vertex appears: the asset
 //!   decoder's pipe rule needs whole subtrees, this one does not; its
 //!   constants were fitted to the decoder on training seeds
-//!   (`cargo run --release -p procgen3d --example fit_silhouette`);
+//!   (`cargo run --release --manifest-path tools/lab/Cargo.toml --bin
+//!   fit_silhouette`);
 //! * bridges — by member type ([`bridge_radius`], shared with the decoder),
 //!   plus deck slabs where two girders and two crossbeams close a panel and
 //!   piers from supports down to the lowest vertex.
@@ -76,8 +77,8 @@ const UNKNOWN: u8 = u8::MAX;
 
 /// The radius rules a [`Silhouette`] draws with; [`RadiusRules::default`]
 /// holds the constants above (the decoder's own, plus the foliage bands
-/// fitted on training seeds with `cargo run --release -p procgen3d --example
-/// fit_silhouette`).
+/// fitted on training seeds with `cargo run --release --manifest-path
+/// tools/lab/Cargo.toml --bin fit_silhouette`).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct RadiusRules {
     /// Cactus radius multiplier.

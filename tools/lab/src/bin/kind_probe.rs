@@ -4,7 +4,7 @@
 //! does retrieving within the prior's family lower the Chamfer distance?
 //! (Validation seeds; `TOP=K` looks for the family among the K nearest
 //! masks only.) The evidence behind `FitConfig::family` (docs/results.md).
-//! `cargo run --release -p procgen3d --example kind_probe -- CATEGORY SEEDS`
+//! `cargo run --release --manifest-path tools/lab/Cargo.toml --bin kind_probe -- CATEGORY SEEDS`
 use anyhow::{anyhow, Context, Result};
 use glam::Vec3;
 use procgen3d::bank::{self, BankBytes};

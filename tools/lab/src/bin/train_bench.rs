@@ -2,7 +2,7 @@
 //! positions (64 prefix + BOS + 63 edges), batch 16, both cores; reports ms
 //! per sequence for forward + backward + AdamW.
 //!
-//! `cargo run --release -p procgen3d --example train_bench`
+//! `cargo run --release --manifest-path tools/lab/Cargo.toml --bin train_bench`
 
 use std::time::Instant;
 

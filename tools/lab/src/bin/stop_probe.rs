@@ -2,7 +2,7 @@
 //! seed, the greedy decode's length, the true edge count, the prefix IoUs
 //! at a few points and the chosen stop.
 //!
-//! `cargo run --release -p procgen3d --example stop_probe -- models/bridge 10`
+//! `cargo run --release --manifest-path tools/lab/Cargo.toml --bin stop_probe -- models/bridge 10`
 
 use std::path::Path;
 

@@ -1,7 +1,7 @@
 //! Writes a randomly initialised int8 model file (for fuzz seeds, benches
 //! and smoke tests before training).
 //!
-//! `cargo run --release -p procgen3d --example random_model -- cactus OUT.pg3d [d] [layers] [neighbours]`
+//! `cargo run --release --manifest-path tools/lab/Cargo.toml --bin random_model -- cactus OUT.pg3d [d] [layers] [neighbours]`
 //! (neighbours > 0: a retrieval-augmented model reading up to that many of
 //! a neighbour's edges, at most 16).
 

@@ -1,7 +1,7 @@
 //! IoU between the core silhouette of a graph and the renderer's mask of its
 //! decoded asset, per category: mean and worst over test seeds.
 //!
-//! `cargo run --release -p procgen3d --example silhouette_iou -- 100`
+//! `cargo run --release --manifest-path tools/lab/Cargo.toml --bin silhouette_iou -- 100`
 
 use procgen3d::dataset::{self, Split};
 use procgen3d::silhouette::{iou, silhouette};

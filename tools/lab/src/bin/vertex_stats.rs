@@ -1,7 +1,7 @@
 //! Vertex counts of the generators: min / median / max over N seeds per
 //! category, and the most draws any seed needed.
 //!
-//! `cargo run --release -p procgen3d --example vertex_stats -- 1000`
+//! `cargo run --release --manifest-path tools/lab/Cargo.toml --bin vertex_stats -- 1000`
 
 use procgen3d::generators::{sample_with_attempts, vertex_range};
 use procgen3d_core::graph::Category;

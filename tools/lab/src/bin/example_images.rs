@@ -1,7 +1,7 @@
 //! Writes the bundled example pictures: test seed 9600 of every category,
 //! rendered at 256×256 with the object mask as the alpha channel.
 //!
-//! `cargo run --release -p procgen3d --example example_images`
+//! `cargo run --release --manifest-path tools/lab/Cargo.toml --bin example_images`
 
 use procgen3d::dataset;
 use procgen3d_core::graph::Category;

@@ -1,7 +1,7 @@
 //! Probe: does a yaw turn (with the plan rescaled to keep the width), judged
 //! by the fitted silhouette IoU, find the truth's yaw better than the
 //! retrieved neighbour's own?
-//! `cargo run --release -p procgen3d --example yaw_probe -- CATEGORY SEEDS`
+//! `cargo run --release --manifest-path tools/lab/Cargo.toml --bin yaw_probe -- CATEGORY SEEDS`
 use anyhow::{bail, Context, Result};
 use glam::Vec3;
 use procgen3d::bank::{self, BankBytes};

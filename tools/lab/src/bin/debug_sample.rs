@@ -1,6 +1,6 @@
 //! Prints a sample's silhouette box, coordinate range and size (debugging aid).
 //!
-//! `cargo run --release -p procgen3d --example debug_sample -- bridge 9606`
+//! `cargo run --release --manifest-path tools/lab/Cargo.toml --bin debug_sample -- bridge 9606`
 use procgen3d::generators::{normalize::silhouette_box, sample_with_attempts};
 use procgen3d_core::camera::Camera;
 use procgen3d_core::graph::Category;

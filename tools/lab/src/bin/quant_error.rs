@@ -3,7 +3,7 @@
 //! reference (`checkpoint::reference`) for the whole int8 model, and for the float head applied to
 //! the int8 backbone's hidden state (the backbone's share of the flips).
 //!
-//! `cargo run --release -p procgen3d --example quant_error -- models/bridge [seeds]`
+//! `cargo run --release --manifest-path tools/lab/Cargo.toml --bin quant_error -- models/bridge [seeds]`
 
 use std::path::Path;
 

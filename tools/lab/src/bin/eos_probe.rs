@@ -6,7 +6,7 @@
 //! model the two move the stop decision alike), so the sweep tells what such
 //! a weighting would buy before paying for a training run.
 //!
-//! `cargo run --release -p procgen3d --example eos_probe -- models/tree 50 leafy_tree 0,1,2 [sample]`
+//! `cargo run --release --manifest-path tools/lab/Cargo.toml --bin eos_probe -- models/tree 50 leafy_tree 0,1,2 [sample]`
 //!
 //! Per offset it prints how many decodes end in `<EOS>`, their mean
 //! silhouette IoU and edge count, and for those that run to the edge limit

@@ -1,7 +1,7 @@
 //! Bridge families: acceptance, and vertex counts (min / median / max) of
 //! accepted draws over N seeds per family, after normalisation and snapping.
 //!
-//! `cargo run --release -p procgen3d --example bridge_stats -- 1000`
+//! `cargo run --release --manifest-path tools/lab/Cargo.toml --bin bridge_stats -- 1000`
 
 use procgen3d::generators::bridge::{grow_family, Family};
 use procgen3d_core::rng::Rng;

@@ -5,7 +5,7 @@
 //! plant rule (`core::tokens::builder`) now forbids it. A connected graph
 //! has edges + 1 − vertices independent cycles.
 //!
-//! `cargo run --release -p procgen3d --example plant_cycles -- models/pine 20 [train]`
+//! `cargo run --release --manifest-path tools/lab/Cargo.toml --bin plant_cycles -- models/pine 20 [train]`
 //! (`train`: true streams only, of the first training seeds).
 
 use std::path::Path;

@@ -3,7 +3,7 @@
 //! the renderer's mask of its decoded asset over training seeds; prints the
 //! best per category and the IoU of the shipped constants.
 //!
-//! `cargo run --release -p procgen3d --example fit_silhouette -- 60`
+//! `cargo run --release --manifest-path tools/lab/Cargo.toml --bin fit_silhouette -- 60`
 
 use procgen3d::dataset;
 use procgen3d::silhouette::iou;

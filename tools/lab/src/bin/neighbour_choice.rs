@@ -16,7 +16,7 @@
 //!   tint and texture is nearest to the picture (RGB, 4×4 blocks) — the
 //!   most any appearance match could tell.
 //!
-//! `cargo run --release -p procgen3d --example neighbour_choice -- CATEGORY SEEDS K`
+//! `cargo run --release --manifest-path tools/lab/Cargo.toml --bin neighbour_choice -- CATEGORY SEEDS K`
 //! (the bank is `models/<dir>/<category>.pgbk`, run from the checkout).
 
 use std::path::PathBuf;
