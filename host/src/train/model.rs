@@ -7,6 +7,11 @@
 //! slots of target edge t, and at the last position `<EOS>` on slot 0. A
 //! stop sequence has one row per position, on slot 0 only: "not `<EOS>`",
 //! then `<EOS>`.
+//!
+//! Laid out as llm.c lays out GPT-2: each transformer block has its
+//! forward ([`block_forward`], which keeps a [`LayerCache`]) and its
+//! backward ([`block_backward`]); [`loss_and_grads`] runs the embeddings,
+//! the blocks, the head and its loss, then the same backwards.
 
 // Index loops mirror the maths (llm.c style); iterator chains would hide it.
 #![allow(clippy::needless_range_loop)]
@@ -137,6 +142,8 @@ pub fn zero_grads(model: &FloatModel) -> Grads {
     model.tensors.iter().map(|t| vec![0.0; t.len()]).collect()
 }
 
+/// What a block's backward needs of its forward: its input, every
+/// intermediate activation and the LayerNorms' (mean, 1/σ) per row.
 struct LayerCache {
     x: Buf,
     ln1: Buf,
@@ -151,6 +158,120 @@ struct LayerCache {
     act: Buf,
 }
 
+/// Index of `role`'s tensor (and its gradient) in `model`.
+fn tensor_id(model: &FloatModel, role: Role) -> usize {
+    role_id(
+        role,
+        model.category.schema().tokens_per_edge(),
+        model.config.layers as usize,
+    )
+}
+
+/// Block `l` forward over `t_len` positions (the prefix attends within
+/// itself, every later position to all before it): `h` becomes
+/// `mid + MLP(LN2(mid))` with `mid = h + Attn(LN1(h))`. Returns the cache
+/// its backward reads.
+fn block_forward(model: &FloatModel, l: usize, h: &mut [f32], t_len: usize) -> LayerCache {
+    let c = model.config;
+    let (d, ffn, heads, prefix) = (c.d as usize, c.ffn as usize, c.heads as usize, c.prefix_len());
+    let w = |r: Role| model.get(r);
+    let l8 = l as u8;
+    let x = copy(h);
+    let mut ln1 = scratch(t_len * d);
+    let ln1s = layernorm_fwd(&x, w(Role::Ln1G(l8)), w(Role::Ln1B(l8)), t_len, d, &mut ln1);
+    let mut qkv = scratch(t_len * 3 * d);
+    linear_fwd(&ln1, w(Role::Wqkv(l8)), w(Role::Bqkv(l8)), t_len, d, 3 * d, &mut qkv);
+    let mut att = scratch(t_len * d);
+    let probs = attention_fwd(&qkv, t_len, d, heads, prefix, &mut att);
+    let mut o = scratch(t_len * d);
+    linear_fwd(&att, w(Role::Wo(l8)), w(Role::Bo(l8)), t_len, d, d, &mut o);
+    let mut mid = scratch(t_len * d);
+    for ((m, a), b) in mid.iter_mut().zip(x.iter()).zip(o.iter()) {
+        *m = a + b;
+    }
+    let mut ln2 = scratch(t_len * d);
+    let ln2s = layernorm_fwd(&mid, w(Role::Ln2G(l8)), w(Role::Ln2B(l8)), t_len, d, &mut ln2);
+    let mut pre = scratch(t_len * ffn);
+    linear_fwd(&ln2, w(Role::W1(l8)), w(Role::B1(l8)), t_len, d, ffn, &mut pre);
+    let mut act = scratch(t_len * ffn);
+    gelu_fwd(&pre, &mut act);
+    linear_fwd(&act, w(Role::W2(l8)), w(Role::B2(l8)), t_len, ffn, d, &mut o);
+    for ((hv, a), b) in h.iter_mut().zip(mid.iter()).zip(o.iter()) {
+        *hv = a + b;
+    }
+    LayerCache {
+        x,
+        ln1,
+        ln1s,
+        qkv,
+        probs,
+        att,
+        mid,
+        ln2,
+        ln2s,
+        pre,
+        act,
+    }
+}
+
+/// Block `l` backward: from the loss's gradient `dh` at the block's output,
+/// adds its parameters' gradients into `grads` and returns the gradient at
+/// its input.
+fn block_backward(model: &FloatModel, l: usize, cch: &LayerCache, dh: &[f32], t_len: usize, grads: &mut Grads) -> Buf {
+    let c = model.config;
+    let (d, ffn, heads) = (c.d as usize, c.ffn as usize, c.heads as usize);
+    let w = |r: Role| model.get(r);
+    let id = |r: Role| tensor_id(model, r);
+    let l8 = l as u8;
+    // h = mid + W2·gelu(W1·LN2(mid))
+    let mut dact = zeros(t_len * ffn);
+    {
+        let (gw, gb) = two_mut(grads, id(Role::W2(l8)), id(Role::B2(l8)));
+        linear_bwd(&cch.act, w(Role::W2(l8)), dh, t_len, ffn, d, &mut dact, gw, gb);
+    }
+    let mut dpre = zeros(t_len * ffn);
+    gelu_bwd(&cch.pre, &dact, &mut dpre);
+    let mut dln2 = zeros(t_len * d);
+    {
+        let (gw, gb) = two_mut(grads, id(Role::W1(l8)), id(Role::B1(l8)));
+        linear_bwd(&cch.ln2, w(Role::W1(l8)), &dpre, t_len, d, ffn, &mut dln2, gw, gb);
+    }
+    let mut dmid = copy(dh);
+    {
+        let (gg, gb) = two_mut(grads, id(Role::Ln2G(l8)), id(Role::Ln2B(l8)));
+        layernorm_bwd(
+            &cch.mid,
+            w(Role::Ln2G(l8)),
+            &cch.ln2s,
+            &dln2,
+            t_len,
+            d,
+            &mut dmid,
+            gg,
+            gb,
+        );
+    }
+    // mid = x + Wo·att
+    let mut datt = zeros(t_len * d);
+    {
+        let (gw, gb) = two_mut(grads, id(Role::Wo(l8)), id(Role::Bo(l8)));
+        linear_bwd(&cch.att, w(Role::Wo(l8)), &dmid, t_len, d, d, &mut datt, gw, gb);
+    }
+    let mut dqkv = zeros(t_len * 3 * d);
+    attention_bwd(&cch.qkv, &cch.probs, &datt, t_len, d, heads, &mut dqkv);
+    let mut dln1 = zeros(t_len * d);
+    {
+        let (gw, gb) = two_mut(grads, id(Role::Wqkv(l8)), id(Role::Bqkv(l8)));
+        linear_bwd(&cch.ln1, w(Role::Wqkv(l8)), &dqkv, t_len, d, 3 * d, &mut dln1, gw, gb);
+    }
+    let mut dx = dmid;
+    {
+        let (gg, gb) = two_mut(grads, id(Role::Ln1G(l8)), id(Role::Ln1B(l8)));
+        layernorm_bwd(&cch.x, w(Role::Ln1G(l8)), &cch.ln1s, &dln1, t_len, d, &mut dx, gg, gb);
+    }
+    dx
+}
+
 /// Index of a token within its slot's range.
 fn slot_index(model: &FloatModel, j: usize, t: Token) -> usize {
     let start = slot_range(model.category.schema(), j).map_or(0, |r| r.start);
@@ -161,7 +282,7 @@ fn slot_index(model: &FloatModel, j: usize, t: Token) -> usize {
 /// (of the mean) are added into `grads`.
 pub fn loss_and_grads(model: &FloatModel, seq: &Sequence, grads: &mut Grads) -> (f32, usize) {
     let c = model.config;
-    let (d, ffn, hh, heads) = (c.d as usize, c.ffn as usize, c.head_hidden as usize, c.heads as usize);
+    let (d, hh) = (c.d as usize, c.head_hidden as usize);
     let (grid, patch, pin) = (c.grid(), c.patch as usize, c.patch_inputs());
     let prefix = c.prefix_len();
     let schema = model.category.schema();
@@ -181,7 +302,7 @@ pub fn loss_and_grads(model: &FloatModel, seq: &Sequence, grads: &mut Grads) -> 
         .collect();
     let rows_in = embedded.len();
     let layers = c.layers as usize;
-    let id = |r: Role| role_id(r, p, layers);
+    let id = |r: Role| tensor_id(model, r);
     let w = |r: Role| model.get(r);
 
     // Embeddings.
@@ -232,46 +353,7 @@ pub fn loss_and_grads(model: &FloatModel, seq: &Sequence, grads: &mut Grads) -> 
     }
 
     // Blocks.
-    let mut caches = Vec::with_capacity(layers);
-    for l in 0..layers {
-        let l8 = l as u8;
-        let x = copy(&h);
-        let mut ln1 = scratch(t_len * d);
-        let ln1s = layernorm_fwd(&x, w(Role::Ln1G(l8)), w(Role::Ln1B(l8)), t_len, d, &mut ln1);
-        let mut qkv = scratch(t_len * 3 * d);
-        linear_fwd(&ln1, w(Role::Wqkv(l8)), w(Role::Bqkv(l8)), t_len, d, 3 * d, &mut qkv);
-        let mut att = scratch(t_len * d);
-        let probs = attention_fwd(&qkv, t_len, d, heads, prefix, &mut att);
-        let mut o = scratch(t_len * d);
-        linear_fwd(&att, w(Role::Wo(l8)), w(Role::Bo(l8)), t_len, d, d, &mut o);
-        let mut mid = scratch(t_len * d);
-        for ((m, a), b) in mid.iter_mut().zip(x.iter()).zip(o.iter()) {
-            *m = a + b;
-        }
-        let mut ln2 = scratch(t_len * d);
-        let ln2s = layernorm_fwd(&mid, w(Role::Ln2G(l8)), w(Role::Ln2B(l8)), t_len, d, &mut ln2);
-        let mut pre = scratch(t_len * ffn);
-        linear_fwd(&ln2, w(Role::W1(l8)), w(Role::B1(l8)), t_len, d, ffn, &mut pre);
-        let mut act = scratch(t_len * ffn);
-        gelu_fwd(&pre, &mut act);
-        linear_fwd(&act, w(Role::W2(l8)), w(Role::B2(l8)), t_len, ffn, d, &mut o);
-        for ((hv, a), b) in h.iter_mut().zip(mid.iter()).zip(o.iter()) {
-            *hv = a + b;
-        }
-        caches.push(LayerCache {
-            x,
-            ln1,
-            ln1s,
-            qkv,
-            probs,
-            att,
-            mid,
-            ln2,
-            ln2s,
-            pre,
-            act,
-        });
-    }
+    let caches: Vec<LayerCache> = (0..layers).map(|l| block_forward(model, l, &mut h, t_len)).collect();
 
     // Final LayerNorm on the decision positions (BOS and the edges).
     let dec = e + 1;
@@ -391,55 +473,7 @@ pub fn loss_and_grads(model: &FloatModel, seq: &Sequence, grads: &mut Grads) -> 
 
     // Blocks backward.
     for l in (0..layers).rev() {
-        let l8 = l as u8;
-        let cch = &caches[l];
-        // h = mid + W2·gelu(W1·LN2(mid))
-        let mut dact = zeros(t_len * ffn);
-        {
-            let (gw, gb) = two_mut(grads, id(Role::W2(l8)), id(Role::B2(l8)));
-            linear_bwd(&cch.act, w(Role::W2(l8)), &dh, t_len, ffn, d, &mut dact, gw, gb);
-        }
-        let mut dpre = zeros(t_len * ffn);
-        gelu_bwd(&cch.pre, &dact, &mut dpre);
-        let mut dln2 = zeros(t_len * d);
-        {
-            let (gw, gb) = two_mut(grads, id(Role::W1(l8)), id(Role::B1(l8)));
-            linear_bwd(&cch.ln2, w(Role::W1(l8)), &dpre, t_len, d, ffn, &mut dln2, gw, gb);
-        }
-        let mut dmid = copy(&dh);
-        {
-            let (gg, gb) = two_mut(grads, id(Role::Ln2G(l8)), id(Role::Ln2B(l8)));
-            layernorm_bwd(
-                &cch.mid,
-                w(Role::Ln2G(l8)),
-                &cch.ln2s,
-                &dln2,
-                t_len,
-                d,
-                &mut dmid,
-                gg,
-                gb,
-            );
-        }
-        // mid = x + Wo·att
-        let mut datt = zeros(t_len * d);
-        {
-            let (gw, gb) = two_mut(grads, id(Role::Wo(l8)), id(Role::Bo(l8)));
-            linear_bwd(&cch.att, w(Role::Wo(l8)), &dmid, t_len, d, d, &mut datt, gw, gb);
-        }
-        let mut dqkv = zeros(t_len * 3 * d);
-        attention_bwd(&cch.qkv, &cch.probs, &datt, t_len, d, heads, &mut dqkv);
-        let mut dln1 = zeros(t_len * d);
-        {
-            let (gw, gb) = two_mut(grads, id(Role::Wqkv(l8)), id(Role::Bqkv(l8)));
-            linear_bwd(&cch.ln1, w(Role::Wqkv(l8)), &dqkv, t_len, d, 3 * d, &mut dln1, gw, gb);
-        }
-        let mut dx = dmid;
-        {
-            let (gg, gb) = two_mut(grads, id(Role::Ln1G(l8)), id(Role::Ln1B(l8)));
-            layernorm_bwd(&cch.x, w(Role::Ln1G(l8)), &cch.ln1s, &dln1, t_len, d, &mut dx, gg, gb);
-        }
-        dh = dx;
+        dh = block_backward(model, l, &caches[l], &dh, t_len, grads);
     }
 
     // Embeddings backward.
