@@ -76,7 +76,7 @@ fn reduced_query<'q>(bank: &Bank<'_>, image: &[u8], query: &'q mut [u64]) -> Res
     let query = query
         .get_mut(..words_for(bank.side()))
         .ok_or(ModelError::WorkspaceTooSmall)?;
-    reduce_input(image, bank.side(), query).ok_or(ModelError::BadToken)?;
+    reduce_input(image, bank.side(), query).ok_or(ModelError::BadImage { bytes: image.len() })?;
     Ok(query)
 }
 

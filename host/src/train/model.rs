@@ -9,8 +9,8 @@
 //! then `<EOS>`.
 //!
 //! Laid out as llm.c lays out GPT-2: each transformer block has its
-//! forward ([`block_forward`], which keeps a [`LayerCache`]) and its
-//! backward ([`block_backward`]); [`loss_and_grads`] runs the embeddings,
+//! forward (`block_forward`, which keeps a `LayerCache`) and its
+//! backward (`block_backward`); [`loss_and_grads`] runs the embeddings,
 //! the blocks, the head and its loss, then the same backwards.
 
 // Index loops mirror the maths (llm.c style); iterator chains would hide it.
