@@ -586,16 +586,16 @@ mod tests {
         fit(&blank, &mut g, &capped, &mut Owned::new().view()).unwrap();
     }
 
-    #[test]
-    fn bridge_supports_stay_put() {
+    /// A span of two abutments and a deck vertex between them, at bins
+    /// `(x, y, z)`.
+    fn span(vertices: [(u8, u8, u8); 3]) -> G {
         use crate::graph::NodeType;
         let category = Category::Bridge;
         let mut g = G::new(category);
-        let support = NodeType::Abutment as u8;
-        let deck = NodeType::Deck as u8;
-        for (x, kind) in [(20, support), (64, deck), (108, support)] {
-            let mut n = Node::from_key([x, 50, 64, kind], category.schema());
-            n.kind = kind;
+        let kinds = [NodeType::Abutment, NodeType::Deck, NodeType::Abutment];
+        for ((x, y, z), kind) in vertices.into_iter().zip(kinds) {
+            let mut n = Node::from_key([x, y, z, kind as u8], category.schema());
+            n.kind = kind as u8;
             g.push_node(n).unwrap();
         }
         for (a, b) in [(0, 1), (1, 2)] {
@@ -606,6 +606,13 @@ mod tests {
             })
             .unwrap();
         }
+        g
+    }
+
+    #[test]
+    fn bridge_supports_stay_put() {
+        let category = Category::Bridge;
+        let mut g = span([(20, 50, 64), (64, 50, 64), (108, 50, 64)]);
         let mut truth = g.clone();
         truth.nodes_mut()[1].pos[1] = dequantize_coord(58);
         let image = picture_of(&truth);
@@ -624,27 +631,10 @@ mod tests {
 
     #[test]
     fn a_bridge_turned_the_other_way_is_mirrored_back() {
-        use crate::graph::NodeType;
         let category = Category::Bridge;
         // A span from the far left to the near right: seen from 15° above,
         // the near end sits lower in the picture than the far one.
-        let mut truth = G::new(category);
-        let support = NodeType::Abutment as u8;
-        let deck = NodeType::Deck as u8;
-        for (x, y, z, kind) in [(20, 50, 24, support), (64, 60, 64, deck), (108, 50, 104, support)] {
-            let mut n = Node::from_key([x, y, z, kind], category.schema());
-            n.kind = kind;
-            truth.push_node(n).unwrap();
-        }
-        for (a, b) in [(0, 1), (1, 2)] {
-            truth
-                .push_edge(Edge {
-                    a,
-                    b,
-                    ..Edge::default()
-                })
-                .unwrap();
-        }
+        let truth = span([(20, 50, 24), (64, 60, 64), (108, 50, 104)]);
         let image = picture_of(&truth);
         let mut g = truth.clone();
         mirror(&mut g);

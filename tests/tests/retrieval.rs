@@ -17,6 +17,48 @@ fn bank_bytes(category: Category) -> Vec<u8> {
     procgen3d::bank::build(category, 24, 32).unwrap()
 }
 
+/// The scratch `retrieve_fitted` works in, owned once per test.
+struct Chooser {
+    search: OwnedSearch,
+    graph: Box<ProcGraph>,
+    query: Vec<u64>,
+    tokens: Vec<Token>,
+}
+
+impl Chooser {
+    fn new(bank: &Bank<'_>) -> Chooser {
+        Chooser {
+            search: OwnedSearch::new(2),
+            graph: Box::new(ProcGraph::new(bank.category())),
+            query: vec![0u64; words_for(bank.side())],
+            tokens: vec![0 as Token; 4096],
+        }
+    }
+
+    /// The neighbour `retrieve_fitted` chooses, and its stream.
+    fn choose(
+        &mut self,
+        bank: &Bank<'_>,
+        input: &[u8],
+        cfg: &FitConfig,
+        family: Option<Family>,
+    ) -> (Match, Vec<Token>) {
+        let (m, n) = retrieve_fitted(
+            bank,
+            input,
+            &mut self.query,
+            &mut self.graph,
+            cfg,
+            family,
+            &mut self.search.view(),
+            &mut self.tokens,
+        )
+        .unwrap()
+        .unwrap();
+        (m, self.tokens[..n].to_vec())
+    }
+}
+
 #[test]
 fn nearest_k_ranks_like_nearest_and_sorts_by_iou() {
     let bytes = bank_bytes(Category::Cactus);
@@ -48,26 +90,15 @@ fn the_fitted_choice_is_the_candidate_that_fits_best() {
     let bank = Bank::parse(&bytes, Some(category)).unwrap();
     let cfg = FitConfig::for_category(category);
     assert!(cfg.candidates > 1);
+    let mut chooser = Chooser::new(&bank);
     let mut search = OwnedSearch::new(2);
-    let mut scratch = Box::new(ProcGraph::new(category));
     let mut query = vec![0u64; words_for(bank.side())];
     let mut tokens = vec![0 as Token; 4096];
     let mut changed = 0;
     for seed in 9600..9606 {
         let input = common::image(category, seed);
-        let (m, n) = retrieve_fitted(
-            &bank,
-            &input,
-            &mut query,
-            &mut scratch,
-            &cfg,
-            None,
-            &mut search.view(),
-            &mut tokens,
-        )
-        .unwrap()
-        .unwrap();
-        assert_eq!(&tokens[..n], &procgen3d::bank::stream(&bank, m.index)[..]);
+        let (m, stream) = chooser.choose(&bank, &input, &cfg, None);
+        assert_eq!(stream, procgen3d::bank::stream(&bank, m.index));
         // By hand: each of the nearest masks fitted with the ranking fit.
         reduce_input(&input, bank.side(), &mut query).unwrap();
         let mut near = vec![Match { index: 0, iou: 0.0 }; cfg.candidates as usize];
@@ -84,18 +115,7 @@ fn the_fitted_choice_is_the_candidate_that_fits_best() {
         changed += usize::from(best != 0);
         // One candidate is plain retrieval.
         let one = FitConfig { candidates: 1, ..cfg };
-        let (a, _) = retrieve_fitted(
-            &bank,
-            &input,
-            &mut query,
-            &mut scratch,
-            &one,
-            None,
-            &mut search.view(),
-            &mut tokens,
-        )
-        .unwrap()
-        .unwrap();
+        let (a, _) = chooser.choose(&bank, &input, &one, None);
         let (b, _) = retrieve(&bank, &input, &mut query, &mut tokens).unwrap().unwrap();
         assert_eq!(a, b);
     }
@@ -133,10 +153,8 @@ fn the_neighbour_of_a_family_is_its_nearest_mask() {
     let families: Vec<Family> = (0..bank.len())
         .map(|i| Family::of(&*procgen3d::bank::graph(&bank, i).unwrap()))
         .collect();
-    let mut search = OwnedSearch::new(2);
-    let mut scratch = Box::new(ProcGraph::new(category));
+    let mut chooser = Chooser::new(&bank);
     let mut query = vec![0u64; words_for(bank.side())];
-    let mut tokens = vec![0 as Token; 4096];
     let mut moved = 0;
     for seed in 9600..9604 {
         let input = common::image(category, seed);
@@ -161,35 +179,13 @@ fn the_neighbour_of_a_family_is_its_nearest_mask() {
                     iou(a).total_cmp(&iou(b)).then(b.cmp(&a))
                 })
                 .unwrap();
-            let (m, n) = retrieve_fitted(
-                &bank,
-                &input,
-                &mut query,
-                &mut scratch,
-                &cfg,
-                Some(family),
-                &mut search.view(),
-                &mut tokens,
-            )
-            .unwrap()
-            .unwrap();
+            let (m, stream) = chooser.choose(&bank, &input, &cfg, Some(family));
             assert_eq!(m.index, want, "seed {seed}, {family:?}");
-            assert_eq!(&tokens[..n], &procgen3d::bank::stream(&bank, m.index)[..]);
+            assert_eq!(stream, procgen3d::bank::stream(&bank, m.index));
             moved += usize::from(m.index != nearest.index);
         }
         // A family the bank lacks: the nearest mask.
-        let (m, _) = retrieve_fitted(
-            &bank,
-            &input,
-            &mut query,
-            &mut scratch,
-            &cfg,
-            Some(Family::Single),
-            &mut search.view(),
-            &mut tokens,
-        )
-        .unwrap()
-        .unwrap();
+        let (m, _) = chooser.choose(&bank, &input, &cfg, Some(Family::Single));
         assert_eq!(m, nearest);
     }
     assert!(moved > 0);
