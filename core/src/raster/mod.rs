@@ -25,7 +25,4 @@ pub use silhouette::{PipeRule, RadiusRules, Silhouette};
 // that a graph's silhouette is its asset's (pipe rules for bark, cactus
 // pads, bridge members, piers and footings); the rasterizer's own tuning
 // stays private to it.
-pub use silhouette::{
-    bridge_radius, is_pad_marker, FOOTING_HALF, PAD_MARKER_MAX_DIST, PAD_MARKER_MAX_RADIUS, PAD_THICKNESS, PIER_RADIUS,
-    PINE_PIPE, TREE_PIPE,
-};
+pub use silhouette::{bridge_radius, is_pad_marker, FOOTING_HALF, PAD_THICKNESS, PIER_RADIUS, PINE_PIPE, TREE_PIPE};

@@ -21,7 +21,7 @@ pub enum CactusKind {
 }
 
 // Marker convention (shared with the decoder and the rasterizer, see
-// `procgen3d_core::raster::PAD_MARKER_*`): a pad's plane is given by a leaf
+// `procgen3d_core::raster::is_pad_marker`): a pad's plane is given by a leaf
 // node beside its widest axis node, 0.9 radii away and 0.1 of its radius.
 
 /// Grows one cactus.
@@ -156,7 +156,7 @@ fn pads(rng: &mut Rng, s: &mut Skeleton, level: u32, anchor: usize, axis: DVec3,
         let prev = *chain.last().unwrap_or(&anchor);
         chain.push(s.add(p, half_width(t), Some(prev)));
     }
-    // The plane marker (see PAD_MARKER_*): beside the widest node, in-plane.
+    // The plane marker (see `is_pad_marker`): beside the widest node, in-plane.
     let mid = chain[NODES / 2];
     let r_mid = s.radius[mid];
     s.add(s.pos[mid] + side * r_mid * 0.9, r_mid * 0.1, Some(mid));

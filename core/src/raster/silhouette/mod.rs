@@ -24,7 +24,7 @@ mod pads;
 
 use bridge::BRIDGE_SCALE;
 pub use bridge::{bridge_radius, FOOTING_HALF, PIER_RADIUS};
-pub use pads::{is_pad_marker, PAD_MARKER_MAX_DIST, PAD_MARKER_MAX_RADIUS, PAD_THICKNESS};
+pub use pads::{is_pad_marker, PAD_THICKNESS};
 
 use super::bitmask::Bitmask;
 use super::fill::{fill_capsule, Point};

@@ -14,9 +14,9 @@ use crate::raster::fill::{fill_convex, Point};
 /// flattens pad tubes by this ratio in the plane its marker gives).
 pub const PAD_THICKNESS: f32 = 0.28;
 /// A pad marker lies at most this many host radii from its host vertex...
-pub const PAD_MARKER_MAX_DIST: f32 = 1.2;
+const PAD_MARKER_MAX_DIST: f32 = 1.2;
 /// ...and is at most this fraction of the host's radius.
-pub const PAD_MARKER_MAX_RADIUS: f32 = 0.3;
+const PAD_MARKER_MAX_RADIUS: f32 = 0.3;
 /// Whether a tip `distance` from its host vertex, of radius
 /// `marker_radius` beside a host of radius `host_radius`, is close and thin
 /// enough to mark a pad's plane (the rasterizer, the mesh decoder and
