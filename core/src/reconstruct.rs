@@ -115,23 +115,8 @@ pub fn retrieve_fitted<const N: usize, const M: usize>(
     let mut found = 0;
     if let Some(f) = family {
         // A sample that does not decode is of no family.
-        // (One closure behind `dyn` for both uses: one copy in flash.)
-        let of_family: &mut dyn FnMut(usize) -> bool =
-            &mut |i: usize| bank.graph_into(i, graph).is_ok() && Family::of(graph) == f;
-        // The nearest masks first: the family's best k are those of it
-        // among them when there are k; only otherwise (a rare family) is
-        // the whole bank searched, which decodes many more samples.
-        let mut top = [Match { index: 0, iou: 0.0 }; MAX_CANDIDATES];
-        let n = bank.nearest_k(query, None, &mut top);
-        for m in &top[..n] {
-            if found < k && of_family(m.index) {
-                near[found] = *m;
-                found += 1;
-            }
-        }
-        if found < k && n == MAX_CANDIDATES {
-            found = bank.nearest_k_where(query, None, &mut near[..k], of_family);
-        }
+        let mut of_family = |i: usize| bank.graph_into(i, graph).is_ok() && Family::of(graph) == f;
+        found = bank.nearest_k_where(query, None, &mut near[..k], &mut of_family);
     }
     if found == 0 {
         found = bank.nearest_k(query, None, &mut near[..k]);

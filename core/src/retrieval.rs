@@ -285,13 +285,41 @@ impl<'a> Bank<'a> {
     /// `exclude` leaves one out. Returns how many were written (fewer for a
     /// small bank; 0 for a query of the wrong length).
     pub fn nearest_k(&self, query: &[u64], exclude: Option<usize>, out: &mut [Match]) -> usize {
-        self.nearest_k_where(query, exclude, out, &mut |_| true)
+        self.scan(query, exclude, out, &mut |_| true)
     }
 
-    /// [`Bank::nearest_k`] among the samples `keep` accepts. `keep` is asked
-    /// only about a sample that would enter the best `out.len()` so far, so
-    /// a costly test (decoding the sample's graph) runs on few of them.
+    /// [`Bank::nearest_k`] among the samples `keep` accepts, asking `keep`
+    /// about as few samples as it can (a costly test, such as decoding the
+    /// sample's graph): the [`MAX_CANDIDATES`] nearest masks in order
+    /// first — when enough of them are kept, they are the answer — and only
+    /// otherwise the whole bank, asking about each sample that would enter
+    /// the best so far.
     pub fn nearest_k_where(
+        &self,
+        query: &[u64],
+        exclude: Option<usize>,
+        out: &mut [Match],
+        keep: &mut dyn FnMut(usize) -> bool,
+    ) -> usize {
+        let cap = out.len().min(MAX_CANDIDATES);
+        let mut top = [Match { index: 0, iou: 0.0 }; MAX_CANDIDATES];
+        let n = self.scan(query, exclude, &mut top, &mut |_| true);
+        let mut found = 0;
+        for m in &top[..n] {
+            if found < cap && keep(m.index) {
+                out[found] = *m;
+                found += 1;
+            }
+        }
+        if found == cap || n < MAX_CANDIDATES {
+            return found;
+        }
+        self.scan(query, exclude, out, keep)
+    }
+
+    /// The best `out.len()` (at most [`MAX_CANDIDATES`]) of the samples
+    /// `keep` accepts, asking it about each sample that would enter them.
+    fn scan(
         &self,
         query: &[u64],
         exclude: Option<usize>,

@@ -11,7 +11,7 @@ use procgen3d::bank::{self, BankBytes};
 use procgen3d::dataset::{self, Split};
 use procgen3d::eval::chamfer;
 use procgen3d::mesh::{decode, DecodeOptions};
-use procgen3d::reconstruct::run_model_watched;
+use procgen3d::reconstruct::run_model;
 use procgen3d_core::family::Family;
 use procgen3d_core::graph::{Category, ProcGraph};
 use procgen3d_core::model::Model;
@@ -104,28 +104,9 @@ fn main() -> Result<()> {
         let r = best_of(None);
         let stream = bank::stream(&bank, r);
         let greedy = Method::Prior(SamplerConfig::GREEDY);
-        let (with_nb, _) = run_model_watched(
-            &model,
-            &input,
-            &stream,
-            category,
-            &greedy,
-            0,
-            Kernel::detect(),
-            None,
-            &mut |_| {},
-        )?;
-        let (without, _) = run_model_watched(
-            &model,
-            &input,
-            &[],
-            category,
-            &greedy,
-            0,
-            Kernel::detect(),
-            None,
-            &mut |_| {},
-        )?;
+        let decode = |neighbour: &[_]| run_model(&model, &input, neighbour, category, &greedy, 0, Kernel::detect());
+        let (with_nb, _) = decode(&stream)?;
+        let (without, _) = decode(&[])?;
         let t = kind(&s.graph);
         let guesses = [kinds[r], kind(&with_nb), kind(&without)];
         for (src, g) in guesses.iter().enumerate() {
