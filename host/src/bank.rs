@@ -4,14 +4,15 @@
 //!
 //! A bank holds the first `count` training samples of a category: each
 //! sample's rendered model input reduced to a `side × side` mask with
-//! [`reduce_input`], and its token stream in the category's default order.
+//! [`reduce_input`], and its token stream in the category's default order
+//! (or, for a model trained in the other order, that one: [`build_in`]).
 
 use std::path::Path;
 
 use anyhow::{anyhow, bail, Context, Result};
 use procgen3d_core::graph::{Category, ProcGraph};
 use procgen3d_core::retrieval::{bank_crc, reduce_input, side_ok, words_for, Bank, BankFile, BANK_MAGIC, BANK_VERSION};
-use procgen3d_core::tokens::Token;
+use procgen3d_core::tokens::{Order, Token};
 use rayon::prelude::*;
 
 use crate::dataset::{self, Split};
@@ -23,14 +24,13 @@ use crate::eval::RENDER_SIDE;
 pub const DEFAULT_SIDE: usize = 128;
 
 /// One sample's bank entry: reduced mask words and tokens.
-fn entry(category: Category, seed: u64, side: usize) -> Result<(Vec<u64>, Vec<u8>)> {
+fn entry(category: Category, seed: u64, side: usize, order: Order) -> Result<(Vec<u64>, Vec<u8>)> {
     let s = dataset::sample(category, seed, RENDER_SIDE)?;
     let input: Vec<u8> = s.image.model_input().into_iter().flatten().collect();
     let mut mask = vec![0u64; words_for(side)];
     reduce_input(&input, side, &mut mask)
         .ok_or_else(|| anyhow!("mask side {side} is not a power of two from 8 to 128"))?;
-    let stream = crate::token_io::tokenize(&s.graph, category.default_order())
-        .map_err(|e| anyhow!("training seed {seed}: {e}"))?;
+    let stream = crate::token_io::tokenize(&s.graph, order).map_err(|e| anyhow!("training seed {seed}: {e}"))?;
     let tokens = stream
         .iter()
         .map(|&t| u8::try_from(t).map_err(|_| anyhow!("training seed {seed}: token {t} does not fit a byte")))
@@ -39,8 +39,15 @@ fn entry(category: Category, seed: u64, side: usize) -> Result<(Vec<u64>, Vec<u8
 }
 
 /// The bank file of the first `count` training samples of `category`, masks
-/// reduced to `side × side`.
+/// reduced to `side × side`, streams in the category's default order.
 pub fn build(category: Category, count: usize, side: usize) -> Result<Vec<u8>> {
+    build_in(category, count, side, category.default_order())
+}
+
+/// [`build`] with the streams in `order`: the bank of a model trained in
+/// another order than its category's (`train --order`), whose search copies
+/// its neighbour edge by edge and so must read it in the model's order.
+pub fn build_in(category: Category, count: usize, side: usize, order: Order) -> Result<Vec<u8>> {
     if !side_ok(side) {
         bail!("--side {side}: must be 8, 16, 32, 64 or 128");
     }
@@ -49,7 +56,7 @@ pub fn build(category: Category, count: usize, side: usize) -> Result<Vec<u8>> {
     let entries = seeds
         .par_iter()
         .map(|&s| {
-            let e = entry(category, s, side);
+            let e = entry(category, s, side, order);
             bar.inc(1);
             e
         })

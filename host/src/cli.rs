@@ -217,6 +217,11 @@ pub struct BankArgs {
     /// Side of the reduced masks (8 to 128, a power of two).
     #[arg(long, default_value_t = crate::bank::DEFAULT_SIDE)]
     pub side: usize,
+    /// Edge order of the streams: a model trained with `train --order`
+    /// copies its neighbour in its own order. [default: the category's,
+    /// dfs for plants, bfs for bridges]
+    #[arg(long, value_enum)]
+    pub order: Option<OrderArg>,
     /// Output bank file.
     #[arg(long)]
     pub out: PathBuf,
@@ -489,6 +494,36 @@ pub struct TrainArgs {
     /// --neighbours one. Not with --width/--layers or --resume.
     #[arg(long)]
     pub init: Option<PathBuf>,
+    /// Edge order of the training streams (the paper's ablation of DFS
+    /// against BFS). [default: dfs for plants, bfs for bridges; on
+    /// --resume, the checkpoint's]
+    #[arg(long, value_enum)]
+    pub order: Option<OrderArg>,
+    /// Picture channels the model reads: `rgbm`, the masked colour
+    /// picture and its mask, or `mask`, the mask alone (the paper's
+    /// ablation of the input; the model's colour weights stay zero, so it
+    /// ignores colour whatever picture it is given). [default: rgbm; on
+    /// --resume, the checkpoint's]
+    #[arg(long, value_enum)]
+    pub picture: Option<PictureArg>,
+}
+
+/// `--picture` values.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum PictureArg {
+    /// The masked colour picture and its mask.
+    Rgbm,
+    /// The mask alone.
+    Mask,
+}
+
+impl From<PictureArg> for crate::train::data::Picture {
+    fn from(p: PictureArg) -> Self {
+        match p {
+            PictureArg::Rgbm => crate::train::data::Picture::Rgbm,
+            PictureArg::Mask => crate::train::data::Picture::Mask,
+        }
+    }
 }
 
 #[derive(Debug, Args)]
@@ -615,7 +650,7 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Mesh(a) => commands::mesh(&a.graph, &a.out, a.leafy),
         Command::Gallery(a) => commands::gallery(&a.out, a.per_category),
         Command::Silhouette(a) => commands::silhouette(&a.graph, &a.out, a.size),
-        Command::Bank(a) => commands::bank(a.category.into(), a.count, a.side, &a.out),
+        Command::Bank(a) => commands::bank(a.category.into(), a.count, a.side, a.order.map(Order::from), &a.out),
         Command::Cem(a) => commands::cem(&a.topology, &a.out, a.tmax, a.eta),
         Command::Train(a) => crate::train::command::command(a),
         Command::Reconstruct(a) => crate::reconstruct::command::command(a, quiet),

@@ -175,8 +175,8 @@ pub fn detokenize(tokens: &Path, category: Category, out: &Path) -> Result<()> {
 
 /// Builds the retrieval bank of `category`'s first `count` training
 /// samples, masks reduced to `side`², and writes it to `out`.
-pub fn bank(category: Category, count: usize, side: usize, out: &Path) -> Result<()> {
-    let bytes = crate::bank::build(category, count, side)?;
+pub fn bank(category: Category, count: usize, side: usize, order: Option<Order>, out: &Path) -> Result<()> {
+    let bytes = crate::bank::build_in(category, count, side, order.unwrap_or(category.default_order()))?;
     crate::fsio::write_atomic(out, &bytes)?;
     println!(
         "{}: {count} samples, masks {side}², {} bytes",

@@ -4,11 +4,16 @@
 
 use std::path::Path;
 
+use procgen3d::nn::reference::FloatDecoder;
+use procgen3d::nn::FloatModel;
 use procgen3d::train::checkpoint;
+use procgen3d::train::data::{sequence_as, Form, Picture};
 use procgen3d::train::run::{train, TrainOptions};
 use procgen3d_core::graph::Category;
-use procgen3d_core::model::config::Config;
+use procgen3d_core::model::config::{Config, Role};
+use procgen3d_core::model::weights::role_id;
 use procgen3d_core::model::Model;
+use procgen3d_core::tokens::Order;
 
 fn options(out: &Path, steps: u64, resume: bool) -> TrainOptions {
     TrainOptions {
@@ -39,6 +44,7 @@ fn options(out: &Path, steps: u64, resume: bool) -> TrainOptions {
         rollouts: 2,
         neighbours: None,
         init: None,
+        form: Form::shipped(Category::Cactus),
     }
 }
 
@@ -300,4 +306,63 @@ fn committed_checkpoints_keep_resumable_run_options() {
     let old = r#"{"batch":16,"every":50,"eos_weight":2.7,"input_noise":0.0,"rollouts":16,"stop_only":true,"banks":[],"neighbour_drop":0.2}"#;
     let run: checkpoint::RunOptions = serde_json::from_str(old).unwrap();
     assert_eq!((run.batch, run.rollouts), (16, 16));
+}
+
+/// A mask-only run (`train --picture mask`) starts with its colour weights
+/// at zero and keeps them there through its steps (quantisation-aware ones
+/// too), so the trained model reads the same from a picture with or without
+/// its colour; the checkpoint remembers the form, a resume continues in it,
+/// and the export's int8 colour weights are zero.
+#[test]
+fn a_mask_only_run_reads_no_colour() {
+    let dir = std::env::temp_dir().join(format!("procgen3d-mask-run-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let form = Form {
+        order: Order::Dfs,
+        picture: Picture::Mask,
+    };
+    train(&TrainOptions {
+        form,
+        ..options(&dir, 3, false)
+    })
+    .unwrap();
+    let ckpt = dir.join("checkpoint.safetensors");
+    let (model, _) = checkpoint::load(&ckpt).unwrap();
+    assert!(model.is_blind_to_colour());
+    let run = checkpoint::load_run(&ckpt).unwrap().unwrap();
+    assert_eq!(
+        (run.order.as_deref(), run.picture.as_deref()),
+        (Some("dfs"), Some("mask"))
+    );
+    train(&TrainOptions {
+        form,
+        qat: true,
+        ..options(&dir, 5, true)
+    })
+    .unwrap();
+    let (model, opt) = checkpoint::load(&ckpt).unwrap();
+    assert_eq!(opt.step, 5);
+    assert!(model.is_blind_to_colour());
+    // The mask columns moved, so colour leaking in would show.
+    let mut fresh = FloatModel::random(Category::Cactus, model.config, 0);
+    fresh.blind_to_colour();
+    assert_ne!(model.get(Role::PatchW), fresh.get(Role::PatchW));
+    let coloured = sequence_as(Category::Cactus, 9500, 0, Form::shipped(Category::Cactus))
+        .unwrap()
+        .image;
+    let masked = sequence_as(Category::Cactus, 9500, 0, form).unwrap().image;
+    assert_ne!(coloured, masked);
+    let hidden = |image: &[u8]| {
+        let mut dec = FloatDecoder::new(&model);
+        dec.encode_image(image);
+        dec.hidden().to_vec()
+    };
+    assert_eq!(hidden(&coloured), hidden(&masked));
+    let bytes = std::fs::read(dir.join("model.pg3d")).unwrap();
+    let file = procgen3d_core::model::file::parse(&bytes, Some(Category::Cactus)).unwrap();
+    let id = role_id(Role::PatchW, Category::Cactus.schema().tokens_per_edge(), 1);
+    let patch = file.tensors[id].data;
+    assert!(patch.chunks_exact(4).all(|w| w[..3] == [0, 0, 0] && w.len() == 4));
+    assert!(patch.chunks_exact(4).any(|w| w[3] != 0));
+    let _ = std::fs::remove_dir_all(&dir);
 }

@@ -141,6 +141,33 @@ fn a_sample_decoded_in_place_is_the_detokenised_graph() {
     }
 }
 
+/// A bank built in the other order (`bank --order`, for a model trained in
+/// it) holds the same masks, and each sample's stream in that order.
+#[test]
+fn a_bank_in_the_other_order_holds_the_same_masks() {
+    use procgen3d_core::tokens::Order;
+    let (category, n) = (Category::Tree, 6);
+    let dfs_bytes = procgen3d::bank::build(category, n, 32).unwrap();
+    let bfs_bytes = procgen3d::bank::build_in(category, n, 32, Order::Bfs).unwrap();
+    let (dfs, bfs) = (
+        Bank::parse(&dfs_bytes, Some(category)).unwrap(),
+        Bank::parse(&bfs_bytes, Some(category)).unwrap(),
+    );
+    assert_eq!(bfs.len(), n);
+    let mut differ = 0;
+    for i in 0..n {
+        for w in 0..words_for(32) {
+            assert_eq!(dfs.mask_word(i, w), bfs.mask_word(i, w), "sample {i}");
+        }
+        let graph = procgen3d::generators::sample(category, i as u64).unwrap();
+        let stream = procgen3d::token_io::tokenize(&graph, Order::Bfs).unwrap();
+        let stored: Vec<Token> = bfs.tokens(i).iter().map(|&t| t as Token).collect();
+        assert_eq!(stored, stream, "sample {i}");
+        differ += usize::from(bfs.tokens(i) != dfs.tokens(i));
+    }
+    assert!(differ > 0);
+}
+
 /// With a family, the neighbour is the nearest mask among the bank samples
 /// of that family (and plain retrieval when the bank has none of it).
 #[test]

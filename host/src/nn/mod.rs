@@ -11,7 +11,7 @@ pub mod export;
 pub mod reference;
 
 use procgen3d_core::graph::Category;
-use procgen3d_core::model::config::{for_each_tensor, Config, Role, Spec, TensorKind};
+use procgen3d_core::model::config::{for_each_tensor, Config, Role, Spec, TensorKind, CHANNELS};
 use procgen3d_core::model::weights::role_id;
 use procgen3d_core::rng::Rng;
 
@@ -91,6 +91,25 @@ impl FloatModel {
             self.config.layers as usize,
         );
         self.tensors.get_mut(id).map_or(&mut [][..], |t| t.as_mut_slice())
+    }
+
+    /// Zeroes the patch projection's colour columns (each pixel's R, G and
+    /// B; its mask column is kept), so that the model reads the mask
+    /// channel alone: a mask-only prior (`train --picture mask`) starts so,
+    /// and since its pictures carry no colour those weights get no
+    /// gradient and stay zero, in the float model and in its int8 export.
+    pub fn blind_to_colour(&mut self) {
+        for w in self.get_mut(Role::PatchW).chunks_exact_mut(CHANNELS) {
+            w[..CHANNELS - 1].fill(0.0);
+        }
+    }
+
+    /// Whether every colour column of the patch projection is zero
+    /// ([`FloatModel::blind_to_colour`]).
+    pub fn is_blind_to_colour(&self) -> bool {
+        self.get(Role::PatchW)
+            .chunks_exact(CHANNELS)
+            .all(|w| w[..CHANNELS - 1].iter().all(|&v| v == 0.0))
     }
 
     /// Number of parameters.

@@ -58,6 +58,16 @@ pub struct RunOptions {
     pub banks: Vec<std::path::PathBuf>,
     /// Share of sequences trained without their neighbour.
     pub neighbour_drop: f64,
+    /// Edge order of the sequences ([`Order::name`]); absent in checkpoints
+    /// written before it was stored, whose runs used the category's.
+    ///
+    /// [`Order::name`]: procgen3d_core::tokens::Order::name
+    #[serde(default)]
+    pub order: Option<String>,
+    /// Picture channels ([`super::data::Picture::name`]); absent: the
+    /// colour picture.
+    #[serde(default)]
+    pub picture: Option<String>,
 }
 
 impl RunOptions {
@@ -69,6 +79,8 @@ impl RunOptions {
         rollouts: 0,
         banks: Vec::new(),
         neighbour_drop: 0.2,
+        order: None,
+        picture: None,
     };
 }
 

@@ -6,8 +6,11 @@ use anyhow::{anyhow, Result};
 use procgen3d_core::graph::Category;
 use procgen3d_core::model::config::Config;
 
+use procgen3d_core::tokens::Order;
+
 use crate::cli::TrainArgs;
 use crate::train::checkpoint::RunOptions;
+use crate::train::data::{Form, Picture};
 
 /// Runs `procgen3d train` with its parsed options.
 pub fn command(args: TrainArgs) -> Result<()> {
@@ -29,6 +32,8 @@ pub fn command(args: TrainArgs) -> Result<()> {
         bank,
         neighbour_drop,
         init,
+        order,
+        picture,
     } = args;
     // What the command line leaves out is the checkpoint's on --resume,
     // otherwise the defaults.
@@ -38,6 +43,14 @@ pub fn command(args: TrainArgs) -> Result<()> {
     } else {
         None
     };
+    let category = Category::from(category);
+    let form = form(
+        category,
+        order.map(Order::from),
+        picture.map(Picture::from),
+        stored.as_ref(),
+        &ckpt,
+    )?;
     let s = stored.unwrap_or(RunOptions::DEFAULT);
     let batch = batch.unwrap_or(s.batch);
     let every = every.unwrap_or(s.every);
@@ -53,7 +66,6 @@ pub fn command(args: TrainArgs) -> Result<()> {
             "--neighbour-drop {neighbour_drop}: must be a share from 0 to 1"
         ));
     }
-    let category = Category::from(category);
     let base = match &init {
         Some(path) if width.is_some() || layers.is_some() => {
             return Err(anyhow!(
@@ -116,5 +128,59 @@ pub fn command(args: TrainArgs) -> Result<()> {
         rollouts,
         neighbours,
         init,
+        form,
     })
+}
+
+/// The run's [`Form`]: the command line's order and picture where given,
+/// else the checkpoint's (`stored`, on a resume; a checkpoint written
+/// before they were stored was trained in the shipped form), else the
+/// shipped form. A resume that asks for another form than its checkpoint
+/// was trained in is refused: the sequences would change under the
+/// weights.
+fn form(
+    category: Category,
+    order: Option<Order>,
+    picture: Option<Picture>,
+    stored: Option<&RunOptions>,
+    ckpt: &std::path::Path,
+) -> Result<Form> {
+    let shipped = Form::shipped(category);
+    let bad = |what: &str, name: &str| anyhow!("{}: checkpoint metadata `{what}` {name:?} is unknown", ckpt.display());
+    let had = match stored {
+        None => None,
+        Some(run) => Some(Form {
+            order: match &run.order {
+                Some(name) => Order::from_name(name).ok_or_else(|| bad("order", name))?,
+                None => shipped.order,
+            },
+            picture: match &run.picture {
+                Some(name) => Picture::from_name(name).ok_or_else(|| bad("picture", name))?,
+                None => shipped.picture,
+            },
+        }),
+    };
+    let Some(had) = had else {
+        return Ok(Form {
+            order: order.unwrap_or(shipped.order),
+            picture: picture.unwrap_or(shipped.picture),
+        });
+    };
+    if let Some(asked) = order.filter(|&o| o != had.order) {
+        return Err(anyhow!(
+            "--order {}: {} was trained in {} order",
+            asked.name(),
+            ckpt.display(),
+            had.order.name()
+        ));
+    }
+    if let Some(asked) = picture.filter(|&p| p != had.picture) {
+        return Err(anyhow!(
+            "--picture {}: {} was trained on `{}` pictures",
+            asked.name(),
+            ckpt.display(),
+            had.picture.name()
+        ));
+    }
+    Ok(had)
 }

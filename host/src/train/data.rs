@@ -7,7 +7,7 @@
 use procgen3d_core::graph::Category;
 use procgen3d_core::retrieval::Bank;
 use procgen3d_core::rng::Rng;
-use procgen3d_core::tokens::Token;
+use procgen3d_core::tokens::{Order, Token};
 
 use super::model::Sequence;
 use crate::dataset::Split;
@@ -18,11 +18,73 @@ use crate::token_io::tokenize;
 /// Sub-stream for augmentation renders.
 const AUGMENT: u64 = 0x4155_4745;
 
+/// Which of the picture's channels a model reads: the shipped models read
+/// the masked colour picture; the mask alone is the paper's ablation of the
+/// input (issue 24).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Picture {
+    /// Colour inside the mask, and the mask (the model input's four channels).
+    Rgbm,
+    /// The mask channel only: colour zeroed in every sequence, and the patch
+    /// projection's colour columns held at zero ([`FloatModel::blind_to_colour`]),
+    /// so the exported model ignores colour whatever picture it is given.
+    ///
+    /// [`FloatModel::blind_to_colour`]: crate::nn::FloatModel::blind_to_colour
+    Mask,
+}
+
+impl Picture {
+    /// The name `train --picture` takes and checkpoints store.
+    pub const fn name(self) -> &'static str {
+        match self {
+            Picture::Rgbm => "rgbm",
+            Picture::Mask => "mask",
+        }
+    }
+
+    /// Parses [`Picture::name`].
+    pub fn from_name(name: &str) -> Option<Picture> {
+        match name {
+            "rgbm" => Some(Picture::Rgbm),
+            "mask" => Some(Picture::Mask),
+            _ => None,
+        }
+    }
+}
+
+/// What a training sequence is made of besides its seed: the order its
+/// edges are listed in and the picture channels it shows. The shipped
+/// models train on [`Form::shipped`]; the others are the paper's
+/// ablations (DFS against BFS, colour against the mask alone).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Form {
+    /// Edge order of the token stream.
+    pub order: Order,
+    /// Picture channels.
+    pub picture: Picture,
+}
+
+impl Form {
+    /// The category's own order ([`Category::default_order`]) and the
+    /// colour picture.
+    pub const fn shipped(category: Category) -> Form {
+        Form {
+            order: category.default_order(),
+            picture: Picture::Rgbm,
+        }
+    }
+}
+
 /// The training sequence of `seed`, rendered as `variant` (0 = the dataset's
-/// own picture).
+/// own picture), in the shipped form.
 pub fn sequence(category: Category, seed: u64, variant: u64) -> anyhow::Result<Sequence> {
+    sequence_as(category, seed, variant, Form::shipped(category))
+}
+
+/// The training sequence of `seed`, rendered as `variant`, in `form`.
+pub fn sequence_as(category: Category, seed: u64, variant: u64, form: Form) -> anyhow::Result<Sequence> {
     let graph = crate::generators::sample(category, seed)?;
-    let stream = tokenize(&graph, category.default_order())?;
+    let stream = tokenize(&graph, form.order)?;
     let p = category.schema().tokens_per_edge();
     let edges = stream.chunks(p + 1).map(|c| c[..p].to_vec()).collect();
     let tree = matches!(category, Category::Tree | Category::LeafyTree);
@@ -51,7 +113,13 @@ pub fn sequence(category: Category, seed: u64, variant: u64) -> anyhow::Result<S
         };
         (render(&mesh, &RenderOptions::random(&mut rng, 128)), rendered)
     };
-    let mut seq = Sequence::new(image.model_input().into_iter().flatten().collect(), edges);
+    let mut input = image.model_input();
+    if form.picture == Picture::Mask {
+        for px in &mut input {
+            px[..3].fill(0);
+        }
+    }
+    let mut seq = Sequence::new(input.into_iter().flatten().collect(), edges);
     seq.rendered = Some(rendered);
     Ok(seq)
 }
@@ -161,6 +229,50 @@ impl Neighbours {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A sequence's form is its token order and its picture's channels:
+    /// the BFS stream is the tokenizer's BFS stream, the mask-only picture
+    /// the colour picture with its colour zeroed, and the shipped form is
+    /// what `sequence` gives.
+    #[test]
+    fn a_sequence_takes_its_form() {
+        let (c, seed) = (Category::Tree, 7);
+        let shipped = sequence(c, seed, 0).unwrap();
+        let same = sequence_as(c, seed, 0, Form::shipped(c)).unwrap();
+        assert_eq!((&shipped.image, &shipped.edges), (&same.image, &same.edges));
+        let bfs = sequence_as(
+            c,
+            seed,
+            0,
+            Form {
+                order: Order::Bfs,
+                ..Form::shipped(c)
+            },
+        )
+        .unwrap();
+        let p = c.schema().tokens_per_edge();
+        let stream = tokenize(&crate::generators::sample(c, seed).unwrap(), Order::Bfs).unwrap();
+        let edges: Vec<Vec<Token>> = stream.chunks(p + 1).map(|e| e[..p].to_vec()).collect();
+        assert_eq!(bfs.edges, edges);
+        assert_ne!(bfs.edges, shipped.edges);
+        assert_eq!(bfs.image, shipped.image);
+        let mask = sequence_as(
+            c,
+            seed,
+            3,
+            Form {
+                picture: Picture::Mask,
+                ..Form::shipped(c)
+            },
+        )
+        .unwrap();
+        let colour = sequence(c, seed, 3).unwrap();
+        assert_eq!(mask.edges, colour.edges);
+        for (m, px) in mask.image.chunks_exact(4).zip(colour.image.chunks_exact(4)) {
+            assert_eq!(m, [0, 0, 0, px[3]]);
+        }
+        assert!(colour.image.chunks_exact(4).any(|px| px[..3] != [0, 0, 0]));
+    }
 
     /// A tree picture reads the bank of its kind: bare pictures the tree
     /// bank, leafy ones the leafy bank (the same graphs, other masks); the

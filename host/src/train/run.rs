@@ -15,7 +15,7 @@ use procgen3d_core::rng::Rng;
 use rayon::prelude::*;
 
 use super::checkpoint;
-use super::data::{sequence, Neighbours};
+use super::data::{sequence_as, Form, Neighbours, Picture};
 use super::model::{loss_and_grads, zero_grads, Grads, Sequence};
 use super::optim::AdamW;
 use crate::dataset::Split;
@@ -70,6 +70,11 @@ pub struct TrainOptions {
     /// vector starts at zero, so a plain prior fine-tuned into a
     /// retrieval-augmented one begins as the plain prior.
     pub init: Option<PathBuf>,
+    /// The sequences' edge order and picture channels ([`Form::shipped`]
+    /// for the shipped models; kept by the checkpoint). A mask-only model
+    /// starts with its patch projection's colour columns at zero, and since
+    /// its pictures carry no colour their gradients stay zero with them.
+    pub form: Form,
 }
 
 impl TrainOptions {
@@ -87,6 +92,8 @@ impl TrainOptions {
                 .neighbours
                 .as_ref()
                 .map_or(checkpoint::RunOptions::DEFAULT.neighbour_drop, |n| n.drop),
+            order: Some(self.form.order.name().to_string()),
+            picture: Some(self.form.picture.name().to_string()),
         }
     }
 }
@@ -143,6 +150,7 @@ fn stop_sequences(
     seeds: &[(u64, u64)],
     step: u64,
     neighbours: Option<&Neighbours>,
+    form: Form,
 ) -> Result<Vec<Sequence>> {
     let bytes = crate::nn::export::export(
         model,
@@ -158,7 +166,7 @@ fn stop_sequences(
     seeds
         .par_iter()
         .map(|&(s, v)| {
-            let mut truth = vec![sequence(category, s, v)?];
+            let mut truth = vec![sequence_as(category, s, v, form)?];
             if let Some(nb) = neighbours {
                 nb.attach(category, &mut truth, &[s], step ^ NEIGHBOUR_ROLLOUT)?;
             }
@@ -206,13 +214,14 @@ pub fn batch_losses_and_grads(model: &FloatModel, seqs: &[Sequence]) -> (Vec<f32
     (losses, grads)
 }
 
-/// Validation loss on the first `n` validation seeds (their own pictures,
-/// each with its bank neighbour when `neighbours` is given: never dropped).
-pub fn validation_loss(model: &FloatModel, n: u64, neighbours: Option<&Neighbours>) -> Result<f32> {
+/// Validation loss on the first `n` validation seeds (their own pictures in
+/// `form`, each with its bank neighbour when `neighbours` is given: never
+/// dropped).
+pub fn validation_loss(model: &FloatModel, n: u64, neighbours: Option<&Neighbours>, form: Form) -> Result<f32> {
     let seeds: Vec<u64> = Split::Val.seeds().take(n as usize).collect();
     let mut seqs: Vec<Sequence> = seeds
         .par_iter()
-        .map(|&s| sequence(model.category, s, 0))
+        .map(|&s| sequence_as(model.category, s, 0, form))
         .collect::<Result<_>>()?;
     if let Some(nb) = neighbours {
         nb.attach_all(model.category, &mut seqs, &seeds)?;
@@ -240,6 +249,9 @@ pub fn train(o: &TrainOptions) -> Result<()> {
         let mut m = FloatModel::random(o.category, o.config, 0);
         if let Some(init) = &o.init {
             warm_start(&mut m, init)?;
+        }
+        if o.form.picture == Picture::Mask {
+            m.blind_to_colour();
         }
         let opt = AdamW::new(&m, o.lr, (o.steps / 20).clamp(1, 300), o.steps);
         (m, opt)
@@ -277,7 +289,7 @@ pub fn train(o: &TrainOptions) -> Result<()> {
         let seeds = batch_seeds(opt.step, o.batch);
         let mut seqs: Vec<Sequence> = seeds
             .par_iter()
-            .map(|&(s, v)| sequence(o.category, s, v))
+            .map(|&(s, v)| sequence_as(o.category, s, v, o.form))
             .collect::<Result<_>>()?;
         if let Some(nb) = &o.neighbours {
             let own: Vec<u64> = seeds.iter().map(|s| s.0).collect();
@@ -292,6 +304,7 @@ pub fn train(o: &TrainOptions) -> Result<()> {
                 extra,
                 opt.step,
                 o.neighbours.as_ref(),
+                o.form,
             )?);
         }
         let (losses, grads) = batch_losses_and_grads(&checkpoint::reference(&model, &opt), &seqs);
@@ -302,7 +315,7 @@ pub fn train(o: &TrainOptions) -> Result<()> {
         let rate = o.batch as f64 / t0.elapsed().as_secs_f64();
         let done = opt.step == stop || opt.step.is_multiple_of(o.every);
         let val = if done {
-            validation_loss(&checkpoint::reference(&model, &opt), 16, o.neighbours.as_ref())?
+            validation_loss(&checkpoint::reference(&model, &opt), 16, o.neighbours.as_ref(), o.form)?
         } else {
             f32::NAN
         };
