@@ -59,6 +59,16 @@ pub struct FitConfig {
     /// family the prior decodes for the picture ([`crate::family`], see
     /// [`crate::reconstruct::prior_family`]); false: among all.
     pub family: bool,
+    /// The share of each vertex's depth offset from the root the fit keeps
+    /// (1: all). A picture from one side fixes where a vertex is across and
+    /// up, not how far in front or behind: that the copied neighbour
+    /// guesses, and the silhouette cannot check it. Under a squared
+    /// distance the best guess of an offset that is only partly right is a
+    /// shorter one (the posterior mean lies nearer the middle than the
+    /// sample), so cacti pull their copied depths a quarter of the way in —
+    /// measured on validation and training pictures, docs/results.md; the
+    /// bridge's and the pine's depths, set by their structure, are kept.
+    pub depth: f32,
 }
 
 impl FitConfig {
@@ -82,6 +92,7 @@ impl FitConfig {
         moves: 0,
         candidates: 1,
         family: false,
+        depth: 1.0,
     };
 
     /// The shipped settings for `category`, host and firmware alike: cacti
@@ -91,12 +102,12 @@ impl FitConfig {
     /// depth, move single vertices and choose their neighbour among the 4
     /// nearest masks by fitted IoU.
     pub const fn for_category(category: Category) -> FitConfig {
-        let (moves, max_trials, candidates, family) = match category {
-            Category::Cactus => (FitConfig::SUBTREE | FitConfig::RADIUS, 4_000, 1, true),
+        let (moves, max_trials, candidates, family, depth) = match category {
+            Category::Cactus => (FitConfig::SUBTREE | FitConfig::RADIUS, 4_000, 1, true, 0.75),
             Category::Tree | Category::LeafyTree | Category::Pine => {
-                (FitConfig::SUBTREE | FitConfig::VERTEX, 3_000, 1, false)
+                (FitConfig::SUBTREE | FitConfig::VERTEX, 3_000, 1, false, 1.0)
             }
-            Category::Bridge => (FitConfig::VERTEX | FitConfig::MIRROR, 3_000, 4, false),
+            Category::Bridge => (FitConfig::VERTEX | FitConfig::MIRROR, 3_000, 4, false, 1.0),
         };
         FitConfig {
             steps: [4, 2, 1],
@@ -106,6 +117,7 @@ impl FitConfig {
             moves,
             candidates,
             family,
+            depth,
         }
     }
 
@@ -223,6 +235,11 @@ pub fn fit<const N: usize, const M: usize>(
             score(drawer, graph, &target, target_count, &mut drawn, false);
         }
     }
+    if cfg.depth != 1.0 {
+        shrink_depth(graph, root, cfg.depth);
+        stats.trials += 1;
+        best = score(drawer, graph, &target, target_count, &mut drawn, false);
+    }
     // The drawer's tree from the root (derived by every draw; the moves keep
     // the edges and the root, so it stays the same).
     let tree = Tree(drawer);
@@ -287,10 +304,24 @@ fn mirror<const N: usize, const M: usize>(graph: &mut Graph<N, M>) {
     }
 }
 
+/// Scales every vertex's depth offset from vertex `root`'s by `share`
+/// ([`FitConfig::depth`]).
+fn shrink_depth<const N: usize, const M: usize>(graph: &mut Graph<N, M>, root: usize, share: f32) {
+    let Some(z0) = graph.nodes().get(root).map(|n| n.pos[2]) else {
+        return;
+    };
+    for node in graph.nodes_mut() {
+        node.pos[2] = z0 + share * (node.pos[2] - z0);
+    }
+}
+
 /// The silhouette IoU of `graph` against `target`, drawn into `drawn`.
 /// With `prepared`, the drawer's derived radii and depths are those of the
 /// last graph it drew: true while only positions moved, for every category
-/// but the cactus, whose pad planes follow its vertices.
+/// but the cactus, whose pad planes follow its vertices. Never inlined: a
+/// draw's cost dwarfs a call's, and each inlined copy of the drawer costs
+/// the firmware's flash kilobytes.
+#[inline(never)]
 fn score<const N: usize, const M: usize>(
     drawer: &mut Silhouette<N>,
     graph: &Graph<N, M>,
@@ -535,6 +566,38 @@ mod tests {
                 "{category:?}: {got:?} {want:?}"
             );
             assert_eq!(g.edges(), truth.edges());
+        }
+    }
+
+    /// A cactus's depth offsets from its root come out a quarter shorter
+    /// (and the fit then works across and up as before); depth 1 keeps them.
+    #[test]
+    fn a_cactus_pulls_its_depth_in() {
+        let category = Category::Cactus;
+        let mut truth = plant(category, 0);
+        for (i, n) in truth.nodes_mut().iter_mut().enumerate() {
+            n.pos[2] = dequantize_coord(64 + 4 * i as u8);
+        }
+        let image = picture_of(&truth);
+        let cfg = FitConfig::for_category(category);
+        assert_eq!(cfg.depth, 0.75);
+        let mut g = truth.clone();
+        fit(&image, &mut g, &cfg, &mut Owned::new().view()).unwrap();
+        let z0 = truth.nodes()[0].pos[2];
+        for (got, want) in g.nodes().iter().zip(truth.nodes()) {
+            assert_eq!(got.pos[2], z0 + 0.75 * (want.pos[2] - z0));
+        }
+        assert_ne!(g.nodes()[6].pos[2], truth.nodes()[6].pos[2]);
+        let mut kept = truth.clone();
+        fit(
+            &image,
+            &mut kept,
+            &FitConfig { depth: 1.0, ..cfg },
+            &mut Owned::new().view(),
+        )
+        .unwrap();
+        for (got, want) in kept.nodes().iter().zip(truth.nodes()) {
+            assert_eq!(got.pos[2], want.pos[2]);
         }
     }
 
