@@ -8,10 +8,12 @@
 //! stop sequence has one row per position, on slot 0 only: "not `<EOS>`",
 //! then `<EOS>`.
 //!
-//! Laid out as llm.c lays out GPT-2: each transformer block has its
-//! forward (`block_forward`, which keeps a `LayerCache`) and its
-//! backward (`block_backward`); [`loss_and_grads`] runs the embeddings,
-//! the blocks, the head and its loss, then the same backwards.
+//! Laid out as llm.c lays out GPT-2: the embeddings (`embed_forward`,
+//! keeping an `EmbedCache`, and `embed_backward`), each transformer block
+//! (`block_forward`, keeping a `LayerCache`, and `block_backward`) and the
+//! head with its loss (`head_loss`, forward and backward in one, since
+//! nothing after it needs its activations); [`loss_and_grads`] runs them in
+//! order and back.
 
 // Index loops mirror the maths (llm.c style); iterator chains would hide it.
 #![allow(clippy::needless_range_loop)]
@@ -278,34 +280,61 @@ fn slot_index(model: &FloatModel, j: usize, t: Token) -> usize {
     t.saturating_sub(start) as usize
 }
 
-/// Mean loss over the sequence's predicted slots, and its count; gradients
-/// (of the mean) are added into `grads`.
-pub fn loss_and_grads(model: &FloatModel, seq: &Sequence, grads: &mut Grads) -> (f32, usize) {
-    let c = model.config;
-    let (d, hh) = (c.d as usize, c.head_hidden as usize);
-    let (grid, patch, pin) = (c.grid(), c.patch as usize, c.patch_inputs());
-    let prefix = c.prefix_len();
-    let schema = model.category.schema();
-    let p = schema.tokens_per_edge();
-    let sd = c.slot_dim as usize;
-    // Edges the backbone reads (each a decision position after BOS), and
-    // the neighbour edges before BOS (a retrieval-augmented model only).
-    let e = seq.reads().min(c.max_edges as usize);
-    let nb = seq.neighbour.len().min(c.neighbours as usize);
-    let ctx = prefix + nb;
-    let t_len = ctx + 1 + e;
-    // Every edge-embedded row: neighbour edges, then the edges read, each
-    // with its tokens, position-embedding row and place in the sequence.
-    let embedded: Vec<(&[Token], usize, usize)> = (0..nb)
-        .map(|i| (&seq.neighbour[i][..], i + 1, prefix + i))
-        .chain((0..e).map(|t| (seq.input(t), t + 1, ctx + 1 + t)))
-        .collect();
-    let rows_in = embedded.len();
-    let layers = c.layers as usize;
-    let id = |r: Role| tensor_id(model, r);
-    let w = |r: Role| model.get(r);
+/// Where a sequence's rows sit: the image prefix, the neighbour edges a
+/// retrieval-augmented model reads, BOS, then the edges the backbone reads.
+struct Positions<'s> {
+    /// Neighbour edges read (before BOS).
+    nb: usize,
+    /// Edges read after BOS (each a decision position).
+    e: usize,
+    /// Context before BOS: the prefix and the neighbour edges.
+    ctx: usize,
+    /// Every position.
+    t_len: usize,
+    /// Every edge-embedded row, neighbour edges first: its tokens, its
+    /// position-embedding row and its place in the sequence.
+    embedded: Vec<(&'s [Token], usize, usize)>,
+}
 
-    // Embeddings.
+impl<'s> Positions<'s> {
+    fn of(model: &FloatModel, seq: &'s Sequence) -> Positions<'s> {
+        let c = model.config;
+        let prefix = c.prefix_len();
+        let e = seq.reads().min(c.max_edges as usize);
+        let nb = seq.neighbour.len().min(c.neighbours as usize);
+        let ctx = prefix + nb;
+        let embedded = (0..nb)
+            .map(|i| (&seq.neighbour[i][..], i + 1, prefix + i))
+            .chain((0..e).map(|t| (seq.input(t), t + 1, ctx + 1 + t)))
+            .collect();
+        Positions {
+            nb,
+            e,
+            ctx,
+            t_len: ctx + 1 + e,
+            embedded,
+        }
+    }
+}
+
+/// What the embeddings' backward needs of their forward: the patches'
+/// pixels and the edge rows' concatenated slot embeddings.
+struct EmbedCache {
+    patches: Buf,
+    edge_in: Buf,
+}
+
+/// The embeddings into `h` (`t_len × d`): each patch projected plus its row
+/// and column embeddings, BOS, and each edge row's slot embeddings
+/// projected plus its position (and, for a neighbour edge, the segment)
+/// embedding.
+fn embed_forward(model: &FloatModel, seq: &Sequence, at: &Positions<'_>, h: &mut [f32]) -> EmbedCache {
+    let c = model.config;
+    let (d, grid, patch, pin) = (c.d as usize, c.grid(), c.patch as usize, c.patch_inputs());
+    let prefix = c.prefix_len();
+    let p = model.category.schema().tokens_per_edge();
+    let sd = c.slot_dim as usize;
+    let w = |r: Role| model.get(r);
     let mut patches = scratch(prefix * pin);
     for gy in 0..grid {
         for gx in 0..grid {
@@ -313,7 +342,6 @@ pub fn loss_and_grads(model: &FloatModel, seq: &Sequence, grads: &mut Grads) -> 
             patch_input(&seq.image, patch, gx, gy, row);
         }
     }
-    let mut h = scratch(t_len * d);
     linear_fwd(
         &patches,
         w(Role::PatchW),
@@ -331,10 +359,11 @@ pub fn loss_and_grads(model: &FloatModel, seq: &Sequence, grads: &mut Grads) -> 
         }
     }
     for k in 0..d {
-        h[ctx * d + k] = w(Role::Bos)[k] + w(Role::PosEmb)[k];
+        h[at.ctx * d + k] = w(Role::Bos)[k] + w(Role::PosEmb)[k];
     }
+    let rows_in = at.embedded.len();
     let mut edge_in = scratch(rows_in * p * sd);
-    for (r, &(tokens, _, _)) in embedded.iter().enumerate() {
+    for (r, &(tokens, _, _)) in at.embedded.iter().enumerate() {
         for j in 0..p {
             let idx = slot_index(model, j, tokens[j]);
             edge_in[(r * p + j) * sd..(r * p + j + 1) * sd]
@@ -344,26 +373,105 @@ pub fn loss_and_grads(model: &FloatModel, seq: &Sequence, grads: &mut Grads) -> 
     if rows_in > 0 {
         let mut emb = scratch(rows_in * d);
         linear_fwd(&edge_in, w(Role::EdgeW), w(Role::EdgeB), rows_in, p * sd, d, &mut emb);
-        for (r, &(_, pos, at)) in embedded.iter().enumerate() {
+        for (r, &(_, pos, row)) in at.embedded.iter().enumerate() {
             for k in 0..d {
-                let seg = if r < nb { w(Role::SegEmb)[k] } else { 0.0 };
-                h[at * d + k] = emb[r * d + k] + w(Role::PosEmb)[pos * d + k] + seg;
+                let seg = if r < at.nb { w(Role::SegEmb)[k] } else { 0.0 };
+                h[row * d + k] = emb[r * d + k] + w(Role::PosEmb)[pos * d + k] + seg;
             }
         }
     }
+    EmbedCache { patches, edge_in }
+}
 
-    // Blocks.
-    let caches: Vec<LayerCache> = (0..layers).map(|l| block_forward(model, l, &mut h, t_len)).collect();
+/// The embeddings' backward from the gradient `dh` at the first block's
+/// input: adds the patch projection's, the prefix and position
+/// embeddings', BOS's, the segment's, the edge projection's and the slot
+/// embeddings' gradients into `grads` (none for the pixels themselves).
+fn embed_backward(model: &FloatModel, at: &Positions<'_>, cache: &EmbedCache, dh: &[f32], grads: &mut Grads) {
+    let c = model.config;
+    let (d, grid, pin) = (c.d as usize, c.grid(), c.patch_inputs());
+    let prefix = c.prefix_len();
+    let p = model.category.schema().tokens_per_edge();
+    let sd = c.slot_dim as usize;
+    let id = |r: Role| tensor_id(model, r);
+    let w = |r: Role| model.get(r);
+    {
+        let (gw, gb) = two_mut(grads, id(Role::PatchW), id(Role::PatchB));
+        linear_bwd(
+            &cache.patches,
+            w(Role::PatchW),
+            &dh[..prefix * d],
+            prefix,
+            pin,
+            d,
+            &mut [],
+            gw,
+            gb,
+        );
+    }
+    for gy in 0..grid {
+        for gx in 0..grid {
+            for k in 0..d {
+                let g = dh[(gy * grid + gx) * d + k];
+                grads[id(Role::RowEmb)][gy * d + k] += g;
+                grads[id(Role::ColEmb)][gx * d + k] += g;
+            }
+        }
+    }
+    for k in 0..d {
+        grads[id(Role::Bos)][k] += dh[at.ctx * d + k];
+        grads[id(Role::PosEmb)][k] += dh[at.ctx * d + k];
+    }
+    let rows_in = at.embedded.len();
+    if rows_in == 0 {
+        return;
+    }
+    let mut demb = scratch(rows_in * d);
+    for (r, &(_, pos, row)) in at.embedded.iter().enumerate() {
+        let g = &dh[row * d..(row + 1) * d];
+        demb[r * d..(r + 1) * d].copy_from_slice(g);
+        for k in 0..d {
+            grads[id(Role::PosEmb)][pos * d + k] += g[k];
+        }
+        if r < at.nb {
+            for k in 0..d {
+                grads[id(Role::SegEmb)][k] += g[k];
+            }
+        }
+    }
+    let mut dedge = zeros(rows_in * p * sd);
+    {
+        let (gw, gb) = two_mut(grads, id(Role::EdgeW), id(Role::EdgeB));
+        linear_bwd(
+            &cache.edge_in,
+            w(Role::EdgeW),
+            &demb,
+            rows_in,
+            p * sd,
+            d,
+            &mut dedge,
+            gw,
+            gb,
+        );
+    }
+    for (t, &(tokens, _, _)) in at.embedded.iter().enumerate() {
+        for j in 0..p {
+            let idx = slot_index(model, j, tokens[j]);
+            let g = &mut grads[id(Role::TokEmb(j as u8))][idx * sd..(idx + 1) * sd];
+            for k in 0..sd {
+                g[k] += dedge[(t * p + j) * sd + k];
+            }
+        }
+    }
+}
 
-    // Final LayerNorm on the decision positions (BOS and the edges).
-    let dec = e + 1;
-    let hdec = &h[ctx * d..];
-    let mut hf = scratch(dec * d);
-    let hfs = layernorm_fwd(hdec, w(Role::LnfG), w(Role::LnfB), dec, d, &mut hf);
-
-    // Head rows: (decision position, slot, target).
-    let mut rows: Vec<(usize, usize, Target)> = Vec::new();
+/// The head's rows: (decision position, slot, target) for every predicted
+/// slot — the p slots of each target edge, `<EOS>` on slot 0 at the end;
+/// for a stop sequence one row per position, "not `<EOS>`" then `<EOS>`.
+fn head_rows(model: &FloatModel, seq: &Sequence, dec: usize) -> Vec<(usize, usize, Target)> {
+    let p = model.category.schema().tokens_per_edge();
     let eos = slot_outputs(model.category, 0) - 1;
+    let mut rows = Vec::new();
     for i in 0..dec {
         match seq.stop_at {
             Some(m) if i < m => rows.push((i, 0, Target::Not(eos))),
@@ -376,8 +484,34 @@ pub fn loss_and_grads(model: &FloatModel, seq: &Sequence, grads: &mut Grads) -> 
             None => rows.push((i, 0, Target::Is(eos))),
         }
     }
+    rows
+}
+
+/// The final LayerNorm, the within-edge head and the loss over the `dec`
+/// decision positions `hdec` (BOS and the edges read), forward and
+/// backward: returns the mean cross-entropy over the head's rows and their
+/// count, adds the head's gradients into `grads` and the gradient at
+/// `hdec` into `dhdec`.
+fn head_loss(
+    model: &FloatModel,
+    seq: &Sequence,
+    hdec: &[f32],
+    dec: usize,
+    dhdec: &mut [f32],
+    grads: &mut Grads,
+) -> (f32, usize) {
+    let c = model.config;
+    let (d, hh) = (c.d as usize, c.head_hidden as usize);
+    let p = model.category.schema().tokens_per_edge();
+    let id = |r: Role| tensor_id(model, r);
+    let w = |r: Role| model.get(r);
+    let mut hf = scratch(dec * d);
+    let hfs = layernorm_fwd(hdec, w(Role::LnfG), w(Role::LnfB), dec, d, &mut hf);
+    let rows = head_rows(model, seq, dec);
     // Every position has a row (the last at least `<EOS>`), so r ≥ 1.
     let r = rows.len();
+    // A row's input: its position's hidden state, the slot's embedding and
+    // the embeddings of the edge's earlier (true) slots.
     let mut xh = scratch(r * d);
     for (n, &(i, j, _)) in rows.iter().enumerate() {
         let row = &mut xh[n * d..(n + 1) * d];
@@ -396,7 +530,8 @@ pub fn loss_and_grads(model: &FloatModel, seq: &Sequence, grads: &mut Grads) -> 
     linear_fwd(&xh, w(Role::HeadW), w(Role::HeadB), r, d, hh, &mut upre);
     let mut u = scratch(r * hh);
     gelu_fwd(&upre, &mut u);
-    let count = r;
+    // Each slot's output layer over its rows, its cross-entropy, and the
+    // gradient back to the rows' hidden units.
     let total = r as f32;
     let mut loss = 0.0f32;
     let mut du = zeros(r * hh);
@@ -441,8 +576,7 @@ pub fn loss_and_grads(model: &FloatModel, seq: &Sequence, grads: &mut Grads) -> 
         }
     }
     let loss = loss / total;
-
-    // Head backward.
+    // The head's backward, then the final LayerNorm's.
     let mut dupre = zeros(r * hh);
     gelu_bwd(&upre, &du, &mut dupre);
     let mut dxh = zeros(r * d);
@@ -465,75 +599,27 @@ pub fn loss_and_grads(model: &FloatModel, seq: &Sequence, grads: &mut Grads) -> 
             }
         }
     }
-    let mut dh = zeros(t_len * d);
-    {
-        let (gg, gb) = two_mut(grads, id(Role::LnfG), id(Role::LnfB));
-        layernorm_bwd(hdec, w(Role::LnfG), &hfs, &dhf, dec, d, &mut dh[ctx * d..], gg, gb);
-    }
+    let (gg, gb) = two_mut(grads, id(Role::LnfG), id(Role::LnfB));
+    layernorm_bwd(hdec, w(Role::LnfG), &hfs, &dhf, dec, d, dhdec, gg, gb);
+    (loss, r)
+}
 
-    // Blocks backward.
-    for l in (0..layers).rev() {
-        dh = block_backward(model, l, &caches[l], &dh, t_len, grads);
+/// Mean loss over the sequence's predicted slots, and its count; gradients
+/// (of the mean) are added into `grads`.
+pub fn loss_and_grads(model: &FloatModel, seq: &Sequence, grads: &mut Grads) -> (f32, usize) {
+    let d = model.config.d as usize;
+    let at = Positions::of(model, seq);
+    let mut h = scratch(at.t_len * d);
+    let embedded = embed_forward(model, seq, &at, &mut h);
+    let caches: Vec<LayerCache> = (0..model.config.layers as usize)
+        .map(|l| block_forward(model, l, &mut h, at.t_len))
+        .collect();
+    let mut dh = zeros(at.t_len * d);
+    let (loss, count) = head_loss(model, seq, &h[at.ctx * d..], at.e + 1, &mut dh[at.ctx * d..], grads);
+    for l in (0..caches.len()).rev() {
+        dh = block_backward(model, l, &caches[l], &dh, at.t_len, grads);
     }
-
-    // Embeddings backward.
-    {
-        // No gradient for the pixels themselves.
-        let (gw, gb) = two_mut(grads, id(Role::PatchW), id(Role::PatchB));
-        linear_bwd(
-            &patches,
-            w(Role::PatchW),
-            &dh[..prefix * d],
-            prefix,
-            pin,
-            d,
-            &mut [],
-            gw,
-            gb,
-        );
-    }
-    for gy in 0..grid {
-        for gx in 0..grid {
-            for k in 0..d {
-                let g = dh[(gy * grid + gx) * d + k];
-                grads[id(Role::RowEmb)][gy * d + k] += g;
-                grads[id(Role::ColEmb)][gx * d + k] += g;
-            }
-        }
-    }
-    for k in 0..d {
-        grads[id(Role::Bos)][k] += dh[ctx * d + k];
-        grads[id(Role::PosEmb)][k] += dh[ctx * d + k];
-    }
-    if rows_in > 0 {
-        let mut demb = scratch(rows_in * d);
-        for (r, &(_, pos, at)) in embedded.iter().enumerate() {
-            let g = &dh[at * d..(at + 1) * d];
-            demb[r * d..(r + 1) * d].copy_from_slice(g);
-            for k in 0..d {
-                grads[id(Role::PosEmb)][pos * d + k] += g[k];
-            }
-            if r < nb {
-                for k in 0..d {
-                    grads[id(Role::SegEmb)][k] += g[k];
-                }
-            }
-        }
-        let mut dedge = zeros(rows_in * p * sd);
-        {
-            let (gw, gb) = two_mut(grads, id(Role::EdgeW), id(Role::EdgeB));
-            linear_bwd(&edge_in, w(Role::EdgeW), &demb, rows_in, p * sd, d, &mut dedge, gw, gb);
-        }
-        for (t, &(tokens, _, _)) in embedded.iter().enumerate() {
-            for j in 0..p {
-                let idx = slot_index(model, j, tokens[j]);
-                let g = &mut grads[id(Role::TokEmb(j as u8))][idx * sd..(idx + 1) * sd];
-                for k in 0..sd {
-                    g[k] += dedge[(t * p + j) * sd + k];
-                }
-            }
-        }
-    }
+    embed_backward(model, &at, &embedded, &dh, grads);
     (loss, count)
 }
 
