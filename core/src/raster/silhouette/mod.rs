@@ -116,10 +116,13 @@ pub struct Silhouette<const N: usize> {
     parent: [u16; N],
     rev_depth: [u8; N],
     radius: [f32; N],
-    /// Σ r^γ of the children (pipe rule), then the deepest child's index.
+    /// Σ r^γ of the children (pipe rule).
     acc: [f32; N],
-    deep: [u16; N],
+    /// Whether the vertex is on the trunk (trees and pines).
     trunk: [bool; N],
+    /// Cactus vertices' edge counts (tips get caps, chains follow their
+    /// tangent; [`u16::MAX`] for vertices not yet prepared).
+    degree: [u16; N],
     /// Cactus pads: the plane normal of each pad vertex (zero elsewhere), and
     /// which vertices are plane markers (not drawn).
     pad: [[f32; 3]; N],
@@ -144,8 +147,8 @@ impl<const N: usize> Silhouette<N> {
             rev_depth: [0; N],
             radius: [0.0; N],
             acc: [0.0; N],
-            deep: [u16::MAX; N],
             trunk: [false; N],
+            degree: [u16::MAX; N],
             pad: [[0.0; 3]; N],
             marker: [false; N],
             rules: RadiusRules::default(),
@@ -158,7 +161,7 @@ impl<const N: usize> Silhouette<N> {
         if from < N {
             self.depth[from..].fill(UNKNOWN);
             self.parent[from..].fill(u16::MAX);
-            self.deep[from..].fill(u16::MAX);
+            self.degree[from..].fill(u16::MAX);
             self.pad[from..].fill([0.0; 3]);
             self.marker[from..].fill(false);
         }
@@ -268,12 +271,12 @@ impl<const N: usize> Silhouette<N> {
             }
         }
         // The trunk: from the root, always the first child with the largest
-        // reverse depth.
-        self.deep[..n].fill(u16::MAX);
+        // reverse depth (`deepest`, per parent).
+        let mut deepest = [u16::MAX; N];
         for v in 0..n {
             let p = self.parent[v] as usize;
-            if p < n && self.rev_depth[v].saturating_add(1) == self.rev_depth[p] && self.deep[p] == u16::MAX {
-                self.deep[p] = v as u16;
+            if p < n && self.rev_depth[v].saturating_add(1) == self.rev_depth[p] && deepest[p] == u16::MAX {
+                deepest[p] = v as u16;
             }
         }
         for d in 0..=max_depth {
@@ -283,7 +286,7 @@ impl<const N: usize> Silhouette<N> {
                 }
                 let p = self.parent[v] as usize;
                 self.trunk[v] = if p < n {
-                    self.trunk[p] && self.deep[p] as usize == v
+                    self.trunk[p] && deepest[p] as usize == v
                 } else {
                     d == 0
                 };
@@ -351,7 +354,7 @@ impl<const N: usize> Silhouette<N> {
                 // through a vertex (two neighbours) the section follows the
                 // chain's tangent there, so neighbouring segments meet on the
                 // same ellipse and bends close.
-                let degree = |v: usize| self.deep.get(v).copied().unwrap_or(0);
+                let degree = |v: usize| self.degree.get(v).copied().unwrap_or(0);
                 let cap = |v: usize| if degree(v) <= 1 { 0.5 } else { 0.0 };
                 let dir = (Vec3::from(nb.pos) - Vec3::from(na.pos)).normalize_or(Vec3::Y);
                 let ta = self.chain_tangent(graph, a, b).unwrap_or(dir);

@@ -55,18 +55,17 @@ impl<const N: usize> Silhouette<N> {
         let n = nodes.len().min(N);
         self.pad[..n].fill([0.0; 3]);
         self.marker[..n].fill(false);
-        // Degrees, counted in `deep` (free for cacti).
-        self.deep[..n].fill(0);
+        self.degree[..n].fill(0);
         for e in graph.edges() {
             for v in [e.a as usize, e.b as usize] {
                 if v < n {
-                    self.deep[v] = self.deep[v].saturating_add(1);
+                    self.degree[v] = self.degree[v].saturating_add(1);
                 }
             }
         }
         for m in 0..n {
             let c = self.parent[m] as usize;
-            if self.deep[m] != 1 || c >= n || self.deep[c] < 3 {
+            if self.degree[m] != 1 || c >= n || self.degree[c] < 3 {
                 continue;
             }
             let pc = self.parent[c] as usize;
@@ -181,7 +180,7 @@ impl<const N: usize> Silhouette<N> {
     /// At a vertex `v` with exactly two neighbours, `other` and `w`, the
     /// chain tangent from `w` through `v` towards `other`.
     pub(super) fn chain_tangent<const M: usize>(&self, graph: &Graph<N, M>, v: usize, other: usize) -> Option<Vec3> {
-        if self.deep.get(v).copied() != Some(2) {
+        if self.degree.get(v).copied() != Some(2) {
             return None;
         }
         let w = graph.edges().iter().find_map(|e| {
