@@ -26,6 +26,7 @@
 
 use super::config::{slot_outputs, slot_size, Config, Role, IMAGE_SIDE};
 use super::file::{ModelError, ModelFile};
+use super::region::{two, Region};
 use super::weights::Weights;
 use crate::graph::Category;
 use crate::quant::{gemm_lanes, gemv, quantize, quantize_range, Code, Kernel, Le32};
@@ -130,6 +131,31 @@ impl LaneSizes {
     }
 }
 
+/// Where a lane's activations sit in its [`LaneSizes::f32s`] stretch:
+/// hidden, normed, fused QKV, attention, projection, MLP.
+struct LaneLayout {
+    x: Region,
+    xn: Region,
+    qkv: Region,
+    att: Region,
+    tmp: Region,
+    ffn: Region,
+}
+
+impl LaneLayout {
+    const fn of(config: &Config) -> LaneLayout {
+        let (d, ffn) = (config.d as usize, config.ffn as usize);
+        LaneLayout {
+            x: Region::new(0, d),
+            xn: Region::new(d, d),
+            qkv: Region::new(2 * d, 3 * d),
+            att: Region::new(5 * d, d),
+            tmp: Region::new(6 * d, d),
+            ffn: Region::new(7 * d, ffn),
+        }
+    }
+}
+
 /// Caller-provided scratch for [`Decoder::push_lanes`], [`LaneSizes`] per
 /// lane.
 pub struct Lanes<'a> {
@@ -213,20 +239,32 @@ impl<'a> Model<'a> {
 /// Offsets of the f32 scratch regions.
 #[derive(Clone, Copy)]
 struct Layout {
-    prefix_x: usize,
-    x: usize,
-    xn: usize,
-    qkv: usize,
-    att: usize,
-    tmp: usize,
-    ffn: usize,
-    scores: usize,
-    head_x: usize,
-    head_u: usize,
-    input: usize,
-    last: usize,
+    /// The prefix positions' hidden states, `prefix × d`.
+    prefix_x: Region,
+    /// The hidden state of the position being run.
+    x: Region,
+    /// LayerNorm output.
+    xn: Region,
+    /// Fused Q, K, V (`3·d`; Q is also where a query is kept).
+    qkv: Region,
+    /// Attention output.
+    att: Region,
+    /// Projection output, and the scaled query.
+    tmp: Region,
+    /// MLP hidden units.
+    ffn: Region,
+    /// Attention scores over every position.
+    scores: Region,
+    /// The within-edge head's input.
+    head_x: Region,
+    /// The within-edge head's hidden units.
+    head_u: Region,
+    /// A patch's pixels, or an edge's slot embeddings (the widest input).
+    input: Region,
+    /// `LN_f` of the last position ([`Decoder::hidden`]).
+    last: Region,
     /// `last` as it was at the committed length (restored by rollback).
-    marked: usize,
+    marked: Region,
     /// f32s used in all.
     total: usize,
     /// Widest activation (patch, edge input, d, ffn, head hidden).
@@ -241,9 +279,9 @@ impl Layout {
         let widest = d.max(ffn).max(hh).max(c.patch_inputs()).max(p * c.slot_dim as usize);
         let mut at = 0;
         let mut take = |n: usize| {
-            let o = at;
+            let r = Region::new(at, n);
             at += n;
-            o
+            r
         };
         let mut layout = Layout {
             prefix_x: take(prefix * d),
@@ -278,6 +316,24 @@ pub struct Decoder<'m, 'w> {
     /// Position of BOS (prefix + neighbour edges read).
     bos: usize,
     committed: usize,
+}
+
+/// `x += y`, element by element (a residual). Not inlined: the firmware's
+/// flash holds one copy of the loop for every residual of the decoder.
+#[inline(never)]
+fn add(x: &mut [f32], y: &[f32]) {
+    for (a, b) in x.iter_mut().zip(y) {
+        *a += b;
+    }
+}
+
+/// `x += w[from..]`, element by element (an embedding added to a hidden
+/// state); not inlined, as [`add`].
+#[inline(never)]
+fn add_le(x: &mut [f32], w: Le32<'_>, from: usize) {
+    for (k, a) in x.iter_mut().enumerate() {
+        *a += w.f32(from + k);
+    }
 }
 
 fn layer_norm(x: &[f32], g: Le32<'_>, b: Le32<'_>, out: &mut [f32]) {
@@ -367,7 +423,7 @@ impl<'m, 'w> Decoder<'m, 'w> {
     pub fn mark(&mut self) {
         self.committed = self.len;
         let (d, lay) = (self.model.config().d as usize, self.layout);
-        self.ws.f32s.copy_within(lay.last..lay.last + d, lay.marked);
+        self.ws.f32s.copy_within(lay.last.first(d).range(), lay.marked.at);
     }
 
     /// Returns to the committed length (later positions become scratch) and
@@ -375,7 +431,7 @@ impl<'m, 'w> Decoder<'m, 'w> {
     pub fn rollback(&mut self) {
         self.len = self.committed;
         let (d, lay) = (self.model.config().d as usize, self.layout);
-        self.ws.f32s.copy_within(lay.marked..lay.marked + d, lay.last);
+        self.ws.f32s.copy_within(lay.marked.first(d).range(), lay.last.at);
     }
 
     /// Edges that can still be pushed before the sequence is full.
@@ -400,8 +456,7 @@ impl<'m, 'w> Decoder<'m, 'w> {
 
     /// `LN_f` of the last position's hidden state.
     pub fn hidden(&self) -> &[f32] {
-        let d = self.model.config().d as usize;
-        &self.ws.f32s[self.layout.last..self.layout.last + d]
+        self.layout.last.of(self.ws.f32s)
     }
 
     fn w(&self) -> Weights<'w, 'm> {
@@ -435,17 +490,10 @@ impl<'m, 'w> Decoder<'m, 'w> {
         for gy in 0..grid {
             for gx in 0..grid {
                 let pi = gy * grid + gx;
-                super::config::patch_input(
-                    image,
-                    patch,
-                    gx,
-                    gy,
-                    &mut self.ws.f32s[lay.input..lay.input + c.patch_inputs()],
-                );
-                let (f, q) = (&mut *self.ws.f32s, &mut *self.ws.i8s);
-                let (head, tail) = f.split_at_mut(lay.input);
-                let qv = quantize(&tail[..c.patch_inputs()], &mut q[..c.patch_inputs()]);
-                let out = &mut head[lay.prefix_x + pi * d..lay.prefix_x + (pi + 1) * d];
+                let pixels = lay.input.first(c.patch_inputs());
+                super::config::patch_input(image, patch, gx, gy, pixels.of_mut(self.ws.f32s));
+                let (input, out) = two(self.ws.f32s, pixels, lay.prefix_x.row(pi, d));
+                let qv = quantize(input, &mut self.ws.i8s[..pixels.len]);
                 gemv(self.kernel, &patch_w, &qv, Some(patch_b), out);
                 for (k, o) in out.iter_mut().enumerate() {
                     *o += row_emb.f32(gy * d + k) + col_emb.f32(gx * d + k);
@@ -460,13 +508,13 @@ impl<'m, 'w> Decoder<'m, 'w> {
             // microcontroller's SRAM needs more than the 1/3 extra projection
             // of the prefix costs.
             for i in 0..prefix {
-                self.project_qkv(l, lay.prefix_x + i * d, i, None);
+                self.project_qkv(l, lay.prefix_x.row(i, d), i, None);
             }
             for i in 0..prefix {
-                self.project(l, lay.prefix_x + i * d, d);
+                self.project(l, lay.prefix_x.row(i, d), d);
                 self.store_q(lay.tmp);
                 self.attend(l, lay.tmp, prefix);
-                self.finish_block(l, lay.prefix_x + i * d);
+                self.finish_block(l, lay.prefix_x.row(i, d));
             }
         }
         self.len = prefix;
@@ -480,11 +528,10 @@ impl<'m, 'w> Decoder<'m, 'w> {
         // BOS.
         let bos = self.w().f(Role::Bos);
         let pos = self.w().f(Role::PosEmb);
-        let x = lay.x;
-        for k in 0..d {
-            self.ws.f32s[x + k] = bos.f32(k) + pos.f32(k);
-        }
-        self.run_position(x)?;
+        let x = lay.x.of_mut(self.ws.f32s);
+        bos.copy_f32(0, x);
+        add_le(x, pos, 0);
+        self.run_position(lay.x)?;
         self.mark();
         Ok(())
     }
@@ -522,8 +569,7 @@ impl<'m, 'w> Decoder<'m, 'w> {
             *scale = self.ws.kv_scales[slot];
             kv[i * hd..(i + 1) * hd].copy_from_slice(&self.ws.kv[slot * hd..(slot + 1) * hd]);
         }
-        let last = self.layout.last;
-        hidden[..sizes.hidden].copy_from_slice(&self.ws.f32s[last..last + sizes.hidden]);
+        hidden[..sizes.hidden].copy_from_slice(self.layout.last.first(sizes.hidden).of(self.ws.f32s));
         Ok(())
     }
 
@@ -545,8 +591,11 @@ impl<'m, 'w> Decoder<'m, 'w> {
             self.ws.kv_scales[slot] = scale;
             self.ws.kv[slot * hd..(slot + 1) * hd].copy_from_slice(&kv[i * hd..(i + 1) * hd]);
         }
-        let last = self.layout.last;
-        self.ws.f32s[last..last + sizes.hidden].copy_from_slice(&hidden[..sizes.hidden]);
+        self.layout
+            .last
+            .first(sizes.hidden)
+            .of_mut(self.ws.f32s)
+            .copy_from_slice(&hidden[..sizes.hidden]);
         self.len = pos + 1;
         Ok(())
     }
@@ -597,31 +646,29 @@ impl<'m, 'w> Decoder<'m, 'w> {
         }
         let (d, ffn, heads, hd) = (c.d as usize, c.ffn as usize, c.heads as usize, c.head_dim());
         let (positions, pos, lay) = (c.max_positions(), self.len, self.layout);
-        // Lane regions: hidden, normed, fused QKV, attention, projection, MLP.
         let (fw, iw) = (ls.f32s, ls.i8s);
-        let (xn_at, qkv_at, att_at, tmp_at, ffn_at) = (d, 2 * d, 5 * d, 6 * d, 7 * d);
+        let r = LaneLayout::of(&c);
+        // Lane k's stretch of the lanes' f32s, and region `at` of it.
+        let lane = move |k: usize| Region::new(k * fw, fw);
+        let at = move |k: usize, at: Region| Region::new(k * fw + at.at, at.len);
         let mut codes = [Code::default(); MAX_LANES];
         for (k, e) in edges.chunks_exact(p).enumerate() {
             self.embed_edge(e, t + 1, false)?;
-            lanes.f32s[k * fw..k * fw + d].copy_from_slice(&self.ws.f32s[lay.x..lay.x + d]);
+            at(k, r.x).of_mut(lanes.f32s).copy_from_slice(lay.x.of(self.ws.f32s));
         }
         // Each lane's normed hidden in `xn`, coded into its int8 region.
         let norm_and_code = |lanes: &mut Lanes<'_>, codes: &mut [Code], g: Le32<'_>, b: Le32<'_>| {
             for (k, code) in codes.iter_mut().enumerate().take(count) {
-                let lane = &mut lanes.f32s[k * fw..(k + 1) * fw];
-                let (x, rest) = lane.split_at_mut(xn_at);
-                layer_norm(&x[..d], g, b, &mut rest[..d]);
-                *code = Code::of(&quantize(&rest[..d], &mut lanes.i8s[k * iw..k * iw + d]));
+                let (x, xn) = two(lane(k).of_mut(lanes.f32s), r.x, r.xn);
+                layer_norm(x, g, b, xn);
+                *code = Code::of(&quantize(xn, &mut lanes.i8s[k * iw..k * iw + d]));
             }
         };
         // x += the lane's projection in `tmp`.
         let add_tmp = |lanes: &mut Lanes<'_>| {
             for k in 0..count {
-                let lane = &mut lanes.f32s[k * fw..(k + 1) * fw];
-                let (x, rest) = lane.split_at_mut(tmp_at);
-                for i in 0..d {
-                    x[i] += rest[i];
-                }
+                let (x, tmp) = two(lane(k).of_mut(lanes.f32s), r.x, r.tmp);
+                add(x, tmp);
             }
         };
         for l in 0..c.layers as usize {
@@ -647,18 +694,21 @@ impl<'m, 'w> Decoder<'m, 'w> {
                 &codes[..count],
                 Some(bqkv),
                 lanes.f32s,
-                qkv_at,
+                r.qkv.at,
                 fw,
             );
             // Attention lane by lane through the decoder's own path: the
             // lane's K and V sit at `pos` (scratch past the sequence) while
             // it attends, and are saved as its state.
             for k in 0..count {
-                let at = k * fw;
-                self.ws.f32s[lay.qkv..lay.qkv + 3 * d].copy_from_slice(&lanes.f32s[at + qkv_at..at + qkv_at + 3 * d]);
+                lay.qkv
+                    .of_mut(self.ws.f32s)
+                    .copy_from_slice(at(k, r.qkv).of(lanes.f32s));
                 self.store_kv_and_q(l, pos, Some(lay.tmp));
                 self.attend(l, lay.tmp, pos + 1);
-                lanes.f32s[at + att_at..at + att_at + d].copy_from_slice(&self.ws.f32s[lay.att..lay.att + d]);
+                at(k, r.att)
+                    .of_mut(lanes.f32s)
+                    .copy_from_slice(lay.att.of(self.ws.f32s));
                 for i in (l * 2 * heads)..((l + 1) * 2 * heads) {
                     let slot = i * positions + pos;
                     scales[k * ss.scales + i] = self.ws.kv_scales[slot];
@@ -668,8 +718,10 @@ impl<'m, 'w> Decoder<'m, 'w> {
             }
             // Output projection and residual.
             for (k, code) in codes.iter_mut().enumerate().take(count) {
-                let at = k * fw + att_at;
-                *code = Code::of(&quantize(&lanes.f32s[at..at + d], &mut lanes.i8s[k * iw..k * iw + d]));
+                *code = Code::of(&quantize(
+                    at(k, r.att).of(lanes.f32s),
+                    &mut lanes.i8s[k * iw..k * iw + d],
+                ));
             }
             gemm_lanes(
                 kernel,
@@ -679,7 +731,7 @@ impl<'m, 'w> Decoder<'m, 'w> {
                 &codes[..count],
                 Some(bo),
                 lanes.f32s,
-                tmp_at,
+                r.tmp.at,
                 fw,
             );
             add_tmp(lanes);
@@ -693,18 +745,15 @@ impl<'m, 'w> Decoder<'m, 'w> {
                 &codes[..count],
                 Some(b1),
                 lanes.f32s,
-                ffn_at,
+                r.ffn.at,
                 fw,
             );
             for (k, code) in codes.iter_mut().enumerate().take(count) {
-                let at = k * fw + ffn_at;
-                for v in &mut lanes.f32s[at..at + ffn] {
+                let hidden = at(k, r.ffn).of_mut(lanes.f32s);
+                for v in hidden.iter_mut() {
                     *v = gelu(*v);
                 }
-                *code = Code::of(&quantize_range(
-                    &lanes.f32s[at..at + ffn],
-                    &mut lanes.i8s[k * iw..k * iw + ffn],
-                ));
+                *code = Code::of(&quantize_range(hidden, &mut lanes.i8s[k * iw..k * iw + ffn]));
             }
             gemm_lanes(
                 kernel,
@@ -714,7 +763,7 @@ impl<'m, 'w> Decoder<'m, 'w> {
                 &codes[..count],
                 Some(b2),
                 lanes.f32s,
-                tmp_at,
+                r.tmp.at,
                 fw,
             );
             add_tmp(lanes);
@@ -722,7 +771,7 @@ impl<'m, 'w> Decoder<'m, 'w> {
         let (g, b) = (self.w().f(Role::LnfG), self.w().f(Role::LnfB));
         for k in 0..count {
             layer_norm(
-                &lanes.f32s[k * fw..k * fw + d],
+                at(k, r.x).of(lanes.f32s),
                 g,
                 b,
                 &mut hidden[k * ss.hidden..k * ss.hidden + d],
@@ -761,8 +810,7 @@ impl<'m, 'w> Decoder<'m, 'w> {
             }
             let idx = (tok - range.start) as usize;
             let emb = self.w().f(Role::TokEmb(j as u8));
-            let input = &mut self.ws.f32s[lay.input + j * sd..lay.input + (j + 1) * sd];
-            emb.copy_f32(idx * sd, input);
+            emb.copy_f32(idx * sd, lay.input.row(j, sd).of_mut(self.ws.f32s));
         }
         let (edge_w, edge_b, pos) = (
             self.w().q(Role::EdgeW),
@@ -770,28 +818,26 @@ impl<'m, 'w> Decoder<'m, 'w> {
             self.w().f(Role::PosEmb),
         );
         {
-            let (f, q) = (&mut *self.ws.f32s, &mut *self.ws.i8s);
-            let (head, tail) = f.split_at_mut(lay.input);
-            let qv = quantize(&tail[..p * sd], &mut q[..p * sd]);
-            gemv(self.kernel, &edge_w, &qv, Some(edge_b), &mut head[lay.x..lay.x + d]);
+            let (input, x) = two(self.ws.f32s, lay.input.first(p * sd), lay.x);
+            let qv = quantize(input, &mut self.ws.i8s[..p * sd]);
+            gemv(self.kernel, &edge_w, &qv, Some(edge_b), x);
         }
         let seg = self.w().f(Role::SegEmb);
-        for k in 0..d {
+        for (k, x) in lay.x.of_mut(self.ws.f32s).iter_mut().enumerate() {
             let s = if neighbour { seg.f32(k) } else { 0.0 };
-            self.ws.f32s[lay.x + k] += pos.f32(pos_index * d + k) + s;
+            *x += pos.f32(pos_index * d + k) + s;
         }
         Ok(())
     }
 
-    /// Runs the blocks for the new position whose input is at `x`, stores
+    /// Runs the blocks for the new position whose input is in `x`, stores
     /// its K/V, and keeps `LN_f` of the result as [`Decoder::hidden`].
-    fn run_position(&mut self, x: usize) -> Result<(), ModelError> {
+    fn run_position(&mut self, x: Region) -> Result<(), ModelError> {
         let c = *self.model.config();
         if self.len >= c.max_positions() {
             return Err(ModelError::SequenceFull);
         }
         let pos = self.len;
-        let d = c.d as usize;
         let qbuf = self.layout.tmp;
         for l in 0..c.layers as usize {
             self.project_qkv(l, x, pos, Some(qbuf));
@@ -800,34 +846,30 @@ impl<'m, 'w> Decoder<'m, 'w> {
         }
         self.len = pos + 1;
         let (g, b) = (self.w().f(Role::LnfG), self.w().f(Role::LnfB));
-        let (head, tail) = self.ws.f32s.split_at_mut(self.layout.last);
-        layer_norm(&head[x..x + d], g, b, &mut tail[..d]);
+        let (x, last) = two(self.ws.f32s, x, self.layout.last);
+        layer_norm(x, g, b, last);
         Ok(())
     }
 
-    /// LN1, fused QKV for the hidden at `x`; K and V go to the cache at
+    /// LN1, fused QKV for the hidden in `x`; K and V go to the cache at
     /// `pos`, Q (scaled by 1/√head_dim) to `q_out`.
-    fn project_qkv(&mut self, l: usize, x: usize, pos: usize, q_out: Option<usize>) {
+    fn project_qkv(&mut self, l: usize, x: Region, pos: usize, q_out: Option<Region>) {
         let d = self.model.config().d as usize;
         self.project(l, x, 3 * d);
         self.store_kv_and_q(l, pos, q_out);
     }
 
-    /// LN₁ of the input at `x`, times the first `rows` rows of layer `l`'s
+    /// LN₁ of the input in `x`, times the first `rows` rows of layer `l`'s
     /// fused QKV weights (`3·d`: Q, K and V; `d`: Q alone, the same values),
     /// into `qkv`.
-    fn project(&mut self, l: usize, x: usize, rows: usize) {
-        let d = self.model.config().d as usize;
+    fn project(&mut self, l: usize, x: Region, rows: usize) {
         let lay = self.layout;
         let l8 = l as u8;
         let (g, b) = (self.w().f(Role::Ln1G(l8)), self.w().f(Role::Ln1B(l8)));
         let (wqkv, bqkv) = (self.w().q(Role::Wqkv(l8)), self.w().f(Role::Bqkv(l8)));
-        let f = &mut *self.ws.f32s;
-        let (lo, hi) = f.split_at_mut(lay.xn);
-        layer_norm(&lo[x..x + d], g, b, &mut hi[..d]);
-        let (xn, rest) = hi.split_at_mut(d);
-        let qv = quantize(xn, &mut self.ws.i8s[..d]);
-        let qkv_off = lay.qkv - lay.xn - d;
+        let (x, xn) = two(self.ws.f32s, x, lay.xn);
+        layer_norm(x, g, b, xn);
+        let qv = quantize(xn, &mut self.ws.i8s[..lay.xn.len]);
         // `gemv` computes as many rows as its output holds, each the same
         // whatever the count (blocks of four from the first row).
         gemv(
@@ -835,20 +877,21 @@ impl<'m, 'w> Decoder<'m, 'w> {
             &wqkv,
             &qv,
             Some(bqkv),
-            &mut rest[qkv_off..qkv_off + rows.min(3 * d)],
+            lay.qkv.first(rows).of_mut(self.ws.f32s),
         );
     }
 
     /// From the fused projection in `qkv`: K and V quantised into the cache
     /// at `pos` (one scale per head), Q scaled by 1/√head_dim to `q_out`.
-    fn store_kv_and_q(&mut self, l: usize, pos: usize, q_out: Option<usize>) {
+    fn store_kv_and_q(&mut self, l: usize, pos: usize, q_out: Option<Region>) {
         let c = *self.model.config();
         let (d, heads, hd) = (c.d as usize, c.heads as usize, c.head_dim());
         let positions = c.max_positions();
         let lay = self.layout;
         for h in 0..heads {
-            for (kv, base) in [(0usize, d), (1, 2 * d)] {
-                let src = &self.ws.f32s[lay.qkv + base + h * hd..lay.qkv + base + (h + 1) * hd];
+            // K is the fused projection's second d-wide row, V its third.
+            for kv in [0usize, 1] {
+                let src = lay.qkv.row(1 + kv, d).row(h, hd).of(self.ws.f32s);
                 let amax = src.iter().fold(0.0f32, |m, v| m.max(v.abs()));
                 let scale = if amax > 0.0 && amax.is_finite() {
                     amax / 127.0
@@ -873,19 +916,19 @@ impl<'m, 'w> Decoder<'m, 'w> {
     }
 
     /// Q from the projection in `qkv`, scaled by 1/√head_dim, to `q_out`.
-    fn store_q(&mut self, q_out: usize) {
+    fn store_q(&mut self, q_out: Region) {
         let c = *self.model.config();
         let (d, hd) = (c.d as usize, c.head_dim());
-        let qkv = self.layout.qkv;
         let inv = 1.0 / libm::sqrtf(hd as f32);
-        for k in 0..d {
-            self.ws.f32s[q_out + k] = self.ws.f32s[qkv + k] * inv;
+        let (q, qkv) = two(self.ws.f32s, q_out.first(d), self.layout.qkv.first(d));
+        for (o, v) in q.iter_mut().zip(qkv.iter()) {
+            *o = v * inv;
         }
     }
 
-    /// Attention of the query at `q` over cache positions `0..upto`, per
+    /// Attention of the query in `q` over cache positions `0..upto`, per
     /// head, into `att`.
-    fn attend(&mut self, l: usize, q: usize, upto: usize) {
+    fn attend(&mut self, l: usize, q: Region, upto: usize) {
         let c = *self.model.config();
         let (heads, hd) = (c.heads as usize, c.head_dim());
         let positions = c.max_positions();
@@ -894,26 +937,23 @@ impl<'m, 'w> Decoder<'m, 'w> {
             let kslot = (l * 2 * heads + h) * positions;
             let vslot = ((l * 2 + 1) * heads + h) * positions;
             let mut max = f32::NEG_INFINITY;
-            for t in 0..upto {
+            let (qh, scores) = two(self.ws.f32s, q.row(h, hd), lay.scores);
+            for (t, score) in scores[..upto].iter_mut().enumerate() {
                 let k = &self.ws.kv[(kslot + t) * hd..(kslot + t + 1) * hd];
-                let qh = &self.ws.f32s[q + h * hd..q + (h + 1) * hd];
                 let s = dot_f32_i8(qh, k) * self.ws.kv_scales[kslot + t];
-                self.ws.f32s[lay.scores + t] = s;
+                *score = s;
                 max = max.max(s);
             }
             let mut sum = 0.0f32;
-            for t in 0..upto {
-                let e = libm::expf(self.ws.f32s[lay.scores + t] - max);
-                self.ws.f32s[lay.scores + t] = e;
+            for score in &mut scores[..upto] {
+                let e = libm::expf(*score - max);
+                *score = e;
                 sum += e;
             }
             let inv = if sum > 0.0 { 1.0 / sum } else { 0.0 };
-            let out = lay.att + h * hd;
-            self.ws.f32s[out..out + hd].fill(0.0);
-            // The attention output lies before the scores in the scratch.
-            let (lo, hi) = self.ws.f32s.split_at_mut(lay.scores);
-            let acc = &mut lo[out..out + hd];
-            for (t, score) in hi[..upto].iter().enumerate() {
+            let (acc, scores) = two(self.ws.f32s, lay.att.row(h, hd), lay.scores);
+            acc.fill(0.0);
+            for (t, score) in scores[..upto].iter().enumerate() {
                 let wgt = score * inv * self.ws.kv_scales[vslot + t];
                 let v = &self.ws.kv[(vslot + t) * hd..(vslot + t + 1) * hd];
                 for (o, x) in acc.iter_mut().zip(v) {
@@ -924,8 +964,8 @@ impl<'m, 'w> Decoder<'m, 'w> {
     }
 
     /// Output projection and residual, then LN2, MLP and residual, for the
-    /// hidden at `x` (attention result in `att`).
-    fn finish_block(&mut self, l: usize, x: usize) {
+    /// hidden in `x` (attention result in `att`).
+    fn finish_block(&mut self, l: usize, x: Region) {
         let c = *self.model.config();
         let (d, ffn) = (c.d as usize, c.ffn as usize);
         let lay = self.layout;
@@ -939,32 +979,25 @@ impl<'m, 'w> Decoder<'m, 'w> {
             self.w().f(Role::B2(l8)),
         );
         let f = &mut *self.ws.f32s;
-        {
-            let qv = quantize(&f[lay.att..lay.att + d], &mut self.ws.i8s[..d]);
-            let (lo, hi) = f.split_at_mut(lay.tmp);
-            gemv(self.kernel, &wo, &qv, Some(bo), &mut hi[..d]);
-            for k in 0..d {
-                lo[x + k] += hi[k];
-            }
+        // x += Wo·att
+        let qv = quantize(lay.att.of(f), &mut self.ws.i8s[..d]);
+        let (xs, tmp) = two(f, x, lay.tmp);
+        gemv(self.kernel, &wo, &qv, Some(bo), tmp);
+        add(xs, tmp);
+        // ffn = gelu(W1·LN2(x))
+        let (xs, xn) = two(f, x, lay.xn);
+        layer_norm(xs, g, b, xn);
+        let qv = quantize(xn, &mut self.ws.i8s[..d]);
+        let hidden = lay.ffn.of_mut(f);
+        gemv(self.kernel, &w1, &qv, Some(b1), hidden);
+        for v in hidden.iter_mut() {
+            *v = gelu(*v);
         }
-        {
-            let (lo, hi) = f.split_at_mut(lay.xn);
-            layer_norm(&lo[x..x + d], g, b, &mut hi[..d]);
-            let qv = quantize(&hi[..d], &mut self.ws.i8s[..d]);
-            let off = lay.ffn - lay.xn;
-            gemv(self.kernel, &w1, &qv, Some(b1), &mut hi[off..off + ffn]);
-            for v in &mut hi[off..off + ffn] {
-                *v = gelu(*v);
-            }
-        }
-        {
-            let qv = quantize_range(&f[lay.ffn..lay.ffn + ffn], &mut self.ws.i8s[..ffn]);
-            let (lo, hi) = f.split_at_mut(lay.tmp);
-            gemv(self.kernel, &w2, &qv, Some(b2), &mut hi[..d]);
-            for k in 0..d {
-                lo[x + k] += hi[k];
-            }
-        }
+        // x += W2·ffn
+        let qv = quantize_range(lay.ffn.of(f), &mut self.ws.i8s[..ffn]);
+        let (xs, tmp) = two(f, x, lay.tmp);
+        gemv(self.kernel, &w2, &qv, Some(b2), tmp);
+        add(xs, tmp);
     }
 
     /// Logits of slot `j` given the edge's earlier slots `prev` (j tokens):
@@ -985,9 +1018,9 @@ impl<'m, 'w> Decoder<'m, 'w> {
         }
         let lay = self.layout;
         let pos = self.w().f(Role::HeadPos);
-        for k in 0..d {
-            self.ws.f32s[lay.head_x + k] = self.ws.f32s[lay.last + k] + pos.f32(j * d + k);
-        }
+        let (head_x, last) = two(self.ws.f32s, lay.head_x, lay.last);
+        head_x.copy_from_slice(last);
+        add_le(head_x, pos, j * d);
         for (i, &tok) in prev.iter().enumerate() {
             let range = slot_range(schema, i).ok_or(ModelError::BadToken)?;
             if !range.contains(&tok) || slot_size(category, i) == 0 {
@@ -995,20 +1028,17 @@ impl<'m, 'w> Decoder<'m, 'w> {
             }
             let emb = self.w().f(Role::HeadEmb(i as u8));
             let idx = (tok - range.start) as usize;
-            for k in 0..d {
-                self.ws.f32s[lay.head_x + k] += emb.f32(idx * d + k);
-            }
+            add_le(lay.head_x.of_mut(self.ws.f32s), emb, idx * d);
         }
         let (hw, hb) = (self.w().q(Role::HeadW), self.w().f(Role::HeadB));
         let (ow, ob) = (self.w().q(Role::OutW(j as u8)), self.w().f(Role::OutB(j as u8)));
-        let f = &mut *self.ws.f32s;
-        let (lo, hi) = f.split_at_mut(lay.head_u);
-        let qv = quantize(&lo[lay.head_x..lay.head_x + d], &mut self.ws.i8s[..d]);
-        gemv(self.kernel, &hw, &qv, Some(hb), &mut hi[..hh]);
-        for v in &mut hi[..hh] {
+        let (head_x, head_u) = two(self.ws.f32s, lay.head_x, lay.head_u);
+        let qv = quantize(head_x, &mut self.ws.i8s[..d]);
+        gemv(self.kernel, &hw, &qv, Some(hb), head_u);
+        for v in head_u.iter_mut() {
             *v = gelu(*v);
         }
-        let qv = quantize_range(&hi[..hh], &mut self.ws.i8s[..hh]);
+        let qv = quantize_range(head_u, &mut self.ws.i8s[..hh]);
         gemv(self.kernel, &ow, &qv, Some(ob), &mut out[..n]);
         Ok(n)
     }

@@ -8,6 +8,7 @@
 pub mod config;
 pub mod decoder;
 pub mod file;
+mod region;
 pub mod weights;
 
 pub use config::Config;
