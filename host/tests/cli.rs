@@ -1005,6 +1005,68 @@ fn train_resume_takes_the_runs_options_from_the_checkpoint() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
+/// `train --picture mask --order bfs` (the paper's ablations) is kept by
+/// the checkpoint: a resume continues in it unasked, and one that asks for
+/// another picture or order is refused with a message naming both and
+/// writes nothing.
+#[test]
+fn train_keeps_its_picture_and_order_on_resume() {
+    let dir = scratch("form");
+    let out = dir.join("run");
+    let train = |extra: &[&str]| {
+        let mut args = vec!["--quiet", "train", "--category", "tree", "--out", out.to_str().unwrap()];
+        args.extend_from_slice(extra);
+        procgen3d(&args)
+    };
+    let first = train(&[
+        "--steps",
+        "2",
+        "--stop-after",
+        "1",
+        "--batch",
+        "2",
+        "--width",
+        "32",
+        "--layers",
+        "1",
+        "--picture",
+        "mask",
+        "--order",
+        "bfs",
+    ]);
+    assert!(first.status.success(), "{}", String::from_utf8_lossy(&first.stderr));
+    let ckpt = out.join("checkpoint.safetensors");
+    let before = std::fs::read(&ckpt).unwrap();
+    for (flag, value, message) in [
+        ("--picture", "rgbm", "was trained on `mask` pictures"),
+        ("--order", "dfs", "was trained in bfs order"),
+    ] {
+        let bad = train(&["--steps", "2", "--resume", flag, value]);
+        assert!(!bad.status.success());
+        let err = String::from_utf8_lossy(&bad.stderr);
+        assert!(
+            err.contains(message) && err.contains(&format!("{flag} {value}")),
+            "{err}"
+        );
+        assert_eq!(
+            std::fs::read(&ckpt).unwrap(),
+            before,
+            "{flag} {value} wrote the checkpoint"
+        );
+    }
+    let resumed = train(&["--steps", "2", "--resume"]);
+    assert!(resumed.status.success(), "{}", String::from_utf8_lossy(&resumed.stderr));
+    let run = procgen3d::train::checkpoint::load_run(&ckpt).unwrap().unwrap();
+    assert_eq!(
+        (run.order.as_deref(), run.picture.as_deref()),
+        (Some("bfs"), Some("mask"))
+    );
+    let (model, opt) = procgen3d::train::checkpoint::load(&ckpt).unwrap();
+    assert_eq!(opt.step, 2);
+    assert!(model.is_blind_to_colour());
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
 /// `model-card` measures a shipped model's card figures; a folder without
 /// a model is an error naming it.
 #[test]
