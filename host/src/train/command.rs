@@ -5,7 +5,6 @@
 use anyhow::{anyhow, Result};
 use procgen3d_core::graph::Category;
 use procgen3d_core::model::config::Config;
-
 use procgen3d_core::tokens::Order;
 
 use crate::cli::TrainArgs;
