@@ -124,8 +124,10 @@ impl LaneSizes {
     /// Sizes for `config`.
     pub const fn of(config: &Config) -> LaneSizes {
         let (d, ffn) = (config.d as usize, config.ffn as usize);
+        // The lane's stretch ends with its MLP region.
+        let last = LaneLayout::of(config).ffn;
         LaneSizes {
-            f32s: 7 * d + ffn,
+            f32s: last.at + last.len,
             i8s: if d > ffn { d } else { ffn },
         }
     }
