@@ -51,10 +51,12 @@ pub struct FitConfig {
     /// Which moves are tried: [`FitConfig::SUBTREE`], [`FitConfig::VERTEX`],
     /// [`FitConfig::RADIUS`], [`FitConfig::MIRROR`] or'd together.
     pub moves: u8,
-    /// Bank samples fitted to choose the neighbour from (the nearest masks;
-    /// the best fitted IoU wins, see
-    /// [`crate::reconstruct::retrieve_fitted`]); 1: the nearest mask.
+    /// Bank samples to choose the neighbour from (the nearest masks, ranked
+    /// by [`FitConfig::rank`], see [`crate::reconstruct::retrieve_fitted`]);
+    /// 1: the nearest mask.
     pub candidates: u8,
+    /// How the candidates are ranked.
+    pub rank: Rank,
     /// Whether the neighbour is chosen among the bank samples of the
     /// family the prior decodes for the picture ([`crate::family`], see
     /// [`crate::reconstruct::prior_family`]); false: among all.
@@ -91,23 +93,39 @@ impl FitConfig {
         max_trials: 0,
         moves: 0,
         candidates: 1,
+        rank: Rank::Fitted,
         family: false,
         depth: 1.0,
     };
 
     /// The shipped settings for `category`, host and firmware alike: cacti
-    /// copy the nearest mask of the prior's family and move branches and
-    /// radii (single-vertex moves made arms zigzag);
-    /// trees and pines move branches and tips; bridges try the mirror in
+    /// copy the medoid of the shapes of the 8 nearest masks of the prior's
+    /// family and move branches and radii (single-vertex moves made arms
+    /// zigzag); trees and pines move branches and tips, and pines copy the
+    /// medoid of the 8 nearest masks' shapes; bridges try the mirror in
     /// depth, move single vertices and choose their neighbour among the 4
     /// nearest masks by fitted IoU.
     pub const fn for_category(category: Category) -> FitConfig {
-        let (moves, max_trials, candidates, family, depth) = match category {
-            Category::Cactus => (FitConfig::SUBTREE | FitConfig::RADIUS, 4_000, 1, true, 0.75),
-            Category::Tree | Category::LeafyTree | Category::Pine => {
-                (FitConfig::SUBTREE | FitConfig::VERTEX, 3_000, 1, false, 1.0)
-            }
-            Category::Bridge => (FitConfig::VERTEX | FitConfig::MIRROR, 3_000, 4, false, 1.0),
+        let plant = FitConfig::SUBTREE | FitConfig::VERTEX;
+        let (moves, max_trials, candidates, rank, family, depth) = match category {
+            Category::Cactus => (
+                FitConfig::SUBTREE | FitConfig::RADIUS,
+                4_000,
+                8,
+                Rank::Medoid,
+                true,
+                0.75,
+            ),
+            Category::Tree | Category::LeafyTree => (plant, 3_000, 1, Rank::Fitted, false, 1.0),
+            Category::Pine => (plant, 3_000, 8, Rank::Medoid, false, 1.0),
+            Category::Bridge => (
+                FitConfig::VERTEX | FitConfig::MIRROR,
+                3_000,
+                4,
+                Rank::Fitted,
+                false,
+                1.0,
+            ),
         };
         FitConfig {
             steps: [4, 2, 1],
@@ -116,6 +134,7 @@ impl FitConfig {
             max_trials,
             moves,
             candidates,
+            rank,
             family,
             depth,
         }
@@ -142,6 +161,19 @@ impl FitConfig {
     pub fn is_off(&self) -> bool {
         self.passes == 0 || self.max_trials == 0 || self.steps[0] == 0
     }
+}
+
+/// How [`crate::reconstruct::retrieve_fitted`] ranks the neighbour's
+/// candidates.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Rank {
+    /// The best silhouette IoU after a quick fit of each
+    /// ([`FitConfig::quick`]).
+    Fitted,
+    /// The medoid of their shapes ([`crate::retrieval::Bank::medoid`]):
+    /// no fit, and the guess that errs least on average in 3D when the
+    /// mask admits them all.
+    Medoid,
 }
 
 /// What a fit did.

@@ -6,7 +6,7 @@
 //! Nothing allocates; every failure is a [`ModelError`].
 
 use crate::family::Family;
-use crate::fit::{self, FitConfig, FitStats};
+use crate::fit::{self, FitConfig, FitStats, Rank};
 use crate::graph::Graph;
 use crate::mcts::{self, Buffers, MctsConfig, MctsStats};
 use crate::model::{Decoder, ModelError};
@@ -89,10 +89,11 @@ fn copied(bank: &Bank<'_>, m: Option<Match>, out: &mut [Token]) -> Result<Option
 
 /// [`retrieve`], choosing among the `cfg.candidates` bank samples with the
 /// nearest reduced masks — of `family` only, when given and the bank holds
-/// any ([`prior_family`]) — the one whose graph, fitted to the mask of
-/// `image` ([`crate::fit`] with `cfg`), has the highest silhouette IoU, the
-/// nearer mask on ties; with one candidate (or a fit that is off) the
-/// nearest mask of the family. Candidates are decoded into `graph`, which
+/// any ([`prior_family`]) — by `cfg.rank`: the one whose graph, fitted to
+/// the mask of `image` ([`crate::fit`] with `cfg`), has the highest
+/// silhouette IoU, the nearer mask on ties ([`Rank::Fitted`]), or the
+/// medoid of their shapes ([`Rank::Medoid`]); with one candidate (or a fit
+/// that is off) the nearest mask of the family. Candidates are decoded into `graph`, which
 /// is left holding scratch; `buffers` provides the fit's masks and drawer.
 #[allow(clippy::too_many_arguments)]
 pub fn retrieve_fitted<const N: usize, const M: usize>(
@@ -123,6 +124,9 @@ pub fn retrieve_fitted<const N: usize, const M: usize>(
     }
     if k == 1 || found <= 1 {
         return copied(bank, (found > 0).then_some(near[0]), out);
+    }
+    if cfg.rank == Rank::Medoid {
+        return copied(bank, bank.medoid(&near[..found]), out);
     }
     let mut best: Option<(f32, Match)> = None;
     let rank = cfg.quick();

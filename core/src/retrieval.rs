@@ -369,6 +369,94 @@ impl<'a> Bank<'a> {
         (inter, union)
     }
 
+    /// Of the matches `near`, the medoid of their shapes: the one whose
+    /// vertices lie nearest the others' (the sum over the others of their
+    /// mask IoU⁸ times the symmetric vertex Chamfer distance,
+    /// [`Bank::vertex_distance`]); the first on ties, `None` for no
+    /// matches. When one picture admits several of the bank's shapes, the
+    /// medoid is the guess that errs least on average in 3D (minimum Bayes
+    /// risk), where the nearest mask is one draw among them
+    /// (docs/results.md).
+    pub fn medoid(&self, near: &[Match]) -> Option<Match> {
+        let near = near.get(..near.len().min(MAX_CANDIDATES))?;
+        // IoU⁸ by squaring: exact on every target, unlike `powi`.
+        let weight = |m: &Match| {
+            let w = m.iou * m.iou;
+            let w = w * w;
+            w * w
+        };
+        // Each pair's distance once, added to both risks.
+        let mut risk = [0.0f32; MAX_CANDIDATES];
+        for a in 0..near.len() {
+            for b in a + 1..near.len() {
+                let d = self.vertex_distance(near[a].index, near[b].index);
+                risk[a] += weight(&near[b]) * d;
+                risk[b] += weight(&near[a]) * d;
+            }
+        }
+        let mut best: Option<(f32, Match)> = None;
+        for (m, &r) in near.iter().zip(&risk) {
+            if best.is_none_or(|(b, _)| r < b) {
+                best = Some((r, *m));
+            }
+        }
+        best.map(|(_, m)| m)
+    }
+
+    /// The symmetric Chamfer distance between samples `a` and `b`'s
+    /// vertices (their edges' endpoints, in squared quantisation bins): the
+    /// mean over each one's endpoints of the squared distance to the other's
+    /// nearest, summed both ways. Read straight off the token streams.
+    pub fn vertex_distance(&self, a: usize, b: usize) -> f32 {
+        self.mean_nearest(a, b) + self.mean_nearest(b, a)
+    }
+
+    /// The mean over sample `a`'s endpoints of the squared distance to the
+    /// nearest of `b`'s (0 when either has none). Never inlined: the
+    /// firmware's flash holds one copy.
+    #[inline(never)]
+    fn mean_nearest(&self, a: usize, b: usize) -> f32 {
+        let (mut sum, mut count) = (0u64, 0u32);
+        for k in 0..2 * self.edge_count(a) {
+            let Some(p) = self.endpoint(a, k) else { continue };
+            let mut nearest = None::<u32>;
+            for l in 0..2 * self.edge_count(b) {
+                if let Some(q) = self.endpoint(b, l) {
+                    let d = squared_bins(p, q);
+                    nearest = Some(nearest.map_or(d, |n| n.min(d)));
+                }
+            }
+            if let Some(d) = nearest {
+                sum += d as u64;
+                count += 1;
+            }
+        }
+        if count == 0 {
+            0.0
+        } else {
+            sum as f32 / count as f32
+        }
+    }
+
+    /// Edges in sample `i`'s stream (each `p` tokens, then a separator or
+    /// the end).
+    fn edge_count(&self, i: usize) -> usize {
+        let p = self.category.schema().tokens_per_edge();
+        let len = self.tokens(i).len();
+        len / (p + 1) + usize::from(len % (p + 1) >= p)
+    }
+
+    /// Endpoint `k` of sample `i` (edge `k / 2`'s first or second vertex)
+    /// as quantised (x, y, z) bins: every schema's vertex tokens begin with
+    /// the position (tested).
+    fn endpoint(&self, i: usize, k: usize) -> Option<[u8; 3]> {
+        let schema = self.category.schema();
+        let (p, n) = (schema.tokens_per_edge(), schema.node_attrs.len());
+        let at = (k / 2) * (p + 1) + (k % 2) * n;
+        let t = self.tokens(i).get(at..at + 3)?;
+        Some([t[0], t[1], t[2]])
+    }
+
     /// Decodes sample `i`'s stream into `graph` (reset first, to the
     /// bank's category) edge by edge, as the copying search would copy it.
     pub fn graph_into<const N: usize, const M: usize>(&self, i: usize, graph: &mut Graph<N, M>) -> crate::Result<()> {
@@ -386,6 +474,11 @@ impl<'a> Bank<'a> {
         }
         Ok(())
     }
+}
+
+/// The squared distance between two bin triples.
+fn squared_bins(p: [u8; 3], q: [u8; 3]) -> u32 {
+    (0..3).map(|k| (p[k] as i32 - q[k] as i32).unsigned_abs().pow(2)).sum()
 }
 
 /// Reduces the mask of a model input (128×128×4 bytes, mask in channel 3,
@@ -486,6 +579,35 @@ mod tests {
                 found: Category::Cactus
             }
         );
+    }
+
+    #[test]
+    fn the_medoid_is_the_shape_nearest_the_others_by_their_weights() {
+        // Three one-edge cacti rising 10, 20 and 30 bins from one root.
+        let sep = Vocab::of_category(Category::Cactus).sep() as u8;
+        let edge = |top: u8| [10, 10, 10, 5, 10, 10 + top, 10, 5, sep];
+        let (a, b, c) = (edge(10), edge(20), edge(30));
+        let mut buf = [0u8; 512];
+        let bytes = bank_bytes(&[0xff, 0xff, 0xff], &[&a, &b, &c], &mut buf);
+        let bank = Bank::parse(bytes, Some(Category::Cactus)).unwrap();
+        // Half of each one's endpoints (the root) sit on the other's.
+        assert_eq!(bank.vertex_distance(0, 1), 50.0 + 50.0);
+        assert_eq!(bank.vertex_distance(0, 2), 50.0 + 200.0);
+        assert_eq!(bank.vertex_distance(1, 1), 0.0);
+        let m = |index: usize, iou: f32| Match { index, iou };
+        let near = [m(0, 1.0), m(1, 1.0), m(2, 1.0)];
+        assert_eq!(bank.medoid(&near), Some(near[1]), "the middle one");
+        // Only the first has weight: the one nearest it, itself.
+        let near = [m(0, 1.0), m(1, 0.0), m(2, 0.0)];
+        assert_eq!(bank.medoid(&near), Some(near[0]));
+        // Ties go to the first; no matches, no medoid.
+        assert_eq!(bank.medoid(&[m(2, 1.0), m(0, 1.0)]), Some(m(2, 1.0)));
+        assert_eq!(bank.medoid(&[]), None);
+        // What `endpoint` reads: a vertex's first three tokens are x, y, z.
+        use crate::graph::Attr;
+        for c in Category::ALL {
+            assert_eq!(c.schema().node_attrs[..3], [Attr::X, Attr::Y, Attr::Z], "{c:?}");
+        }
     }
 
     #[test]

@@ -6,11 +6,9 @@
 //! masks only.) The evidence behind `FitConfig::family` (docs/results.md).
 //! `cargo run --release --manifest-path tools/lab/Cargo.toml --bin kind_probe -- CATEGORY SEEDS`
 use anyhow::{anyhow, Context, Result};
-use glam::Vec3;
-use procgen3d::bank::{self, BankBytes};
+use procgen3d::bank;
 use procgen3d::dataset::{self, Split};
 use procgen3d::eval::chamfer;
-use procgen3d::mesh::{decode, DecodeOptions};
 use procgen3d::reconstruct::run_model;
 use procgen3d_core::family::Family;
 use procgen3d_core::graph::{Category, ProcGraph};
@@ -19,12 +17,7 @@ use procgen3d_core::quant::Kernel;
 use procgen3d_core::reconstruct::Method;
 use procgen3d_core::retrieval::{reduce_input, words_for};
 use procgen3d_core::sample::SamplerConfig;
-
-fn surface(g: &ProcGraph, n: usize, seed: u64) -> Vec<Vec3> {
-    let mut s = chamfer::surface_samples(&decode(g, &DecodeOptions::auto()), n, seed);
-    chamfer::normalise_unit_cube(&mut s);
-    s
-}
+use procgen3d_lab::{shipped_bank, shipped_model, surface};
 
 /// Bridges: 0 truss, 1 arch, 2 suspension, 3 cable-stayed, 4 other.
 fn bridge_kind(g: &ProcGraph) -> usize {
@@ -56,10 +49,9 @@ fn kind(g: &ProcGraph) -> usize {
 fn main() -> Result<()> {
     let category = Category::from_name(&std::env::args().nth(1).unwrap_or_default()).context("category")?;
     let seeds: usize = std::env::args().nth(2).and_then(|a| a.parse().ok()).unwrap_or(100);
-    let dir = format!("models/{}", category.model_family().name());
-    let bytes = BankBytes::read(std::path::Path::new(&format!("{dir}/{}.pgbk", category.name())))?;
+    let bytes = shipped_bank(category)?;
     let bank = bytes.parse(category)?;
-    let model_bytes = std::fs::read(format!("{dir}/model.pg3d"))?;
+    let model_bytes = shipped_model(category)?;
     let model = Model::load(&model_bytes, Some(category)).map_err(|e| anyhow!("{e}"))?;
     let kinds: Vec<usize> = (0..bank.len())
         .map(|i| bank::graph(&bank, i).map(|g| kind(&g)))

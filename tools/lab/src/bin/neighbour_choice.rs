@@ -19,14 +19,14 @@
 //! `cargo run --release --manifest-path tools/lab/Cargo.toml --bin neighbour_choice -- CATEGORY SEEDS K`
 //! (the bank is `models/<dir>/<category>.pgbk`, run from the checkout).
 
-use std::path::PathBuf;
+use glam::Vec3;
+use procgen3d::mesh::{decode, DecodeOptions};
+use procgen3d_lab::{shipped_bank, surface};
 
 use anyhow::{bail, Context, Result};
-use glam::Vec3;
-use procgen3d::bank::{self, BankBytes};
+use procgen3d::bank;
 use procgen3d::dataset::{self, Split};
 use procgen3d::eval::chamfer;
-use procgen3d::mesh::{decode, DecodeOptions};
 use procgen3d::render::{render, Background, Render, RenderOptions};
 use procgen3d_core::graph::{Category, ProcGraph};
 use procgen3d_core::retrieval::{reduce_input, words_for};
@@ -39,12 +39,6 @@ const BLOCK: usize = 4;
 const SIDE: usize = 128;
 /// The dataset's picture sub-stream (`dataset::sample`'s render options).
 const RENDER_STREAM: u64 = 0x5245_4E44;
-
-fn surface(g: &ProcGraph, n: usize, seed: u64) -> Vec<Vec3> {
-    let mut s = chamfer::surface_samples(&decode(g, &DecodeOptions::auto()), n, seed);
-    chamfer::normalise_unit_cube(&mut s);
-    s
-}
 
 /// Linear luminance of sRGB pixels.
 fn luminance(rgb: &[[u8; 3]]) -> Vec<f64> {
@@ -190,10 +184,7 @@ fn main() -> Result<()> {
     let category = Category::from_name(&args[1]).context("unknown category")?;
     let seeds: usize = args[2].parse().context("SEEDS")?;
     let k: usize = args[3].parse().context("K")?;
-    let path = PathBuf::from("models")
-        .join(category.model_family().name())
-        .join(format!("{}.pgbk", category.name()));
-    let bytes = BankBytes::read(&path)?;
+    let bytes = shipped_bank(category)?;
     let bank = bytes.parse(category)?;
     if k < 2 || k > bank.len() {
         bail!("K must lie in 2..={}", bank.len());

@@ -3,22 +3,14 @@
 //! retrieved neighbour's own?
 //! `cargo run --release --manifest-path tools/lab/Cargo.toml --bin yaw_probe -- CATEGORY SEEDS`
 use anyhow::{bail, Context, Result};
-use glam::Vec3;
-use procgen3d::bank::{self, BankBytes};
+use procgen3d::bank;
 use procgen3d::dataset::{self, Split};
 use procgen3d::eval::chamfer;
-use procgen3d::mesh::{decode, DecodeOptions};
 use procgen3d::reconstruct::OwnedSearch;
 use procgen3d_core::fit::{fit, FitConfig};
 use procgen3d_core::graph::{dequantize_coord, quantize_coord, Category, ProcGraph};
 use procgen3d_core::retrieval::{reduce_input, words_for};
-use std::path::PathBuf;
-
-fn surface(g: &ProcGraph, n: usize, seed: u64) -> Vec<Vec3> {
-    let mut s = chamfer::surface_samples(&decode(g, &DecodeOptions::auto()), n, seed);
-    chamfer::normalise_unit_cube(&mut s);
-    s
-}
+use procgen3d_lab::{shipped_bank, surface};
 
 fn turned(g: &ProcGraph, deg: f32) -> Box<ProcGraph> {
     let mut h = Box::new(g.clone());
@@ -55,10 +47,7 @@ fn main() -> Result<()> {
     }
     let category = Category::from_name(&args[1]).context("unknown category")?;
     let seeds: usize = args[2].parse().context("SEEDS")?;
-    let path = PathBuf::from("models")
-        .join(category.model_family().name())
-        .join(format!("{}.pgbk", category.name()));
-    let bytes = BankBytes::read(&path)?;
+    let bytes = shipped_bank(category)?;
     let bank = bytes.parse(category)?;
     let words = words_for(bank.side());
     let angles = [-12.0f32, -8.0, -4.0, 0.0, 4.0, 8.0, 12.0];

@@ -1,0 +1,34 @@
+//! What the lab's probes share: the shipped bank and model of a category,
+//! and the surface samples the Chamfer distances compare.
+
+use anyhow::{anyhow, Result};
+use glam::Vec3;
+use procgen3d::bank::BankBytes;
+use procgen3d::eval::chamfer;
+use procgen3d::mesh::{decode, DecodeOptions};
+use procgen3d_core::graph::{Category, ProcGraph};
+
+/// `n` area-weighted surface samples of `g`'s decoded mesh (sub-stream
+/// `seed`), normalised to the unit cube as `eval` compares them.
+pub fn surface(g: &ProcGraph, n: usize, seed: u64) -> Vec<Vec3> {
+    let mut s = chamfer::surface_samples(&decode(g, &DecodeOptions::auto()), n, seed);
+    chamfer::normalise_unit_cube(&mut s);
+    s
+}
+
+/// The folder of `category`'s shipped model and bank (`models/<dir>`, from
+/// the checkout's root).
+pub fn model_dir(category: Category) -> std::path::PathBuf {
+    std::path::Path::new("models").join(category.model_family().name())
+}
+
+/// The bytes of `category`'s shipped bank.
+pub fn shipped_bank(category: Category) -> Result<BankBytes> {
+    BankBytes::read(&model_dir(category).join(format!("{}.pgbk", category.name())))
+}
+
+/// The bytes of `category`'s shipped model.
+pub fn shipped_model(category: Category) -> Result<Vec<u8>> {
+    let path = model_dir(category).join("model.pg3d");
+    std::fs::read(&path).map_err(|e| anyhow!("{}: {e}", path.display()))
+}
