@@ -99,10 +99,10 @@ impl FitConfig {
     };
 
     /// The shipped settings for `category`, host and firmware alike: cacti
-    /// copy the medoid of the shapes of the 8 nearest masks of the prior's
+    /// copy the medoid of the shapes of the 16 nearest masks of the prior's
     /// family and move branches and radii (single-vertex moves made arms
     /// zigzag); trees and pines move branches and tips, and pines copy the
-    /// medoid of the 8 nearest masks' shapes; bridges try the mirror in
+    /// medoid of the 16 nearest masks' shapes; bridges try the mirror in
     /// depth, move single vertices and choose their neighbour among the 4
     /// nearest masks by fitted IoU.
     pub const fn for_category(category: Category) -> FitConfig {
@@ -111,13 +111,13 @@ impl FitConfig {
             Category::Cactus => (
                 FitConfig::SUBTREE | FitConfig::RADIUS,
                 4_000,
-                8,
+                16,
                 Rank::Medoid,
                 true,
                 0.75,
             ),
             Category::Tree | Category::LeafyTree => (plant, 3_000, 1, Rank::Fitted, false, 1.0),
-            Category::Pine => (plant, 3_000, 8, Rank::Medoid, false, 1.0),
+            Category::Pine => (plant, 3_000, 16, Rank::Medoid, false, 1.0),
             Category::Bridge => (
                 FitConfig::VERTEX | FitConfig::MIRROR,
                 3_000,

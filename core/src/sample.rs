@@ -63,22 +63,57 @@ pub fn pick(logits: &[f32], legal: &[bool], cfg: &SamplerConfig, rng: &mut Rng) 
         let best = cand[..n].iter().fold(cand[0], |b, &c| if c.0 > b.0 { c } else { b });
         return Some(best.1 as usize);
     }
-    // Descending by logit, ascending index on ties: a strict total order
-    // (indices are distinct, NaN is out), so the unstable selection and
-    // sort (in `core`, allocation-free) give the one order there is; only
-    // the top k are sorted.
-    let order = |a: &(f32, u16), b: &(f32, u16)| {
-        b.0.partial_cmp(&a.0)
-            .unwrap_or(core::cmp::Ordering::Equal)
-            .then(a.1.cmp(&b.1))
-    };
     let k = if cfg.top_k == 0 { n } else { cfg.top_k.min(n) };
-    let cand = &mut cand[..n];
-    if k < n {
-        cand.select_nth_unstable_by(k - 1, order);
+    Some(draw_sorted(top_k(&mut cand[..n], k), cfg, rng))
+}
+
+/// Whether candidate `a` ranks before `b`: the higher logit, the lower
+/// index on ties — a strict total order (indices are distinct, NaN is
+/// out), so the top k in order are one answer however they are found.
+fn before(a: (f32, u16), b: (f32, u16)) -> bool {
+    a.0 > b.0 || (a.0 == b.0 && a.1 < b.1)
+}
+
+/// The best `k` of `cand` (at most all), best first, by a partial heapsort
+/// in place: O(n + k log n) comparisons, and a few hundred bytes of code
+/// where `core`'s generic selection and sort took ten kilobytes of the
+/// firmware's flash.
+fn top_k(cand: &mut [(f32, u16)], k: usize) -> &[(f32, u16)] {
+    let n = cand.len();
+    let k = k.min(n);
+    // A heap whose root ranks first; then the best k, one by one, swapped
+    // to the back (the best last) as the heap shrinks.
+    for i in (0..n / 2).rev() {
+        sift_down(cand, i, n);
     }
-    cand[..k].sort_unstable_by(order);
-    Some(draw_sorted(&cand[..k], cfg, rng))
+    for end in (n - k..n).rev() {
+        cand.swap(0, end);
+        sift_down(cand, 0, end);
+    }
+    let top = &mut cand[n - k..];
+    top.reverse();
+    top
+}
+
+/// Restores the heap order of `heap[..len]` below `i`.
+fn sift_down(heap: &mut [(f32, u16)], mut i: usize, len: usize) {
+    loop {
+        let left = 2 * i + 1;
+        if left >= len {
+            return;
+        }
+        let right = left + 1;
+        let child = if right < len && before(heap[right], heap[left]) {
+            right
+        } else {
+            left
+        };
+        if !before(heap[child], heap[i]) {
+            return;
+        }
+        heap.swap(i, child);
+        i = child;
+    }
 }
 
 /// The temperature / top-p draw over candidates sorted best first (the
@@ -321,7 +356,7 @@ mod tests {
         Some(draw_sorted(&cand[..k], cfg, rng))
     }
 
-    /// The selection-and-sort pick draws what the insertion-sort definition
+    /// The partial-heapsort pick draws what the insertion-sort definition
     /// draws, with ties, ±0, infinities and NaN among the logits, for greedy,
     /// top-k and top-p settings.
     #[test]

@@ -1,13 +1,13 @@
 //! Choosing the neighbour: the bank's nearest masks in order, of the
 //! prior's family, and among them the sample whose graph fits the picture
-//! best (`retrieve_fitted`).
+//! best or the medoid of their shapes (`retrieve_fitted`).
 
 mod common;
 
 use procgen3d::reconstruct::OwnedSearch;
 use procgen3d_core::family::Family;
-use procgen3d_core::fit::{fit, FitConfig};
-use procgen3d_core::graph::{Category, ProcGraph};
+use procgen3d_core::fit::{fit, FitConfig, Rank};
+use procgen3d_core::graph::{quantize_coord, Category, ProcGraph};
 use procgen3d_core::reconstruct::{retrieve, retrieve_fitted};
 use procgen3d_core::retrieval::{reduce_input, words_for, Bank, Match};
 use procgen3d_core::tokens::Token;
@@ -122,6 +122,56 @@ fn the_fitted_choice_is_the_candidate_that_fits_best() {
     assert!(changed > 0, "the fit never chose another than the nearest mask");
 }
 
+/// The medoid choice (pines) is, of the nearest masks, the sample whose
+/// decoded graph's edge endpoints lie nearest the others' by their masks'
+/// IoU⁸ — worked out here from the graphs, not the streams.
+#[test]
+fn the_medoid_choice_is_the_shape_nearest_the_others() {
+    let category = Category::Pine;
+    let bytes = bank_bytes(category);
+    let bank = Bank::parse(&bytes, Some(category)).unwrap();
+    let cfg = FitConfig::for_category(category);
+    assert_eq!(cfg.rank, Rank::Medoid);
+    let k = cfg.candidates as usize;
+    let endpoints = |i: usize| -> Vec<[i32; 3]> {
+        let g = procgen3d::bank::graph(&bank, i).unwrap();
+        let bins = |v: u16| g.nodes()[v as usize].pos.map(|c| quantize_coord(c) as i32);
+        g.edges().iter().flat_map(|e| [bins(e.a), bins(e.b)]).collect()
+    };
+    let mean_nearest = |a: &[[i32; 3]], b: &[[i32; 3]]| {
+        let d = |p: &[i32; 3], q: &[i32; 3]| (0..3).map(|i| (p[i] - q[i]).pow(2)).sum::<i32>();
+        a.iter()
+            .map(|p| b.iter().map(|q| d(p, q)).min().unwrap() as f64)
+            .sum::<f64>()
+            / a.len() as f64
+    };
+    let mut chooser = Chooser::new(&bank);
+    let mut query = vec![0u64; words_for(bank.side())];
+    let mut changed = 0;
+    for seed in 9600..9606 {
+        let input = common::image(category, seed);
+        let (m, stream) = chooser.choose(&bank, &input, &cfg, None);
+        assert_eq!(stream, procgen3d::bank::stream(&bank, m.index));
+        reduce_input(&input, bank.side(), &mut query).unwrap();
+        let mut near = vec![Match { index: 0, iou: 0.0 }; k];
+        assert_eq!(bank.nearest_k(&query, None, &mut near), k);
+        let points: Vec<_> = near.iter().map(|c| endpoints(c.index)).collect();
+        let risk = |a: usize| -> f64 {
+            (0..k)
+                .filter(|&b| b != a)
+                .map(|b| {
+                    (near[b].iou as f64).powi(8)
+                        * (mean_nearest(&points[a], &points[b]) + mean_nearest(&points[b], &points[a]))
+                })
+                .sum()
+        };
+        let best = (0..k).fold(0, |b, a| if risk(a) < risk(b) { a } else { b });
+        assert_eq!(m.index, near[best].index, "seed {seed}");
+        changed += usize::from(best != 0);
+    }
+    assert!(changed > 0, "the medoid was always the nearest mask");
+}
+
 /// A bank sample decoded in place (`Bank::graph_into`, what the fitted
 /// choice scores) is the graph the stream's decoder gives.
 #[test]
@@ -168,14 +218,21 @@ fn a_bank_in_the_other_order_holds_the_same_masks() {
     assert!(differ > 0);
 }
 
-/// With a family, the neighbour is the nearest mask among the bank samples
-/// of that family (and plain retrieval when the bank has none of it).
+/// With a family and one candidate, the neighbour is the nearest mask among
+/// the bank samples of that family (and plain retrieval when the bank has
+/// none of it); with the shipped medoid of eight, a sample of it.
 #[test]
 fn the_neighbour_of_a_family_is_its_nearest_mask() {
     let category = Category::Cactus;
     let bytes = procgen3d::bank::build(category, 60, 32).unwrap();
     let bank = Bank::parse(&bytes, Some(category)).unwrap();
-    let cfg = FitConfig::for_category(category);
+    // The nearest mask of the family: one candidate (the shipped eight are
+    // ranked by their medoid, the test above; here they must be of it).
+    let shipped = FitConfig::for_category(category);
+    let cfg = FitConfig {
+        candidates: 1,
+        ..shipped
+    };
     assert!(cfg.family && cfg.chooses_neighbour());
     let families: Vec<Family> = (0..bank.len())
         .map(|i| Family::of(&*procgen3d::bank::graph(&bank, i).unwrap()))
@@ -210,6 +267,8 @@ fn the_neighbour_of_a_family_is_its_nearest_mask() {
             assert_eq!(m.index, want, "seed {seed}, {family:?}");
             assert_eq!(stream, procgen3d::bank::stream(&bank, m.index));
             moved += usize::from(m.index != nearest.index);
+            let (medoid, _) = chooser.choose(&bank, &input, &shipped, Some(family));
+            assert_eq!(families[medoid.index], family, "seed {seed}");
         }
         // A family the bank lacks: the nearest mask.
         let (m, _) = chooser.choose(&bank, &input, &cfg, Some(Family::Single));
