@@ -932,18 +932,30 @@ fn reconstruct_summaries_for_scripts_and_quiet_runs() {
     assert!(out.stderr.is_empty(), "{}", String::from_utf8_lossy(&out.stderr));
 
     // --no-fit: the search's own graph, with the IoU the fit started from.
-    let unfitted = procgen3d(&[
-        "reconstruct",
-        "examples/images/cactus.png",
-        "--mcts",
-        "--json",
-        "--no-fit",
-    ]);
-    assert!(unfitted.status.success());
-    let u: serde_json::Value = serde_json::from_slice(&unfitted.stdout).unwrap();
+    // (A tree, whose fitted path copies the nearest mask as --no-fit does;
+    // a cactus's fitted path copies the medoid of its family's near
+    // matches, docs/design.md §8. Two draws per expansion keep it quick.)
+    let tree = |extra: &[&str]| {
+        let mut args = vec![
+            "reconstruct",
+            "examples/images/tree.png",
+            "--category",
+            "tree",
+            "--mcts",
+            "--mcts-candidates",
+            "2",
+            "--json",
+        ];
+        args.extend_from_slice(extra);
+        let out = procgen3d(&args);
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        serde_json::from_slice::<serde_json::Value>(&out.stdout).unwrap()
+    };
+    let (fitted, u) = (tree(&[]), tree(&["--no-fit"]));
     assert!(u["fit"].is_null(), "{u}");
-    assert_eq!(u["iou"].as_f64(), v["fit"]["iou_before"].as_f64());
-    assert_eq!(u["edges"], v["edges"]);
+    assert!(fitted["fit"]["moves"].as_u64().unwrap() > 0, "{fitted}");
+    assert_eq!(u["iou"].as_f64(), fitted["fit"]["iou_before"].as_f64());
+    assert_eq!(u["edges"], fitted["edges"]);
 
     let quiet = procgen3d(&["--quiet", "reconstruct", "examples/images/cactus.png", "--mcts"]);
     assert!(quiet.status.success());
