@@ -32,3 +32,22 @@ pub fn shipped_model(category: Category) -> Result<Vec<u8>> {
     let path = model_dir(category).join("model.pg3d");
     std::fs::read(&path).map_err(|e| anyhow!("{}: {e}", path.display()))
 }
+
+/// The reduced-mask IoU of every sample of `bank` with the mask of `input`
+/// (a model input), in bank order: what retrieval ranks by.
+pub fn mask_ious(bank: &procgen3d_core::retrieval::Bank<'_>, input: &[u8]) -> Result<Vec<f64>> {
+    use procgen3d_core::retrieval::{reduce_input, words_for};
+    let mut query = vec![0u64; words_for(bank.side())];
+    reduce_input(input, bank.side(), &mut query).ok_or_else(|| anyhow!("the input does not reduce"))?;
+    Ok((0..bank.len())
+        .map(|i| {
+            let (mut inter, mut union) = (0u32, 0u32);
+            for (w, q) in query.iter().enumerate() {
+                let m = bank.mask_word(i, w);
+                inter += (m & q).count_ones();
+                union += (m | q).count_ones();
+            }
+            inter as f64 / union.max(1) as f64
+        })
+        .collect())
+}

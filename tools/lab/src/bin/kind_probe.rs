@@ -15,9 +15,8 @@ use procgen3d_core::graph::{Category, ProcGraph};
 use procgen3d_core::model::Model;
 use procgen3d_core::quant::Kernel;
 use procgen3d_core::reconstruct::Method;
-use procgen3d_core::retrieval::{reduce_input, words_for};
 use procgen3d_core::sample::SamplerConfig;
-use procgen3d_lab::{shipped_bank, shipped_model, surface};
+use procgen3d_lab::{mask_ious, shipped_bank, shipped_model, surface};
 
 /// Bridges: 0 truss, 1 arch, 2 suspension, 3 cable-stayed, 4 other.
 fn bridge_kind(g: &ProcGraph) -> usize {
@@ -62,24 +61,12 @@ fn main() -> Result<()> {
             .map(|k| kinds.iter().filter(|&&x| x == k).count())
             .collect::<Vec<_>>()
     );
-    let words = words_for(bank.side());
     let mut conf = [[[0usize; 5]; 5]; 3]; // [source][truth][guess]
     let mut sums = [0.0f64; 4];
     for seed in Split::Val.seeds().take(seeds) {
         let s = dataset::sample(category, seed, 128)?;
         let input: Vec<u8> = s.image.model_input().into_iter().flatten().collect();
-        let mut query = vec![0u64; words];
-        reduce_input(&input, bank.side(), &mut query).context("reduce")?;
-        let iou = |i: usize| {
-            let (mut inter, mut union) = (0u32, 0u32);
-            for (w, q) in query.iter().enumerate() {
-                let m = bank.mask_word(i, w);
-                inter += (m & q).count_ones();
-                union += (m | q).count_ones();
-            }
-            inter as f64 / union.max(1) as f64
-        };
-        let scores: Vec<f64> = (0..bank.len()).map(iou).collect();
+        let scores = mask_ious(&bank, &input)?;
         let mut order: Vec<usize> = (0..bank.len()).collect();
         order.sort_by(|&a, &b| scores[b].total_cmp(&scores[a]).then(a.cmp(&b)));
         let top: usize = std::env::var("TOP")

@@ -18,9 +18,8 @@ use procgen3d_core::graph::{Category, ProcGraph};
 use procgen3d_core::model::Model;
 use procgen3d_core::quant::Kernel;
 use procgen3d_core::reconstruct::Method;
-use procgen3d_core::retrieval::{reduce_input, words_for};
 use procgen3d_core::sample::SamplerConfig;
-use procgen3d_lab::{shipped_bank, shipped_model, surface};
+use procgen3d_lab::{mask_ious, shipped_bank, shipped_model, surface};
 
 /// Symmetric mean squared nearest-vertex distance.
 fn vertex_cd(a: &ProcGraph, b: &ProcGraph) -> f64 {
@@ -57,23 +56,12 @@ fn main() -> Result<()> {
     let graphs: Vec<ProcGraph> = (0..bank.len())
         .map(|i| bank::graph(&bank, i).map(|g| *g))
         .collect::<Result<_>>()?;
-    let words = words_for(bank.side());
     let mut buffers = OwnedSearch::new(2);
     let (mut sum_near, mut sum_mbr, mut better, mut worse) = (0.0f64, 0.0f64, 0, 0);
     for seed in Split::Val.seeds().take(seeds) {
         let s = dataset::sample(category, seed, 128)?;
         let input: Vec<u8> = s.image.model_input().into_iter().flatten().collect();
-        let mut query = vec![0u64; words];
-        reduce_input(&input, bank.side(), &mut query).context("reduce")?;
-        let iou = |i: usize| {
-            let (mut inter, mut union) = (0u32, 0u32);
-            for (w, q) in query.iter().enumerate() {
-                let m = bank.mask_word(i, w);
-                inter += (m & q).count_ones();
-                union += (m | q).count_ones();
-            }
-            inter as f64 / union.max(1) as f64
-        };
+        let scores = mask_ious(&bank, &input)?;
         let family = if cfg.family {
             let greedy = Method::Prior(SamplerConfig::GREEDY);
             let (g, _) = run_model(&model, &input, &[], category, &greedy, 0, Kernel::detect())?;
@@ -87,7 +75,6 @@ fn main() -> Result<()> {
         if order.is_empty() {
             order = (0..bank.len()).collect();
         }
-        let scores: Vec<f64> = (0..bank.len()).map(iou).collect();
         order.sort_by(|&a, &b| scores[b].total_cmp(&scores[a]).then(a.cmp(&b)));
         let top = &order[..k.min(order.len())];
         let risk = |i: usize| -> f64 {
