@@ -21,7 +21,7 @@
 
 use glam::Vec3;
 use procgen3d::mesh::{decode, DecodeOptions};
-use procgen3d_lab::{shipped_bank, surface};
+use procgen3d_lab::{mask_ious, shipped_bank, surface};
 
 use anyhow::{bail, Context, Result};
 use procgen3d::bank;
@@ -29,7 +29,6 @@ use procgen3d::dataset::{self, Split};
 use procgen3d::eval::chamfer;
 use procgen3d::render::{render, Background, Render, RenderOptions};
 use procgen3d_core::graph::{Category, ProcGraph};
-use procgen3d_core::retrieval::{reduce_input, words_for};
 use procgen3d_core::rng::Rng;
 
 /// Side of the averaging blocks of the appearance scores (texture noise
@@ -189,24 +188,11 @@ fn main() -> Result<()> {
     if k < 2 || k > bank.len() {
         bail!("K must lie in 2..={}", bank.len());
     }
-    let words = words_for(bank.side());
     let mut sums = [0.0f64; 6];
     for seed in Split::Val.seeds().take(seeds) {
         let s = dataset::sample(category, seed, SIDE as u32)?;
         let input: Vec<u8> = s.image.model_input().into_iter().flatten().collect();
-        let mut query = vec![0u64; words];
-        reduce_input(&input, bank.side(), &mut query).context("reduce the mask")?;
-        let mut scored: Vec<(f64, usize)> = (0..bank.len())
-            .map(|i| {
-                let (mut inter, mut union) = (0u32, 0u32);
-                for (w, q) in query.iter().enumerate() {
-                    let m = bank.mask_word(i, w);
-                    inter += (m & q).count_ones();
-                    union += (m | q).count_ones();
-                }
-                (inter as f64 / union.max(1) as f64, i)
-            })
-            .collect();
+        let mut scored: Vec<(f64, usize)> = mask_ious(&bank, &input)?.into_iter().zip(0..).collect();
         // Highest IoU first, lower index on ties (the baseline's order).
         scored.sort_by(|x, y| y.0.total_cmp(&x.0).then(x.1.cmp(&y.1)));
         let cands = &scored[..k];
