@@ -414,22 +414,33 @@ impl<'a> Bank<'a> {
     /// The mean over sample `a`'s endpoints of the squared distance to the
     /// nearest of `b`'s (0 when either has none). Never inlined: the
     /// firmware's flash holds one copy.
+    ///
+    /// An edge's first endpoint usually repeats the previous edge's first
+    /// or second (a sibling or a chain in depth-first order): `a`'s repeat
+    /// reuses the distance found for it, and `b`'s is not compared again.
+    /// Both leave the figure exactly what comparing every pair of endpoints
+    /// gives, with about a quarter of the comparisons.
     #[inline(never)]
     fn mean_nearest(&self, a: usize, b: usize) -> f32 {
+        let (ea, eb) = (self.ends(a), self.ends(b));
         let (mut sum, mut count) = (0u64, 0u32);
-        for k in 0..2 * self.edge_count(a) {
-            let Some(p) = self.endpoint(a, k) else { continue };
-            let mut nearest = None::<u32>;
-            for l in 0..2 * self.edge_count(b) {
-                if let Some(q) = self.endpoint(b, l) {
-                    let d = squared_bins(p, q);
-                    nearest = Some(nearest.map_or(d, |n| n.min(d)));
+        let mut prev = [None::<([u8; 3], u32)>; 2];
+        for e in 0..ea.edges {
+            let mut here = [None; 2];
+            for (side, slot) in here.iter_mut().enumerate() {
+                let Some(p) = ea.at(e, side) else { continue };
+                let known = prev.iter().flatten().find(|(q, _)| side == 0 && *q == p);
+                let d = match known {
+                    Some(&(_, d)) => Some(d),
+                    None => eb.nearest(p),
+                };
+                if let Some(d) = d {
+                    sum += d as u64;
+                    count += 1;
+                    *slot = Some((p, d));
                 }
             }
-            if let Some(d) = nearest {
-                sum += d as u64;
-                count += 1;
-            }
+            prev = here;
         }
         if count == 0 {
             0.0
@@ -438,23 +449,18 @@ impl<'a> Bank<'a> {
         }
     }
 
-    /// Edges in sample `i`'s stream (each `p` tokens, then a separator or
-    /// the end).
-    fn edge_count(&self, i: usize) -> usize {
-        let p = self.category.schema().tokens_per_edge();
-        let len = self.tokens(i).len();
-        len / (p + 1) + usize::from(len % (p + 1) >= p)
-    }
-
-    /// Endpoint `k` of sample `i` (edge `k / 2`'s first or second vertex)
-    /// as quantised (x, y, z) bins: every schema's vertex tokens begin with
-    /// the position (tested).
-    fn endpoint(&self, i: usize, k: usize) -> Option<[u8; 3]> {
+    /// Sample `i`'s edge endpoints, read off its stream.
+    fn ends(&self, i: usize) -> Ends<'a> {
         let schema = self.category.schema();
         let (p, n) = (schema.tokens_per_edge(), schema.node_attrs.len());
-        let at = (k / 2) * (p + 1) + (k % 2) * n;
-        let t = self.tokens(i).get(at..at + 3)?;
-        Some([t[0], t[1], t[2]])
+        let tokens = self.tokens(i);
+        let edges = tokens.len() / (p + 1) + usize::from(tokens.len() % (p + 1) >= p);
+        Ends {
+            tokens,
+            stride: p + 1,
+            second: n,
+            edges,
+        }
     }
 
     /// Decodes sample `i`'s stream into `graph` (reset first, to the
@@ -473,6 +479,52 @@ impl<'a> Bank<'a> {
             append_edge(graph, &edge[..p])?;
         }
         Ok(())
+    }
+}
+
+/// The edge endpoints of one bank sample's stream: edge `e`'s first
+/// vertex's tokens begin at `e * stride`, its second's `second` after; every
+/// schema's vertex tokens begin with the quantised (x, y, z) position
+/// (tested).
+struct Ends<'a> {
+    tokens: &'a [u8],
+    stride: usize,
+    second: usize,
+    edges: usize,
+}
+
+impl Ends<'_> {
+    /// Edge `e`'s first (`side` 0) or second endpoint as (x, y, z) bins.
+    fn at(&self, e: usize, side: usize) -> Option<[u8; 3]> {
+        let at = e * self.stride + side * self.second;
+        let t = self.tokens.get(at..at + 3)?;
+        Some([t[0], t[1], t[2]])
+    }
+
+    /// The squared distance in bins from `p` to the nearest endpoint
+    /// (`None`: there are none). A first endpoint equal to the previous
+    /// edge's first or second adds nothing to the minimum and is skipped
+    /// (what it repeats was compared, or itself repeats one that was); an
+    /// exact hit ends the scan.
+    fn nearest(&self, p: [u8; 3]) -> Option<u32> {
+        let mut best = None::<u32>;
+        let mut prev = [None; 2];
+        for e in 0..self.edges {
+            let here = [self.at(e, 0), self.at(e, 1)];
+            for (side, q) in here.iter().enumerate() {
+                let Some(q) = *q else { continue };
+                if side == 0 && prev.contains(&Some(q)) {
+                    continue;
+                }
+                let d = squared_bins(p, q);
+                best = Some(best.map_or(d, |b| b.min(d)));
+            }
+            if best == Some(0) {
+                break;
+            }
+            prev = here;
+        }
+        best
     }
 }
 

@@ -172,6 +172,36 @@ fn the_medoid_choice_is_the_shape_nearest_the_others() {
     assert!(changed > 0, "the medoid was always the nearest mask");
 }
 
+/// `Bank::vertex_distance` skips repeated endpoints; its figure is still,
+/// to the bit, the one every pair of the decoded graphs' edge endpoints
+/// gives — for every category's streams, bridges' cycles included.
+#[test]
+fn the_vertex_distance_is_the_all_pairs_one() {
+    for category in Category::ALL {
+        let bytes = bank_bytes(category);
+        let bank = Bank::parse(&bytes, Some(category)).unwrap();
+        let endpoints = |i: usize| -> Vec<[i32; 3]> {
+            let g = procgen3d::bank::graph(&bank, i).unwrap();
+            let bins = |v: u16| g.nodes()[v as usize].pos.map(|c| quantize_coord(c) as i32);
+            g.edges().iter().flat_map(|e| [bins(e.a), bins(e.b)]).collect()
+        };
+        let mean_nearest = |a: &[[i32; 3]], b: &[[i32; 3]]| -> f32 {
+            let d = |p: &[i32; 3], q: &[i32; 3]| (0..3).map(|i| (p[i] - q[i]).pow(2)).sum::<i32>();
+            let sum: u64 = a.iter().map(|p| b.iter().map(|q| d(p, q)).min().unwrap() as u64).sum();
+            sum as f32 / a.len() as f32
+        };
+        let points: Vec<_> = (0..8).map(endpoints).collect();
+        for a in 0..8 {
+            for b in 0..8 {
+                let all_pairs = mean_nearest(&points[a], &points[b]) + mean_nearest(&points[b], &points[a]);
+                let got = bank.vertex_distance(a, b);
+                assert_eq!(got.to_bits(), all_pairs.to_bits(), "{category:?} samples {a} and {b}");
+            }
+            assert_eq!(bank.vertex_distance(a, a), 0.0);
+        }
+    }
+}
+
 /// A bank sample decoded in place (`Bank::graph_into`, what the fitted
 /// choice scores) is the graph the stream's decoder gives.
 #[test]
