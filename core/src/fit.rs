@@ -19,7 +19,7 @@
 //!
 //! The rule, deterministic for a graph and a mask: coordinate descent over
 //! the vertices in index order, each trying its moves at a step of 4, then
-//! 2, then 1 bins; a move stays when it raises the silhouette IoU by more
+//! 2, then 1 bins (trees: 16, 8, 4); a move stays when it raises the silhouette IoU by more
 //! than [`FitConfig::min_gain`], and a step repeats while a pass improves
 //! (at most [`FitConfig::passes`]); [`FitConfig::max_trials`] bounds the
 //! silhouettes drawn. A move is refused without drawing when it would push
@@ -101,7 +101,8 @@ impl FitConfig {
     /// The shipped settings for `category`, host and firmware alike: cacti
     /// copy the medoid of the shapes of the 16 nearest masks of the prior's
     /// family and move branches and radii (single-vertex moves made arms
-    /// zigzag); trees and pines move branches and tips, and pines copy the
+    /// zigzag); trees and pines move branches and tips (trees 16, 8 then 4
+    /// bins at a time, up to 6,000 silhouettes), and pines copy the
     /// medoid of the 16 nearest masks' shapes; bridges try the mirror in
     /// depth, move single vertices and choose their neighbour among the 4
     /// nearest masks by fitted IoU.
@@ -116,7 +117,7 @@ impl FitConfig {
                 true,
                 0.75,
             ),
-            Category::Tree | Category::LeafyTree => (plant, 3_000, 1, Rank::Fitted, false, 1.0),
+            Category::Tree | Category::LeafyTree => (plant, 6_000, 1, Rank::Fitted, false, 1.0),
             Category::Pine => (plant, 3_000, 16, Rank::Medoid, false, 1.0),
             Category::Bridge => (
                 FitConfig::VERTEX | FitConfig::MIRROR,
@@ -128,7 +129,13 @@ impl FitConfig {
             ),
         };
         FitConfig {
-            steps: [4, 2, 1],
+            steps: match category {
+                // A tree's branches are long and its copied or decoded
+                // ones often far from the picture's: coarser steps move
+                // them there (docs/results.md, session 18).
+                Category::Tree | Category::LeafyTree => [16, 8, 4],
+                _ => [4, 2, 1],
+            },
             passes: 3,
             min_gain: 1e-4,
             max_trials,
@@ -580,11 +587,16 @@ mod tests {
     #[test]
     fn a_shifted_branch_moves_back() {
         for category in [Category::Tree, Category::Pine, Category::Cactus] {
+            // The moves at the fine steps (trees ship coarser ones, below).
+            let cfg = FitConfig {
+                steps: [4, 2, 1],
+                ..FitConfig::for_category(category)
+            };
             let truth = plant(category, 0);
             let image = picture_of(&truth);
             let mut g = plant(category, 5);
             let mut owned = Owned::new();
-            let stats = fit(&image, &mut g, &FitConfig::for_category(category), &mut owned.view()).unwrap();
+            let stats = fit(&image, &mut g, &cfg, &mut owned.view()).unwrap();
             assert!(stats.moves > 0, "{category:?}");
             assert!(stats.iou_after > stats.iou_before + 0.05, "{category:?}: {stats:?}");
             assert!(stats.iou_after > 0.85, "{category:?}: {stats:?}");
@@ -599,6 +611,25 @@ mod tests {
             );
             assert_eq!(g.edges(), truth.edges());
         }
+    }
+
+    /// The tree's shipped steps (16, 8, 4 bins) bring a branch 20 bins off
+    /// back to where it starts, trunk untouched; on this two-segment toy
+    /// the lone tip then settles in a coarse step's local optimum, which
+    /// is why the exact recovery above is tested at the fine steps.
+    #[test]
+    fn a_tree_branch_far_off_comes_back_in_coarse_steps() {
+        let cfg = FitConfig::for_category(Category::Tree);
+        assert_eq!(cfg.steps, [16, 8, 4]);
+        let truth = plant(Category::Tree, 0);
+        let image = picture_of(&truth);
+        let mut g = plant(Category::Tree, 20);
+        let mut owned = Owned::new();
+        let stats = fit(&image, &mut g, &cfg, &mut owned.view()).unwrap();
+        assert!(stats.iou_after > stats.iou_before + 0.3, "{stats:?}");
+        assert_eq!(g.nodes()[..5], truth.nodes()[..5]);
+        assert_eq!(g.nodes()[5].key(g.schema()), truth.nodes()[5].key(g.schema()));
+        assert_eq!(g.edges(), truth.edges());
     }
 
     /// A cactus's depth offsets from its root come out a quarter shorter
