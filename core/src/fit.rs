@@ -19,10 +19,10 @@
 //!
 //! The rule, deterministic for a graph and a mask: coordinate descent over
 //! the vertices in index order, each trying its moves at a step of 4, then
-//! 2, then 1 bins (trees: 16, 8, 4); a move stays when it raises the silhouette IoU by more
-//! than [`FitConfig::min_gain`], and a step repeats while a pass improves
-//! (at most [`FitConfig::passes`]); [`FitConfig::max_trials`] bounds the
-//! silhouettes drawn. A move is refused without drawing when it would push
+//! 2, then 1 bins (trees: 16, 8, 4); a move stays when it raises the
+//! silhouette IoU by more than [`FitConfig::min_gain`], and a step repeats
+//! while a pass improves (at most [`FitConfig::passes`]);
+//! [`FitConfig::max_trials`] bounds the silhouettes drawn. A move is refused without drawing when it would push
 //! a vertex past the end bins, change which vertex is lowest (the root the
 //! drawer and the decoders grow from), or give a vertex another's quantised
 //! key (they would become one when tokenised). Bridge supports stay on

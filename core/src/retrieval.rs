@@ -429,7 +429,10 @@ impl<'a> Bank<'a> {
             let mut here = [None; 2];
             for (side, slot) in here.iter_mut().enumerate() {
                 let Some(p) = ea.at(e, side) else { continue };
-                let known = prev.iter().flatten().find(|(q, _)| side == 0 && *q == p);
+                // Only a first endpoint repeats the previous edge's.
+                let known = (side == 0)
+                    .then(|| prev.iter().flatten().find(|(q, _)| *q == p))
+                    .flatten();
                 let d = match known {
                     Some(&(_, d)) => Some(d),
                     None => eb.nearest(p),
