@@ -26,10 +26,10 @@
 
 use super::config::{slot_outputs, slot_size, Config, Role, IMAGE_SIDE};
 use super::file::{ModelError, ModelFile};
-use super::region::{two, Region};
+use super::region::{three, two, Region};
 use super::weights::Weights;
 use crate::graph::Category;
-use crate::quant::{gemm_lanes, gemv, quantize, quantize_range, Code, Kernel, Le32};
+use crate::quant::{float, gemm_lanes, gemv, quantize, quantize_range, Code, Kernel, Le32};
 use crate::tokens::grammar::slot_range;
 use crate::tokens::Token;
 
@@ -348,34 +348,7 @@ fn layer_norm(x: &[f32], g: Le32<'_>, b: Le32<'_>, out: &mut [f32]) {
     }
 }
 
-/// `Σ a_i · b_i` in eight independent lanes summed in a fixed order: the
-/// compiler vectorises it, and the result is the same on every target.
-fn dot_f32_i8(a: &[f32], b: &[i8]) -> f32 {
-    let mut lanes = [0.0f32; 8];
-    let n = a.len().min(b.len());
-    let whole = n / 8 * 8;
-    for (ca, cb) in a[..whole].chunks_exact(8).zip(b[..whole].chunks_exact(8)) {
-        for i in 0..8 {
-            lanes[i] += ca[i] * cb[i] as f32;
-        }
-    }
-    for i in whole..n {
-        lanes[i - whole] += a[i] * b[i] as f32;
-    }
-    ((lanes[0] + lanes[1]) + (lanes[2] + lanes[3])) + ((lanes[4] + lanes[5]) + (lanes[6] + lanes[7]))
-}
-
-/// tanh through one `exp`: `1 − 2 / (e^{2x} + 1)`, about twice as fast as
-/// `tanhf` and within a few ulps of it; saturates cleanly for large |x|.
-pub fn tanh(x: f32) -> f32 {
-    let x = x.clamp(-15.0, 15.0);
-    1.0 - 2.0 / (libm::expf(2.0 * x) + 1.0)
-}
-
-/// GELU, tanh form.
-pub fn gelu(x: f32) -> f32 {
-    0.5 * x * (1.0 + tanh(0.797_884_6 * (x + 0.044_715 * x * x * x)))
-}
+pub use crate::quant::float::{gelu, tanh};
 
 impl<'m, 'w> Decoder<'m, 'w> {
     /// A decoder for `model` over `ws`; fails if a buffer is too small.
@@ -752,9 +725,7 @@ impl<'m, 'w> Decoder<'m, 'w> {
             );
             for (k, code) in codes.iter_mut().enumerate().take(count) {
                 let hidden = at(k, r.ffn).of_mut(lanes.f32s);
-                for v in hidden.iter_mut() {
-                    *v = gelu(*v);
-                }
+                float::gelu_all(kernel, hidden);
                 *code = Code::of(&quantize_range(hidden, &mut lanes.i8s[k * iw..k * iw + ffn]));
             }
             gemm_lanes(
@@ -929,39 +900,29 @@ impl<'m, 'w> Decoder<'m, 'w> {
     }
 
     /// Attention of the query in `q` over cache positions `0..upto`, per
-    /// head, into `att`.
+    /// head, into `att` ([`float::attend_head`]: scalar, or its AVX2 twin bit
+    /// for bit where the kernel is an x86-64 SIMD one).
     fn attend(&mut self, l: usize, q: Region, upto: usize) {
         let c = *self.model.config();
         let (heads, hd) = (c.heads as usize, c.head_dim());
         let positions = c.max_positions();
         let lay = self.layout;
+        let upto = upto.min(positions);
         for h in 0..heads {
             let kslot = (l * 2 * heads + h) * positions;
             let vslot = ((l * 2 + 1) * heads + h) * positions;
-            let mut max = f32::NEG_INFINITY;
-            let (qh, scores) = two(self.ws.f32s, q.row(h, hd), lay.scores);
-            for (t, score) in scores[..upto].iter_mut().enumerate() {
-                let k = &self.ws.kv[(kslot + t) * hd..(kslot + t + 1) * hd];
-                let s = dot_f32_i8(qh, k) * self.ws.kv_scales[kslot + t];
-                *score = s;
-                max = max.max(s);
-            }
-            let mut sum = 0.0f32;
-            for score in &mut scores[..upto] {
-                let e = libm::expf(*score - max);
-                *score = e;
-                sum += e;
-            }
-            let inv = if sum > 0.0 { 1.0 / sum } else { 0.0 };
-            let (acc, scores) = two(self.ws.f32s, lay.att.row(h, hd), lay.scores);
-            acc.fill(0.0);
-            for (t, score) in scores[..upto].iter().enumerate() {
-                let wgt = score * inv * self.ws.kv_scales[vslot + t];
-                let v = &self.ws.kv[(vslot + t) * hd..(vslot + t + 1) * hd];
-                for (o, x) in acc.iter_mut().zip(v) {
-                    *o += wgt * *x as f32;
-                }
-            }
+            let (qh, scores, att) = three(self.ws.f32s, q.row(h, hd), lay.scores, lay.att.row(h, hd));
+            let (kv, scales) = (&*self.ws.kv, &*self.ws.kv_scales);
+            float::attend_head(
+                self.kernel,
+                qh,
+                kv.get(kslot * hd..(kslot + upto) * hd).unwrap_or(&[]),
+                scales.get(kslot..kslot + upto).unwrap_or(&[]),
+                kv.get(vslot * hd..(vslot + upto) * hd).unwrap_or(&[]),
+                scales.get(vslot..vslot + upto).unwrap_or(&[]),
+                scores,
+                att,
+            );
         }
     }
 
@@ -992,9 +953,7 @@ impl<'m, 'w> Decoder<'m, 'w> {
         let qv = quantize(xn, &mut self.ws.i8s[..d]);
         let hidden = lay.ffn.of_mut(f);
         gemv(self.kernel, &w1, &qv, Some(b1), hidden);
-        for v in hidden.iter_mut() {
-            *v = gelu(*v);
-        }
+        float::gelu_all(self.kernel, hidden);
         // x += W2·ffn
         let qv = quantize_range(lay.ffn.of(f), &mut self.ws.i8s[..ffn]);
         let (xs, tmp) = two(f, x, lay.tmp);
@@ -1037,9 +996,7 @@ impl<'m, 'w> Decoder<'m, 'w> {
         let (head_x, head_u) = two(self.ws.f32s, lay.head_x, lay.head_u);
         let qv = quantize(head_x, &mut self.ws.i8s[..d]);
         gemv(self.kernel, &hw, &qv, Some(hb), head_u);
-        for v in head_u.iter_mut() {
-            *v = gelu(*v);
-        }
+        float::gelu_all(self.kernel, head_u);
         let qv = quantize_range(head_u, &mut self.ws.i8s[..hh]);
         gemv(self.kernel, &ow, &qv, Some(ob), &mut out[..n]);
         Ok(n)

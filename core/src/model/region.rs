@@ -85,6 +85,41 @@ pub fn two(buf: &mut [f32], a: Region, b: Region) -> (&mut [f32], &mut [f32]) {
     }
 }
 
+/// Regions `a`, `b` and `c` of `buf` at once, in that order, on the same
+/// terms as [`two`].
+#[inline(never)]
+pub fn three(buf: &mut [f32], a: Region, b: Region, c: Region) -> (&mut [f32], &mut [f32], &mut [f32]) {
+    debug_assert!(
+        !a.overlaps(b) && !a.overlaps(c) && !b.overlaps(c),
+        "{a:?}, {b:?}, {c:?} overlap"
+    );
+    // The region starting last is split off; the other two come from `two`.
+    let last = if a.at >= b.at && a.at >= c.at {
+        0
+    } else if b.at >= c.at {
+        1
+    } else {
+        2
+    };
+    let top = [a, b, c][last];
+    let (lo, hi) = buf.split_at_mut(top.at.min(buf.len()));
+    let top = Region::new(0, top.len).of_mut(hi);
+    match last {
+        0 => {
+            let (x, y) = two(lo, b, c);
+            (top, x, y)
+        }
+        1 => {
+            let (x, y) = two(lo, a, c);
+            (x, top, y)
+        }
+        _ => {
+            let (x, y) = two(lo, a, b);
+            (x, y, top)
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -106,5 +141,20 @@ mod tests {
         assert_eq!(Region::new(4, 6).first(9), Region::new(4, 6));
         assert!(Region::new(0, 3).overlaps(Region::new(2, 1)));
         assert!(!Region::new(0, 3).overlaps(Region::new(3, 1)));
+    }
+
+    #[test]
+    fn three_regions_in_any_order() {
+        let mut buf = [0.0f32; 10];
+        for (i, v) in buf.iter_mut().enumerate() {
+            *v = i as f32;
+        }
+        let (a, b, c) = (Region::new(0, 2), Region::new(3, 1), Region::new(7, 3));
+        for order in [[a, b, c], [a, c, b], [b, a, c], [b, c, a], [c, a, b], [c, b, a]] {
+            let (x, y, z) = three(&mut buf, order[0], order[1], order[2]);
+            let firsts = [x[0], y[0], z[0]];
+            assert_eq!(firsts, [order[0].at as f32, order[1].at as f32, order[2].at as f32]);
+            assert_eq!([x.len(), y.len(), z.len()], [order[0].len, order[1].len, order[2].len]);
+        }
     }
 }

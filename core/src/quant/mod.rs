@@ -19,6 +19,7 @@
 //! without `std`.
 
 pub mod cpu;
+pub mod float;
 pub mod simd;
 
 /// Little-endian 32-bit values borrowed from bytes (model files are not

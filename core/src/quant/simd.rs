@@ -90,11 +90,16 @@ mod x86 {
     /// Four rows of weights, each at least `cols` bytes long.
     type Rows<'a> = [&'a [u8]; 4];
 
-    fn hsum(v: __m256i) -> i32 {
-        let mut out = [0i32; 8];
-        // SAFETY: an unaligned store of 32 bytes into a 32-byte array.
-        unsafe { _mm256_storeu_si256(out.as_mut_ptr() as *mut __m256i, v) };
-        out.iter().fold(0i32, |a, b| a.wrapping_add(*b))
+    /// The four rows' sums, each over its eight 32-bit lanes, into `acc`:
+    /// pairwise `hadd`s, then the two halves added. Wrapping integer sums
+    /// are the same in any order, so this is the scalar fold's result.
+    #[target_feature(enable = "avx2")]
+    #[inline]
+    fn hsum4(sums: &[__m256i; 4], acc: &mut [i32; 4]) {
+        let t = _mm256_hadd_epi32(_mm256_hadd_epi32(sums[0], sums[1]), _mm256_hadd_epi32(sums[2], sums[3]));
+        let four = _mm_add_epi32(_mm256_castsi256_si128(t), _mm256_extracti128_si256(t, 1));
+        // SAFETY: an unaligned store of 16 bytes into a 16-byte array.
+        unsafe { _mm_storeu_si128(acc.as_mut_ptr() as *mut __m128i, four) };
     }
 
     /// The bounds every kernel's loads stay within: `cols` is a multiple of
@@ -137,9 +142,7 @@ mod x86 {
             }
             j += 32;
         }
-        for k in 0..4 {
-            acc[k] = hsum(sums[k]);
-        }
+        hsum4(&sums, acc);
     }
 
     /// VNNI: `vpdpbusd` of (x + 128) as u8 with w as i8, in the VEX (`vex`)
@@ -182,9 +185,7 @@ mod x86 {
             }
             j += 32;
         }
-        for k in 0..4 {
-            acc[k] = hsum(sums[k]);
-        }
+        hsum4(&sums, acc);
     }
 
     #[target_feature(enable = "avx2,avx512f,avx512vl,avx512vnni")]
@@ -203,9 +204,7 @@ mod x86 {
             }
             j += 32;
         }
-        for k in 0..4 {
-            acc[k] = hsum(sums[k]);
-        }
+        hsum4(&sums, acc);
     }
 }
 
