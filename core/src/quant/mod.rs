@@ -368,13 +368,23 @@ pub fn gemv(kernel: Kernel, w: &QMatrix<'_>, x: &QVec<'_>, bias: Option<Le32<'_>
     let rows = w.rows.min(y.len());
     let cols = w.cols.min(x.values.len());
     let code = Code::of(x);
+    let x = &x.values[..cols];
     let mut r = 0;
+    // Up to 64 rows' dots per call where the kernel does whole blocks.
+    let mut block = [0i32; 64];
     while r < rows {
-        let n = (rows - r).min(4);
-        let mut acc = [0i32; 4];
-        simd::dot_rows(kernel, w, r, n, &x.values[..cols], &mut acc);
-        finish_rows(w, r, n, &acc, code, bias, y);
-        r += n;
+        let done = simd::dot_blocks(kernel, w, r, x, &mut block[..(rows - r).min(64)]);
+        for (b, acc) in block[..done].chunks_exact(4).enumerate() {
+            finish_rows(w, r + 4 * b, 4, &[acc[0], acc[1], acc[2], acc[3]], code, bias, y);
+        }
+        r += done;
+        if done == 0 {
+            let n = (rows - r).min(4);
+            let mut acc = [0i32; 4];
+            simd::dot_rows(kernel, w, r, n, x, &mut acc);
+            finish_rows(w, r, n, &acc, code, bias, y);
+            r += n;
+        }
     }
 }
 
@@ -442,19 +452,38 @@ pub fn gemm_lanes(
     let (x_len, y_len) = (xs.len(), ys.len());
     let fits = |k: usize| (k + 1) * x_stride <= x_len && y_at + k * y_stride + rows <= y_len;
     let mut r = 0;
+    let mut block = [0i32; 64];
     while r < rows {
-        let n = (rows - r).min(4);
+        // Where the kernel does whole blocks, up to 64 rows at a time (they
+        // stay in cache while every lane goes over them), else four.
+        let span = match (rows - r) / 4 * 4 {
+            whole if whole > 0 && simd::does_blocks(kernel, w, cols) => whole.min(64),
+            _ => (rows - r).min(4),
+        };
         for (k, &code) in codes.iter().enumerate() {
             if !fits(k) {
                 continue;
             }
-            let mut acc = [0i32; 4];
             let x = &xs[k * x_stride..k * x_stride + cols];
-            simd::dot_rows(kernel, w, r, n, x, &mut acc);
             let at = y_at + k * y_stride;
-            finish_rows(w, r, n, &acc, code, bias, &mut ys[at..at + rows]);
+            let y = &mut ys[at..at + rows];
+            let done = simd::dot_blocks(kernel, w, r, x, &mut block[..span]);
+            if done == span {
+                for (b, acc) in block[..done].chunks_exact(4).enumerate() {
+                    finish_rows(w, r + 4 * b, 4, &[acc[0], acc[1], acc[2], acc[3]], code, bias, y);
+                }
+            } else {
+                let mut q = r;
+                while q < r + span {
+                    let n = (r + span - q).min(4);
+                    let mut acc = [0i32; 4];
+                    simd::dot_rows(kernel, w, q, n, x, &mut acc);
+                    finish_rows(w, q, n, &acc, code, bias, y);
+                    q += n;
+                }
+            }
         }
-        r += n;
+        r += span;
     }
 }
 
@@ -484,7 +513,9 @@ pub fn row_sum(data: &[u8], cols: usize, r: usize) -> i32 {
 
 #[cfg(test)]
 mod tests {
-    use super::{gemv, quantize, quantize_range, row_sum, Kernel, Le32, QMatrix};
+    use super::{gemm_lanes, gemv, quantize, quantize_range, row_sum, Code, Kernel, Le32, QMatrix};
+    use crate::rng::Rng;
+    use std::vec::Vec;
 
     /// A GELU-shaped vector: one-sided, from −0.17 to a few units.
     fn gelu_like(out: &mut [f32; 64]) {
@@ -571,6 +602,62 @@ mod tests {
                     (yr - exact).abs() <= 1e-4 * (1.0 + exact.abs()),
                     "row {r}: {yr} vs {exact}"
                 );
+            }
+        }
+    }
+
+    /// Every kernel this CPU runs gives the scalar `gemv` bit for bit, on
+    /// shapes around the 4-row blocks, the 64-row batches of the AVX2 path
+    /// and the 32-column SIMD width, with shorter activation vectors too.
+    #[test]
+    fn every_kernel_is_the_scalar_gemv() {
+        let mut rng = Rng::new(3);
+        let kernels: Vec<Kernel> = Kernel::ALL
+            .into_iter()
+            .filter(|k| k.native() && k.available())
+            .collect();
+        for rows in [1usize, 3, 4, 5, 63, 64, 65, 130] {
+            for cols in [8usize, 32, 48, 64, 96, 192] {
+                let data: Vec<u8> = (0..rows * cols).map(|_| (rng.next_u32() & 0xff) as u8).collect();
+                let scales: Vec<u8> = (0..rows).flat_map(|_| (rng.f32() * 0.02).to_le_bytes()).collect();
+                let sums: Vec<u8> = (0..rows).flat_map(|r| row_sum(&data, cols, r).to_le_bytes()).collect();
+                let bias: Vec<u8> = (0..rows).flat_map(|_| (rng.f32() - 0.5).to_le_bytes()).collect();
+                let w = QMatrix::new(rows, cols, &data, Le32(&scales), Le32(&sums)).unwrap();
+                for len in [cols, cols - cols / 4] {
+                    let x: Vec<f32> = (0..len).map(|_| rng.f32() * 4.0 - 1.0).collect();
+                    let mut q = std::vec![0i8; len];
+                    for range in [false, true] {
+                        let v = if range {
+                            quantize_range(&x, &mut q)
+                        } else {
+                            quantize(&x, &mut q)
+                        };
+                        let run = |kernel: Kernel| {
+                            let mut y = std::vec![0f32; rows];
+                            gemv(kernel, &w, &v, Some(Le32(&bias)), &mut y);
+                            y.iter().map(|v| v.to_bits()).collect::<Vec<u32>>()
+                        };
+                        let reference = run(Kernel::Scalar);
+                        for &k in &kernels {
+                            assert_eq!(run(k), reference, "{k:?}, {rows}×{cols}, {len} inputs");
+                            // Three lanes of the same vector, their outputs
+                            // one stride apart: each is the `gemv`.
+                            let (stride, mut xs) = (len + 5, Vec::new());
+                            for _ in 0..3 {
+                                xs.extend_from_slice(v.values);
+                                xs.extend_from_slice(&[0i8; 5]);
+                            }
+                            let mut ys = std::vec![0f32; 2 + 3 * (rows + 1)];
+                            let codes = [Code::of(&v); 3];
+                            gemm_lanes(k, &w, &xs, stride, &codes, Some(Le32(&bias)), &mut ys, 2, rows + 1);
+                            for lane in 0..3 {
+                                let at = 2 + lane * (rows + 1);
+                                let got: Vec<u32> = ys[at..at + rows].iter().map(|v| v.to_bits()).collect();
+                                assert_eq!(got, reference, "{k:?} lane {lane}, {rows}×{cols}, {len} inputs");
+                            }
+                        }
+                    }
+                }
             }
         }
     }

@@ -70,12 +70,39 @@ pub fn dot_rows(kernel: Kernel, w: &QMatrix<'_>, r: usize, n: usize, x: &[i8], a
     tail(w, r, n, x, 0, acc);
 }
 
+/// Dots as many whole blocks of four rows from `r` as `acc` holds (its
+/// length rounded down to four, and the rows left) with `x`, into `acc`,
+/// in one call: what [`dot_rows`] gives block by block, without its
+/// per-block dispatch. Runs only for the AVX2 kernel and an `x` whose
+/// length is a non-zero multiple of 32 no longer than a row; returns how
+/// many rows it did (0: it did nothing, use [`dot_rows`]).
+pub fn dot_blocks(kernel: Kernel, w: &QMatrix<'_>, r: usize, x: &[i8], acc: &mut [i32]) -> usize {
+    #[cfg(target_arch = "x86_64")]
+    if kernel == Kernel::Avx2 {
+        return x86::avx2_blocks(w, r, x, acc);
+    }
+    let _ = (kernel, w, r, x, acc);
+    0
+}
+
+/// Whether [`dot_blocks`] runs for `kernel`, `w` and an activation vector
+/// of `cols` values.
+pub fn does_blocks(kernel: Kernel, w: &QMatrix<'_>, cols: usize) -> bool {
+    cfg!(target_arch = "x86_64")
+        && kernel == Kernel::Avx2
+        && cols > 0
+        && cols.is_multiple_of(32)
+        && cols <= w.cols()
+        && Kernel::Avx2.available()
+}
+
 /// Scalar dots over columns `from..x.len()`, added to `acc`.
 fn tail(w: &QMatrix<'_>, r: usize, n: usize, x: &[i8], from: usize, acc: &mut [i32; 4]) {
     for (k, a) in acc.iter_mut().enumerate().take(n) {
         let row = w.row(r + k);
         let mut s = 0i32;
-        for (wb, xb) in row.iter().zip(x).skip(from) {
+        let (row, x) = (row.get(from..).unwrap_or(&[]), x.get(from..).unwrap_or(&[]));
+        for (wb, xb) in row.iter().zip(x) {
             s += (*wb as i8 as i32) * (*xb as i32);
         }
         *a += s;
@@ -85,6 +112,7 @@ fn tail(w: &QMatrix<'_>, r: usize, n: usize, x: &[i8], from: usize, acc: &mut [i
 #[cfg(target_arch = "x86_64")]
 #[allow(unsafe_code)]
 mod x86 {
+    use super::{Kernel, QMatrix};
     use core::arch::x86_64::*;
 
     /// Four rows of weights, each at least `cols` bytes long.
@@ -114,7 +142,7 @@ mod x86 {
     /// so no saturation), widened with `madd` by ones. Returns whether it
     /// ran (false: the CPU lacks AVX2 or the bounds fail; `acc` untouched).
     pub fn avx2_rows4(rows: &Rows<'_>, x: &[i8], cols: usize, acc: &mut [i32; 4]) -> bool {
-        if !(in_bounds(rows, x, cols) && super::Kernel::Avx2.available()) {
+        if !(in_bounds(rows, x, cols) && Kernel::Avx2.available()) {
             return false;
         }
         // SAFETY: AVX2 was checked at run time just above, and `in_bounds`
@@ -122,6 +150,35 @@ mod x86 {
         // inside `x` and inside each row.
         unsafe { avx2_impl(rows, x, cols, acc) };
         true
+    }
+
+    /// [`super::dot_blocks`] for AVX2: every block through [`avx2_impl`]
+    /// inside one function with the feature enabled.
+    pub fn avx2_blocks(w: &QMatrix<'_>, r: usize, x: &[i8], acc: &mut [i32]) -> usize {
+        let blocks = (acc.len() / 4).min(w.rows().saturating_sub(r) / 4);
+        let cols = x.len();
+        if blocks == 0 || cols == 0 || !cols.is_multiple_of(32) || cols > w.cols() || !Kernel::Avx2.available() {
+            return 0;
+        }
+        // SAFETY: AVX2 was checked at run time just above; rows r..r + 4·blocks
+        // exist, each `w.cols() ≥ cols` bytes long, so `in_bounds` holds for
+        // every block (checked again inside, in safe code).
+        unsafe { avx2_blocks_impl(w, r, blocks, x, acc) };
+        blocks * 4
+    }
+
+    #[target_feature(enable = "avx2")]
+    unsafe fn avx2_blocks_impl(w: &QMatrix<'_>, r: usize, blocks: usize, x: &[i8], acc: &mut [i32]) {
+        for (b, out) in acc.chunks_exact_mut(4).take(blocks).enumerate() {
+            let at = r + 4 * b;
+            let rows = [w.row(at), w.row(at + 1), w.row(at + 2), w.row(at + 3)];
+            let mut four = [0i32; 4];
+            if in_bounds(&rows, x, x.len()) {
+                // SAFETY: AVX2 is enabled here and `in_bounds` holds.
+                unsafe { avx2_impl(&rows, x, x.len(), &mut four) };
+            }
+            out.copy_from_slice(&four);
+        }
     }
 
     #[target_feature(enable = "avx2")]
