@@ -12,7 +12,7 @@ mod schema;
 mod structure;
 mod wire;
 
-pub use quant::{dequantize, dequantize_coord, quantize, quantize_coord, BINS};
+pub use quant::{coord_in_bin, dequantize, dequantize_coord, quantize, quantize_coord, BINS, COORD_BIN_BOUNDS};
 pub use schema::{Attr, Category, CemType, EdgeType, ForceSign, NodeType, Schema};
 pub use structure::BridgeStructure;
 
@@ -89,15 +89,16 @@ impl Node {
     }
 
     /// Whether this vertex's key is `key`: `self.key(schema) == *key`, but
-    /// quantising one attribute at a time and stopping at the first that
-    /// differs — most vertices differ in x, so a scan for a key costs one
-    /// quantisation per vertex instead of four (the copying search looks up
-    /// every copied endpoint this way).
+    /// one attribute at a time, stopping at the first that differs, and each
+    /// coordinate tested against its bin's bounds ([`coord_in_bin`]) instead
+    /// of quantised — most vertices differ in x, so a scan for a key costs
+    /// two float comparisons per vertex (the copying search looks up every
+    /// copied endpoint this way).
     #[inline]
     pub fn has_key(&self, schema: &Schema, key: &Key) -> bool {
-        quantize_coord(self.pos[0]) == key[0]
-            && quantize_coord(self.pos[1]) == key[1]
-            && quantize_coord(self.pos[2]) == key[2]
+        coord_in_bin(self.pos[0], key[0])
+            && coord_in_bin(self.pos[1], key[1])
+            && coord_in_bin(self.pos[2], key[2])
             && self.key_extra(schema) == key[3]
     }
 

@@ -28,7 +28,7 @@
 use super::grammar::slot_range;
 use super::Token;
 use crate::error::Result;
-use crate::graph::{Attr, CemType, Edge, EdgeType, ForceSign, Graph, Key, Node, Schema, BINS};
+use crate::graph::{Attr, CemType, Edge, EdgeType, ForceSign, Graph, Key, Node, Schema, BINS, COORD_BIN_BOUNDS};
 
 /// Key component and value that token `t` in slot `j` sets (vertex slots).
 fn key_part(schema: &Schema, j: usize, t: Token) -> Option<(usize, u8)> {
@@ -329,7 +329,20 @@ fn allowed_ends<const N: usize, const M: usize>(graph: &Graph<N, M>, tokens: &[T
     let plant = graph.category().is_plant();
     let closed = nodes.len() >= N && !plant;
     let (mut a, mut b) = (None, None);
+    // Each key's x bin as bounds; a vertex outside both (or NaN, which the
+    // full test below decides) is passed over with one branch.
+    let bounds = |k: &Key| {
+        COORD_BIN_BOUNDS
+            .get(k[0] as usize)
+            .copied()
+            .unwrap_or((f32::NAN, f32::NAN))
+    };
+    let ((la, ha), (lb, hb)) = (bounds(&ka), bounds(&kb));
     for (i, v) in nodes.iter().enumerate() {
+        let x = v.pos[0];
+        if (x < la || x > ha) & (x < lb || x > hb) {
+            continue;
+        }
         if a.is_none() && v.has_key(schema, &ka) {
             a = Some(i);
         } else if b.is_none() && v.has_key(schema, &kb) {
