@@ -562,6 +562,7 @@ mod tests {
                 silhouette: &mut self.drawer,
                 states: States::none(),
                 lanes: Lanes::none(),
+                keys: &mut [],
             }
         }
     }

@@ -82,7 +82,8 @@ use crate::model::{Decoder, LaneSizes, Lanes, ModelError, StateSizes, MAX_LANES}
 use crate::raster::{Bitmask, Overlap, Silhouette};
 use crate::rng::Rng;
 use crate::sample::{sample_edge, sample_edge_memo, Drawn, SamplerConfig, SlotMemo, Stop};
-use crate::tokens::builder::{append_edge, append_if_allowed, edge_allowed};
+use crate::tokens::builder::{append_edge, append_if_allowed, append_if_allowed_in, edge_allowed};
+use crate::tokens::table::KeyTable;
 use crate::tokens::{Token, MAX_TOKENS_PER_EDGE};
 
 /// Every knob of the search, with the defaults of [`MctsConfig::DEFAULT`].
@@ -320,6 +321,11 @@ pub struct Buffers<'a, const N: usize> {
     /// Scratch for computing the root's children in lanes ([`Lanes::none`]:
     /// one by one); lanes need states to keep their results in.
     pub lanes: Lanes<'a>,
+    /// Slots of the key table a simulation's copy looks endpoints up in
+    /// ([`KeyTable`]; at least twice the graph's vertices, else — or
+    /// empty — the copy scans the vertices per edge; the graph is the same
+    /// either way).
+    pub keys: &'a mut [u16],
 }
 
 /// Side of the reward masks: the model's input side.
@@ -363,6 +369,8 @@ struct Search<'a, const N: usize> {
     pending_len: usize,
     /// Slot logits shared by one expansion's draws.
     memo: SlotMemo,
+    /// The copy's key table, if the caller gave slots.
+    table: Option<KeyTable<'a>>,
 }
 
 /// Most path states waiting for their decoder positions; a longer path
@@ -457,6 +465,7 @@ pub fn search<const N: usize, const M: usize>(
         pending: [0; PENDING],
         pending_len: 0,
         memo: SlotMemo::new(),
+        table: KeyTable::new(&mut *buffers.keys),
     };
     s.sil.reset();
     while let Some((chosen, cursor)) = s.choose(decoder, graph)? {
@@ -837,8 +846,19 @@ impl<const N: usize> Search<'_, N> {
         let mut k = self.nodes[at].cursor as usize;
         let completed = live && self.neighbour_edge(k).is_some();
         if completed {
-            while let Some(e) = self.neighbour_edge(k) {
-                if append_if_allowed(graph, e).is_err() {
+            // The table holds the graph's vertices from here on (or the
+            // copy scans for them: the same graph).
+            let mut table = self.table.as_mut();
+            if table.as_deref_mut().is_some_and(|t| !t.build(graph)) {
+                table = None;
+            }
+            let (neighbour, p1) = (self.neighbour, self.p + 1);
+            while let Some(e) = neighbour.get(k * p1..).and_then(|e| e.get(..p1 - 1)) {
+                let appended = match table.as_deref_mut() {
+                    Some(t) => append_if_allowed_in(graph, t, e),
+                    None => append_if_allowed(graph, e),
+                };
+                if appended.is_err() {
                     break;
                 }
                 k += 1;

@@ -173,6 +173,9 @@ pub extern "C" fn firmware_main() -> ! {
         // workspace; the graph is the same either way (mcts module docs).
         states: States::none(),
         lanes: Lanes::none(),
+        // No key table either: a cactus has tens of vertices, which the
+        // copy scans cheaply (the same graph).
+        keys: &mut [],
     };
     let bank = match Bank::parse(BANK, Some(Category::Cactus)) {
         Ok(b) => b,

@@ -243,7 +243,12 @@ pub struct OwnedSearch {
     silhouette: Box<Silhouette<MAX_NODES>>,
     states: (Vec<i8>, Vec<f32>, Vec<f32>),
     lanes: (Vec<f32>, Vec<i8>),
+    keys: Vec<u16>,
 }
+
+/// Slots of the copy's key table: twice the vertex capacity, rounded up to
+/// a power of two (the table stays at most half full).
+const KEY_SLOTS: usize = (2 * MAX_NODES).next_power_of_two();
 
 impl OwnedSearch {
     /// Buffers with an arena of `nodes` search states.
@@ -256,6 +261,7 @@ impl OwnedSearch {
             silhouette: Box::new(Silhouette::new()),
             states: (Vec::new(), Vec::new(), Vec::new()),
             lanes: (Vec::new(), Vec::new()),
+            keys: vec![0; KEY_SLOTS],
         }
     }
 
@@ -303,6 +309,7 @@ impl OwnedSearch {
                 f32s: &mut self.lanes.0,
                 i8s: &mut self.lanes.1,
             },
+            keys: &mut self.keys,
         }
     }
 }

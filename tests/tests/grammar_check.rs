@@ -3,13 +3,17 @@
 //! slot-by-slot definition (`edge_allowed_by_slots`) on true next edges,
 //! other samples' edges, repeated edges and edges with a token moved, in
 //! every category, and on graphs filled to capacity; and the search's
-//! check-and-append (`append_if_allowed`) does what the check and
+//! check-and-append (`append_if_allowed`, and `append_if_allowed_in` with
+//! the endpoints looked up in a key table) does what the check and
 //! `append_edge` do.
 
 use procgen3d_core::graph::{Category, Graph};
 use procgen3d_core::rng::Rng;
-use procgen3d_core::tokens::builder::{append_edge, append_if_allowed, edge_allowed, edge_allowed_by_slots};
+use procgen3d_core::tokens::builder::{
+    append_edge, append_if_allowed, append_if_allowed_in, edge_allowed, edge_allowed_by_slots,
+};
 use procgen3d_core::tokens::grammar::slot_range;
+use procgen3d_core::tokens::table::KeyTable;
 use procgen3d_core::tokens::Token;
 
 fn edges(category: Category, seed: u64) -> Vec<Vec<Token>> {
@@ -35,6 +39,24 @@ fn agree<const N: usize, const M: usize>(g: &Graph<N, M>, e: &[Token], what: &st
     };
     assert_eq!(appended, expected, "{what}: {e:?}");
     assert_eq!(one, two, "{what}: {e:?}");
+    // Through a key table of the graph: the same answer and graph, and the
+    // table then holds the new vertices too (the next look-ups agree).
+    let mut three = Box::new(g.clone());
+    let mut slots = vec![0u16; 2 * N.next_power_of_two()];
+    let mut table = KeyTable::new(&mut slots).unwrap();
+    assert!(table.build(&*three));
+    assert_eq!(
+        append_if_allowed_in(&mut *three, &mut table, e),
+        expected,
+        "{what} (table): {e:?}"
+    );
+    assert_eq!(three, two, "{what} (table): {e:?}");
+    let schema = three.category().schema();
+    for v in three.nodes() {
+        let key = v.key(schema);
+        let first = three.nodes().iter().position(|n| n.has_key(schema, &key));
+        assert_eq!(table.find(&*three, &key), first, "{what} (table): vertex {key:?}");
+    }
 }
 
 fn check<const N: usize, const M: usize>(category: Category, seed: u64) -> (usize, usize) {

@@ -357,7 +357,7 @@ fn kept_decoder_states_change_only_the_pushes() {
             ..MctsConfig::for_category(Category::Cactus).with_seed(7)
         };
         let nodes = cfg.nodes as usize;
-        let go = |slots: usize, lanes: usize, kernel: Kernel| {
+        let go = |slots: usize, lanes: usize, kernel: Kernel, keys: usize| {
             let mut ws = OwnedWorkspace::new(model.config(), Category::Cactus);
             let mut dec = Decoder::new(&model, ws.view(), kernel).unwrap();
             let mut arena = vec![Node::EMPTY; nodes];
@@ -380,7 +380,10 @@ fn kept_decoder_states_change_only_the_pushes() {
                     hidden: &mut hd,
                 },
                 lanes: Lanes::none(),
+                keys: &mut [],
             };
+            let mut key_slots = vec![0u16; keys];
+            buffers.keys = &mut key_slots;
             let ls = LaneSizes::of(model.config());
             let (mut lf, mut li) = (vec![0f32; lanes * ls.f32s], vec![0i8; lanes * ls.i8s]);
             buffers.lanes = Lanes {
@@ -398,12 +401,20 @@ fn kept_decoder_states_change_only_the_pushes() {
             assert_eq!(seen, stats.commits);
             (graph, stats)
         };
-        let (none, none_stats) = go(0, 0, Kernel::Scalar);
+        let (none, none_stats) = go(0, 0, Kernel::Scalar, 0);
         assert_eq!(none_stats.restores, 0);
         assert!(none_stats.simulations > 0);
         for kernel in [Kernel::Scalar].into_iter().chain(procgen3d_tests::simd_kernels()) {
-            for (slots, lanes) in [(0, 0), (5, 0), (nodes, 0), (nodes, MAX_LANES), (5, 3)] {
-                let (graph, stats) = go(slots, lanes, kernel);
+            // Key tables: none, one too small to hold the graph (the copy
+            // scans), one that does.
+            for (slots, lanes, keys) in [
+                (0, 0, 0),
+                (5, 0, 32),
+                (nodes, 0, 256),
+                (nodes, MAX_LANES, 256),
+                (5, 3, 0),
+            ] {
+                let (graph, stats) = go(slots, lanes, kernel, keys);
                 assert_eq!(graph, none, "copy {copy}, {slots} slots, {}", kernel.name());
                 assert_eq!(stats.simulations, none_stats.simulations);
                 assert_eq!(stats.commits, none_stats.commits);

@@ -29,7 +29,7 @@ use super::file::{ModelError, ModelFile};
 use super::region::{three, two, Region};
 use super::weights::Weights;
 use crate::graph::Category;
-use crate::quant::{float, gemm_lanes, gemv, quantize, quantize_range, Code, Kernel, Le32};
+use crate::quant::{code, float, gemm_lanes, gemv, quantize, quantize_range, Code, Kernel, Le32};
 use crate::tokens::grammar::slot_range;
 use crate::tokens::Token;
 
@@ -875,11 +875,7 @@ impl<'m, 'w> Decoder<'m, 'w> {
                 self.ws.kv_scales[slot] = scale;
                 let dst = &mut self.ws.kv[slot * hd..(slot + 1) * hd];
                 for (o, v) in dst.iter_mut().zip(src) {
-                    *o = if scale > 0.0 {
-                        libm::roundf(v / scale).clamp(-127.0, 127.0) as i8
-                    } else {
-                        0
-                    };
+                    *o = if scale > 0.0 { code(v / scale) } else { 0 };
                 }
             }
         }

@@ -315,15 +315,27 @@ pub fn quantize<'a>(x: &[f32], out: &'a mut [i8]) -> QVec<'a> {
     }
     let inv = 127.0 / amax;
     for (o, v) in out.iter_mut().zip(x) {
-        // Round half away from zero; the product stays within ±127.
-        let q = libm::roundf(v * inv);
-        *o = q.clamp(-127.0, 127.0) as i8;
+        // The product stays within ±127.
+        *o = code(v * inv);
     }
     QVec {
         values: &mut out[..n],
         scale: amax / 127.0,
         offset: 0.0,
     }
+}
+
+/// `libm::roundf(q).clamp(−127, 127) as i8` — rounded half away from zero,
+/// saturated, NaN to 0 — without the call: clamped to ±127.5 first (which
+/// rounds the same), then truncated and stepped by the exact fraction. Plain
+/// arithmetic the compiler vectorises, the same on every target; equal to
+/// the libm form for every f32 (an ignored test checks all 2³² of them).
+#[inline]
+pub fn code(q: f32) -> i8 {
+    let c = q.clamp(-127.5, 127.5);
+    let t = c as i32;
+    let frac = c - t as f32;
+    (t + (frac >= 0.5) as i32 - (frac <= -0.5) as i32).clamp(-127, 127) as i8
 }
 
 /// Quantises `x` into `out` (same length) over its own range:
@@ -349,8 +361,7 @@ pub fn quantize_range<'a>(x: &[f32], out: &'a mut [i8]) -> QVec<'a> {
     }
     let inv = 127.0 / half;
     for (o, v) in out.iter_mut().zip(&x[..n]) {
-        let q = libm::roundf((v - offset) * inv);
-        *o = q.clamp(-127.0, 127.0) as i8;
+        *o = code((v - offset) * inv);
     }
     QVec {
         values: &mut out[..n],
@@ -374,15 +385,13 @@ pub fn gemv(kernel: Kernel, w: &QMatrix<'_>, x: &QVec<'_>, bias: Option<Le32<'_>
     let mut block = [0i32; 64];
     while r < rows {
         let done = simd::dot_blocks(kernel, w, r, x, &mut block[..(rows - r).min(64)]);
-        for (b, acc) in block[..done].chunks_exact(4).enumerate() {
-            finish_rows(w, r + 4 * b, 4, &[acc[0], acc[1], acc[2], acc[3]], code, bias, y);
-        }
+        finish_rows(w, r, &block[..done], code, bias, y);
         r += done;
         if done == 0 {
             let n = (rows - r).min(4);
             let mut acc = [0i32; 4];
             simd::dot_rows(kernel, w, r, n, x, &mut acc);
-            finish_rows(w, r, n, &acc, code, bias, y);
+            finish_rows(w, r, &acc[..n], code, bias, y);
             r += n;
         }
     }
@@ -408,20 +417,23 @@ impl Code {
     }
 }
 
-/// Rows `r..r + n` of `y` from their integer dots: the one rescaling both
-/// [`gemv`] and [`gemm_lanes`] use, so a lane is a `gemv` bit for bit.
+/// Rows `r..r + acc.len()` of `y` from their integer dots `acc`: the one
+/// rescaling both [`gemv`] and [`gemm_lanes`] use, so a lane is a `gemv`
+/// bit for bit (a row past `y` is left out).
 #[inline]
-fn finish_rows(w: &QMatrix<'_>, r: usize, n: usize, acc: &[i32; 4], x: Code, bias: Option<Le32<'_>>, y: &mut [f32]) {
-    for k in 0..n {
+fn finish_rows(w: &QMatrix<'_>, r: usize, acc: &[i32], x: Code, bias: Option<Le32<'_>>, y: &mut [f32]) {
+    for (k, &a) in acc.iter().enumerate() {
         let scale = w.scale(r + k);
-        let mut v = acc[k] as f32 * (scale * x.scale);
+        let mut v = a as f32 * (scale * x.scale);
         if x.offset != 0.0 {
             v += x.offset * (scale * w.rowsum(r + k) as f32);
         }
-        y[r + k] = match bias {
-            Some(b) => v + b.f32(r + k),
-            None => v,
-        };
+        if let Some(yk) = y.get_mut(r + k) {
+            *yk = match bias {
+                Some(b) => v + b.f32(r + k),
+                None => v,
+            };
+        }
     }
 }
 
@@ -469,16 +481,14 @@ pub fn gemm_lanes(
             let y = &mut ys[at..at + rows];
             let done = simd::dot_blocks(kernel, w, r, x, &mut block[..span]);
             if done == span {
-                for (b, acc) in block[..done].chunks_exact(4).enumerate() {
-                    finish_rows(w, r + 4 * b, 4, &[acc[0], acc[1], acc[2], acc[3]], code, bias, y);
-                }
+                finish_rows(w, r, &block[..done], code, bias, y);
             } else {
                 let mut q = r;
                 while q < r + span {
                     let n = (r + span - q).min(4);
                     let mut acc = [0i32; 4];
                     simd::dot_rows(kernel, w, q, n, x, &mut acc);
-                    finish_rows(w, q, n, &acc, code, bias, y);
+                    finish_rows(w, q, &acc[..n], code, bias, y);
                     q += n;
                 }
             }
@@ -513,7 +523,7 @@ pub fn row_sum(data: &[u8], cols: usize, r: usize) -> i32 {
 
 #[cfg(test)]
 mod tests {
-    use super::{gemm_lanes, gemv, quantize, quantize_range, row_sum, Code, Kernel, Le32, QMatrix};
+    use super::{code, gemm_lanes, gemv, quantize, quantize_range, row_sum, Code, Kernel, Le32, QMatrix};
     use crate::rng::Rng;
     use std::vec::Vec;
 
@@ -659,6 +669,44 @@ mod tests {
                     }
                 }
             }
+        }
+    }
+
+    /// [`code`] is the libm form on the floats around every half and
+    /// integer of the code range, the ends, ±∞ and NaN, and a sample of
+    /// the rest.
+    #[test]
+    fn the_code_is_libms_rounding() {
+        let reference = |q: f32| libm::roundf(q).clamp(-127.0, 127.0) as i8;
+        let mut values = std::vec![
+            f32::NAN,
+            f32::INFINITY,
+            f32::NEG_INFINITY,
+            f32::MAX,
+            f32::MIN,
+            0.0,
+            -0.0
+        ];
+        for h in -300..=300 {
+            let centre = (h as f32 * 0.5).to_bits();
+            for d in 0..64u32 {
+                values.push(f32::from_bits(centre.wrapping_add(d)));
+                values.push(f32::from_bits(centre.wrapping_sub(d)));
+            }
+        }
+        values.extend((0..u32::MAX).step_by(9973).map(f32::from_bits));
+        for q in values {
+            assert_eq!(code(q), reference(q), "{q:e} ({:#x})", q.to_bits());
+        }
+    }
+
+    /// Every f32: `cargo test --release -p procgen3d-core -- --ignored every_code`.
+    #[test]
+    #[ignore]
+    fn every_code_is_libms_rounding() {
+        for b in 0..=u32::MAX {
+            let q = f32::from_bits(b);
+            assert_eq!(code(q), libm::roundf(q).clamp(-127.0, 127.0) as i8, "{q:e}");
         }
     }
 }

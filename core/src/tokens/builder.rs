@@ -26,6 +26,7 @@
 //! [`fill_mask`] marks the legal tokens of one slot in O(vertices + range).
 
 use super::grammar::slot_range;
+use super::table::KeyTable;
 use super::Token;
 use crate::error::Result;
 use crate::graph::{Attr, CemType, Edge, EdgeType, ForceSign, Graph, Key, Node, Schema, BINS, COORD_BIN_BOUNDS};
@@ -314,6 +315,46 @@ struct Ends {
 /// [`Node::has_key`] stopping at the first attribute that differs), the
 /// edges scanned only where the rules need a degree or a join.
 fn allowed_ends<const N: usize, const M: usize>(graph: &Graph<N, M>, tokens: &[Token]) -> Option<Ends> {
+    allowed_ends_by(graph, tokens, |ka, kb| scan_ends(graph, ka, kb))
+}
+
+/// The first vertices holding `ka` and `kb`, in one pass over the vertices.
+fn scan_ends<const N: usize, const M: usize>(graph: &Graph<N, M>, ka: &Key, kb: &Key) -> [Option<usize>; 2] {
+    let schema = graph.schema();
+    let (mut a, mut b) = (None, None);
+    // Each key's x bin as bounds; a vertex outside both (or NaN, which the
+    // full test below decides) is passed over with one branch.
+    let bounds = |k: &Key| {
+        COORD_BIN_BOUNDS
+            .get(k[0] as usize)
+            .copied()
+            .unwrap_or((f32::NAN, f32::NAN))
+    };
+    let ((la, ha), (lb, hb)) = (bounds(ka), bounds(kb));
+    for (i, v) in graph.nodes().iter().enumerate() {
+        let x = v.pos[0];
+        if (x < la || x > ha) & (x < lb || x > hb) {
+            continue;
+        }
+        if a.is_none() && v.has_key(schema, ka) {
+            a = Some(i);
+        } else if b.is_none() && v.has_key(schema, kb) {
+            b = Some(i);
+        }
+        if a.is_some() && b.is_some() {
+            break;
+        }
+    }
+    [a, b]
+}
+
+/// [`allowed_ends`] with the endpoints' vertices found by `find` (the
+/// first vertex of each key, or none).
+fn allowed_ends_by<const N: usize, const M: usize>(
+    graph: &Graph<N, M>,
+    tokens: &[Token],
+    find: impl FnOnce(&Key, &Key) -> [Option<usize>; 2],
+) -> Option<Ends> {
     let schema = graph.schema();
     let n = schema.node_attrs.len();
     let p = schema.tokens_per_edge();
@@ -328,30 +369,7 @@ fn allowed_ends<const N: usize, const M: usize>(graph: &Graph<N, M>, tokens: &[T
     let nodes = graph.nodes();
     let plant = graph.category().is_plant();
     let closed = nodes.len() >= N && !plant;
-    let (mut a, mut b) = (None, None);
-    // Each key's x bin as bounds; a vertex outside both (or NaN, which the
-    // full test below decides) is passed over with one branch.
-    let bounds = |k: &Key| {
-        COORD_BIN_BOUNDS
-            .get(k[0] as usize)
-            .copied()
-            .unwrap_or((f32::NAN, f32::NAN))
-    };
-    let ((la, ha), (lb, hb)) = (bounds(&ka), bounds(&kb));
-    for (i, v) in nodes.iter().enumerate() {
-        let x = v.pos[0];
-        if (x < la || x > ha) & (x < lb || x > hb) {
-            continue;
-        }
-        if a.is_none() && v.has_key(schema, &ka) {
-            a = Some(i);
-        } else if b.is_none() && v.has_key(schema, &kb) {
-            b = Some(i);
-        }
-        if a.is_some() && b.is_some() {
-            break;
-        }
-    }
+    let [a, b] = find(&ka, &kb);
     // The degree of `a` counts only in a closed graph, and a join only
     // when both endpoints exist.
     let (mut degree_a, mut joined) = (0usize, false);
@@ -394,16 +412,54 @@ pub fn append_if_allowed<const N: usize, const M: usize>(graph: &mut Graph<N, M>
     let Some(ends) = allowed_ends(graph, tokens) else {
         return Ok(false);
     };
+    append_ends(graph, &ends, tokens)?;
+    Ok(true)
+}
+
+/// [`append_if_allowed`] with the endpoints looked up in `table`, which
+/// holds every vertex of `graph`, and the vertices it adds entered in it:
+/// the same answer and graph, without a scan per edge. A table no longer
+/// valid ([`KeyTable::is_valid`]: too full) is not used, and the scan
+/// answers instead.
+pub fn append_if_allowed_in<const N: usize, const M: usize>(
+    graph: &mut Graph<N, M>,
+    table: &mut KeyTable<'_>,
+    tokens: &[Token],
+) -> Result<bool> {
+    if !table.is_valid() {
+        return append_if_allowed(graph, tokens);
+    }
+    let Some(ends) = allowed_ends_by(graph, tokens, |ka, kb| [table.find(graph, ka), table.find(graph, kb)]) else {
+        return Ok(false);
+    };
+    let added = append_ends(graph, &ends, tokens)?;
+    for v in added.into_iter().flatten() {
+        table.insert(graph, v as usize);
+    }
+    Ok(true)
+}
+
+/// Appends the edge spelt by `tokens` between `ends`, pushing the
+/// endpoints not found as new vertices (returned).
+fn append_ends<const N: usize, const M: usize>(
+    graph: &mut Graph<N, M>,
+    ends: &Ends,
+    tokens: &[Token],
+) -> Result<[Option<u16>; 2]> {
     let schema = graph.schema();
-    let mut at = [0u16; 2];
-    for (side, e) in at.iter_mut().enumerate() {
-        *e = match ends.found[side] {
+    let (mut at, mut added) = ([0u16; 2], [None; 2]);
+    for side in 0..2 {
+        at[side] = match ends.found[side] {
             Some(i) => i as u16,
-            None => graph.push_node(Node::from_key(ends.keys[side], schema))?,
+            None => {
+                let v = graph.push_node(Node::from_key(ends.keys[side], schema))?;
+                added[side] = Some(v);
+                v
+            }
         };
     }
     push_edge_between(graph, at, tokens)?;
-    Ok(true)
+    Ok(added)
 }
 
 /// [`edge_allowed`] by definition: each slot's token marked legal by

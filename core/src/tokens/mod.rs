@@ -12,11 +12,14 @@
 //!   (detokenisation), over scratch it owns.
 //! * [`grammar`] — which tokens each slot may hold.
 //! * [`builder`] — growing a graph from sampled edges under the full grammar.
+//! * [`table`] — a hash table from vertex keys to a graph's vertices, for
+//!   the copying search's look-ups.
 //! * [`text`] — the human-readable interchange form of a stream.
 
 pub mod builder;
 mod codec;
 pub mod grammar;
+pub mod table;
 pub mod text;
 
 pub use codec::Codec;
