@@ -76,9 +76,19 @@
 //! it; a table too small for the graph is not used. The table only caches
 //! what the scan finds, so the graph does not depend on it.
 //!
+//! *Kept subtree* ([`MctsConfig::keep_subtree`]): after a commit the
+//! committed child's subtree can become the next search's tree instead of
+//! an empty one — its nodes moved to the front of the arena in
+//! breadth-first order with their statistics and kept decoder states
+//! (staged in the free arena past the nodes in use first, so the arena
+//! must hold twice the nodes a search may use; otherwise the tree is
+//! reset) — and the new root's earlier visits count towards its budget of
+//! `n × ratio` simulations. This changes the search, not only its work:
+//! docs/results.md and BENCHMARKS.md give what it did on validation seeds.
+//!
 //! Memory: the tree lives in a caller-provided arena of [`Node`]s, reset for
-//! every committed edge; when it is full the search commits early (with what
-//! it has) instead of failing. Simulations use the decoder's positions after
+//! every committed edge (unless kept); when it is full the search commits
+//! early (with what it has) instead of failing. Simulations use the decoder's positions after
 //! the committed mark as scratch ([`Decoder::mark`] / [`Decoder::rollback`]),
 //! truncate the graph back with [`Graph::truncate`], and draw into a scratch
 //! copy of the committed prefix's silhouette. The state slots, the lane
@@ -133,6 +143,10 @@ pub struct MctsConfig {
     /// (module docs: the same graphs either way; `false` is the reference
     /// the shortcut is tested against). Default true.
     pub reuse_completions: bool,
+    /// Keep the committed child's subtree as the next root's (module docs:
+    /// its statistics count towards the next budget) instead of starting
+    /// from an empty tree. Default false.
+    pub keep_subtree: bool,
 }
 
 impl MctsConfig {
@@ -150,6 +164,7 @@ impl MctsConfig {
         copy: false,
         edit_margin: 0.0,
         reuse_completions: true,
+        keep_subtree: false,
     };
 
     /// The settings for a category's search, shared by host and firmware:
@@ -278,6 +293,9 @@ pub struct MctsStats {
     /// Simulations whose result was their parent's copied completion,
     /// neither recomputed (module docs).
     pub repeated: u32,
+    /// Tree states carried over from one commit's search to the next
+    /// ([`MctsConfig::keep_subtree`]), the new roots not counted.
+    pub kept: u32,
 }
 
 /// Caller-provided memory for kept decoder states (module docs): slot `i`
@@ -381,6 +399,9 @@ struct Search<'a, const N: usize> {
     memo: SlotMemo,
     /// The copy's key table, if the caller gave slots.
     table: Option<KeyTable<'a>>,
+    /// Whether the arena holds the committed child's subtree, its root at
+    /// node 0 ([`Search::keep`]).
+    kept: bool,
 }
 
 /// Most path states waiting for their decoder positions; a longer path
@@ -438,7 +459,9 @@ pub fn search<const N: usize, const M: usize>(
     graph.reset(category);
     decoder.encode(image, neighbour)?;
     let sizes = StateSizes::of(decoder.config());
-    let slots = buffers.states.slots(&sizes).min(cap);
+    // Slots for every arena node, those past `cap` too: a kept subtree is
+    // staged there on its way to the front ([`Search::keep`]).
+    let slots = buffers.states.slots(&sizes).min(buffers.nodes.len());
     let bad = ModelError::Mask;
     let mut target = Bitmask::new(&mut *buffers.target, MASK_SIDE).map_err(bad)?;
     mask_from_image(image, &mut target);
@@ -476,6 +499,7 @@ pub fn search<const N: usize, const M: usize>(
         pending_len: 0,
         memo: SlotMemo::new(),
         table: KeyTable::new(&mut *buffers.keys),
+        kept: false,
     };
     s.sil.reset();
     while let Some((chosen, cursor)) = s.choose(decoder, graph)? {
@@ -487,6 +511,7 @@ pub fn search<const N: usize, const M: usize>(
         s.cursor = cursor;
         decoder.mark();
         s.stats.commits += 1;
+        s.kept = s.cfg.keep_subtree && s.keep(chosen);
         s.committed = (graph.nodes().len(), graph.edges().len());
         s.sil.reset();
         s.base.clear();
@@ -497,6 +522,70 @@ pub fn search<const N: usize, const M: usize>(
 }
 
 impl<const N: usize> Search<'_, N> {
+    /// Makes arena node `chosen`'s subtree the arena's: its nodes in
+    /// breadth-first order at `0..K` (each node's children stay
+    /// contiguous), links and kept decoder states moved with them, `chosen`
+    /// the root. The subtree is staged in the free arena past the nodes in
+    /// use (and in those nodes' state slots) first, then copied to the
+    /// front, so nothing is overwritten before it is read. False, leaving
+    /// the nodes in use as they were, where the free arena is too small
+    /// (the next search then starts from an empty tree).
+    fn keep(&mut self, chosen: usize) -> bool {
+        let (base, len) = (self.used, self.nodes.len());
+        if chosen >= base || base >= len {
+            return false;
+        }
+        self.stage(chosen, base);
+        self.nodes[base].parent = NONE;
+        // The staged prefix is the walk's queue: `head` walks it, `tail`
+        // ends it.
+        let (mut head, mut tail) = (0usize, 1usize);
+        while head < tail {
+            let node = self.nodes[base + head];
+            if node.expanded && node.children > 0 {
+                let (first, count) = (node.first as usize, node.children as usize);
+                if base + tail + count > len {
+                    return false;
+                }
+                for c in 0..count {
+                    self.stage(first + c, base + tail + c);
+                    self.nodes[base + tail + c].parent = head as u32;
+                }
+                self.nodes[base + head].first = tail as u32;
+                tail += count;
+            }
+            head += 1;
+        }
+        self.nodes.copy_within(base..base + tail, 0);
+        for i in 0..tail {
+            if self.nodes[i].cached {
+                self.move_state(base + i, i);
+            }
+        }
+        self.used = tail;
+        self.stats.kept += tail as u32 - 1;
+        true
+    }
+
+    /// Copies arena node `from` to `to`, its kept decoder state with it
+    /// where both have a slot (else `to` is not kept).
+    fn stage(&mut self, from: usize, to: usize) {
+        self.nodes[to] = self.nodes[from];
+        let cached = self.nodes[from].cached && from < self.slots && to < self.slots;
+        if cached {
+            self.move_state(from, to);
+        }
+        self.nodes[to].cached = cached;
+    }
+
+    /// Copies state slot `from` to slot `to` (both below `slots`).
+    fn move_state(&mut self, from: usize, to: usize) {
+        let (kv, sc, hd) = (self.sizes.kv, self.sizes.scales, self.sizes.hidden);
+        self.states.kv.copy_within(from * kv..(from + 1) * kv, to * kv);
+        self.states.scales.copy_within(from * sc..(from + 1) * sc, to * sc);
+        self.states.hidden.copy_within(from * hd..(from + 1) * hd, to * hd);
+    }
+
     /// Neighbour edge `k` (p tokens), if the stream has it.
     fn neighbour_edge(&self, k: usize) -> Option<&[Token]> {
         let e = self.neighbour.get(k * (self.p + 1)..)?;
@@ -511,19 +600,30 @@ impl<const N: usize> Search<'_, N> {
         decoder: &mut Decoder<'_, '_>,
         graph: &mut Graph<N, M>,
     ) -> Result<Option<(usize, u16)>, ModelError> {
-        self.nodes[0] = Node {
-            cursor: self.cursor,
-            ..Node::EMPTY
-        };
-        self.used = 1;
-        self.expand(0, decoder, graph)?;
+        if self.kept && self.nodes[0].expanded && self.nodes[0].children > 0 {
+            // The kept root's children stand; those not yet computed are
+            // computed together, as after an expansion.
+            let (first, n) = (self.nodes[0].first as usize, self.nodes[0].children as usize);
+            if self.cfg.ratio >= 2 {
+                self.push_children_in_lanes(first, first + n, decoder);
+            }
+        } else {
+            self.nodes[0] = Node {
+                cursor: self.cursor,
+                ..Node::EMPTY
+            };
+            self.used = 1;
+            self.expand(0, decoder, graph)?;
+        }
+        self.kept = false;
         let root = self.nodes[0];
         let n = root.children as u32;
         if n == 0 {
             return Ok(None);
         }
         if n > 1 {
-            let budget = n * self.cfg.ratio as u32;
+            // A kept root's earlier visits count towards the budget.
+            let budget = (n * self.cfg.ratio as u32).saturating_sub(root.visits);
             for _ in 0..budget {
                 if self.used >= self.cap {
                     self.stats.early += 1;

@@ -309,6 +309,10 @@ pub struct MctsArgs {
     /// How much better than copying an edit must score to be committed.
     #[arg(long = "mcts-edit-margin")]
     pub edit_margin: Option<f32>,
+    /// Keep the committed child's subtree for the next edge's search
+    /// (`true`/`false`): its visits count towards the next budget.
+    #[arg(long = "mcts-keep-subtree")]
+    pub keep_subtree: Option<bool>,
 }
 
 impl MctsArgs {
@@ -323,6 +327,7 @@ impl MctsArgs {
             nodes: self.nodes.unwrap_or(base.nodes),
             copy: self.copy.unwrap_or(base.copy),
             edit_margin: self.edit_margin.unwrap_or(base.edit_margin),
+            keep_subtree: self.keep_subtree.unwrap_or(base.keep_subtree),
             ..base
         }
     }

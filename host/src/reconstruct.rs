@@ -287,7 +287,11 @@ impl OwnedSearch {
     /// uses only the masks).
     pub fn for_method(method: &Method, config: &Config) -> OwnedSearch {
         match method {
-            Method::Mcts(c) => OwnedSearch::new(c.nodes as usize).with_states(config),
+            // A kept subtree is staged past the nodes in use: twice the
+            // arena (mcts `Search::keep`).
+            Method::Mcts(c) => {
+                OwnedSearch::new(c.nodes as usize * if c.keep_subtree { 2 } else { 1 }).with_states(config)
+            }
             Method::Prior(_) => OwnedSearch::new(2),
         }
     }

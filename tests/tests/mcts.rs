@@ -350,17 +350,19 @@ fn kept_decoder_states_change_only_the_pushes() {
     let img = image(Category::Cactus, 9603);
     let near = procgen3d::generators::sample(Category::Cactus, 41).unwrap();
     let stream = procgen3d::token_io::tokenize(&near, Category::Cactus.default_order()).unwrap();
-    for copy in [false, true] {
+    for (copy, keep_subtree) in [(false, false), (true, false), (false, true), (true, true)] {
         let cfg = MctsConfig {
             copy,
             edit_margin: 0.0,
+            keep_subtree,
             ..MctsConfig::for_category(Category::Cactus).with_seed(7)
         };
         let nodes = cfg.nodes as usize;
         let go = |slots: usize, lanes: usize, kernel: Kernel, keys: usize| {
             let mut ws = OwnedWorkspace::new(model.config(), Category::Cactus);
             let mut dec = Decoder::new(&model, ws.view(), kernel).unwrap();
-            let mut arena = vec![Node::EMPTY; nodes];
+            // Room past the arena's budget to stage a kept subtree in.
+            let mut arena = vec![Node::EMPTY; 2 * nodes];
             let (mut t, mut b, mut s) = (vec![0; MASK_WORDS], vec![0; MASK_WORDS], vec![0; MASK_WORDS]);
             let mut sil = Box::new(Silhouette::new());
             let (mut kv, mut sc, mut hd) = (
@@ -404,6 +406,7 @@ fn kept_decoder_states_change_only_the_pushes() {
         let (none, none_stats) = go(0, 0, Kernel::Scalar, 0);
         assert_eq!(none_stats.restores, 0);
         assert!(none_stats.simulations > 0);
+        assert_eq!(none_stats.kept > 0, keep_subtree, "copy {copy}");
         for kernel in [Kernel::Scalar].into_iter().chain(procgen3d_tests::simd_kernels()) {
             // Key tables: none, one too small to hold the graph (the copy
             // scans), one that does.
@@ -412,6 +415,7 @@ fn kept_decoder_states_change_only_the_pushes() {
                 (5, 0, 32),
                 (nodes, 0, 256),
                 (nodes, MAX_LANES, 256),
+                (2 * nodes, MAX_LANES, 256),
                 (5, 3, 0),
             ] {
                 let (graph, stats) = go(slots, lanes, kernel, keys);
