@@ -63,10 +63,10 @@
 //! siblings after the same prefix — are computed together with
 //! [`Decoder::push_lanes`], each weight matrix read once for all of them,
 //! and kept. Lanes give the same states as single pushes, so the graph does
-//! not depend on them either. (On the AMD and Intel CPUs measured, a
-//! position costs mostly its attention over the sequence, which lanes do
-//! not share, and the AVX2 dot products are bound by arithmetic rather than
-//! by reading the weights: lanes gain at most 17%, BENCHMARKS.md.)
+//! not depend on them either. (Lanes gain at most 17% on the CPUs
+//! measured: each lane's attention over the sequence is its own, and the
+//! AVX2 dot products are bound by their arithmetic rather than by reading
+//! the weights; BENCHMARKS.md.)
 //!
 //! *Key table* ([`KeyTable`]): a simulation's copy checks every neighbour
 //! edge against the graph (its first endpoint must exist, a plant's second
@@ -88,14 +88,15 @@
 //!
 //! Memory: the tree lives in a caller-provided arena of [`Node`]s, reset for
 //! every committed edge (unless kept); when it is full the search commits
-//! early (with what it has) instead of failing. Simulations use the decoder's positions after
-//! the committed mark as scratch ([`Decoder::mark`] / [`Decoder::rollback`]),
-//! truncate the graph back with [`Graph::truncate`], and draw into a scratch
-//! copy of the committed prefix's silhouette. The state slots, the lane
-//! scratch and the key table are the caller's too ([`Buffers::states`],
-//! [`Buffers::lanes`], [`Buffers::keys`]: any may be empty), and an expansion's draws share a slot memo
-//! ([`crate::sample::SlotMemo`]) held in the search. Nothing allocates;
-//! everything is deterministic for a seed.
+//! early (with what it has) instead of failing. Simulations use the
+//! decoder's positions after the committed mark as scratch
+//! ([`Decoder::mark`] / [`Decoder::rollback`]), truncate the graph back
+//! with [`Graph::truncate`], and draw into a scratch copy of the committed
+//! prefix's silhouette. The state slots, the lane scratch and the key table
+//! are the caller's too ([`Buffers::states`], [`Buffers::lanes`],
+//! [`Buffers::keys`]: any may be empty), and an expansion's draws share a
+//! slot memo ([`crate::sample::SlotMemo`]) held in the search. Nothing
+//! allocates; everything is deterministic for a seed.
 
 use crate::graph::{Category, Graph};
 use crate::model::{Decoder, LaneSizes, Lanes, ModelError, StateSizes, MAX_LANES};

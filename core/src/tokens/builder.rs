@@ -311,14 +311,15 @@ struct Ends {
 }
 
 /// The endpoints of the edge spelt by `tokens` if [`edge_allowed`] holds:
-/// both vertices looked up in one pass (one x quantisation per vertex,
-/// [`Node::has_key`] stopping at the first attribute that differs), the
-/// edges scanned only where the rules need a degree or a join.
+/// both vertices looked up in one pass ([`scan_ends`]), the edges scanned
+/// only where the rules need a degree or a join.
 fn allowed_ends<const N: usize, const M: usize>(graph: &Graph<N, M>, tokens: &[Token]) -> Option<Ends> {
     allowed_ends_by(graph, tokens, |ka, kb| scan_ends(graph, ka, kb))
 }
 
-/// The first vertices holding `ka` and `kb`, in one pass over the vertices.
+/// The first vertices holding `ka` and `kb`, in one pass over the
+/// vertices: two comparisons of a vertex's x against each key's bin
+/// bounds, [`Node::has_key`] only where one holds.
 fn scan_ends<const N: usize, const M: usize>(graph: &Graph<N, M>, ka: &Key, kb: &Key) -> [Option<usize>; 2] {
     let schema = graph.schema();
     let (mut a, mut b) = (None, None);
