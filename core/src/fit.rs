@@ -292,6 +292,15 @@ pub fn fit<const N: usize, const M: usize>(
                     continue;
                 }
                 let branch = starts_branch(&tree, n, v);
+                // What a subtree move of `v` moves, found once for all its
+                // moves (each vertex's ancestors walked once, not once per
+                // question of every move).
+                let mut hanging = [false; N];
+                if branch {
+                    for (u, h) in hanging.iter_mut().enumerate().take(n) {
+                        *h = descends(&tree, u, v);
+                    }
+                }
                 // Plants move single vertices only at their tips: an inner
                 // chain vertex moved alone would kink the chain.
                 let single = !category.is_plant() || is_tip(&tree, n, v);
@@ -307,11 +316,11 @@ pub fn fit<const N: usize, const M: usize>(
                     if !whole {
                         continue;
                     }
-                    if !apply(graph, &tree, v, mv, 1) {
+                    if !apply(graph, &hanging, v, mv, 1) {
                         continue;
                     }
-                    if lowest(graph) != root || collides(graph, &tree, v, mv, schema) {
-                        apply(graph, &tree, v, mv, -1);
+                    if lowest(graph) != root || collides(graph, &hanging, v, mv, schema) {
+                        apply(graph, &hanging, v, mv, -1);
                         continue;
                     }
                     stats.trials += 1;
@@ -321,7 +330,7 @@ pub fn fit<const N: usize, const M: usize>(
                         stats.moves += 1;
                         improved = true;
                     } else {
-                        apply(graph, &tree, v, mv, -1);
+                        apply(graph, &hanging, v, mv, -1);
                     }
                 }
             }
@@ -420,10 +429,11 @@ fn descends<const N: usize>(tree: &Tree<'_, N>, mut u: usize, v: usize) -> bool 
     false
 }
 
-/// Whether vertex `u` moves under `mv` of `v`.
-fn moved<const N: usize>(tree: &Tree<'_, N>, u: usize, v: usize, mv: Move) -> bool {
+/// Whether vertex `u` moves under `mv` of `v`, `hanging` flagging `v` and
+/// the vertices that hang off it ([`descends`]).
+fn moved(hanging: &[bool], u: usize, v: usize, mv: Move) -> bool {
     match mv {
-        Move::Subtree(..) => descends(tree, u, v),
+        Move::Subtree(..) => hanging.get(u).copied().unwrap_or(false),
         Move::Vertex(..) | Move::Radius(_) => u == v,
     }
 }
@@ -432,7 +442,7 @@ fn moved<const N: usize>(tree: &Tree<'_, N>, u: usize, v: usize, mv: Move) -> bo
 /// changing nothing, when a moved attribute would leave its bins.
 fn apply<const N: usize, const M: usize>(
     graph: &mut Graph<N, M>,
-    tree: &Tree<'_, N>,
+    hanging: &[bool],
     v: usize,
     mv: Move,
     sign: i8,
@@ -443,7 +453,7 @@ fn apply<const N: usize, const M: usize>(
     let shifted = |bin: u8, d: i8| bin as i32 + d as i32 * sign as i32;
     // Check every moved attribute first, then write.
     for u in 0..n {
-        if !moved(tree, u, v, mv) {
+        if !moved(hanging, u, v, mv) {
             continue;
         }
         let node = &graph.nodes()[u];
@@ -458,7 +468,7 @@ fn apply<const N: usize, const M: usize>(
         }
     }
     for u in 0..n {
-        if !moved(tree, u, v, mv) {
+        if !moved(hanging, u, v, mv) {
             continue;
         }
         let node = &mut graph.nodes_mut()[u];
@@ -483,18 +493,18 @@ fn apply<const N: usize, const M: usize>(
 /// move (vertices that moved together kept their distinct keys).
 fn collides<const N: usize, const M: usize>(
     graph: &Graph<N, M>,
-    tree: &Tree<'_, N>,
+    hanging: &[bool],
     v: usize,
     mv: Move,
     schema: &crate::graph::Schema,
 ) -> bool {
     let nodes = graph.nodes();
-    (0..nodes.len()).filter(|&u| moved(tree, u, v, mv)).any(|u| {
+    (0..nodes.len()).filter(|&u| moved(hanging, u, v, mv)).any(|u| {
         let key = nodes[u].key(schema);
         nodes
             .iter()
             .enumerate()
-            .any(|(w, other)| !moved(tree, w, v, mv) && other.has_key(schema, &key))
+            .any(|(w, other)| !moved(hanging, w, v, mv) && other.has_key(schema, &key))
     })
 }
 

@@ -423,6 +423,11 @@ impl<'a> Bank<'a> {
     #[inline(never)]
     fn mean_nearest(&self, a: usize, b: usize) -> f32 {
         let (ea, eb) = (self.ends(a), self.ends(b));
+        // `b`'s endpoints as columns, searched by a loop the compiler
+        // vectorises (the same minimum: exact integers); a sample with more
+        // than the columns hold is searched along its stream instead.
+        let mut cols = EndColumns::new();
+        let columns = cols.fill(&eb);
         let (mut sum, mut count) = (0u64, 0u32);
         let mut prev = [None::<([u8; 3], u32)>; 2];
         for e in 0..ea.edges {
@@ -435,6 +440,7 @@ impl<'a> Bank<'a> {
                     .flatten();
                 let d = match known {
                     Some(&(_, d)) => Some(d),
+                    None if columns => cols.nearest(p),
                     None => eb.nearest(p),
                 };
                 if let Some(d) = d {
@@ -528,6 +534,71 @@ impl Ends<'_> {
             prev = here;
         }
         best
+    }
+}
+
+/// Most endpoints [`EndColumns`] holds (a cactus has at most 256, a tree
+/// or pine up to 1,280; 3 KiB of stack).
+const END_COLUMNS: usize = 1024;
+
+/// A sample's endpoints, those [`Ends::nearest`] compares, as three
+/// columns of bins.
+struct EndColumns {
+    x: [u8; END_COLUMNS],
+    y: [u8; END_COLUMNS],
+    z: [u8; END_COLUMNS],
+    len: usize,
+}
+
+impl EndColumns {
+    fn new() -> EndColumns {
+        EndColumns {
+            x: [0; END_COLUMNS],
+            y: [0; END_COLUMNS],
+            z: [0; END_COLUMNS],
+            len: 0,
+        }
+    }
+
+    /// Takes `ends`' endpoints, the repeats [`Ends::nearest`] skips left
+    /// out; false (and empty) if they do not fit.
+    fn fill(&mut self, ends: &Ends<'_>) -> bool {
+        self.len = 0;
+        let mut prev = [None; 2];
+        for e in 0..ends.edges {
+            let here = [ends.at(e, 0), ends.at(e, 1)];
+            for (side, q) in here.iter().enumerate() {
+                let Some(q) = *q else { continue };
+                if side == 0 && prev.contains(&Some(q)) {
+                    continue;
+                }
+                if self.len == END_COLUMNS {
+                    self.len = 0;
+                    return false;
+                }
+                (self.x[self.len], self.y[self.len], self.z[self.len]) = (q[0], q[1], q[2]);
+                self.len += 1;
+            }
+            prev = here;
+        }
+        true
+    }
+
+    /// [`Ends::nearest`] over the columns: the least squared distance in
+    /// bins from `p` (`None`: no endpoint).
+    fn nearest(&self, p: [u8; 3]) -> Option<u32> {
+        let n = self.len.min(END_COLUMNS);
+        let (px, py, pz) = (p[0] as i32, p[1] as i32, p[2] as i32);
+        let best = self.x[..n]
+            .iter()
+            .zip(&self.y[..n])
+            .zip(&self.z[..n])
+            .map(|((&x, &y), &z)| {
+                let (dx, dy, dz) = (x as i32 - px, y as i32 - py, z as i32 - pz);
+                (dx * dx + dy * dy + dz * dz) as u32
+            })
+            .fold(u32::MAX, u32::min);
+        (n > 0).then_some(best)
     }
 }
 
