@@ -405,6 +405,12 @@ struct Search<'a, const N: usize> {
     kept: bool,
 }
 
+/// Edge `k` (p tokens) of a token stream whose edges are each followed by
+/// a separator, if the stream has it.
+fn edge_of(stream: &[Token], p: usize, k: usize) -> Option<&[Token]> {
+    stream.get(k * (p + 1)..)?.get(..p)
+}
+
 /// Most path states waiting for their decoder positions; a longer path
 /// computes them as it goes.
 const PENDING: usize = 16;
@@ -589,8 +595,7 @@ impl<const N: usize> Search<'_, N> {
 
     /// Neighbour edge `k` (p tokens), if the stream has it.
     fn neighbour_edge(&self, k: usize) -> Option<&[Token]> {
-        let e = self.neighbour.get(k * (self.p + 1)..)?;
-        e.get(..self.p)
+        edge_of(self.neighbour, self.p, k)
     }
 
     /// Runs one search from the committed prefix; the root child to commit
@@ -957,14 +962,14 @@ impl<const N: usize> Search<'_, N> {
         let mut k = self.nodes[at].cursor as usize;
         let completed = live && self.neighbour_edge(k).is_some();
         if completed {
-            // The table holds the graph's vertices from here on (or the
-            // copy scans for them: the same graph).
+            // The table holds the graph's vertices from here on; one too
+            // small for them is not valid, and the copy then scans (the
+            // same graph either way).
             let mut table = self.table.as_mut();
-            if table.as_deref_mut().is_some_and(|t| !t.build(graph)) {
-                table = None;
+            if let Some(t) = table.as_deref_mut() {
+                t.build(graph);
             }
-            let (neighbour, p1) = (self.neighbour, self.p + 1);
-            while let Some(e) = neighbour.get(k * p1..).and_then(|e| e.get(..p1 - 1)) {
+            while let Some(e) = edge_of(self.neighbour, self.p, k) {
                 let appended = match table.as_deref_mut() {
                     Some(t) => append_if_allowed_in(graph, t, e),
                     None => append_if_allowed(graph, e),

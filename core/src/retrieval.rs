@@ -510,28 +510,31 @@ impl Ends<'_> {
         Some([t[0], t[1], t[2]])
     }
 
+    /// Its endpoints in stream order, but for a first endpoint equal to the
+    /// previous edge's first or second, which adds nothing to a nearest
+    /// search (what it repeats is there already, or itself repeats one
+    /// that is).
+    fn distinct(&self) -> impl Iterator<Item = [u8; 3]> + '_ {
+        let mut prev = [None; 2];
+        (0..self.edges).flat_map(move |e| {
+            let here = [self.at(e, 0), self.at(e, 1)];
+            let first = here[0].filter(|q| !prev.contains(&Some(*q)));
+            prev = here;
+            [first, here[1]].into_iter().flatten()
+        })
+    }
+
     /// The squared distance in bins from `p` to the nearest endpoint
-    /// (`None`: there are none). A first endpoint equal to the previous
-    /// edge's first or second adds nothing to the minimum and is skipped
-    /// (what it repeats was compared, or itself repeats one that was); an
-    /// exact hit ends the scan.
+    /// (`None`: there are none), over [`Ends::distinct`]; an exact hit ends
+    /// the scan.
     fn nearest(&self, p: [u8; 3]) -> Option<u32> {
         let mut best = None::<u32>;
-        let mut prev = [None; 2];
-        for e in 0..self.edges {
-            let here = [self.at(e, 0), self.at(e, 1)];
-            for (side, q) in here.iter().enumerate() {
-                let Some(q) = *q else { continue };
-                if side == 0 && prev.contains(&Some(q)) {
-                    continue;
-                }
-                let d = squared_bins(p, q);
-                best = Some(best.map_or(d, |b| b.min(d)));
-            }
-            if best == Some(0) {
+        for q in self.distinct() {
+            let d = squared_bins(p, q);
+            best = Some(best.map_or(d, |b| b.min(d)));
+            if d == 0 {
                 break;
             }
-            prev = here;
         }
         best
     }
@@ -541,8 +544,8 @@ impl Ends<'_> {
 /// or pine up to 1,280; 3 KiB of stack).
 const END_COLUMNS: usize = 1024;
 
-/// A sample's endpoints, those [`Ends::nearest`] compares, as three
-/// columns of bins.
+/// A sample's endpoints, those [`Ends::nearest`] compares
+/// ([`Ends::distinct`]), as three columns of bins.
 struct EndColumns {
     x: [u8; END_COLUMNS],
     y: [u8; END_COLUMNS],
@@ -560,26 +563,17 @@ impl EndColumns {
         }
     }
 
-    /// Takes `ends`' endpoints, the repeats [`Ends::nearest`] skips left
-    /// out; false (and empty) if they do not fit.
+    /// Takes `ends`' endpoints ([`Ends::distinct`]); false (and empty) if
+    /// they do not fit.
     fn fill(&mut self, ends: &Ends<'_>) -> bool {
         self.len = 0;
-        let mut prev = [None; 2];
-        for e in 0..ends.edges {
-            let here = [ends.at(e, 0), ends.at(e, 1)];
-            for (side, q) in here.iter().enumerate() {
-                let Some(q) = *q else { continue };
-                if side == 0 && prev.contains(&Some(q)) {
-                    continue;
-                }
-                if self.len == END_COLUMNS {
-                    self.len = 0;
-                    return false;
-                }
-                (self.x[self.len], self.y[self.len], self.z[self.len]) = (q[0], q[1], q[2]);
-                self.len += 1;
+        for q in ends.distinct() {
+            if self.len == END_COLUMNS {
+                self.len = 0;
+                return false;
             }
-            prev = here;
+            (self.x[self.len], self.y[self.len], self.z[self.len]) = (q[0], q[1], q[2]);
+            self.len += 1;
         }
         true
     }

@@ -381,19 +381,41 @@ pub fn gemv(kernel: Kernel, w: &QMatrix<'_>, x: &QVec<'_>, bias: Option<Le32<'_>
     let code = Code::of(x);
     let x = &x.values[..cols];
     let mut r = 0;
-    // Up to 64 rows' dots per call where the kernel does whole blocks.
-    let mut block = [0i32; 64];
     while r < rows {
-        let done = simd::dot_blocks(kernel, w, r, x, &mut block[..(rows - r).min(64)]);
-        finish_rows(w, r, &block[..done], code, bias, y);
-        r += done;
-        if done == 0 {
-            let n = (rows - r).min(4);
-            let mut acc = [0i32; 4];
-            simd::dot_rows(kernel, w, r, n, x, &mut acc);
-            finish_rows(w, r, &acc[..n], code, bias, y);
-            r += n;
-        }
+        let span = (rows - r).min(BLOCK_ROWS);
+        rows_into(kernel, w, r, span, x, code, bias, y);
+        r += span;
+    }
+}
+
+/// Most rows [`rows_into`] dots in one call.
+const BLOCK_ROWS: usize = 64;
+
+/// Rows `r..r + span` of `y` (`span` at most [`BLOCK_ROWS`]) from `x`: as
+/// many as the kernel dots in whole blocks at once ([`simd::dot_blocks`]),
+/// the rest four at a time ([`simd::dot_rows`]), each rescaled by
+/// [`finish_rows`]. The dots are the same either way.
+#[allow(clippy::too_many_arguments)]
+fn rows_into(
+    kernel: Kernel,
+    w: &QMatrix<'_>,
+    r: usize,
+    span: usize,
+    x: &[i8],
+    code: Code,
+    bias: Option<Le32<'_>>,
+    y: &mut [f32],
+) {
+    let mut block = [0i32; BLOCK_ROWS];
+    let done = simd::dot_blocks(kernel, w, r, x, &mut block[..span.min(BLOCK_ROWS)]);
+    finish_rows(w, r, &block[..done], code, bias, y);
+    let mut q = r + done;
+    while q < r + span {
+        let n = (r + span - q).min(4);
+        let mut acc = [0i32; 4];
+        simd::dot_rows(kernel, w, q, n, x, &mut acc);
+        finish_rows(w, q, &acc[..n], code, bias, y);
+        q += n;
     }
 }
 
@@ -440,7 +462,7 @@ fn finish_rows(w: &QMatrix<'_>, r: usize, acc: &[i32], x: Code, bias: Option<Le3
 /// [`gemv`] for several activation vectors at once (lanes): lane `k`'s
 /// values are `xs[k·x_stride..]` (its first `min(w.cols, x_stride)`),
 /// its code `codes[k]`, and its output `ys[y_at + k·y_stride..]` (`w.rows`
-/// values). Each block of four weight rows is read once and dotted with
+/// values). Each block of up to 64 weight rows is read once and dotted with
 /// every lane while it sits in cache, so K lanes cost far less than K
 /// calls when the weights, not the arithmetic, bound a call; each lane's
 /// result is its `gemv`'s bit for bit (the same kernel and rescaling).
@@ -464,34 +486,17 @@ pub fn gemm_lanes(
     let (x_len, y_len) = (xs.len(), ys.len());
     let fits = |k: usize| (k + 1) * x_stride <= x_len && y_at + k * y_stride + rows <= y_len;
     let mut r = 0;
-    let mut block = [0i32; 64];
     while r < rows {
-        // Where the kernel does whole blocks, up to 64 rows at a time (they
-        // stay in cache while every lane goes over them), else four.
-        let span = match (rows - r) / 4 * 4 {
-            whole if whole > 0 && simd::does_blocks(kernel, w, cols) => whole.min(64),
-            _ => (rows - r).min(4),
-        };
+        // Up to 64 rows at a time: they stay in cache while every lane
+        // goes over them.
+        let span = (rows - r).min(BLOCK_ROWS);
         for (k, &code) in codes.iter().enumerate() {
             if !fits(k) {
                 continue;
             }
             let x = &xs[k * x_stride..k * x_stride + cols];
             let at = y_at + k * y_stride;
-            let y = &mut ys[at..at + rows];
-            let done = simd::dot_blocks(kernel, w, r, x, &mut block[..span]);
-            if done == span {
-                finish_rows(w, r, &block[..done], code, bias, y);
-            } else {
-                let mut q = r;
-                while q < r + span {
-                    let n = (r + span - q).min(4);
-                    let mut acc = [0i32; 4];
-                    simd::dot_rows(kernel, w, q, n, x, &mut acc);
-                    finish_rows(w, q, &acc[..n], code, bias, y);
-                    q += n;
-                }
-            }
+            rows_into(kernel, w, r, span, x, code, bias, &mut ys[at..at + rows]);
         }
         r += span;
     }

@@ -85,17 +85,6 @@ pub fn dot_blocks(kernel: Kernel, w: &QMatrix<'_>, r: usize, x: &[i8], acc: &mut
     0
 }
 
-/// Whether [`dot_blocks`] runs for `kernel`, `w` and an activation vector
-/// of `cols` values.
-pub fn does_blocks(kernel: Kernel, w: &QMatrix<'_>, cols: usize) -> bool {
-    cfg!(target_arch = "x86_64")
-        && kernel == Kernel::Avx2
-        && cols > 0
-        && cols.is_multiple_of(32)
-        && cols <= w.cols()
-        && Kernel::Avx2.available()
-}
-
 /// Scalar dots over columns `from..x.len()`, added to `acc`.
 fn tail(w: &QMatrix<'_>, r: usize, n: usize, x: &[i8], from: usize, acc: &mut [i32; 4]) {
     for (k, a) in acc.iter_mut().enumerate().take(n) {

@@ -29,7 +29,7 @@ use super::grammar::slot_range;
 use super::table::KeyTable;
 use super::Token;
 use crate::error::Result;
-use crate::graph::{Attr, CemType, Edge, EdgeType, ForceSign, Graph, Key, Node, Schema, BINS, COORD_BIN_BOUNDS};
+use crate::graph::{coord_in_bin, Attr, CemType, Edge, EdgeType, ForceSign, Graph, Key, Node, Schema, BINS};
 
 /// Key component and value that token `t` in slot `j` sets (vertex slots).
 fn key_part(schema: &Schema, j: usize, t: Token) -> Option<(usize, u8)> {
@@ -318,23 +318,15 @@ fn allowed_ends<const N: usize, const M: usize>(graph: &Graph<N, M>, tokens: &[T
 }
 
 /// The first vertices holding `ka` and `kb`, in one pass over the
-/// vertices: two comparisons of a vertex's x against each key's bin
-/// bounds, [`Node::has_key`] only where one holds.
+/// vertices: a vertex's x tested against each key's bin
+/// ([`coord_in_bin`]), [`Node::has_key`] only where one holds.
 fn scan_ends<const N: usize, const M: usize>(graph: &Graph<N, M>, ka: &Key, kb: &Key) -> [Option<usize>; 2] {
     let schema = graph.schema();
     let (mut a, mut b) = (None, None);
-    // Each key's x bin as bounds; a vertex outside both (or NaN, which the
-    // full test below decides) is passed over with one branch.
-    let bounds = |k: &Key| {
-        COORD_BIN_BOUNDS
-            .get(k[0] as usize)
-            .copied()
-            .unwrap_or((f32::NAN, f32::NAN))
-    };
-    let ((la, ha), (lb, hb)) = (bounds(ka), bounds(kb));
     for (i, v) in graph.nodes().iter().enumerate() {
+        // A vertex in neither key's x bin is passed over with one branch.
         let x = v.pos[0];
-        if (x < la || x > ha) & (x < lb || x > hb) {
+        if !(coord_in_bin(x, ka[0]) || coord_in_bin(x, kb[0])) {
             continue;
         }
         if a.is_none() && v.has_key(schema, ka) {
