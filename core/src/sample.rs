@@ -46,11 +46,11 @@ impl SamplerConfig {
 /// Picks an index of `logits` among those with `legal[i]`; `None` if none is
 /// legal. Ties go to the lower index; NaN logits are never chosen.
 pub fn pick(logits: &[f32], legal: &[bool], cfg: &SamplerConfig, rng: &mut Rng) -> Option<usize> {
-    let mut cand = [(0.0f32, 0u16); MAX_OUTPUTS];
+    let mut cand = [0u64; MAX_OUTPUTS];
     let mut n = 0;
     for (i, (&l, &ok)) in logits.iter().zip(legal).enumerate().take(MAX_OUTPUTS) {
         if ok && !l.is_nan() {
-            cand[n] = (l, i as u16);
+            cand[n] = rank_key(l, i);
             n += 1;
         }
     }
@@ -60,25 +60,36 @@ pub fn pick(logits: &[f32], legal: &[bool], cfg: &SamplerConfig, rng: &mut Rng) 
     // Greedy for zero, negative or NaN temperatures: the highest logit,
     // the lowest index on ties.
     if cfg.temperature.is_nan() || cfg.temperature <= 0.0 {
-        let best = cand[..n].iter().fold(cand[0], |b, &c| if c.0 > b.0 { c } else { b });
-        return Some(best.1 as usize);
+        let best = cand[..n].iter().fold(0, |b, &c| b.max(c));
+        return Some(index_of(best));
     }
     let k = if cfg.top_k == 0 { n } else { cfg.top_k.min(n) };
-    Some(draw_sorted(top_k(&mut cand[..n], k), cfg, rng))
+    Some(draw_sorted(top_k(&mut cand[..n], k), logits, cfg, rng))
 }
 
-/// Whether candidate `a` ranks before `b`: the higher logit, the lower
-/// index on ties — a strict total order (indices are distinct, NaN is
-/// out), so the top k in order are one answer however they are found.
-fn before(a: (f32, u16), b: (f32, u16)) -> bool {
-    a.0 > b.0 || (a.0 == b.0 && a.1 < b.1)
+/// A candidate as one integer whose order is the ranking: the higher
+/// logit first, the lower index on ties. The high half is the logit's bits
+/// made monotone (negative values flipped, the sign bit set on the others;
+/// −0 counted as +0, which compares equal to it); the low half the index
+/// counted down. One integer comparison instead of a float comparison and
+/// a tie-break keeps the heap's inner loop short. `l` must not be NaN.
+fn rank_key(l: f32, i: usize) -> u64 {
+    let bits = if l == 0.0 { 0 } else { l.to_bits() };
+    let monotone = if bits >> 31 == 1 { !bits } else { bits | 1 << 31 };
+    (monotone as u64) << 32 | (u32::MAX - i as u32) as u64
+}
+
+/// The logit index a [`rank_key`] was made from.
+fn index_of(key: u64) -> usize {
+    (u32::MAX - key as u32) as usize
 }
 
 /// The best `k` of `cand` (at most all), best first, by a partial heapsort
 /// in place: O(n + k log n) comparisons, and a few hundred bytes of code
 /// where `core`'s generic selection and sort took ten kilobytes of the
-/// firmware's flash.
-fn top_k(cand: &mut [(f32, u16)], k: usize) -> &[(f32, u16)] {
+/// firmware's flash. The keys are distinct, so the top k in order are one
+/// answer however they are found.
+fn top_k(cand: &mut [u64], k: usize) -> &[u64] {
     let n = cand.len();
     let k = k.min(n);
     // A heap whose root ranks first; then the best k, one by one, swapped
@@ -95,38 +106,46 @@ fn top_k(cand: &mut [(f32, u16)], k: usize) -> &[(f32, u16)] {
     top
 }
 
-/// Restores the heap order of `heap[..len]` below `i`.
-fn sift_down(heap: &mut [(f32, u16)], mut i: usize, len: usize) {
+/// Restores the heap order of `heap[..len]` below `i` (the largest key at
+/// the root).
+fn sift_down(heap: &mut [u64], mut i: usize, len: usize) {
+    let len = len.min(heap.len());
+    if i >= len {
+        return;
+    }
+    let item = heap[i];
     loop {
         let left = 2 * i + 1;
         if left >= len {
-            return;
+            break;
         }
         let right = left + 1;
-        let child = if right < len && before(heap[right], heap[left]) {
+        let child = if right < len && heap[right] > heap[left] {
             right
         } else {
             left
         };
-        if !before(heap[child], heap[i]) {
-            return;
+        if heap[child] <= item {
+            break;
         }
-        heap.swap(i, child);
+        heap[i] = heap[child];
         i = child;
     }
+    heap[i] = item;
 }
 
 /// The temperature / top-p draw over candidates sorted best first (the
-/// top k of them): their index.
-fn draw_sorted(cand: &[(f32, u16)], cfg: &SamplerConfig, rng: &mut Rng) -> usize {
+/// top k of them, as [`rank_key`]s of `logits`): their index.
+fn draw_sorted(cand: &[u64], logits: &[f32], cfg: &SamplerConfig, rng: &mut Rng) -> usize {
     let k = cand.len();
+    let logit = |i: usize| logits.get(index_of(cand[i])).copied().unwrap_or(f32::NEG_INFINITY);
     let mut probs = [0.0f32; MAX_OUTPUTS];
-    let max = cand[0].0;
+    let max = logit(0);
     let mut total = 0.0;
-    for i in 0..k {
-        let p = libm::expf((cand[i].0 - max) / cfg.temperature);
-        probs[i] = if p.is_finite() { p } else { 0.0 };
-        total += probs[i];
+    for (i, slot) in probs.iter_mut().enumerate().take(k) {
+        let p = libm::expf((logit(i) - max) / cfg.temperature);
+        *slot = if p.is_finite() { p } else { 0.0 };
+        total += *slot;
     }
     let mut keep = k;
     if cfg.top_p < 1.0 && total > 0.0 {
@@ -141,16 +160,16 @@ fn draw_sorted(cand: &[(f32, u16)], cfg: &SamplerConfig, rng: &mut Rng) -> usize
     }
     let mass: f32 = probs[..keep].iter().sum();
     if mass.is_nan() || mass <= 0.0 {
-        return cand[0].1 as usize;
+        return index_of(cand[0]);
     }
     let mut u = rng.f32() * mass;
     for i in 0..keep {
         if u < probs[i] {
-            return cand[i].1 as usize;
+            return index_of(cand[i]);
         }
         u -= probs[i];
     }
-    cand[keep - 1].1 as usize
+    index_of(cand[keep - 1])
 }
 
 /// Why a stream of edges ended.
@@ -353,7 +372,8 @@ mod tests {
             return Some(first);
         }
         let k = if cfg.top_k == 0 { n } else { cfg.top_k.min(n) };
-        Some(draw_sorted(&cand[..k], cfg, rng))
+        let keys: heapless::Vec<u64, MAX_OUTPUTS> = cand[..k].iter().map(|&(l, i)| rank_key(l, i as usize)).collect();
+        Some(draw_sorted(&keys, logits, cfg, rng))
     }
 
     /// The partial-heapsort pick draws what the insertion-sort definition

@@ -333,9 +333,7 @@ fn add(x: &mut [f32], y: &[f32]) {
 /// state); not inlined, as [`add`].
 #[inline(never)]
 fn add_le(x: &mut [f32], w: Le32<'_>, from: usize) {
-    for (k, a) in x.iter_mut().enumerate() {
-        *a += w.f32(from + k);
-    }
+    w.add_f32(from, x);
 }
 
 fn layer_norm(x: &[f32], g: Le32<'_>, b: Le32<'_>, out: &mut [f32]) {

@@ -39,7 +39,7 @@ impl<'a> Le32<'a> {
     }
 
     fn word(&self, i: usize) -> [u8; 4] {
-        match self.0.get(4 * i..4 * i + 4) {
+        match i.checked_mul(4).and_then(|s| self.0.get(s..)?.get(..4)) {
             Some(b) => [b[0], b[1], b[2], b[3]],
             None => [0; 4],
         }
@@ -55,11 +55,38 @@ impl<'a> Le32<'a> {
         i32::from_le_bytes(self.word(i))
     }
 
-    /// Copies values `from..from + out.len()` as f32 into `out`.
+    /// Copies values `from..from + out.len()` as f32 into `out` (0 past
+    /// the end).
     pub fn copy_f32(&self, from: usize, out: &mut [f32]) {
-        for (k, o) in out.iter_mut().enumerate() {
-            *o = self.f32(from + k);
+        let (words, rest) = self.words_from(from, out.len());
+        for (o, w) in out.iter_mut().zip(words) {
+            *o = f32::from_le_bytes([w[0], w[1], w[2], w[3]]);
         }
+        let n = out.len();
+        out[n - rest..].fill(0.0);
+    }
+
+    /// Adds values `from..from + x.len()` as f32 to `x`, element by
+    /// element (0 past the end): one pass over whole words the compiler
+    /// vectorises, where reading each value by index checked its bounds
+    /// one at a time.
+    pub fn add_f32(&self, from: usize, x: &mut [f32]) {
+        let (words, rest) = self.words_from(from, x.len());
+        for (a, w) in x.iter_mut().zip(words) {
+            *a += f32::from_le_bytes([w[0], w[1], w[2], w[3]]);
+        }
+        let n = x.len();
+        for a in &mut x[n - rest..] {
+            *a += 0.0;
+        }
+    }
+
+    /// The whole words of values `from..from + n`, and how many of the `n`
+    /// lie past the end.
+    fn words_from(&self, from: usize, n: usize) -> (core::slice::ChunksExact<'a, u8>, usize) {
+        let bytes = self.0.get(from.saturating_mul(4)..).unwrap_or(&[]);
+        let have = (bytes.len() / 4).min(n);
+        (bytes[..4 * have].chunks_exact(4), n - have)
     }
 }
 
@@ -531,6 +558,30 @@ mod tests {
     use super::{code, gemm_lanes, gemv, quantize, quantize_range, row_sum, Code, Kernel, Le32, QMatrix};
     use crate::rng::Rng;
     use std::vec::Vec;
+
+    /// The bulk readers of little-endian floats are the value-by-value
+    /// reads, bit for bit, past the end (zeros) and with −0 in `x` too.
+    #[test]
+    fn bulk_reads_are_the_indexed_ones() {
+        let vals = [1.5f32, -0.0, 3.25, f32::MIN_POSITIVE, -7.0, 0.1];
+        let bytes: Vec<u8> = vals.iter().flat_map(|v| v.to_le_bytes()).collect();
+        let w = Le32(&bytes);
+        for from in [0usize, 2, 5, 6, 9, usize::MAX / 2, usize::MAX] {
+            for n in [0usize, 1, 3, 8] {
+                let mut copied = [9.0f32; 8];
+                w.copy_f32(from, &mut copied[..n]);
+                let mut added = [-0.0f32, 2.0, -0.0, 1.0, -0.0, 0.5, -0.0, 4.0];
+                let mut want = added;
+                w.add_f32(from, &mut added[..n]);
+                for k in 0..n {
+                    let v = w.f32(from.saturating_add(k));
+                    want[k] += v;
+                    assert_eq!(copied[k].to_bits(), v.to_bits(), "copy from {from}, {k}");
+                    assert_eq!(added[k].to_bits(), want[k].to_bits(), "add from {from}, {k}");
+                }
+            }
+        }
+    }
 
     /// A GELU-shaped vector: one-sided, from −0.17 to a few units.
     fn gelu_like(out: &mut [f32; 64]) {
