@@ -57,6 +57,11 @@ pub struct FitConfig {
     pub candidates: u8,
     /// How the candidates are ranked.
     pub rank: Rank,
+    /// For [`Rank::Fitted`]: how much higher than the nearest mask's its
+    /// fitted IoU a farther candidate's must be to be chosen instead (0:
+    /// any higher). The silhouette cannot see depth, so a swap on a small
+    /// difference risks a shape that is worse in 3D.
+    pub swap_margin: f32,
     /// Whether the neighbour is chosen among the bank samples of the
     /// family the prior decodes for the picture ([`crate::family`], see
     /// [`crate::reconstruct::prior_family`]); false: among all.
@@ -94,6 +99,7 @@ impl FitConfig {
         moves: 0,
         candidates: 1,
         rank: Rank::Fitted,
+        swap_margin: 0.0,
         family: false,
         depth: 1.0,
     };
@@ -105,7 +111,8 @@ impl FitConfig {
     /// bins at a time, up to 6,000 silhouettes), and pines copy the
     /// medoid of the 16 nearest masks' shapes; bridges try the mirror in
     /// depth, move single vertices and choose their neighbour among the 4
-    /// nearest masks by fitted IoU.
+    /// nearest masks by fitted IoU (the nearest unless another's is 0.01
+    /// higher).
     pub const fn for_category(category: Category) -> FitConfig {
         let plant = FitConfig::SUBTREE | FitConfig::VERTEX;
         let (moves, max_trials, candidates, rank, family, depth) = match category {
@@ -142,6 +149,15 @@ impl FitConfig {
             moves,
             candidates,
             rank,
+            // A bridge's candidates differ most in depth, which their
+            // silhouettes barely show: the nearest mask stays unless
+            // another fits 0.01 better (validation and training pictures,
+            // docs/results.md, session 20).
+            swap_margin: if matches!(category, Category::Bridge) {
+                0.01
+            } else {
+                0.0
+            },
             family,
             depth,
         }

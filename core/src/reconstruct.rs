@@ -130,14 +130,16 @@ pub fn retrieve_fitted<const N: usize, const M: usize>(
     }
     let mut best: Option<(f32, Match)> = None;
     let rank = cfg.quick();
-    for m in &near[..found] {
+    for (i, m) in near[..found].iter().enumerate() {
         // A sample that does not decode into `graph` is passed over.
         if bank.graph_into(m.index, graph).is_err() {
             continue;
         }
         let iou = fit::fit(image, graph, &rank, buffers)?.iou_after;
-        if best.is_none_or(|(b, _)| iou > b) {
-            best = Some((iou, *m));
+        // The nearest mask keeps its place unless beaten by the margin.
+        let score = if i == 0 { iou + cfg.swap_margin } else { iou };
+        if best.is_none_or(|(b, _)| score > b) {
+            best = Some((score, *m));
         }
     }
     copied(bank, best.map(|(_, m)| m), out)

@@ -413,14 +413,23 @@ pub fn neighbour_of(
 /// no model (so of any family), and its graph fitted to the mask (`None`
 /// for an empty bank): the "retrieval + fit" baseline.
 pub fn nearest_fitted(bank: &Bank<'_>, input: &[u8], cfg: &FitConfig) -> Result<Option<(Match, Box<ProcGraph>)>> {
+    let Some((m, mut graph)) = chosen_neighbour(bank, input, cfg)? else {
+        return Ok(None);
+    };
+    fit(input, &mut graph, cfg, &mut OwnedSearch::new(2).view()).map_err(|e| anyhow!("silhouette fit: {e}"))?;
+    Ok(Some((m, graph)))
+}
+
+/// The bank sample [`nearest_fitted`] chooses and its graph before the fit
+/// (what a probe of other fits starts from).
+pub fn chosen_neighbour(bank: &Bank<'_>, input: &[u8], cfg: &FitConfig) -> Result<Option<(Match, Box<ProcGraph>)>> {
     let mut graph = Box::new(ProcGraph::new(bank.category()));
     let Some((m, _)) = chosen_sample(bank, input, cfg, None, &mut graph)? else {
         return Ok(None);
     };
-    // The graph the ranking scored (as the copying search copies it), fitted.
+    // The graph the ranking scored (as the copying search copies it).
     bank.graph_into(m.index, &mut *graph)
         .map_err(|e| anyhow!("bank sample {}: {e}", m.index))?;
-    fit(input, &mut graph, cfg, &mut OwnedSearch::new(2).view()).map_err(|e| anyhow!("silhouette fit: {e}"))?;
     Ok(Some((m, graph)))
 }
 

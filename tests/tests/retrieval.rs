@@ -110,9 +110,24 @@ fn the_fitted_choice_is_the_candidate_that_fits_best() {
                 fit(&input, &mut g, &cfg.quick(), &mut search.view()).unwrap().iou_after
             })
             .collect();
-        let best = (0..near.len()).fold(0, |b, i| if fitted[i] > fitted[b] { i } else { b });
-        assert_eq!(m.index, near[best].index, "seed {seed}: {fitted:?}");
-        changed += usize::from(best != 0);
+        // The nearest mask keeps its place unless beaten by the swap
+        // margin: the shipped one, none, and one no IoU can beat.
+        for margin in [cfg.swap_margin, 0.0, 1.0] {
+            let with = FitConfig {
+                swap_margin: margin,
+                ..cfg
+            };
+            let score = |i: usize| if i == 0 { fitted[0] + margin } else { fitted[i] };
+            let best = (0..near.len()).fold(0, |b, i| if score(i) > score(b) { i } else { b });
+            let (m, _) = chooser.choose(&bank, &input, &with, None);
+            assert_eq!(m.index, near[best].index, "seed {seed}, margin {margin}: {fitted:?}");
+            if margin == 0.0 {
+                changed += usize::from(best != 0);
+            }
+            if margin == 1.0 {
+                assert_eq!(best, 0);
+            }
+        }
         // One candidate is plain retrieval.
         let one = FitConfig { candidates: 1, ..cfg };
         let (a, _) = chooser.choose(&bank, &input, &one, None);

@@ -1,0 +1,118 @@
+//! Probe: which silhouette fit lowers the Chamfer distance of the fitted
+//! retrieval ("retrieval + fit") on pictures outside the bank — the
+//! shipped fit against variants of it, each from the neighbour it chooses
+//! (the same but where a bridge ranks its candidates by their fits), so that a fit's gain in silhouette IoU that costs 3D shape
+//! (a heavy tail of seeds whose CD² doubles while the IoU rises) shows.
+//!
+//! - plants: the shipped fit; a move kept only for an IoU gain above
+//!   10⁻³ / 3·10⁻³ (shipped 10⁻⁴). (Session 20 also tried the trunk
+//!   kept in place — subtree moves only for branches off it — on pines:
+//!   no gain, docs/results.md; the flag was removed.)
+//! - bridges: the shipped fit; without the mirror in depth; gain
+//!   thresholds of 10⁻³ to 3·10⁻²; no mirror with 3·10⁻³.
+//!
+//! `cargo run --release --manifest-path tools/lab/Cargo.toml --bin fit_probe -- CATEGORY FIRST_SEED SEEDS`
+//! (CD² ×10³ over 4,000 surface samples each side; run from the checkout;
+//! seeds outside the bank: validation 9500–9599, or training seeds past
+//! the bank's samples).
+use anyhow::{bail, Context, Result};
+use procgen3d::dataset;
+use procgen3d::eval::chamfer;
+use procgen3d::reconstruct::{chosen_neighbour, OwnedSearch};
+use procgen3d_core::fit::{fit, FitConfig};
+use procgen3d_core::graph::{Category, ProcGraph};
+use procgen3d_lab::{shipped_bank, surface};
+
+fn main() -> Result<()> {
+    let args: Vec<String> = std::env::args().collect();
+    if args.len() != 4 {
+        bail!("usage: fit_probe CATEGORY FIRST_SEED SEEDS");
+    }
+    let category = Category::from_name(&args[1]).context("unknown category")?;
+    let first: u64 = args[2].parse().context("FIRST_SEED")?;
+    let seeds: u64 = args[3].parse().context("SEEDS")?;
+    let bytes = shipped_bank(category)?;
+    let bank = bytes.parse(category)?;
+    let shipped = FitConfig::for_category(category);
+    let gain = |g: f32| FitConfig { min_gain: g, ..shipped };
+    let mut variants: Vec<(&str, FitConfig)> = vec![("unfitted", FitConfig::OFF), ("shipped fit", shipped)];
+    if category.is_plant() {
+        variants.push(("gain 1e-3", gain(1e-3)));
+        variants.push(("gain 3e-3", gain(3e-3)));
+    } else {
+        variants.push((
+            "no mirror",
+            FitConfig {
+                moves: shipped.moves & !FitConfig::MIRROR,
+                ..shipped
+            },
+        ));
+        variants.push(("gain 1e-3", gain(1e-3)));
+        variants.push(("gain 3e-3", gain(3e-3)));
+        for (name, m) in [
+            ("swap margin 0.01", 0.01),
+            ("swap margin 0.02", 0.02),
+            ("swap margin 0.05", 0.05),
+        ] {
+            variants.push((
+                name,
+                FitConfig {
+                    swap_margin: m,
+                    ..shipped
+                },
+            ));
+        }
+        variants.push(("gain 1e-2", gain(1e-2)));
+        variants.push(("gain 3e-2", gain(3e-2)));
+        variants.push((
+            "no mirror, gain 3e-3",
+            FitConfig {
+                moves: shipped.moves & !FitConfig::MIRROR,
+                min_gain: 3e-3,
+                ..shipped
+            },
+        ));
+    }
+    let mut sums = vec![0.0f64; variants.len() + 1];
+    let mut wins = vec![0usize; variants.len() + 1];
+    let mut search = OwnedSearch::new(2);
+    for seed in first..first + seeds {
+        let s = dataset::sample(category, seed, 128)?;
+        let input: Vec<u8> = s.image.model_input().into_iter().flatten().collect();
+        let truth = surface(&s.graph, 4000, seed);
+        let cd = |g: &ProcGraph| chamfer::chamfer(&surface(g, 4000, 1), &truth).map_or(f64::NAN, |c| c.0);
+        let (_, nearest) = chosen_neighbour(&bank, &input, &FitConfig::OFF)?.context("empty bank")?;
+        let mut cds = vec![cd(&nearest)];
+        for (_, cfg) in &variants {
+            // The neighbour as the variant chooses it (a bridge's candidates
+            // are ranked by their quick fits), the shipped one when unfitted.
+            let choosing = if cfg.is_off() { &shipped } else { cfg };
+            let (_, mut g) = chosen_neighbour(&bank, &input, choosing)?.context("empty bank")?;
+            fit(&input, &mut g, cfg, &mut search.view()).map_err(|e| anyhow::anyhow!("fit: {e}"))?;
+            cds.push(cd(&g));
+        }
+        for (i, c) in cds.iter().enumerate() {
+            sums[i] += c;
+            if *c < cds[2] {
+                wins[i] += 1;
+            }
+        }
+        println!(
+            "{seed}: {}",
+            cds.iter()
+                .map(|c| format!("{:.3}", c * 1e3))
+                .collect::<Vec<_>>()
+                .join("  ")
+        );
+    }
+    let names: Vec<&str> = std::iter::once("retrieval (nearest mask)")
+        .chain(variants.iter().map(|v| v.0))
+        .collect();
+    for ((name, sum), w) in names.iter().zip(&sums).zip(&wins) {
+        println!(
+            "{name}: {:.3} ({w} better than the shipped fit)",
+            sum / seeds as f64 * 1e3
+        );
+    }
+    Ok(())
+}
