@@ -39,7 +39,7 @@ impl<'a> Le32<'a> {
     }
 
     fn word(&self, i: usize) -> [u8; 4] {
-        match i.checked_mul(4).and_then(|s| self.0.get(s..)?.get(..4)) {
+        match self.0.get(4 * i..4 * i + 4) {
             Some(b) => [b[0], b[1], b[2], b[3]],
             None => [0; 4],
         }
@@ -566,7 +566,7 @@ mod tests {
         let vals = [1.5f32, -0.0, 3.25, f32::MIN_POSITIVE, -7.0, 0.1];
         let bytes: Vec<u8> = vals.iter().flat_map(|v| v.to_le_bytes()).collect();
         let w = Le32(&bytes);
-        for from in [0usize, 2, 5, 6, 9, usize::MAX / 2, usize::MAX] {
+        for from in [0usize, 2, 5, 6, 9, 1000] {
             for n in [0usize, 1, 3, 8] {
                 let mut copied = [9.0f32; 8];
                 w.copy_f32(from, &mut copied[..n]);
@@ -580,6 +580,15 @@ mod tests {
                     assert_eq!(added[k].to_bits(), want[k].to_bits(), "add from {from}, {k}");
                 }
             }
+        }
+        // Offsets whose byte position overflows: nothing to read, zeros.
+        for from in [usize::MAX / 4 + 1, usize::MAX] {
+            let mut copied = [9.0f32; 3];
+            w.copy_f32(from, &mut copied);
+            assert_eq!(copied, [0.0; 3]);
+            let mut added = [1.0f32, -0.0, 2.0];
+            w.add_f32(from, &mut added);
+            assert_eq!(added.map(f32::to_bits), [1.0f32, 0.0, 2.0].map(f32::to_bits));
         }
     }
 
