@@ -297,6 +297,9 @@ pub struct MctsStats {
     /// Tree states carried over from one commit's search to the next
     /// ([`MctsConfig::keep_subtree`]), the new roots not counted.
     pub kept: u32,
+    /// Commits of the neighbour's own next edge (copy and edit; the rest
+    /// are the prior's edits and its edges past the neighbour's end).
+    pub copies: u32,
 }
 
 /// Caller-provided memory for kept decoder states (module docs): slot `i`
@@ -515,6 +518,7 @@ pub fn search<const N: usize, const M: usize>(
             graph.truncate(nodes, edges);
             break;
         }
+        s.stats.copies += u32::from(cursor > s.cursor);
         s.cursor = cursor;
         decoder.mark();
         s.stats.commits += 1;

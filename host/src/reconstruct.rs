@@ -671,6 +671,7 @@ pub fn summary_json(
             "simulations": s.simulations,
             "pushes": s.pushes,
             "restores": s.restores,
+            "copies": s.copies,
         })
     });
     serde_json::json!({

@@ -84,8 +84,8 @@ pub fn command(args: ReconstructArgs, quiet: bool) -> Result<()> {
     }
     if let Some(s) = outcome.search {
         println!(
-            "search: {} commits ({} direct, {} early), {} simulations, {} edge pushes, {} kept positions restored",
-            s.commits, s.direct, s.early, s.simulations, s.pushes, s.restores
+            "search: {} commits ({} direct, {} early, {} of the neighbour's edges), {} simulations, {} edge pushes, {} kept positions restored",
+            s.commits, s.direct, s.early, s.copies, s.simulations, s.pushes, s.restores
         );
     }
     Ok(())

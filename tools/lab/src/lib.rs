@@ -1,5 +1,6 @@
 //! What the lab's probes share: the shipped bank and model of a category,
-//! and the surface samples the Chamfer distances compare.
+//! the surface samples the Chamfer distances compare, and the tally of
+//! variants' distances over seeds.
 
 use anyhow::{anyhow, Result};
 use glam::Vec3;
@@ -50,4 +51,49 @@ pub fn mask_ious(bank: &procgen3d_core::retrieval::Bank<'_>, input: &[u8]) -> Re
             inter as f64 / union.max(1) as f64
         })
         .collect())
+}
+
+/// Per-variant sums of CD² over seeds, and how often each variant beat a
+/// reference variant: what a probe prints per seed and in the end.
+pub struct Tally {
+    sums: Vec<f64>,
+    wins: Vec<usize>,
+    reference: usize,
+    seeds: usize,
+}
+
+impl Tally {
+    /// A tally of `variants` columns whose wins count against column
+    /// `reference`.
+    pub fn new(variants: usize, reference: usize) -> Tally {
+        Tally {
+            sums: vec![0.0; variants],
+            wins: vec![0; variants],
+            reference,
+            seeds: 0,
+        }
+    }
+
+    /// Adds one seed's CD² per variant and prints them (×10³).
+    pub fn add(&mut self, seed: u64, cds: &[f64]) {
+        let reference = cds.get(self.reference).copied().unwrap_or(f64::NAN);
+        for (i, c) in cds.iter().enumerate().take(self.sums.len()) {
+            self.sums[i] += c;
+            self.wins[i] += usize::from(*c < reference);
+        }
+        self.seeds += 1;
+        let row: Vec<String> = cds.iter().map(|c| format!("{:.3}", c * 1e3)).collect();
+        println!("{seed}: {}", row.join("  "));
+    }
+
+    /// Prints each variant's mean CD² (×10³) and its wins against the
+    /// reference, called `reference` in the lines.
+    pub fn print(&self, names: &[&str], reference: &str) {
+        for ((name, sum), w) in names.iter().zip(&self.sums).zip(&self.wins) {
+            println!(
+                "{name}: {:.3} ({w} better than {reference})",
+                sum / self.seeds.max(1) as f64 * 1e3
+            );
+        }
+    }
 }

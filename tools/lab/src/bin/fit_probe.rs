@@ -21,7 +21,7 @@ use procgen3d::eval::chamfer;
 use procgen3d::reconstruct::{chosen_neighbour, OwnedSearch};
 use procgen3d_core::fit::{fit, FitConfig};
 use procgen3d_core::graph::{Category, ProcGraph};
-use procgen3d_lab::{shipped_bank, surface};
+use procgen3d_lab::{shipped_bank, surface, Tally};
 
 fn main() -> Result<()> {
     let args: Vec<String> = std::env::args().collect();
@@ -73,8 +73,7 @@ fn main() -> Result<()> {
             },
         ));
     }
-    let mut sums = vec![0.0f64; variants.len() + 1];
-    let mut wins = vec![0usize; variants.len() + 1];
+    let mut tally = Tally::new(variants.len() + 1, 2);
     let mut search = OwnedSearch::new(2);
     for seed in first..first + seeds {
         let s = dataset::sample(category, seed, 128)?;
@@ -91,28 +90,11 @@ fn main() -> Result<()> {
             fit(&input, &mut g, cfg, &mut search.view()).map_err(|e| anyhow::anyhow!("fit: {e}"))?;
             cds.push(cd(&g));
         }
-        for (i, c) in cds.iter().enumerate() {
-            sums[i] += c;
-            if *c < cds[2] {
-                wins[i] += 1;
-            }
-        }
-        println!(
-            "{seed}: {}",
-            cds.iter()
-                .map(|c| format!("{:.3}", c * 1e3))
-                .collect::<Vec<_>>()
-                .join("  ")
-        );
+        tally.add(seed, &cds);
     }
     let names: Vec<&str> = std::iter::once("retrieval (nearest mask)")
         .chain(variants.iter().map(|v| v.0))
         .collect();
-    for ((name, sum), w) in names.iter().zip(&sums).zip(&wins) {
-        println!(
-            "{name}: {:.3} ({w} better than the shipped fit)",
-            sum / seeds as f64 * 1e3
-        );
-    }
+    tally.print(&names, "the shipped fit");
     Ok(())
 }

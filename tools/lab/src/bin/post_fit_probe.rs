@@ -22,7 +22,7 @@ use procgen3d::eval::chamfer;
 use procgen3d::reconstruct::nearest_fitted;
 use procgen3d_core::fit::FitConfig;
 use procgen3d_core::graph::{dequantize_coord, quantize_coord, Category, ProcGraph};
-use procgen3d_lab::{shipped_bank, surface};
+use procgen3d_lab::{shipped_bank, surface, Tally};
 
 /// The depth shares tried on plants.
 const SHARES: [f32; 5] = [0.95, 0.9, 0.85, 0.8, 0.7];
@@ -112,8 +112,7 @@ fn main() -> Result<()> {
         v.push("round".into());
         v
     };
-    let mut sums = vec![0.0f64; names.len()];
-    let mut wins = vec![0usize; names.len()];
+    let mut tally = Tally::new(names.len(), 0);
     for seed in Split::Val.seeds().take(seeds) {
         let s = dataset::sample(category, seed, 128)?;
         let input: Vec<u8> = s.image.model_input().into_iter().flatten().collect();
@@ -136,22 +135,9 @@ fn main() -> Result<()> {
             .iter()
             .map(|h| chamfer::chamfer(&surface(h, 2000, 1), &truth).map_or(f64::NAN, |c| c.0))
             .collect();
-        for (i, cd) in cds.iter().enumerate() {
-            sums[i] += cd;
-            if *cd < cds[0] {
-                wins[i] += 1;
-            }
-        }
-        println!(
-            "{seed}: {}",
-            cds.iter()
-                .map(|c| format!("{:.3}", c * 1e3))
-                .collect::<Vec<_>>()
-                .join("  ")
-        );
+        tally.add(seed, &cds);
     }
-    for ((name, sum), w) in names.iter().zip(&sums).zip(&wins) {
-        println!("{name}: {:.3} ({w} better than fit)", sum / seeds as f64 * 1e3);
-    }
+    let names: Vec<&str> = names.iter().map(String::as_str).collect();
+    tally.print(&names, "fit");
     Ok(())
 }
