@@ -114,52 +114,55 @@ impl FitConfig {
     /// nearest masks by fitted IoU (the nearest unless another's is 0.01
     /// higher).
     pub const fn for_category(category: Category) -> FitConfig {
-        let plant = FitConfig::SUBTREE | FitConfig::VERTEX;
-        let (moves, max_trials, candidates, rank, family, depth) = match category {
-            Category::Cactus => (
-                FitConfig::SUBTREE | FitConfig::RADIUS,
-                4_000,
-                16,
-                Rank::Medoid,
-                true,
-                0.75,
-            ),
-            Category::Tree | Category::LeafyTree => (plant, 6_000, 1, Rank::Fitted, false, 1.0),
-            Category::Pine => (plant, 3_000, 16, Rank::Medoid, false, 1.0),
-            Category::Bridge => (
-                FitConfig::VERTEX | FitConfig::MIRROR,
-                3_000,
-                4,
-                Rank::Fitted,
-                false,
-                1.0,
-            ),
-        };
-        FitConfig {
-            steps: match category {
-                // A tree's branches are long and its copied or decoded
-                // ones often far from the picture's: coarser steps move
-                // them there (docs/results.md, session 18).
-                Category::Tree | Category::LeafyTree => [16, 8, 4],
-                _ => [4, 2, 1],
-            },
+        // What every category shares; each arm says how it differs.
+        let base = FitConfig {
+            steps: [4, 2, 1],
             passes: 3,
             min_gain: 1e-4,
-            max_trials,
-            moves,
-            candidates,
-            rank,
+            max_trials: 3_000,
+            moves: 0,
+            candidates: 1,
+            rank: Rank::Fitted,
+            swap_margin: 0.0,
+            family: false,
+            depth: 1.0,
+        };
+        let plant = FitConfig::SUBTREE | FitConfig::VERTEX;
+        match category {
+            Category::Cactus => FitConfig {
+                moves: FitConfig::SUBTREE | FitConfig::RADIUS,
+                max_trials: 4_000,
+                candidates: 16,
+                rank: Rank::Medoid,
+                family: true,
+                depth: 0.75,
+                ..base
+            },
+            // A tree's branches are long and its copied or decoded ones
+            // often far from the picture's: coarser steps move them there
+            // (docs/results.md, session 18).
+            Category::Tree | Category::LeafyTree => FitConfig {
+                steps: [16, 8, 4],
+                max_trials: 6_000,
+                moves: plant,
+                ..base
+            },
+            Category::Pine => FitConfig {
+                moves: plant,
+                candidates: 16,
+                rank: Rank::Medoid,
+                ..base
+            },
             // A bridge's candidates differ most in depth, which their
             // silhouettes barely show: the nearest mask stays unless
             // another fits 0.01 better (validation and training pictures,
             // docs/results.md, session 20).
-            swap_margin: if matches!(category, Category::Bridge) {
-                0.01
-            } else {
-                0.0
+            Category::Bridge => FitConfig {
+                moves: FitConfig::VERTEX | FitConfig::MIRROR,
+                candidates: 4,
+                swap_margin: 0.01,
+                ..base
             },
-            family,
-            depth,
         }
     }
 
