@@ -120,12 +120,7 @@ impl FitConfig {
             passes: 3,
             min_gain: 1e-4,
             max_trials: 3_000,
-            moves: 0,
-            candidates: 1,
-            rank: Rank::Fitted,
-            swap_margin: 0.0,
-            family: false,
-            depth: 1.0,
+            ..FitConfig::OFF
         };
         let plant = FitConfig::SUBTREE | FitConfig::VERTEX;
         match category {

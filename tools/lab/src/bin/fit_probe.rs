@@ -1,8 +1,9 @@
 //! Probe: which silhouette fit lowers the Chamfer distance of the fitted
 //! retrieval ("retrieval + fit") on pictures outside the bank — the
 //! shipped fit against variants of it, each from the neighbour it chooses
-//! (the same but where a bridge ranks its candidates by their fits), so that a fit's gain in silhouette IoU that costs 3D shape
-//! (a heavy tail of seeds whose CD² doubles while the IoU rises) shows.
+//! (the same but where a bridge ranks its candidates by their fits), so
+//! that a fit's gain in silhouette IoU that costs 3D shape (a heavy tail of
+//! seeds whose CD² doubles while the IoU rises) shows.
 //!
 //! - plants: the shipped fit; a move kept only for an IoU gain above
 //!   10⁻³ / 3·10⁻³ (shipped 10⁻⁴). (Session 20 also tried the trunk
@@ -40,13 +41,11 @@ fn main() -> Result<()> {
         variants.push(("gain 1e-3", gain(1e-3)));
         variants.push(("gain 3e-3", gain(3e-3)));
     } else {
-        variants.push((
-            "no mirror",
-            FitConfig {
-                moves: shipped.moves & !FitConfig::MIRROR,
-                ..shipped
-            },
-        ));
+        let no_mirror = FitConfig {
+            moves: shipped.moves & !FitConfig::MIRROR,
+            ..shipped
+        };
+        variants.push(("no mirror", no_mirror));
         variants.push(("gain 1e-3", gain(1e-3)));
         variants.push(("gain 3e-3", gain(3e-3)));
         for (name, m) in [
@@ -67,9 +66,8 @@ fn main() -> Result<()> {
         variants.push((
             "no mirror, gain 3e-3",
             FitConfig {
-                moves: shipped.moves & !FitConfig::MIRROR,
                 min_gain: 3e-3,
-                ..shipped
+                ..no_mirror
             },
         ));
     }
