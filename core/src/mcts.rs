@@ -86,6 +86,19 @@
 //! `n × ratio` simulations. This changes the search, not only its work:
 //! docs/results.md and BENCHMARKS.md give what it did on validation seeds.
 //!
+//! *A decision per prefix* ([`Searcher`]): each committed edge's search
+//! draws from its own generator, [`Rng::derive`] of the seed and the number
+//! of edges committed before it, so what it decides depends only on the
+//! committed prefix, not on the searches before it (with a kept subtree it
+//! also depends on the tree the last one left). A host can therefore run a
+//! second searcher ahead on the edge the first will most likely commit
+//! ([`Searcher::guess`]: the neighbour's next edge) and keep its decision
+//! when that edge is committed, or rewind it when not
+//! ([`Searcher::rewind_follow`]), the graph the one searcher's: host
+//! `reconstruct --threads 2`. Decoder positions pass between searchers as
+//! saved states ([`Saved`], [`Searcher::follow`]). (Until session 21 one
+//! generator ran through the whole search; every graph changed once.)
+//!
 //! Memory: the tree lives in a caller-provided arena of [`Node`]s, reset for
 //! every committed edge (unless kept); when it is full the search commits
 //! early (with what it has) instead of failing. Simulations use the
@@ -302,6 +315,40 @@ pub struct MctsStats {
     pub copies: u32,
 }
 
+impl MctsStats {
+    /// What was done since `earlier` (figures of this same search).
+    pub fn since(&self, earlier: &MctsStats) -> MctsStats {
+        let d = |now: u32, then: u32| now.wrapping_sub(then);
+        MctsStats {
+            commits: d(self.commits, earlier.commits),
+            direct: d(self.direct, earlier.direct),
+            early: d(self.early, earlier.early),
+            simulations: d(self.simulations, earlier.simulations),
+            pushes: d(self.pushes, earlier.pushes),
+            restores: d(self.restores, earlier.restores),
+            lanes: d(self.lanes, earlier.lanes),
+            repeated: d(self.repeated, earlier.repeated),
+            kept: d(self.kept, earlier.kept),
+            copies: d(self.copies, earlier.copies),
+        }
+    }
+
+    /// Adds `other`'s figures (another part of the same search) to these.
+    pub fn add(&mut self, other: &MctsStats) {
+        let a = |x: &mut u32, y: u32| *x = x.saturating_add(y);
+        a(&mut self.commits, other.commits);
+        a(&mut self.direct, other.direct);
+        a(&mut self.early, other.early);
+        a(&mut self.simulations, other.simulations);
+        a(&mut self.pushes, other.pushes);
+        a(&mut self.restores, other.restores);
+        a(&mut self.lanes, other.lanes);
+        a(&mut self.repeated, other.repeated);
+        a(&mut self.kept, other.kept);
+        a(&mut self.copies, other.copies);
+    }
+}
+
 /// Caller-provided memory for kept decoder states (module docs): slot `i`
 /// holds arena node `i`'s position, [`StateSizes`] of the model each; as
 /// many slots as all three buffers hold (zero is fine: nothing is kept).
@@ -366,48 +413,6 @@ pub const MASK_SIDE: u32 = crate::model::config::IMAGE_SIDE as u32;
 /// Words of one reward mask.
 pub const MASK_WORDS: usize = Bitmask::words_for(MASK_SIDE);
 
-/// A search in progress: the masks, the drawer and the arena.
-struct Search<'a, const N: usize> {
-    cfg: MctsConfig,
-    sampler: SamplerConfig,
-    nodes: &'a mut [Node],
-    cap: usize,
-    used: usize,
-    target: Bitmask<'a>,
-    target_count: u32,
-    base: Bitmask<'a>,
-    scratch: Bitmask<'a>,
-    sil: &'a mut Silhouette<N>,
-    rng: Rng,
-    stats: MctsStats,
-    /// Graph size at the committed prefix.
-    committed: (usize, usize),
-    /// The neighbour stream to copy from (empty: no copying).
-    neighbour: &'a [Token],
-    /// Tokens per edge.
-    p: usize,
-    /// The committed prefix's neighbour cursor.
-    cursor: u16,
-    /// Kept decoder states, their sizes and how many nodes have a slot.
-    states: States<'a>,
-    sizes: StateSizes,
-    slots: usize,
-    lanes: Lanes<'a>,
-    lane_count: usize,
-    /// Arena nodes on the current path whose edges are in the graph but
-    /// not yet in the decoder (its positions are computed only when a
-    /// draw needs them).
-    pending: [u32; PENDING],
-    pending_len: usize,
-    /// Slot logits shared by one expansion's draws.
-    memo: SlotMemo,
-    /// The copy's key table, if the caller gave slots.
-    table: Option<KeyTable<'a>>,
-    /// Whether the arena holds the committed child's subtree, its root at
-    /// node 0 ([`Search::keep`]).
-    kept: bool,
-}
-
 /// Edge `k` (p tokens) of a token stream whose edges are each followed by
 /// a separator, if the stream has it.
 fn edge_of(stream: &[Token], p: usize, k: usize) -> Option<&[Token]> {
@@ -451,7 +456,7 @@ pub fn overlap<const N: usize, const M: usize>(
 /// (cleared first). Stops at `<EOS>`, at the model's edge limit, or when the
 /// graph's capacity is reached. `watch` sees the figures after every
 /// committed edge (a host's progress display; the search does not depend on
-/// it).
+/// it). One [`Searcher`] deciding and committing edge after edge.
 pub fn search<const N: usize, const M: usize>(
     decoder: &mut Decoder<'_, '_>,
     image: &[u8],
@@ -461,78 +466,387 @@ pub fn search<const N: usize, const M: usize>(
     buffers: &mut Buffers<'_, N>,
     watch: &mut dyn FnMut(&MctsStats),
 ) -> Result<MctsStats, ModelError> {
-    let cap = buffers.nodes.len().min(cfg.nodes as usize);
-    if cap < 2 {
-        return Err(ModelError::WorkspaceTooSmall);
-    }
-    let category: Category = graph.category();
-    graph.reset(category);
-    decoder.encode(image, neighbour)?;
-    let sizes = StateSizes::of(decoder.config());
-    // Slots for every arena node, those past `cap` too: a kept subtree is
-    // staged there on its way to the front ([`Search::keep`]).
-    let slots = buffers.states.slots(&sizes).min(buffers.nodes.len());
-    let bad = ModelError::Mask;
-    let mut target = Bitmask::new(&mut *buffers.target, MASK_SIDE).map_err(bad)?;
-    mask_from_image(image, &mut target);
-    let target_count = target.count();
-    let mut s = Search {
-        cfg: *cfg,
-        sampler: cfg.sampler(),
-        nodes: &mut *buffers.nodes,
-        cap,
-        used: 0,
-        target,
-        target_count,
-        base: Bitmask::new(&mut *buffers.base, MASK_SIDE).map_err(bad)?,
-        scratch: Bitmask::new(&mut *buffers.scratch, MASK_SIDE).map_err(bad)?,
-        sil: &mut *buffers.silhouette,
-        rng: Rng::new(cfg.seed),
-        stats: MctsStats::default(),
-        committed: (0, 0),
-        neighbour: if cfg.copy { neighbour } else { &[] },
-        p: category.schema().tokens_per_edge(),
-        cursor: 0,
-        states: States {
-            kv: &mut *buffers.states.kv,
-            scales: &mut *buffers.states.scales,
-            hidden: &mut *buffers.states.hidden,
-        },
-        sizes,
-        slots,
-        lane_count: buffers.lanes.count(&LaneSizes::of(decoder.config())),
-        lanes: Lanes {
-            f32s: &mut *buffers.lanes.f32s,
-            i8s: &mut *buffers.lanes.i8s,
-        },
-        pending: [0; PENDING],
-        pending_len: 0,
-        memo: SlotMemo::new(),
-        table: KeyTable::new(&mut *buffers.keys),
-        kept: false,
-    };
-    s.sil.reset();
-    while let Some((chosen, cursor)) = s.choose(decoder, graph)? {
-        let (nodes, edges) = (graph.nodes().len(), graph.edges().len());
-        if !s.apply_node(chosen, decoder, graph)? {
-            graph.truncate(nodes, edges);
+    let mut s = Searcher::start(decoder, image, neighbour, graph, cfg, buffers)?;
+    while let Decided::Edge(choice) = s.decide(decoder, graph, &mut || false)? {
+        if !s.commit(&choice, decoder, graph)? {
             break;
         }
-        s.stats.copies += u32::from(cursor > s.cursor);
-        s.cursor = cursor;
-        decoder.mark();
-        s.stats.commits += 1;
-        s.kept = s.cfg.keep_subtree && s.keep(chosen);
-        s.committed = (graph.nodes().len(), graph.edges().len());
-        s.sil.reset();
-        s.base.clear();
-        s.sil.draw_graph(graph, &mut s.base);
-        watch(&s.stats);
+        watch(&s.stats());
     }
-    Ok(s.stats)
+    Ok(s.stats())
 }
 
-impl<const N: usize> Search<'_, N> {
+/// An edge a search decided to commit (or guessed it would: [`Searcher::guess`])
+/// and the neighbour cursor after it. Two choices are equal when their
+/// edge and cursor are: the next search's start is then the same.
+#[derive(Clone, Copy, Debug)]
+pub struct Choice {
+    /// The edge's tokens (the schema's p first).
+    pub edge: [Token; MAX_TOKENS_PER_EDGE],
+    /// Neighbour edges copied or passed once it is committed.
+    pub cursor: u16,
+    /// The arena node it was decided at (none for a guess).
+    node: u32,
+}
+
+impl PartialEq for Choice {
+    fn eq(&self, other: &Choice) -> bool {
+        self.edge == other.edge && self.cursor == other.cursor
+    }
+}
+
+impl Eq for Choice {}
+
+/// What one search from the committed prefix decided ([`Searcher::decide`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Decided {
+    /// Commit this edge.
+    Edge(Choice),
+    /// The graph ends here (`<EOS>`, or nothing left to draw).
+    End,
+    /// The caller's `stop` asked the search to give up before deciding.
+    Stopped,
+}
+
+/// A committed prefix a [`Searcher`] can be rewound to
+/// ([`Searcher::prefix`], [`Searcher::rewind_follow`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Prefix {
+    nodes: usize,
+    edges: usize,
+    cursor: u16,
+    depth: u32,
+    decoder_edges: usize,
+}
+
+/// A saved decoder position ([`Decoder::save_last`]'s three buffers) that
+/// another search's decoder can take instead of computing it.
+#[derive(Clone, Copy, Debug)]
+pub struct Saved<'a> {
+    /// int8 keys and values ([`StateSizes::kv`]).
+    pub kv: &'a [i8],
+    /// Their scales ([`StateSizes::scales`]).
+    pub scales: &'a [f32],
+    /// The hidden state ([`StateSizes::hidden`]).
+    pub hidden: &'a [f32],
+}
+
+/// A search in progress over borrowed [`Buffers`], one committed edge at a
+/// time: [`Searcher::decide`] searches from the committed prefix,
+/// [`Searcher::commit`] commits what it decided. Each decision draws from
+/// its own generator, seeded by the search's seed and the number of edges
+/// committed before it, so a decision depends only on the committed prefix
+/// (graph, decoder, neighbour cursor): two searchers over the same model,
+/// picture and neighbour that hold the same prefix decide the same edge,
+/// whichever of them got there and how ([`Searcher::follow`] takes an edge
+/// another searcher decided, with its decoder position). A host can so run
+/// one searcher ahead on the edge the other is likely to commit
+/// ([`Searcher::guess`]) — both cores, the same graph as one searcher alone.
+pub struct Searcher<'a, const N: usize> {
+    cfg: MctsConfig,
+    sampler: SamplerConfig,
+    nodes: &'a mut [Node],
+    cap: usize,
+    used: usize,
+    target: Bitmask<'a>,
+    target_count: u32,
+    base: Bitmask<'a>,
+    scratch: Bitmask<'a>,
+    sil: &'a mut Silhouette<N>,
+    rng: Rng,
+    stats: MctsStats,
+    /// Graph size at the committed prefix.
+    committed: (usize, usize),
+    /// Edges committed (the decisions' generator stream).
+    depth: u32,
+    /// Whether `base` (and the drawer's per-vertex state) is the committed
+    /// prefix's silhouette ([`Searcher::draw_committed`]).
+    drawn: bool,
+    /// The neighbour stream to copy from (empty: no copying).
+    neighbour: &'a [Token],
+    /// Tokens per edge.
+    p: usize,
+    /// The committed prefix's neighbour cursor.
+    cursor: u16,
+    /// Kept decoder states, their sizes and how many nodes have a slot.
+    states: States<'a>,
+    sizes: StateSizes,
+    slots: usize,
+    lanes: Lanes<'a>,
+    lane_count: usize,
+    /// Arena nodes on the current path whose edges are in the graph but
+    /// not yet in the decoder (its positions are computed only when a
+    /// draw needs them).
+    pending: [u32; PENDING],
+    pending_len: usize,
+    /// Slot logits shared by one expansion's draws.
+    memo: SlotMemo,
+    /// The copy's key table, if the caller gave slots.
+    table: Option<KeyTable<'a>>,
+    /// Whether the arena holds the committed child's subtree, its root at
+    /// node 0 ([`Searcher::keep`]).
+    kept: bool,
+}
+
+impl<'a, const N: usize> Searcher<'a, N> {
+    /// Starts a search for `image` (see [`search`]): encodes it and
+    /// `neighbour` in `decoder`, clears `graph` (its category kept) and
+    /// takes `buffers` for the tree, the masks and the kept states.
+    pub fn start<const M: usize>(
+        decoder: &mut Decoder<'_, '_>,
+        image: &[u8],
+        neighbour: &'a [Token],
+        graph: &mut Graph<N, M>,
+        cfg: &MctsConfig,
+        buffers: &'a mut Buffers<'_, N>,
+    ) -> Result<Searcher<'a, N>, ModelError> {
+        let cap = buffers.nodes.len().min(cfg.nodes as usize);
+        if cap < 2 {
+            return Err(ModelError::WorkspaceTooSmall);
+        }
+        let category: Category = graph.category();
+        graph.reset(category);
+        decoder.encode(image, neighbour)?;
+        let sizes = StateSizes::of(decoder.config());
+        // Slots for every arena node, those past `cap` too: a kept subtree is
+        // staged there on its way to the front ([`Searcher::keep`]).
+        let slots = buffers.states.slots(&sizes).min(buffers.nodes.len());
+        let bad = ModelError::Mask;
+        let mut target = Bitmask::new(&mut *buffers.target, MASK_SIDE).map_err(bad)?;
+        mask_from_image(image, &mut target);
+        let target_count = target.count();
+        let s = Searcher {
+            cfg: *cfg,
+            sampler: cfg.sampler(),
+            nodes: &mut *buffers.nodes,
+            cap,
+            used: 0,
+            target,
+            target_count,
+            base: Bitmask::new(&mut *buffers.base, MASK_SIDE).map_err(bad)?,
+            scratch: Bitmask::new(&mut *buffers.scratch, MASK_SIDE).map_err(bad)?,
+            sil: &mut *buffers.silhouette,
+            rng: Rng::new(cfg.seed),
+            stats: MctsStats::default(),
+            committed: (0, 0),
+            depth: 0,
+            drawn: false,
+            neighbour: if cfg.copy { neighbour } else { &[] },
+            p: category.schema().tokens_per_edge(),
+            cursor: 0,
+            states: States {
+                kv: &mut *buffers.states.kv,
+                scales: &mut *buffers.states.scales,
+                hidden: &mut *buffers.states.hidden,
+            },
+            sizes,
+            slots,
+            lane_count: buffers.lanes.count(&LaneSizes::of(decoder.config())),
+            lanes: Lanes {
+                f32s: &mut *buffers.lanes.f32s,
+                i8s: &mut *buffers.lanes.i8s,
+            },
+            pending: [0; PENDING],
+            pending_len: 0,
+            memo: SlotMemo::new(),
+            table: KeyTable::new(&mut *buffers.keys),
+            kept: false,
+        };
+        s.sil.reset();
+        Ok(s)
+    }
+
+    /// What the search has done so far: its own decisions and commits (an
+    /// edge taken from another searcher, [`Searcher::follow`], adds a
+    /// restore).
+    pub fn stats(&self) -> MctsStats {
+        self.stats
+    }
+
+    /// Runs one search from the committed prefix and says what to commit.
+    /// `stop` is asked before every simulation; once it says yes the search
+    /// gives up ([`Decided::Stopped`]) — a host cancelling a search that ran
+    /// ahead on a wrong guess. The decoder and the graph are back at the
+    /// committed prefix afterwards.
+    pub fn decide<const M: usize>(
+        &mut self,
+        decoder: &mut Decoder<'_, '_>,
+        graph: &mut Graph<N, M>,
+        stop: &mut dyn FnMut() -> bool,
+    ) -> Result<Decided, ModelError> {
+        Ok(match self.choose(decoder, graph, stop)? {
+            Some(Some((node, cursor))) => Decided::Edge(Choice {
+                edge: self.nodes[node].edge,
+                cursor,
+                node: node as u32,
+            }),
+            Some(None) => Decided::End,
+            None => Decided::Stopped,
+        })
+    }
+
+    /// Commits `choice` — this searcher's last decision (its decoder
+    /// position kept or computed as the search left it), or any other
+    /// edge the grammar allows here (pushed) — and makes it the committed
+    /// prefix. False, changing nothing, where the graph or the decoder
+    /// refuses it (full): the graph ends there.
+    pub fn commit<const M: usize>(
+        &mut self,
+        choice: &Choice,
+        decoder: &mut Decoder<'_, '_>,
+        graph: &mut Graph<N, M>,
+    ) -> Result<bool, ModelError> {
+        let at = choice.node as usize;
+        let (nodes, edges) = (graph.nodes().len(), graph.edges().len());
+        let own = at < self.used && self.nodes[at].edge == choice.edge && self.nodes[at].cursor == choice.cursor;
+        let followed = if own {
+            self.apply_node(at, decoder, graph)?
+        } else {
+            self.apply(&choice.edge[..self.p], decoder, graph)
+        };
+        if !followed {
+            graph.truncate(nodes, edges);
+            decoder.rollback();
+            return Ok(false);
+        }
+        self.stats.copies += u32::from(choice.cursor > self.cursor);
+        self.stats.commits += 1;
+        self.settle(choice.cursor, decoder, graph);
+        self.kept = own && self.cfg.keep_subtree && self.keep(at);
+        Ok(true)
+    }
+
+    /// Takes an edge another searcher committed at this same prefix, with
+    /// the decoder position it saved right after ([`Decoder::save_last`]),
+    /// so nothing is computed again; false, changing nothing, where the
+    /// graph or the decoder is full. Counts a restore, not a commit (the
+    /// searcher that decided it counts that).
+    pub fn follow<const M: usize>(
+        &mut self,
+        choice: &Choice,
+        saved: Saved<'_>,
+        decoder: &mut Decoder<'_, '_>,
+        graph: &mut Graph<N, M>,
+    ) -> Result<bool, ModelError> {
+        let (nodes, edges) = (graph.nodes().len(), graph.edges().len());
+        if append_edge(graph, &choice.edge[..self.p]).is_err() {
+            return Ok(false);
+        }
+        if decoder.restore_edge(saved.kv, saved.scales, saved.hidden).is_err() {
+            graph.truncate(nodes, edges);
+            return Ok(false);
+        }
+        self.stats.restores += 1;
+        self.settle(choice.cursor, decoder, graph);
+        Ok(true)
+    }
+
+    /// The committed prefix as it stands, to come back to with
+    /// [`Searcher::rewind_follow`].
+    pub fn prefix<const M: usize>(&self, decoder: &Decoder<'_, '_>, graph: &Graph<N, M>) -> Prefix {
+        Prefix {
+            nodes: graph.nodes().len(),
+            edges: graph.edges().len(),
+            cursor: self.cursor,
+            depth: self.depth,
+            decoder_edges: decoder.committed_edges(),
+        }
+    }
+
+    /// Rewinds to `prefix` (an earlier committed prefix of this searcher)
+    /// and [`Searcher::follow`]s `choice` from there: a searcher that ran
+    /// ahead on a wrong guess takes the edge actually committed. The edge
+    /// was committed at this prefix by a searcher over the same model,
+    /// picture and neighbour, so it fits; where it does not, the two
+    /// prefixes differ ([`ModelError::Diverged`], the searcher unusable).
+    pub fn rewind_follow<const M: usize>(
+        &mut self,
+        prefix: &Prefix,
+        choice: &Choice,
+        saved: Saved<'_>,
+        decoder: &mut Decoder<'_, '_>,
+        graph: &mut Graph<N, M>,
+    ) -> Result<(), ModelError> {
+        if prefix.edges > graph.edges().len() || prefix.nodes > graph.nodes().len() {
+            return Err(ModelError::Diverged);
+        }
+        decoder.restore_edge_at(prefix.decoder_edges, saved.kv, saved.scales, saved.hidden)?;
+        graph.truncate(prefix.nodes, prefix.edges);
+        if append_edge(graph, &choice.edge[..self.p]).is_err() {
+            return Err(ModelError::Diverged);
+        }
+        self.stats.restores += 1;
+        self.depth = prefix.depth;
+        self.kept = false;
+        self.settle(choice.cursor, decoder, graph);
+        Ok(())
+    }
+
+    /// The edge this searcher's next decision is most likely to commit,
+    /// which a second searcher can search past in the meantime: the
+    /// neighbour's next edge the grammar allows (what a copying search
+    /// offers first and commits most of the time), or past the
+    /// neighbour's end (or with none) the prior's first draw of the next
+    /// expansion (its first child, committed unless the simulations favour
+    /// another), drawn from that decision's own generator at the decoder's
+    /// committed position (which it leaves as it was). `None` where the
+    /// prior would draw `<EOS>`, and with kept subtrees (the next decision
+    /// then depends on this searcher's tree).
+    pub fn guess<const M: usize>(
+        &mut self,
+        decoder: &mut Decoder<'_, '_>,
+        graph: &Graph<N, M>,
+    ) -> Result<Option<Choice>, ModelError> {
+        if self.kept || self.cfg.keep_subtree {
+            return Ok(None);
+        }
+        let mut edge = [0; MAX_TOKENS_PER_EDGE];
+        if let Some((k, e)) = self.next_copy(self.cursor as usize, graph) {
+            edge[..self.p].copy_from_slice(e);
+            return Ok(Some(Choice {
+                edge,
+                cursor: (k + 1).min(u16::MAX as usize) as u16,
+                node: NONE,
+            }));
+        }
+        let mut rng = Rng::derive(self.cfg.seed, u64::from(self.depth));
+        self.memo.clear();
+        Ok(
+            match sample_edge_memo(decoder, graph, &self.sampler, &mut rng, &mut self.memo)? {
+                Drawn::Edge(t) => Some(Choice {
+                    edge: t,
+                    cursor: self.cursor,
+                    node: NONE,
+                }),
+                Drawn::End(_) => None,
+            },
+        )
+    }
+
+    /// The committed prefix is now the graph and decoder as they stand,
+    /// with neighbour cursor `cursor`: the decoder marked, the committed
+    /// silhouette to be redrawn by the next decision (a searcher that
+    /// takes two edges in a row draws once).
+    fn settle<const M: usize>(&mut self, cursor: u16, decoder: &mut Decoder<'_, '_>, graph: &Graph<N, M>) {
+        self.cursor = cursor;
+        self.depth += 1;
+        decoder.mark();
+        self.committed = (graph.nodes().len(), graph.edges().len());
+        self.drawn = false;
+    }
+
+    /// Draws the committed prefix's silhouette, if it changed since it was
+    /// last drawn. The pipe rule gives a vertex's radius from all the
+    /// edges below it, so each commit redraws the whole graph.
+    fn draw_committed<const M: usize>(&mut self, graph: &Graph<N, M>) {
+        if !self.drawn {
+            self.sil.reset();
+            self.base.clear();
+            self.sil.draw_graph(graph, &mut self.base);
+            self.drawn = true;
+        }
+    }
+
     /// Makes arena node `chosen`'s subtree the arena's: its nodes in
     /// breadth-first order at `0..K` (each node's children stay
     /// contiguous), links and kept decoder states moved with them, `chosen`
@@ -597,19 +911,36 @@ impl<const N: usize> Search<'_, N> {
         self.states.hidden.copy_within(from * hd..(from + 1) * hd, to * hd);
     }
 
+    /// The first neighbour edge from `k` on that the grammar allows after
+    /// `graph`, and its index.
+    fn next_copy<const M: usize>(&self, mut k: usize, graph: &Graph<N, M>) -> Option<(usize, &'a [Token])> {
+        let neighbour: &'a [Token] = self.neighbour;
+        while let Some(e) = edge_of(neighbour, self.p, k) {
+            if edge_allowed(graph, e) {
+                return Some((k, e));
+            }
+            k += 1;
+        }
+        None
+    }
+
     /// Neighbour edge `k` (p tokens), if the stream has it.
     fn neighbour_edge(&self, k: usize) -> Option<&[Token]> {
         edge_of(self.neighbour, self.p, k)
     }
 
     /// Runs one search from the committed prefix; the root child to commit
-    /// (its arena index) and the neighbour cursor after it, or `None` for
-    /// `<EOS>`.
+    /// (its arena index) and the neighbour cursor after it, `Some(None)`
+    /// for `<EOS>`, `None` where `stop` said to give up. Its draws come
+    /// from the generator of this prefix's depth (type docs).
     fn choose<const M: usize>(
         &mut self,
         decoder: &mut Decoder<'_, '_>,
         graph: &mut Graph<N, M>,
-    ) -> Result<Option<(usize, u16)>, ModelError> {
+        stop: &mut dyn FnMut() -> bool,
+    ) -> Result<Option<Option<(usize, u16)>>, ModelError> {
+        self.rng = Rng::derive(self.cfg.seed, u64::from(self.depth));
+        self.draw_committed(graph);
         if self.kept && self.nodes[0].expanded && self.nodes[0].children > 0 {
             // The kept root's children stand; those not yet computed are
             // computed together, as after an expansion.
@@ -629,12 +960,15 @@ impl<const N: usize> Search<'_, N> {
         let root = self.nodes[0];
         let n = root.children as u32;
         if n == 0 {
-            return Ok(None);
+            return Ok(Some(None));
         }
         if n > 1 {
             // A kept root's earlier visits count towards the budget.
             let budget = (n * self.cfg.ratio as u32).saturating_sub(root.visits);
             for _ in 0..budget {
+                if stop() {
+                    return Ok(None);
+                }
                 if self.used >= self.cap {
                     self.stats.early += 1;
                     break;
@@ -663,7 +997,7 @@ impl<const N: usize> Search<'_, N> {
             best = first;
         }
         let chosen = self.nodes[best];
-        Ok(if chosen.end { None } else { Some((best, chosen.cursor)) })
+        Ok(Some(if chosen.end { None } else { Some((best, chosen.cursor)) }))
     }
 
     /// Draws up to `candidates` edges at the decoder's current state and adds
@@ -776,14 +1110,7 @@ impl<const N: usize> Search<'_, N> {
     /// Returns whether the neighbour offers such an edge, and the child's
     /// index if there was room for it.
     fn add_copy_child<const M: usize>(&mut self, at: usize, graph: &Graph<N, M>) -> (bool, Option<usize>) {
-        let mut k = self.nodes[at].cursor as usize;
-        while let Some(e) = self.neighbour_edge(k) {
-            if edge_allowed(graph, e) {
-                break;
-            }
-            k += 1;
-        }
-        let Some(e) = self.neighbour_edge(k) else {
+        let Some((k, e)) = self.next_copy(self.nodes[at].cursor as usize, graph) else {
             return (false, None);
         };
         if self.used >= self.cap {
@@ -830,16 +1157,16 @@ impl<const N: usize> Search<'_, N> {
         decoder: &mut Decoder<'_, '_>,
         graph: &mut Graph<N, M>,
     ) -> Result<bool, ModelError> {
-        let followed = self.follow(at, decoder, graph)?;
+        let followed = self.descend(at, decoder, graph)?;
         self.flush(decoder)?;
         Ok(followed)
     }
 
     /// Follows arena node `at`'s edge in the graph now and in the decoder
-    /// when a draw needs it ([`Search::flush`]); false, as an immediate
+    /// when a draw needs it ([`Searcher::flush`]); false, as an immediate
     /// push would be, if the graph or the decoder (with the positions
     /// still pending) is full.
-    fn follow<const M: usize>(
+    fn descend<const M: usize>(
         &mut self,
         at: usize,
         decoder: &mut Decoder<'_, '_>,
@@ -864,7 +1191,7 @@ impl<const N: usize> Search<'_, N> {
         for i in 0..self.pending_len {
             let at = self.pending[i] as usize;
             if !self.put(at, decoder) {
-                // `follow` checked the room, and tree edges are in range.
+                // `descend` checked the room, and tree edges are in range.
                 self.pending_len = 0;
                 return Err(ModelError::SequenceFull);
             }
@@ -934,7 +1261,7 @@ impl<const N: usize> Search<'_, N> {
                 live = false;
                 break;
             }
-            if !self.follow(at, decoder, graph)? {
+            if !self.descend(at, decoder, graph)? {
                 live = false;
                 break;
             }
@@ -958,7 +1285,7 @@ impl<const N: usize> Search<'_, N> {
                     self.back_to_committed(decoder, graph);
                     return Ok(());
                 }
-                live = !self.nodes[at].end && self.follow(at, decoder, graph)?;
+                live = !self.nodes[at].end && self.descend(at, decoder, graph)?;
             }
         }
         // Simulation: the rest of the neighbour copied (graph only), or

@@ -414,6 +414,11 @@ pub struct ReconstructArgs {
     /// suites) instead of the human summary.
     #[arg(long)]
     pub json: bool,
+    /// Threads the search runs on (default: every core; one search uses at
+    /// most two, the second running ahead on the edge the first is likely
+    /// to commit). The graph does not depend on it.
+    #[arg(long)]
+    pub threads: Option<usize>,
     /// Keep the graph as the prior or the search drew it: no silhouette fit
     /// of its branches and vertices to the mask afterwards, and the
     /// neighbour is the nearest mask (not chosen by the fit or the prior's

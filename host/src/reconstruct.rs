@@ -7,6 +7,7 @@
 //! normalisation trains the model on), resized to 128×128, its background
 //! zeroed, and decoded by the core with the category's model.
 
+pub mod ahead;
 pub mod command;
 
 use std::path::{Path, PathBuf};
@@ -502,22 +503,60 @@ pub fn run_model_watched(
     fit: Option<&FitConfig>,
     watch: &mut dyn FnMut(&MctsStats),
 ) -> Result<(Box<ProcGraph>, Outcome)> {
-    let mut ws = OwnedWorkspace::new(model.config(), category);
-    let mut dec = Decoder::new(model, ws.view(), kernel)?;
-    let mut search = OwnedSearch::for_method(method, model.config());
+    run_model_on(model, input, neighbour, category, method, seed, kernel, fit, 1, watch)
+}
+
+/// [`run_model_watched`] on `threads` threads: with two or more, a search
+/// runs on two ([`ahead`]: the same graph and decisions as on one; more
+/// threads are not used by one search); the prior path and a search that
+/// keeps subtrees (whose decisions depend on each other) run on one.
+#[allow(clippy::too_many_arguments)]
+pub fn run_model_on(
+    model: &Model<'_>,
+    input: &[u8],
+    neighbour: &[Token],
+    category: Category,
+    method: &Method,
+    seed: u64,
+    kernel: Kernel,
+    fit: Option<&FitConfig>,
+    threads: usize,
+    watch: &mut dyn FnMut(&MctsStats),
+) -> Result<(Box<ProcGraph>, Outcome)> {
     let mut graph = Box::new(ProcGraph::new(category));
-    let mut outcome = procgen3d_core::reconstruct::reconstruct_watched(
-        &mut dec,
-        input,
-        neighbour,
-        &mut graph,
-        method,
-        seed,
-        &mut search.view(),
-        watch,
-    )?;
+    let mut outcome = match method {
+        Method::Mcts(cfg) if threads >= 2 && !cfg.keep_subtree => {
+            let cfg = cfg.with_seed(seed);
+            let (stats, _) = ahead::search_two_threads(model, input, neighbour, &mut graph, &cfg, kernel, watch)?;
+            let overlap = procgen3d_core::mcts::overlap(input, &*graph, &mut OwnedSearch::new(2).view())?;
+            Outcome {
+                edges: graph.edges().len(),
+                reward: overlap.reward(method.lambda()),
+                iou: overlap.iou(),
+                search: Some(stats),
+                stop: None,
+                fit: None,
+            }
+        }
+        _ => {
+            let mut ws = OwnedWorkspace::new(model.config(), category);
+            let mut dec = Decoder::new(model, ws.view(), kernel)?;
+            let mut search = OwnedSearch::for_method(method, model.config());
+            procgen3d_core::reconstruct::reconstruct_watched(
+                &mut dec,
+                input,
+                neighbour,
+                &mut graph,
+                method,
+                seed,
+                &mut search.view(),
+                watch,
+            )?
+        }
+    };
     if let Some(cfg) = fit {
-        procgen3d_core::reconstruct::refine(input, &mut graph, method, cfg, &mut search.view(), &mut outcome)?;
+        let mut buffers = OwnedSearch::new(2);
+        procgen3d_core::reconstruct::refine(input, &mut graph, method, cfg, &mut buffers.view(), &mut outcome)?;
     }
     Ok((graph, outcome))
 }
@@ -533,6 +572,9 @@ pub struct Options {
     /// The silhouette fit after the prior or the search (`None`: the graph
     /// as drawn).
     pub fit: Option<FitConfig>,
+    /// Threads the search may use ([`run_model_on`]; 0 and 1: one). The
+    /// graph does not depend on it.
+    pub threads: usize,
 }
 
 impl Options {
@@ -611,7 +653,7 @@ pub fn reconstruct(
     let neighbour = neighbour_of(&model, bank.as_ref(), &input.rgba, &method, options.fit.as_ref())
         .map_err(|e| anyhow!("{name}: {e}"))?;
     let seed = options.seed.unwrap_or(0);
-    let (graph, outcome) = run_model_watched(
+    let (graph, outcome) = run_model_on(
         &model,
         &input.rgba,
         &neighbour,
@@ -620,6 +662,7 @@ pub fn reconstruct(
         seed,
         Kernel::detect(),
         options.fit.as_ref(),
+        options.threads,
         watch,
     )
     .map_err(|e| anyhow!("{name}: {e}"))?;

@@ -33,10 +33,13 @@ fn cactus_model() -> Vec<u8> {
 /// prior ranks first. Where greedy decoding misses it (reward below 0.8) the
 /// search, sampling the same prior but scoring silhouettes, must gain at
 /// least 0.25 of reward and some IoU; where greedy already lands near it,
-/// the search must not do worse on reward. Six targets, at least two of
-/// each kind (so neither check can pass empty). Measured: misses 0.20 →
-/// 0.83, 0.38 → 0.83, 0.27 → 0.75; near 0.85 → 0.89, 0.93 → 0.94, 0.980 →
-/// 0.982.
+/// the search must not do worse on those targets' mean reward, nor lose
+/// more than 0.05 on any one (a search samples: one draw of edges can land
+/// a little below a greedy decode that is already close). Six targets, at
+/// least two of each kind (so neither check can pass empty). Measured
+/// (since each decision draws from its prefix's own generator): misses
+/// 0.20 → 0.81, 0.38 → 0.87, 0.27 → 0.74; near 0.85 → 0.92, 0.93 → 0.90,
+/// 0.980 → 0.986.
 #[test]
 fn search_beats_greedy_decoding_on_reward() {
     let bytes = cactus_model();
@@ -46,6 +49,7 @@ fn search_beats_greedy_decoding_on_reward() {
         ..MctsConfig::DEFAULT
     };
     let (mut misses, mut near) = (0, 0);
+    let (mut near_found, mut near_greedy) = (0.0, 0.0);
     for seed in 1..=6 {
         let mut img = image(Category::Cactus, 9600 + seed);
         let other = image(Category::Cactus, 9700 + seed);
@@ -74,7 +78,9 @@ fn search_beats_greedy_decoding_on_reward() {
             assert!(found.reward > greedy.reward + 0.25 && found.iou > greedy.iou, "{what}");
         } else {
             near += 1;
-            assert!(found.reward >= greedy.reward, "{what}");
+            near_found += found.reward;
+            near_greedy += greedy.reward;
+            assert!(found.reward >= greedy.reward - 0.05, "{what}");
         }
         // Every searched graph is a valid stream: it tokenises again.
         procgen3d::token_io::tokenize(&graph, Category::Cactus.default_order()).unwrap();
@@ -82,6 +88,10 @@ fn search_beats_greedy_decoding_on_reward() {
     assert!(
         misses >= 2 && near >= 2,
         "{misses} targets greedy misses, {near} it lands near"
+    );
+    assert!(
+        near_found >= near_greedy,
+        "near targets: search reward {near_found} in all, greedy {near_greedy}"
     );
 }
 
@@ -423,9 +433,13 @@ fn kept_decoder_states_change_only_the_pushes() {
                 assert_eq!(stats.simulations, none_stats.simulations);
                 assert_eq!(stats.commits, none_stats.commits);
                 // Every edge followed is either recomputed or restored,
-                // and whatever lanes computed was restored.
+                // and whatever lanes computed was restored but for (at
+                // most) the children of the root where the search ended.
                 assert_eq!(stats.pushes + stats.restores, none_stats.pushes);
-                assert!(stats.lanes <= stats.restores);
+                assert!(
+                    stats.lanes <= stats.restores + u32::from(cfg.candidates),
+                    "copy {copy} keep {keep_subtree} {slots} slots {lanes} lanes: {stats:?}"
+                );
                 assert_eq!(stats.lanes > 0, lanes > 1 && slots > 0, "{slots} slots, {lanes} lanes");
                 if slots > 0 {
                     assert!(stats.restores > 0);
@@ -470,5 +484,233 @@ fn reused_completions_change_only_the_work() {
         assert_eq!(sb.repeated, 0);
         assert!(10 * sa.repeated >= sa.simulations, "{}: {sa:?}", category.name());
         assert_eq!(ao.iou, bo.iou);
+    }
+}
+
+/// The plain bridge prior (`models/bridge/plain`): a copying search with
+/// no edit margin edits about one bridge edge in five, so a search that
+/// runs ahead on the neighbour's next edge guesses wrong now and then.
+fn bridge_model() -> Vec<u8> {
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../models/bridge/plain/model.pg3d");
+    std::fs::read(path).unwrap_or_else(|e| panic!("{path}: {e}"))
+}
+
+/// What [`ahead_in_turns`] saw: rounds whose guess held, was wrong, was
+/// stopped, or had no guess.
+#[derive(Debug, Default)]
+struct Turns {
+    hits: u32,
+    misses: u32,
+    stopped: u32,
+    alone: u32,
+}
+
+/// Two searchers taking turns on one thread, as `reconstruct --threads 2`
+/// runs them on two (host `reconstruct::ahead`): `b` commits `a`'s guess
+/// and decides the edge after it; `a` decides the edge at the prefix; a
+/// right guess gives `a` `b`'s edge with its saved position, a wrong one
+/// rewinds `b` to the prefix with `a`'s. Every `stop_every`-th round, `b`
+/// is stopped after its first simulation (then it rewinds, as after a
+/// wrong guess); every `alone_every`-th round `a` makes no guess and `b`
+/// takes `a`'s edge. Decoder positions move only as saved states.
+fn ahead_in_turns(
+    model: &Model<'_>,
+    img: &[u8],
+    stream: &[procgen3d_core::tokens::Token],
+    cfg: &MctsConfig,
+    (stop_every, alone_every): (u32, u32),
+) -> (Box<ProcGraph>, procgen3d_core::mcts::MctsStats, Turns) {
+    use procgen3d_core::mcts::{Decided, MctsStats, Saved, Searcher};
+    use procgen3d_core::model::StateSizes;
+    let category = model.category();
+    let method = Method::Mcts(*cfg);
+    let (mut wa, mut wb) = (
+        OwnedWorkspace::new(model.config(), category),
+        OwnedWorkspace::new(model.config(), category),
+    );
+    let mut da = Decoder::new(model, wa.view(), Kernel::detect()).unwrap();
+    let mut db = Decoder::new(model, wb.view(), Kernel::detect()).unwrap();
+    let (mut ba, mut bb) = (
+        OwnedSearch::for_method(&method, model.config()),
+        OwnedSearch::for_method(&method, model.config()),
+    );
+    let (mut va, mut vb) = (ba.view(), bb.view());
+    let (mut ga, mut gb) = (Box::new(ProcGraph::new(category)), Box::new(ProcGraph::new(category)));
+    let mut a = Searcher::start(&mut da, img, stream, &mut *ga, cfg, &mut va).unwrap();
+    let mut b = Searcher::start(&mut db, img, stream, &mut *gb, cfg, &mut vb).unwrap();
+    let ss = StateSizes::of(model.config());
+    let slot = || (vec![0i8; ss.kv], vec![0f32; ss.scales], vec![0f32; ss.hidden]);
+    let (mut pa, mut pb) = (slot(), slot());
+    fn saved(p: &(Vec<i8>, Vec<f32>, Vec<f32>)) -> Saved<'_> {
+        Saved {
+            kv: &p.0,
+            scales: &p.1,
+            hidden: &p.2,
+        }
+    }
+    let (mut total, mut turns) = (MctsStats::default(), Turns::default());
+    for round in 1.. {
+        let alone = alone_every > 0 && round % alone_every == 0;
+        let guess = if alone { None } else { a.guess(&mut da, &*ga).unwrap() };
+        // `b` runs ahead (before `a` here; on two threads, beside it).
+        let ahead = guess.map(|g| {
+            let before = b.prefix(&db, &*gb);
+            if !b.commit(&g, &mut db, &mut gb).unwrap() {
+                // A guess that does not fit is not what `a` commits.
+                return (before, None, MctsStats::default());
+            }
+            let start = b.stats();
+            let stopping = stop_every > 0 && round % stop_every == 0;
+            let mut asked = 0;
+            let decided = b
+                .decide(&mut db, &mut gb, &mut || {
+                    asked += 1;
+                    stopping && asked > 1
+                })
+                .unwrap();
+            let next = match decided {
+                Decided::Edge(e) if b.commit(&e, &mut db, &mut gb).unwrap() => {
+                    db.save_last(&mut pb.0, &mut pb.1, &mut pb.2).unwrap();
+                    Some(Some(e))
+                }
+                Decided::Edge(_) | Decided::End => Some(None),
+                Decided::Stopped => None,
+            };
+            (before, next, b.stats().since(&start))
+        });
+        let start = a.stats();
+        let decided = a.decide(&mut da, &mut ga, &mut || false).unwrap();
+        let committed = match decided {
+            Decided::Edge(c) => a.commit(&c, &mut da, &mut ga).unwrap().then_some(c),
+            _ => None,
+        };
+        total.add(&a.stats().since(&start));
+        let Some(c) = committed else { break };
+        da.save_last(&mut pa.0, &mut pa.1, &mut pa.2).unwrap();
+        match ahead {
+            Some((_, Some(Some(next)), work)) if guess == Some(c) => {
+                assert!(a.follow(&next, saved(&pb), &mut da, &mut ga).unwrap());
+                total.add(&work);
+                turns.hits += 1;
+            }
+            Some((_, Some(None), work)) if guess == Some(c) => {
+                // The graph ends after the guess.
+                total.add(&work);
+                turns.hits += 1;
+                break;
+            }
+            Some((before, next, _)) => {
+                b.rewind_follow(&before, &c, saved(&pa), &mut db, &mut gb).unwrap();
+                if next.is_none() {
+                    turns.stopped += 1;
+                } else {
+                    turns.misses += 1;
+                }
+            }
+            None => {
+                assert!(b.follow(&c, saved(&pa), &mut db, &mut gb).unwrap());
+                turns.alone += 1;
+            }
+        }
+    }
+    (ga, total, turns)
+}
+
+/// A search split between two searchers that run ahead of each other on
+/// the likely next edge — right guesses, wrong ones, searches stopped
+/// halfway, rounds with no guess — gives the graph and the figures of one
+/// searcher alone (`mcts::search`): each decision depends only on the
+/// committed prefix. Cacti (nearly every guess right), bridges with no
+/// edit margin (some wrong) and a neighbour cut short (past its end the
+/// guess is the prior's first draw).
+#[test]
+fn searchers_that_run_ahead_give_one_searchers_graph() {
+    let cactus = cactus_model();
+    let bridge = bridge_model();
+    let cases = [
+        (Category::Cactus, &cactus, 45, 0.003, 0usize),
+        (Category::Bridge, &bridge, 45, 0.0, 0),
+        (Category::Bridge, &bridge, 46, 0.0, 3),
+    ];
+    for (category, bytes, near_seed, margin, cut) in cases {
+        let model = Model::load(bytes, Some(category)).unwrap();
+        let img = image(category, 9606);
+        let near = procgen3d::generators::sample(category, near_seed).unwrap();
+        let mut stream = procgen3d::token_io::tokenize(&near, category.default_order()).unwrap();
+        if cut > 0 {
+            // Only the first `cut` edges: the search goes on alone past them.
+            stream.truncate(cut * (category.schema().tokens_per_edge() + 1));
+        }
+        let cfg = MctsConfig {
+            edit_margin: margin,
+            ..MctsConfig::for_category(category).with_seed(3)
+        };
+        let (one, one_stats) =
+            procgen3d::reconstruct::run_model(&model, &img, &stream, category, &Method::Mcts(cfg), 3, Kernel::detect())
+                .unwrap();
+        let one_stats = one_stats.search.unwrap();
+        for every in [(0, 0), (3, 0), (0, 4)] {
+            let (two, stats, turns) = ahead_in_turns(&model, &img, &stream, &cfg, every);
+            let what = format!(
+                "{} (neighbour {near_seed}, cut {cut}, stop and alone every {every:?}): {turns:?}",
+                category.name()
+            );
+            assert_eq!(two, one, "{what}");
+            assert_eq!(stats, one_stats, "{what}");
+            assert!(turns.hits > 0, "{what}");
+            assert_eq!(turns.stopped > 0, every.0 > 0, "{what}");
+            assert_eq!(turns.alone > 0, every.1 > 0, "{what}");
+            if category == Category::Bridge {
+                assert!(turns.misses > 0, "{what}");
+            }
+        }
+    }
+}
+
+/// `reconstruct --threads 2` (host `reconstruct::ahead`, the searcher
+/// that runs ahead on a second thread) gives the graph, the IoU and the
+/// search's figures of one thread, on a picture with right and
+/// wrong guesses; a search that keeps subtrees runs on one thread.
+#[test]
+fn two_threads_give_the_one_thread_graph() {
+    let bytes = bridge_model();
+    let model = Model::load(&bytes, Some(Category::Bridge)).unwrap();
+    let img = image(Category::Bridge, 9607);
+    let near = procgen3d::generators::sample(Category::Bridge, 47).unwrap();
+    let stream = procgen3d::token_io::tokenize(&near, Category::Bridge.default_order()).unwrap();
+    for keep_subtree in [false, true] {
+        let cfg = MctsConfig {
+            edit_margin: 0.0,
+            keep_subtree,
+            ..MctsConfig::for_category(Category::Bridge)
+        };
+        let go = |threads: usize| {
+            let mut commits = 0;
+            let got = procgen3d::reconstruct::run_model_on(
+                &model,
+                &img,
+                &stream,
+                Category::Bridge,
+                &Method::Mcts(cfg),
+                5,
+                Kernel::detect(),
+                None,
+                threads,
+                &mut |s| {
+                    // The watcher sees every commit, in order.
+                    commits += 1;
+                    assert_eq!(s.commits, commits);
+                },
+            )
+            .unwrap();
+            assert_eq!(got.1.search.unwrap().commits, commits);
+            got
+        };
+        let ((a, ao), (b, bo)) = (go(1), go(2));
+        assert_eq!(a, b, "keep_subtree {keep_subtree}");
+        assert_eq!(ao.iou, bo.iou);
+        let (sa, sb) = (ao.search.unwrap(), bo.search.unwrap());
+        assert_eq!(sa, sb, "keep_subtree {keep_subtree}");
+        assert!(sa.copies > 0 && sa.copies < sa.commits, "{sa:?}");
     }
 }

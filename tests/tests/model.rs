@@ -540,6 +540,71 @@ fn lanes_leave_the_states_single_pushes_leave() {
     );
 }
 
+/// A decoder that ran two edges past a prefix and is rewound to it with a
+/// saved position of another edge ([`Decoder::restore_edge_at`]) is the
+/// decoder that pushed that edge after the prefix: the next edge's logits
+/// bit for bit, committed (a rollback returns there), every kernel. A
+/// rewind past the end changes nothing.
+#[test]
+fn a_rewound_decoder_is_the_one_that_pushed() {
+    use procgen3d_core::model::StateSizes;
+    let category = Category::Pine;
+    let config = Config {
+        neighbours: 8,
+        ..small(24)
+    };
+    let bytes = random_model_bytes(category, config, 23);
+    let model = Model::load(&bytes, Some(category)).unwrap();
+    let img = image(category, 9605);
+    let g = procgen3d::generators::sample(category, 7).unwrap();
+    let stream = procgen3d::token_io::tokenize(&g, category.default_order()).unwrap();
+    let p = category.schema().tokens_per_edge();
+    let edges: Vec<&[Token]> = stream.chunks(p + 1).map(|c| &c[..p]).collect();
+    let ss = StateSizes::of(&config);
+    for kernel in [Kernel::Scalar].into_iter().chain(procgen3d_tests::simd_kernels()) {
+        let logits_after = |dec: &mut Decoder<'_, '_>| {
+            let mut out = [0f32; 1024];
+            dec.push_edge(edges[6]).unwrap();
+            dec.slot_logits(0, &[], &mut out).unwrap();
+            dec.rollback();
+            out.map(f32::to_bits)
+        };
+        // The reference: the prefix, then edge 5.
+        let mut ws = OwnedWorkspace::new(&config, category);
+        let mut dec = Decoder::new(&model, ws.view(), kernel).unwrap();
+        dec.encode(&img, &stream).unwrap();
+        for e in &edges[..3] {
+            dec.push_edge(e).unwrap();
+        }
+        dec.push_edge(edges[5]).unwrap();
+        let mut saved = (vec![0i8; ss.kv], vec![0f32; ss.scales], vec![0f32; ss.hidden]);
+        dec.save_last(&mut saved.0, &mut saved.1, &mut saved.2).unwrap();
+        dec.mark();
+        let want = logits_after(&mut dec);
+        // Another decoder runs edges 3 and 4 past the prefix, commits them,
+        // and is rewound to the prefix with edge 5's saved position.
+        let mut ws2 = OwnedWorkspace::new(&config, category);
+        let mut other = Decoder::new(&model, ws2.view(), kernel).unwrap();
+        other.encode(&img, &stream).unwrap();
+        for e in &edges[..5] {
+            other.push_edge(e).unwrap();
+        }
+        other.mark();
+        assert_eq!(
+            other.restore_edge_at(9, &saved.0, &saved.1, &saved.2),
+            Err(ModelError::PastEnd { edges: 9, held: 5 })
+        );
+        assert_eq!(other.edges(), 5);
+        other.restore_edge_at(3, &saved.0, &saved.1, &saved.2).unwrap();
+        assert_eq!((other.edges(), other.committed_edges()), (4, 4));
+        assert_eq!(logits_after(&mut other), want, "{}", kernel.name());
+        // Committed: scratch pushed past it rolls back to it.
+        other.push_edge(edges[1]).unwrap();
+        other.rollback();
+        assert_eq!(logits_after(&mut other), want, "{} after a rollback", kernel.name());
+    }
+}
+
 /// Draws sharing a slot memo are the draws without it: many draws from one
 /// state (as a search's expansion makes), after several graph prefixes, in
 /// every category, the same edges, ends and random stream; and the memo

@@ -573,6 +573,36 @@ impl<'m, 'w> Decoder<'m, 'w> {
         Ok(())
     }
 
+    /// Rewinds the sequence to its first `edges` edges, appends a saved
+    /// position there ([`Decoder::restore_edge`]) and commits the result
+    /// ([`Decoder::mark`]): how a search that ran ahead on a guessed edge
+    /// takes the edge another search committed instead (`mcts::Searcher`).
+    /// More edges than the sequence holds is [`ModelError::PastEnd`],
+    /// changing nothing.
+    pub fn restore_edge_at(
+        &mut self,
+        edges: usize,
+        kv: &[i8],
+        scales: &[f32],
+        hidden: &[f32],
+    ) -> Result<(), ModelError> {
+        if self.len == 0 {
+            return Err(ModelError::NotEncoded);
+        }
+        let held = self.edges();
+        if edges > held {
+            return Err(ModelError::PastEnd { edges, held });
+        }
+        let len = self.len;
+        self.len = self.bos + 1 + edges;
+        if let Err(e) = self.restore_edge(kv, scales, hidden) {
+            self.len = len;
+            return Err(e);
+        }
+        self.mark();
+        Ok(())
+    }
+
     /// Computes, in lanes, the positions of several *sibling* edges — each
     /// one that [`Decoder::push_edge`] would append to the current
     /// sequence — and saves lane `k`'s state as [`Decoder::save_last`]

@@ -283,6 +283,18 @@ pub enum ModelError {
     },
     /// An edge came before any picture was encoded.
     NotEncoded,
+    /// A rewind to more edges than the sequence holds
+    /// ([`crate::model::Decoder::restore_edge_at`]).
+    PastEnd {
+        /// Edges asked for.
+        edges: usize,
+        /// Edges the sequence holds.
+        held: usize,
+    },
+    /// A search was asked to take an edge that another search committed at
+    /// what should be the same prefix, and its own prefix does not allow it
+    /// (`mcts::Searcher::rewind_follow`): the two searches differ.
+    Diverged,
     /// A mask buffer of the search or the reward is the wrong size.
     Mask(crate::Error),
 }
@@ -317,6 +329,10 @@ impl core::fmt::Display for ModelError {
                 crate::model::config::IMAGE_SIDE * crate::model::config::IMAGE_SIDE * 4
             ),
             ModelError::NotEncoded => write!(f, "no picture has been encoded yet"),
+            ModelError::PastEnd { edges, held } => {
+                write!(f, "cannot rewind to edge {edges}: the sequence holds {held}")
+            }
+            ModelError::Diverged => write!(f, "two searches that should hold the same prefix differ"),
             ModelError::Mask(e) => write!(f, "mask buffer: {e}"),
         }
     }

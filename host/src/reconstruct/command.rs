@@ -25,7 +25,13 @@ pub fn command(args: ReconstructArgs, quiet: bool) -> Result<()> {
         preview,
         json,
         no_fit,
+        threads,
     } = args;
+    let threads = match threads {
+        Some(0) => anyhow::bail!("--threads 0: give at least one thread"),
+        Some(n) => n,
+        None => std::thread::available_parallelism().map_or(1, |n| n.get()),
+    };
     let category = Category::from(category);
     let model = crate::reconstruct::find_model(category, model)?;
     let outputs = crate::reconstruct::Outputs {
@@ -37,6 +43,7 @@ pub fn command(args: ReconstructArgs, quiet: bool) -> Result<()> {
         mcts: mcts.then(|| search.apply(crate::reconstruct::mcts_config(category))),
         seed,
         fit: (!no_fit).then(|| procgen3d_core::fit::FitConfig::for_category(category)),
+        threads,
     };
     let start = std::time::Instant::now();
     let spinner = crate::progress::spinner(if mcts { "searching" } else { "decoding" });

@@ -1,0 +1,380 @@
+//! One search on two cores: `reconstruct --threads 2`.
+//!
+//! Most edges a copying search commits are the neighbour's own next edge
+//! (`MctsStats::copies`: every cactus commit, 99.6% of a pine's, about 80%
+//! of a tree's or a bridge's). So while this thread searches edge t from
+//! the committed prefix, a second thread takes that likely edge as
+//! committed ([`Searcher::guess`]) and searches edge t + 1 from there.
+//! When the first search commits the guessed edge, the second's decision
+//! is the one a single searcher would have made next — each decision draws
+//! from its own generator, seeded by the prefix's depth, and depends only
+//! on the prefix ([`Searcher`]) — and two edges are committed for the time
+//! of one. When it commits another edge, the second search is stopped and
+//! rewound to the prefix, and takes the committed edge instead.
+//!
+//! The graph and the search's figures ([`MctsStats`]: the work of each
+//! decision kept and of its commit) are those of
+//! [`procgen3d_core::mcts::search`] on one thread, bit for bit: a thread
+//! that takes the other's edge does so by copying its decoder position
+//! ([`Saved`]), which is bookkeeping, not the search's work, and a search
+//! run ahead on a wrong guess is not counted. The threads share the model;
+//! each has its own decoder, arena and masks. Decoder positions travel in
+//! a few buffers passed back and forth, so a round allocates nothing once
+//! the first ones exist. Where both searches are short (a cactus), the
+//! second thread's start and the handovers eat most of the gain
+//! (BENCHMARKS.md).
+
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::mpsc::{sync_channel, Receiver, SyncSender};
+
+use anyhow::{anyhow, Result};
+use procgen3d_core::graph::{Category, ProcGraph, MAX_NODES};
+use procgen3d_core::mcts::{Choice, Decided, MctsConfig, MctsStats, Prefix, Saved, Searcher};
+use procgen3d_core::model::{Decoder, Model, ModelError, StateSizes};
+use procgen3d_core::quant::Kernel;
+use procgen3d_core::reconstruct::Method;
+use procgen3d_core::tokens::Token;
+
+use super::OwnedSearch;
+use crate::nn::OwnedWorkspace;
+
+/// One decoder position saved for the other thread.
+struct Position {
+    kv: Vec<i8>,
+    scales: Vec<f32>,
+    hidden: Vec<f32>,
+}
+
+impl Position {
+    fn new(sizes: &StateSizes) -> Position {
+        Position {
+            kv: vec![0; sizes.kv],
+            scales: vec![0.0; sizes.scales],
+            hidden: vec![0.0; sizes.hidden],
+        }
+    }
+
+    /// The decoder's last position, saved here.
+    fn save(&mut self, decoder: &Decoder<'_, '_>) -> Result<(), ModelError> {
+        decoder.save_last(&mut self.kv, &mut self.scales, &mut self.hidden)
+    }
+
+    fn saved(&self) -> Saved<'_> {
+        Saved {
+            kv: &self.kv,
+            scales: &self.scales,
+            hidden: &self.hidden,
+        }
+    }
+}
+
+/// What the searching thread asks of the one running ahead.
+enum Ask {
+    /// Commit the guessed edge and search the next, answering [`Ahead`]
+    /// (with a spare position buffer to answer in, if the asker has one).
+    Ahead(Choice, Option<Position>),
+    /// Take this edge, committed at the same prefix (no guess was made);
+    /// no answer.
+    Follow(Choice, Position),
+    /// The guess was wrong: back to the prefix before it, then take this
+    /// edge; no answer.
+    Rewind(Choice, Position),
+}
+
+/// What the thread running ahead answers to [`Ask::Ahead`] (or, after a
+/// follow or a rewind that failed, the failure).
+enum Ahead {
+    /// It decided and committed this edge after the guess, with `stats`
+    /// of work; the position is the edge's.
+    Edge(Choice, Position, MctsStats),
+    /// Its search decided the graph ends after the guess, or its commit
+    /// did not fit (both end the graph there).
+    End(MctsStats),
+    /// Stopped: the guess was not committed.
+    Stopped,
+    /// The guess does not fit (a full graph or decoder): it is not what the
+    /// asker commits either, and nothing changed.
+    Refused,
+}
+
+/// The thread that runs ahead: its own decoder and search buffers over the
+/// shared model, obeying `asks` until the asker hangs up or a step fails
+/// (the failure is its last answer).
+#[allow(clippy::too_many_arguments)]
+fn run_ahead(
+    model: &Model<'_>,
+    input: &[u8],
+    neighbour: &[Token],
+    category: Category,
+    cfg: &MctsConfig,
+    kernel: Kernel,
+    stop: &AtomicBool,
+    asks: Receiver<Ask>,
+    answers: SyncSender<Result<Ahead, ModelError>>,
+) {
+    let mut ws = OwnedWorkspace::new(model.config(), category);
+    let mut buffers = OwnedSearch::for_method(&Method::Mcts(*cfg), model.config());
+    let mut view = buffers.view();
+    let mut graph = Box::new(ProcGraph::new(category));
+    let sizes = StateSizes::of(model.config());
+    let started = Decoder::new(model, ws.view(), kernel).and_then(|mut decoder| {
+        Searcher::start(&mut decoder, input, neighbour, &mut *graph, cfg, &mut view).map(|s| (decoder, s))
+    });
+    let (mut decoder, mut searcher) = match started {
+        Ok(s) => s,
+        Err(e) => {
+            let _ = answers.send(Err(e));
+            return;
+        }
+    };
+    let mut spare: Vec<Position> = Vec::new();
+    let mut before: Option<Prefix> = None;
+    for ask in asks.iter() {
+        let answer = match ask {
+            Ask::Ahead(guess, buffer) => {
+                spare.extend(buffer);
+                before = Some(searcher.prefix(&decoder, &*graph));
+                ahead(
+                    &mut searcher,
+                    &mut decoder,
+                    &mut graph,
+                    &guess,
+                    &mut spare,
+                    &sizes,
+                    stop,
+                )
+            }
+            Ask::Follow(choice, pos) => {
+                let taken = searcher.follow(&choice, pos.saved(), &mut decoder, &mut *graph);
+                spare.push(pos);
+                match taken {
+                    Ok(true) => continue,
+                    Ok(false) => Err(ModelError::Diverged),
+                    Err(e) => Err(e),
+                }
+            }
+            Ask::Rewind(choice, pos) => {
+                let taken = match before.take() {
+                    Some(prefix) => searcher.rewind_follow(&prefix, &choice, pos.saved(), &mut decoder, &mut *graph),
+                    None => Err(ModelError::Diverged),
+                };
+                spare.push(pos);
+                match taken {
+                    Ok(()) => continue,
+                    Err(e) => Err(e),
+                }
+            }
+        };
+        let failed = answer.is_err();
+        if answers.send(answer).is_err() || failed {
+            return;
+        }
+    }
+}
+
+/// Commits `guess` and searches the next edge from there (see [`Ahead`]).
+fn ahead(
+    searcher: &mut Searcher<'_, MAX_NODES>,
+    decoder: &mut Decoder<'_, '_>,
+    graph: &mut ProcGraph,
+    guess: &Choice,
+    spare: &mut Vec<Position>,
+    sizes: &StateSizes,
+    stop: &AtomicBool,
+) -> Result<Ahead, ModelError> {
+    if !searcher.commit(guess, decoder, graph)? {
+        return Ok(Ahead::Refused);
+    }
+    let start = searcher.stats();
+    let decided = searcher.decide(decoder, graph, &mut || stop.load(Ordering::Relaxed))?;
+    Ok(match decided {
+        Decided::Stopped => Ahead::Stopped,
+        Decided::End => Ahead::End(searcher.stats().since(&start)),
+        Decided::Edge(choice) => {
+            if searcher.commit(&choice, decoder, graph)? {
+                let mut pos = spare.pop().unwrap_or_else(|| Position::new(sizes));
+                pos.save(decoder)?;
+                Ahead::Edge(choice, pos, searcher.stats().since(&start))
+            } else {
+                Ahead::End(searcher.stats().since(&start))
+            }
+        }
+    })
+}
+
+/// How the rounds of a search on two threads went: each round the
+/// searcher running ahead guessed right (two edges committed), wrong
+/// (one), or had no guess (one, that searcher idle).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Rounds {
+    /// Rounds whose guess was the committed edge.
+    pub hits: u32,
+    /// Rounds whose guess was not.
+    pub misses: u32,
+    /// Rounds with no guess (the prior would draw `<EOS>` first).
+    pub alone: u32,
+}
+
+/// [`procgen3d_core::mcts::search`] of `input` into `graph` on two threads
+/// (module docs): the same graph and decisions, `watch` called after every
+/// committed edge with the search's figures so far; also how its rounds
+/// went.
+#[allow(clippy::too_many_arguments)]
+pub fn search_two_threads(
+    model: &Model<'_>,
+    input: &[u8],
+    neighbour: &[Token],
+    graph: &mut ProcGraph,
+    cfg: &MctsConfig,
+    kernel: Kernel,
+    watch: &mut dyn FnMut(&MctsStats),
+) -> Result<(MctsStats, Rounds)> {
+    let category = graph.category();
+    let stop = AtomicBool::new(false);
+    let (ask, asks) = sync_channel::<Ask>(1);
+    let (answer, answers) = sync_channel::<Result<Ahead, ModelError>>(1);
+    std::thread::scope(|scope| {
+        let stop = &stop;
+        std::thread::Builder::new()
+            .name("search-ahead".into())
+            .spawn_scoped(scope, move || {
+                run_ahead(model, input, neighbour, category, cfg, kernel, stop, asks, answer)
+            })
+            .map_err(|e| anyhow!("cannot start the second search thread: {e}"))?;
+        let link = Link { ask, answers, stop };
+        let searched = drive(model, input, neighbour, graph, cfg, kernel, link, watch);
+        // Whatever happened, the other thread stops searching (and ends once
+        // `drive` has hung up).
+        stop.store(true, Ordering::Relaxed);
+        searched
+    })
+}
+
+/// The searching thread's ends of the channels to the one running ahead.
+struct Link<'s> {
+    ask: SyncSender<Ask>,
+    answers: Receiver<Result<Ahead, ModelError>>,
+    stop: &'s AtomicBool,
+}
+
+impl Link<'_> {
+    fn send(&self, ask: Ask) -> Result<()> {
+        self.ask.send(ask).map_err(|_| self.gone())
+    }
+
+    fn receive(&self) -> Result<Ahead> {
+        match self.answers.recv() {
+            Ok(answer) => Ok(answer?),
+            Err(_) => Err(anyhow!("the second search thread stopped")),
+        }
+    }
+
+    /// Stops the search running ahead and waits for its answer (the
+    /// position buffer it holds, if it got that far).
+    fn cancel(&self) -> Result<Option<Position>> {
+        self.stop.store(true, Ordering::Relaxed);
+        Ok(match self.receive()? {
+            Ahead::Edge(_, pos, _) => Some(pos),
+            _ => None,
+        })
+    }
+
+    /// Sends the edge just committed, with its decoder position, as `ask`.
+    fn pass_on(
+        &self,
+        ask: fn(Choice, Position) -> Ask,
+        choice: Choice,
+        decoder: &Decoder<'_, '_>,
+        spare: &mut Vec<Position>,
+        sizes: &StateSizes,
+    ) -> Result<()> {
+        let mut pos = spare.pop().unwrap_or_else(|| Position::new(sizes));
+        pos.save(decoder)?;
+        self.send(ask(choice, pos))
+    }
+
+    /// Why the other thread hung up: the failure it sent last, if any.
+    fn gone(&self) -> anyhow::Error {
+        match self.answers.try_recv() {
+            Ok(Err(e)) => e.into(),
+            _ => anyhow!("the second search thread stopped"),
+        }
+    }
+}
+
+/// The searching thread's loop (module docs); owns its ends of the
+/// channels, so returning hangs up.
+#[allow(clippy::too_many_arguments)]
+fn drive(
+    model: &Model<'_>,
+    input: &[u8],
+    neighbour: &[Token],
+    graph: &mut ProcGraph,
+    cfg: &MctsConfig,
+    kernel: Kernel,
+    link: Link<'_>,
+    watch: &mut dyn FnMut(&MctsStats),
+) -> Result<(MctsStats, Rounds)> {
+    let mut ws = OwnedWorkspace::new(model.config(), graph.category());
+    let mut decoder = Decoder::new(model, ws.view(), kernel)?;
+    let mut buffers = OwnedSearch::for_method(&Method::Mcts(*cfg), model.config());
+    let mut view = buffers.view();
+    let mut searcher = Searcher::start(&mut decoder, input, neighbour, graph, cfg, &mut view)?;
+    let sizes = StateSizes::of(model.config());
+    let mut spare: Vec<Position> = Vec::new();
+    let mut total = MctsStats::default();
+    let mut rounds = Rounds::default();
+    loop {
+        let guess = searcher.guess(&mut decoder, &*graph)?;
+        if let Some(g) = guess {
+            link.stop.store(false, Ordering::Relaxed);
+            link.send(Ask::Ahead(g, spare.pop()))?;
+        }
+        let start = searcher.stats();
+        let decided = searcher.decide(&mut decoder, graph, &mut || false)?;
+        let committed = match decided {
+            Decided::Edge(choice) => searcher.commit(&choice, &mut decoder, graph)?.then_some(choice),
+            Decided::End | Decided::Stopped => None,
+        };
+        total.add(&searcher.stats().since(&start));
+        let Some(choice) = committed else {
+            // The graph ends here; what ran ahead is not used.
+            if guess.is_some() {
+                link.cancel()?;
+            }
+            return Ok((total, rounds));
+        };
+        watch(&total);
+        match guess {
+            Some(g) if g == choice => match link.receive()? {
+                Ahead::Edge(next, pos, stats) => {
+                    let taken = searcher.follow(&next, pos.saved(), &mut decoder, graph)?;
+                    spare.push(pos);
+                    if !taken {
+                        return Err(ModelError::Diverged.into());
+                    }
+                    total.add(&stats);
+                    rounds.hits += 1;
+                    watch(&total);
+                }
+                Ahead::End(stats) => {
+                    total.add(&stats);
+                    rounds.hits += 1;
+                    return Ok((total, rounds));
+                }
+                // Stopped unasked, or refusing the edge just committed at
+                // the same prefix: the two searchers differ.
+                Ahead::Stopped | Ahead::Refused => return Err(ModelError::Diverged.into()),
+            },
+            Some(_) => {
+                rounds.misses += 1;
+                spare.extend(link.cancel()?);
+                link.pass_on(Ask::Rewind, choice, &decoder, &mut spare, &sizes)?;
+            }
+            None => {
+                rounds.alone += 1;
+                link.pass_on(Ask::Follow, choice, &decoder, &mut spare, &sizes)?;
+            }
+        }
+    }
+}
