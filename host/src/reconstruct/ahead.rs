@@ -97,28 +97,48 @@ enum Ahead {
     Refused,
 }
 
+/// What both threads search: one model, picture, neighbour and setting.
+#[derive(Clone, Copy)]
+struct Job<'a, 'm> {
+    model: &'a Model<'m>,
+    input: &'a [u8],
+    neighbour: &'a [Token],
+    cfg: &'a MctsConfig,
+    kernel: Kernel,
+}
+
+/// One thread's own memory for a [`Job`]: its decoder's workspace and its
+/// search buffers.
+struct Memory {
+    ws: OwnedWorkspace,
+    search: OwnedSearch,
+}
+
+impl Memory {
+    fn new(job: &Job<'_, '_>, category: Category) -> Memory {
+        Memory {
+            ws: OwnedWorkspace::new(job.model.config(), category),
+            search: OwnedSearch::for_method(&Method::Mcts(*job.cfg), job.model.config()),
+        }
+    }
+}
+
 /// The thread that runs ahead: its own decoder and search buffers over the
 /// shared model, obeying `asks` until the asker hangs up or a step fails
 /// (the failure is its last answer).
-#[allow(clippy::too_many_arguments)]
 fn run_ahead(
-    model: &Model<'_>,
-    input: &[u8],
-    neighbour: &[Token],
+    job: Job<'_, '_>,
     category: Category,
-    cfg: &MctsConfig,
-    kernel: Kernel,
     stop: &AtomicBool,
     asks: Receiver<Ask>,
     answers: SyncSender<Result<Ahead, ModelError>>,
 ) {
-    let mut ws = OwnedWorkspace::new(model.config(), category);
-    let mut buffers = OwnedSearch::for_method(&Method::Mcts(*cfg), model.config());
-    let mut view = buffers.view();
+    let mut memory = Memory::new(&job, category);
+    let mut view = memory.search.view();
     let mut graph = Box::new(ProcGraph::new(category));
-    let sizes = StateSizes::of(model.config());
-    let started = Decoder::new(model, ws.view(), kernel).and_then(|mut decoder| {
-        Searcher::start(&mut decoder, input, neighbour, &mut *graph, cfg, &mut view).map(|s| (decoder, s))
+    let sizes = StateSizes::of(job.model.config());
+    let started = Decoder::new(job.model, memory.ws.view(), job.kernel).and_then(|mut decoder| {
+        Searcher::start(&mut decoder, job.input, job.neighbour, &mut *graph, job.cfg, &mut view).map(|s| (decoder, s))
     });
     let (mut decoder, mut searcher) = match started {
         Ok(s) => s,
@@ -229,6 +249,13 @@ pub fn search_two_threads(
     kernel: Kernel,
     watch: &mut dyn FnMut(&MctsStats),
 ) -> Result<(MctsStats, Rounds)> {
+    let job = Job {
+        model,
+        input,
+        neighbour,
+        cfg,
+        kernel,
+    };
     let category = graph.category();
     let stop = AtomicBool::new(false);
     let (ask, asks) = sync_channel::<Ask>(1);
@@ -237,12 +264,10 @@ pub fn search_two_threads(
         let stop = &stop;
         std::thread::Builder::new()
             .name("search-ahead".into())
-            .spawn_scoped(scope, move || {
-                run_ahead(model, input, neighbour, category, cfg, kernel, stop, asks, answer)
-            })
+            .spawn_scoped(scope, move || run_ahead(job, category, stop, asks, answer))
             .map_err(|e| anyhow!("cannot start the second search thread: {e}"))?;
         let link = Link { ask, answers, stop };
-        let searched = drive(model, input, neighbour, graph, cfg, kernel, link, watch);
+        let searched = drive(job, graph, link, watch);
         // Whatever happened, the other thread stops searching (and ends once
         // `drive` has hung up).
         stop.store(true, Ordering::Relaxed);
@@ -304,23 +329,17 @@ impl Link<'_> {
 
 /// The searching thread's loop (module docs); owns its ends of the
 /// channels, so returning hangs up.
-#[allow(clippy::too_many_arguments)]
 fn drive(
-    model: &Model<'_>,
-    input: &[u8],
-    neighbour: &[Token],
+    job: Job<'_, '_>,
     graph: &mut ProcGraph,
-    cfg: &MctsConfig,
-    kernel: Kernel,
     link: Link<'_>,
     watch: &mut dyn FnMut(&MctsStats),
 ) -> Result<(MctsStats, Rounds)> {
-    let mut ws = OwnedWorkspace::new(model.config(), graph.category());
-    let mut decoder = Decoder::new(model, ws.view(), kernel)?;
-    let mut buffers = OwnedSearch::for_method(&Method::Mcts(*cfg), model.config());
-    let mut view = buffers.view();
-    let mut searcher = Searcher::start(&mut decoder, input, neighbour, graph, cfg, &mut view)?;
-    let sizes = StateSizes::of(model.config());
+    let mut memory = Memory::new(&job, graph.category());
+    let mut decoder = Decoder::new(job.model, memory.ws.view(), job.kernel)?;
+    let mut view = memory.search.view();
+    let mut searcher = Searcher::start(&mut decoder, job.input, job.neighbour, graph, job.cfg, &mut view)?;
+    let sizes = StateSizes::of(job.model.config());
     let mut spare: Vec<Position> = Vec::new();
     let mut total = MctsStats::default();
     let mut rounds = Rounds::default();
