@@ -18,7 +18,7 @@
 //! the 2.2 billion inputs inside it gives libm's bits (an ignored test
 //! checks them all).
 //!
-//! Memory safety rests on [`Shape::of`], in safe code: it clamps the
+//! Memory safety rests on `Shape::of`, in safe code: it clamps the
 //! positions to what every buffer holds, so each SIMD load below lies inside
 //! its slice, as the SAFETY comments spell out.
 
