@@ -413,6 +413,14 @@ pub const MASK_SIDE: u32 = crate::model::config::IMAGE_SIDE as u32;
 /// Words of one reward mask.
 pub const MASK_WORDS: usize = Bitmask::words_for(MASK_SIDE);
 
+/// The generator of the decision at `decoder`'s committed prefix: the
+/// search's seed and the edges committed before it (each committed edge
+/// is one decoder position), so that a decision depends only on the
+/// prefix ([`Searcher`]).
+fn decision_rng(cfg: &MctsConfig, decoder: &Decoder<'_, '_>) -> Rng {
+    Rng::derive(cfg.seed, decoder.committed_edges() as u64)
+}
+
 /// Edge `k` (p tokens) of a token stream whose edges are each followed by
 /// a separator, if the stream has it.
 fn edge_of(stream: &[Token], p: usize, k: usize) -> Option<&[Token]> {
@@ -515,7 +523,6 @@ pub struct Prefix {
     nodes: usize,
     edges: usize,
     cursor: u16,
-    depth: u32,
     decoder_edges: usize,
 }
 
@@ -557,8 +564,6 @@ pub struct Searcher<'a, const N: usize> {
     stats: MctsStats,
     /// Graph size at the committed prefix.
     committed: (usize, usize),
-    /// Edges committed (the decisions' generator stream).
-    depth: u32,
     /// Whether `base` (and the drawer's per-vertex state) is the committed
     /// prefix's silhouette ([`Searcher::draw_committed`]).
     drawn: bool,
@@ -629,7 +634,6 @@ impl<'a, const N: usize> Searcher<'a, N> {
             rng: Rng::new(cfg.seed),
             stats: MctsStats::default(),
             committed: (0, 0),
-            depth: 0,
             drawn: false,
             neighbour: if cfg.copy { neighbour } else { &[] },
             p: category.schema().tokens_per_edge(),
@@ -748,7 +752,6 @@ impl<'a, const N: usize> Searcher<'a, N> {
             nodes: graph.nodes().len(),
             edges: graph.edges().len(),
             cursor: self.cursor,
-            depth: self.depth,
             decoder_edges: decoder.committed_edges(),
         }
     }
@@ -776,7 +779,6 @@ impl<'a, const N: usize> Searcher<'a, N> {
             return Err(ModelError::Diverged);
         }
         self.stats.restores += 1;
-        self.depth = prefix.depth;
         self.kept = false;
         self.settle(choice.cursor, decoder, graph);
         Ok(())
@@ -800,16 +802,14 @@ impl<'a, const N: usize> Searcher<'a, N> {
         if self.kept || self.cfg.keep_subtree {
             return Ok(None);
         }
-        let mut edge = [0; MAX_TOKENS_PER_EDGE];
-        if let Some((k, e)) = self.next_copy(self.cursor as usize, graph) {
-            edge[..self.p].copy_from_slice(e);
+        if let Some((edge, cursor)) = self.next_copy(self.cursor as usize, graph) {
             return Ok(Some(Choice {
                 edge,
-                cursor: (k + 1).min(u16::MAX as usize) as u16,
+                cursor,
                 node: NONE,
             }));
         }
-        let mut rng = Rng::derive(self.cfg.seed, u64::from(self.depth));
+        let mut rng = decision_rng(&self.cfg, decoder);
         self.memo.clear();
         Ok(
             match sample_edge_memo(decoder, graph, &self.sampler, &mut rng, &mut self.memo)? {
@@ -829,7 +829,6 @@ impl<'a, const N: usize> Searcher<'a, N> {
     /// takes two edges in a row draws once).
     fn settle<const M: usize>(&mut self, cursor: u16, decoder: &mut Decoder<'_, '_>, graph: &Graph<N, M>) {
         self.cursor = cursor;
-        self.depth += 1;
         decoder.mark();
         self.committed = (graph.nodes().len(), graph.edges().len());
         self.drawn = false;
@@ -911,13 +910,18 @@ impl<'a, const N: usize> Searcher<'a, N> {
         self.states.hidden.copy_within(from * hd..(from + 1) * hd, to * hd);
     }
 
-    /// The first neighbour edge from `k` on that the grammar allows after
-    /// `graph`, and its index.
-    fn next_copy<const M: usize>(&self, mut k: usize, graph: &Graph<N, M>) -> Option<(usize, &'a [Token])> {
-        let neighbour: &'a [Token] = self.neighbour;
-        while let Some(e) = edge_of(neighbour, self.p, k) {
+    /// The first neighbour edge from cursor `k` on that the grammar allows
+    /// after `graph`, and the cursor once it is copied.
+    fn next_copy<const M: usize>(
+        &self,
+        mut k: usize,
+        graph: &Graph<N, M>,
+    ) -> Option<([Token; MAX_TOKENS_PER_EDGE], u16)> {
+        while let Some(e) = self.neighbour_edge(k) {
             if edge_allowed(graph, e) {
-                return Some((k, e));
+                let mut edge = [0; MAX_TOKENS_PER_EDGE];
+                edge[..self.p].copy_from_slice(e);
+                return Some((edge, (k + 1).min(u16::MAX as usize) as u16));
             }
             k += 1;
         }
@@ -939,7 +943,7 @@ impl<'a, const N: usize> Searcher<'a, N> {
         graph: &mut Graph<N, M>,
         stop: &mut dyn FnMut() -> bool,
     ) -> Result<Option<Option<(usize, u16)>>, ModelError> {
-        self.rng = Rng::derive(self.cfg.seed, u64::from(self.depth));
+        self.rng = decision_rng(&self.cfg, decoder);
         self.draw_committed(graph);
         if self.kept && self.nodes[0].expanded && self.nodes[0].children > 0 {
             // The kept root's children stand; those not yet computed are
@@ -1110,17 +1114,15 @@ impl<'a, const N: usize> Searcher<'a, N> {
     /// Returns whether the neighbour offers such an edge, and the child's
     /// index if there was room for it.
     fn add_copy_child<const M: usize>(&mut self, at: usize, graph: &Graph<N, M>) -> (bool, Option<usize>) {
-        let Some((k, e)) = self.next_copy(self.nodes[at].cursor as usize, graph) else {
+        let Some((edge, cursor)) = self.next_copy(self.nodes[at].cursor as usize, graph) else {
             return (false, None);
         };
         if self.used >= self.cap {
             return (true, None);
         }
-        let mut edge = [0; MAX_TOKENS_PER_EDGE];
-        edge[..self.p].copy_from_slice(e);
         self.nodes[self.used] = Node {
             edge,
-            cursor: (k + 1).min(u16::MAX as usize) as u16,
+            cursor,
             parent: at as u32,
             ..Node::EMPTY
         };

@@ -524,38 +524,43 @@ pub fn run_model_on(
     watch: &mut dyn FnMut(&MctsStats),
 ) -> Result<(Box<ProcGraph>, Outcome)> {
     let mut graph = Box::new(ProcGraph::new(category));
-    let mut outcome = match method {
+    // The search's buffers (on two threads, each thread has its own: the
+    // masks and the drawer then suffice) also serve the report's overlap
+    // and the fit, both done after the search.
+    let (mut outcome, mut buffers) = match method {
         Method::Mcts(cfg) if threads >= 2 && !cfg.keep_subtree => {
             let cfg = cfg.with_seed(seed);
             let (stats, _) = ahead::search_two_threads(model, input, neighbour, &mut graph, &cfg, kernel, watch)?;
-            let overlap = procgen3d_core::mcts::overlap(input, &*graph, &mut OwnedSearch::new(2).view())?;
-            Outcome {
+            let mut buffers = OwnedSearch::new(2);
+            let overlap = procgen3d_core::mcts::overlap(input, &*graph, &mut buffers.view())?;
+            let outcome = Outcome {
                 edges: graph.edges().len(),
                 reward: overlap.reward(method.lambda()),
                 iou: overlap.iou(),
                 search: Some(stats),
                 stop: None,
                 fit: None,
-            }
+            };
+            (outcome, buffers)
         }
         _ => {
             let mut ws = OwnedWorkspace::new(model.config(), category);
             let mut dec = Decoder::new(model, ws.view(), kernel)?;
-            let mut search = OwnedSearch::for_method(method, model.config());
-            procgen3d_core::reconstruct::reconstruct_watched(
+            let mut buffers = OwnedSearch::for_method(method, model.config());
+            let outcome = procgen3d_core::reconstruct::reconstruct_watched(
                 &mut dec,
                 input,
                 neighbour,
                 &mut graph,
                 method,
                 seed,
-                &mut search.view(),
+                &mut buffers.view(),
                 watch,
-            )?
+            )?;
+            (outcome, buffers)
         }
     };
     if let Some(cfg) = fit {
-        let mut buffers = OwnedSearch::new(2);
         procgen3d_core::reconstruct::refine(input, &mut graph, method, cfg, &mut buffers.view(), &mut outcome)?;
     }
     Ok((graph, outcome))
