@@ -1,6 +1,9 @@
 //! The dot-product kernels: `dot_rows` computes the exact int32 dot
 //! products of up to four consecutive weight rows with one int8 activation
-//! vector. The scalar loop is the reference; the x86-64 kernels are small
+//! vector, `dot_blocks` those of many blocks of four in one call (what a
+//! GEMV spends its time in: no dispatch per block, and the VNNI kernels
+//! eight rows at a time, so that enough `vpdpbusd` chains run side by side
+//! to hide its latency). The scalar loop is the reference; the x86-64 kernels are small
 //! `unsafe` blocks behind run-time feature checks, the Cortex-M kernel
 //! (Armv7E-M's DSP extension) is chosen at build time, and the tests compare
 //! each with the scalar one bit for bit (the Arm one on the target: the
@@ -73,13 +76,17 @@ pub fn dot_rows(kernel: Kernel, w: &QMatrix<'_>, r: usize, n: usize, x: &[i8], a
 /// Dots as many whole blocks of four rows from `r` as `acc` holds (its
 /// length rounded down to four, and the rows left) with `x`, into `acc`,
 /// in one call: what [`dot_rows`] gives block by block, without its
-/// per-block dispatch. Runs only for the AVX2 kernel and an `x` whose
-/// length is a non-zero multiple of 32 no longer than a row; returns how
-/// many rows it did (0: it did nothing, use [`dot_rows`]).
+/// per-block dispatch. Runs for the x86-64 SIMD kernels and an `x` whose
+/// length is a non-zero multiple of 32 no longer than a row (the VNNI ones:
+/// exactly a row, so the stored row sums make their offset correction);
+/// returns how many rows it did (0: it did nothing, use [`dot_rows`]).
 pub fn dot_blocks(kernel: Kernel, w: &QMatrix<'_>, r: usize, x: &[i8], acc: &mut [i32]) -> usize {
     #[cfg(target_arch = "x86_64")]
-    if kernel == Kernel::Avx2 {
-        return x86::avx2_blocks(w, r, x, acc);
+    match kernel {
+        Kernel::Avx2 => return x86::avx2_blocks(w, r, x, acc),
+        Kernel::VnniVex => return x86::vnni_blocks(w, r, x, acc, true),
+        Kernel::VnniEvex => return x86::vnni_blocks(w, r, x, acc, false),
+        Kernel::Scalar | Kernel::Dsp => {}
     }
     let _ = (kernel, w, r, x, acc);
     0
@@ -213,6 +220,150 @@ mod x86 {
             }
         }
         true
+    }
+
+    /// [`super::dot_blocks`] for VNNI: every block through [`vnni_vex`] or
+    /// [`vnni_evex`] inside one function with the features enabled, then
+    /// the 128·Σw offset removed with the stored row sums (so `x` must
+    /// cover whole rows).
+    pub fn vnni_blocks(w: &QMatrix<'_>, r: usize, x: &[i8], acc: &mut [i32], vex: bool) -> usize {
+        let blocks = (acc.len() / 4).min(w.rows().saturating_sub(r) / 4);
+        let cols = x.len();
+        let kernel = if vex { Kernel::VnniVex } else { Kernel::VnniEvex };
+        if blocks == 0 || cols == 0 || !cols.is_multiple_of(32) || cols != w.cols() || !kernel.available() {
+            return 0;
+        }
+        // SAFETY: the encoding's features were checked at run time just
+        // above; rows r..r + 4·blocks exist, each `w.cols() = cols` bytes
+        // long, so `in_bounds` holds for every block (checked again
+        // inside, in safe code).
+        unsafe {
+            if vex {
+                vnni_vex_blocks(w, r, blocks, x, acc)
+            } else {
+                vnni_evex_blocks(w, r, blocks, x, acc)
+            }
+        }
+        for (k, a) in acc.iter_mut().take(blocks * 4).enumerate() {
+            *a = a.wrapping_sub(w.rowsum(r + k).wrapping_mul(128));
+        }
+        blocks * 4
+    }
+
+    /// The blocks of four rows from `r`, two at a time through `eight`
+    /// and the last odd one through `four`, each where `in_bounds` holds
+    /// for its rows (zeros where not, which `vnni_blocks` rules out).
+    #[inline(always)]
+    fn each_block(
+        w: &QMatrix<'_>,
+        r: usize,
+        blocks: usize,
+        x: &[i8],
+        acc: &mut [i32],
+        mut eight: impl FnMut(&Rows<'_>, &Rows<'_>, &mut [i32; 4], &mut [i32; 4]),
+        mut four: impl FnMut(&Rows<'_>, &mut [i32; 4]),
+    ) {
+        let rows_at = |at: usize| [w.row(at), w.row(at + 1), w.row(at + 2), w.row(at + 3)];
+        let mut b = 0;
+        while b + 2 <= blocks {
+            let at = r + 4 * b;
+            let (lo, hi) = (rows_at(at), rows_at(at + 4));
+            let (mut s0, mut s1) = ([0i32; 4], [0i32; 4]);
+            if in_bounds(&lo, x, x.len()) && in_bounds(&hi, x, x.len()) {
+                eight(&lo, &hi, &mut s0, &mut s1);
+            }
+            acc[4 * b..4 * b + 4].copy_from_slice(&s0);
+            acc[4 * b + 4..4 * b + 8].copy_from_slice(&s1);
+            b += 2;
+        }
+        if b < blocks {
+            let rows = rows_at(r + 4 * b);
+            let mut sums = [0i32; 4];
+            if in_bounds(&rows, x, x.len()) {
+                four(&rows, &mut sums);
+            }
+            acc[4 * b..4 * b + 4].copy_from_slice(&sums);
+        }
+    }
+
+    #[target_feature(enable = "avx2,avxvnni")]
+    unsafe fn vnni_vex_blocks(w: &QMatrix<'_>, r: usize, blocks: usize, x: &[i8], acc: &mut [i32]) {
+        // SAFETY: the features are enabled here and `in_bounds` holds for
+        // the rows `each_block` hands over.
+        each_block(
+            w,
+            r,
+            blocks,
+            x,
+            acc,
+            |lo, hi, s0, s1| unsafe { vnni_vex8(lo, hi, x, x.len(), s0, s1) },
+            |rows, sums| unsafe { vnni_vex(rows, x, x.len(), sums) },
+        );
+    }
+
+    #[target_feature(enable = "avx2,avx512f,avx512vl,avx512vnni")]
+    unsafe fn vnni_evex_blocks(w: &QMatrix<'_>, r: usize, blocks: usize, x: &[i8], acc: &mut [i32]) {
+        // SAFETY: as `vnni_vex_blocks`.
+        each_block(
+            w,
+            r,
+            blocks,
+            x,
+            acc,
+            |lo, hi, s0, s1| unsafe { vnni_evex8(lo, hi, x, x.len(), s0, s1) },
+            |rows, sums| unsafe { vnni_evex(rows, x, x.len(), sums) },
+        );
+    }
+
+    /// Eight rows at once (`lo` and `hi`, four each): `vpdpbusd` adds into
+    /// its accumulator, so four rows give four dependent chains, fewer than
+    /// its latency times its throughput; eight keep the units busy, and
+    /// each `x` load serves all of them. Exact integer sums, so the rows'
+    /// results are [`vnni_vex`]'s.
+    #[target_feature(enable = "avx2,avxvnni")]
+    unsafe fn vnni_vex8(lo: &Rows<'_>, hi: &Rows<'_>, x: &[i8], cols: usize, s0: &mut [i32; 4], s1: &mut [i32; 4]) {
+        let off = _mm256_set1_epi8(-128);
+        let (mut a, mut b) = ([_mm256_setzero_si256(); 4], [_mm256_setzero_si256(); 4]);
+        let mut j = 0;
+        while j < cols {
+            // SAFETY: j + 32 ≤ cols ≤ x.len() and every row's length
+            // (`in_bounds` of both halves).
+            unsafe {
+                let xu = _mm256_xor_si256(_mm256_loadu_si256(x.as_ptr().add(j) as *const __m256i), off);
+                for k in 0..4 {
+                    let wl = _mm256_loadu_si256(lo[k].as_ptr().add(j) as *const __m256i);
+                    let wh = _mm256_loadu_si256(hi[k].as_ptr().add(j) as *const __m256i);
+                    a[k] = _mm256_dpbusd_avx_epi32(a[k], xu, wl);
+                    b[k] = _mm256_dpbusd_avx_epi32(b[k], xu, wh);
+                }
+            }
+            j += 32;
+        }
+        hsum4(&a, s0);
+        hsum4(&b, s1);
+    }
+
+    /// [`vnni_vex8`] in the EVEX encoding.
+    #[target_feature(enable = "avx2,avx512f,avx512vl,avx512vnni")]
+    unsafe fn vnni_evex8(lo: &Rows<'_>, hi: &Rows<'_>, x: &[i8], cols: usize, s0: &mut [i32; 4], s1: &mut [i32; 4]) {
+        let off = _mm256_set1_epi8(-128);
+        let (mut a, mut b) = ([_mm256_setzero_si256(); 4], [_mm256_setzero_si256(); 4]);
+        let mut j = 0;
+        while j < cols {
+            // SAFETY: as in `vnni_vex8`.
+            unsafe {
+                let xu = _mm256_xor_si256(_mm256_loadu_si256(x.as_ptr().add(j) as *const __m256i), off);
+                for k in 0..4 {
+                    let wl = _mm256_loadu_si256(lo[k].as_ptr().add(j) as *const __m256i);
+                    let wh = _mm256_loadu_si256(hi[k].as_ptr().add(j) as *const __m256i);
+                    a[k] = _mm256_dpbusd_epi32(a[k], xu, wl);
+                    b[k] = _mm256_dpbusd_epi32(b[k], xu, wh);
+                }
+            }
+            j += 32;
+        }
+        hsum4(&a, s0);
+        hsum4(&b, s1);
     }
 
     #[target_feature(enable = "avx2,avxvnni")]
