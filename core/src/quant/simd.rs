@@ -315,56 +315,39 @@ mod x86 {
         );
     }
 
-    /// Eight rows at once (`lo` and `hi`, four each): `vpdpbusd` adds into
-    /// its accumulator, so four rows give four dependent chains, fewer than
-    /// its latency times its throughput; eight keep the units busy, and
-    /// each `x` load serves all of them. Exact integer sums, so the rows'
-    /// results are [`vnni_vex`]'s.
-    #[target_feature(enable = "avx2,avxvnni")]
-    unsafe fn vnni_vex8(lo: &Rows<'_>, hi: &Rows<'_>, x: &[i8], cols: usize, s0: &mut [i32; 4], s1: &mut [i32; 4]) {
-        let off = _mm256_set1_epi8(-128);
-        let (mut a, mut b) = ([_mm256_setzero_si256(); 4], [_mm256_setzero_si256(); 4]);
-        let mut j = 0;
-        while j < cols {
-            // SAFETY: j + 32 ≤ cols ≤ x.len() and every row's length
-            // (`in_bounds` of both halves).
-            unsafe {
-                let xu = _mm256_xor_si256(_mm256_loadu_si256(x.as_ptr().add(j) as *const __m256i), off);
-                for k in 0..4 {
-                    let wl = _mm256_loadu_si256(lo[k].as_ptr().add(j) as *const __m256i);
-                    let wh = _mm256_loadu_si256(hi[k].as_ptr().add(j) as *const __m256i);
-                    a[k] = _mm256_dpbusd_avx_epi32(a[k], xu, wl);
-                    b[k] = _mm256_dpbusd_avx_epi32(b[k], xu, wh);
+    /// Eight rows at once (`lo` and `hi`, four each), one function per
+    /// encoding: `vpdpbusd` adds into its accumulator, so four rows give
+    /// four dependent chains, fewer than its latency times its throughput;
+    /// eight keep the units busy, and each `x` load serves all of them.
+    /// Exact integer sums, so the rows' results are the four-row kernel's.
+    macro_rules! vnni8 {
+        ($name:ident, $features:literal, $dpbusd:ident) => {
+            #[target_feature(enable = $features)]
+            unsafe fn $name(lo: &Rows<'_>, hi: &Rows<'_>, x: &[i8], cols: usize, s0: &mut [i32; 4], s1: &mut [i32; 4]) {
+                let off = _mm256_set1_epi8(-128);
+                let (mut a, mut b) = ([_mm256_setzero_si256(); 4], [_mm256_setzero_si256(); 4]);
+                let mut j = 0;
+                while j < cols {
+                    // SAFETY: j + 32 ≤ cols ≤ x.len() and every row's
+                    // length (`in_bounds` of both halves).
+                    unsafe {
+                        let xu = _mm256_xor_si256(_mm256_loadu_si256(x.as_ptr().add(j) as *const __m256i), off);
+                        for k in 0..4 {
+                            let wl = _mm256_loadu_si256(lo[k].as_ptr().add(j) as *const __m256i);
+                            let wh = _mm256_loadu_si256(hi[k].as_ptr().add(j) as *const __m256i);
+                            a[k] = $dpbusd(a[k], xu, wl);
+                            b[k] = $dpbusd(b[k], xu, wh);
+                        }
+                    }
+                    j += 32;
                 }
+                hsum4(&a, s0);
+                hsum4(&b, s1);
             }
-            j += 32;
-        }
-        hsum4(&a, s0);
-        hsum4(&b, s1);
+        };
     }
-
-    /// [`vnni_vex8`] in the EVEX encoding.
-    #[target_feature(enable = "avx2,avx512f,avx512vl,avx512vnni")]
-    unsafe fn vnni_evex8(lo: &Rows<'_>, hi: &Rows<'_>, x: &[i8], cols: usize, s0: &mut [i32; 4], s1: &mut [i32; 4]) {
-        let off = _mm256_set1_epi8(-128);
-        let (mut a, mut b) = ([_mm256_setzero_si256(); 4], [_mm256_setzero_si256(); 4]);
-        let mut j = 0;
-        while j < cols {
-            // SAFETY: as in `vnni_vex8`.
-            unsafe {
-                let xu = _mm256_xor_si256(_mm256_loadu_si256(x.as_ptr().add(j) as *const __m256i), off);
-                for k in 0..4 {
-                    let wl = _mm256_loadu_si256(lo[k].as_ptr().add(j) as *const __m256i);
-                    let wh = _mm256_loadu_si256(hi[k].as_ptr().add(j) as *const __m256i);
-                    a[k] = _mm256_dpbusd_epi32(a[k], xu, wl);
-                    b[k] = _mm256_dpbusd_epi32(b[k], xu, wh);
-                }
-            }
-            j += 32;
-        }
-        hsum4(&a, s0);
-        hsum4(&b, s1);
-    }
+    vnni8!(vnni_vex8, "avx2,avxvnni", _mm256_dpbusd_avx_epi32);
+    vnni8!(vnni_evex8, "avx2,avx512f,avx512vl,avx512vnni", _mm256_dpbusd_epi32);
 
     #[target_feature(enable = "avx2,avxvnni")]
     unsafe fn vnni_vex(rows: &Rows<'_>, x: &[i8], cols: usize, acc: &mut [i32; 4]) {
