@@ -99,6 +99,21 @@
 //! saved states ([`Saved`], [`Searcher::follow`]). (Until session 21 one
 //! generator ran through the whole search; every graph changed once.)
 //!
+//! *Parts* ([`MctsConfig::parts`]): a decision's root children can be
+//! dealt into parts — runs of them in the order drawn, as even as they go
+//! — each searched on its own: its children's share of the budget
+//! (`count × ratio` simulations), selection at the root among them only
+//! (the log term counting their visits), a generator of its own derived
+//! from the decision's, and an even share of the arena left after the
+//! root's expansion. A part's statistics then depend on nothing another
+//! part does, so a host can open the same root in two searchers, search
+//! half the parts in each, copy one's root children into the other
+//! ([`Searcher::root_child`], [`Searcher::set_root_child`]) and decide
+//! ([`Searcher::conclude`]) exactly as one searcher running the parts in
+//! turn does — host `reconstruct --threads 2`. One part is the plain
+//! search; more change what the search does (fixed shares instead of UCB
+//! across all the children), measured in docs/results.md.
+//!
 //! Memory: the tree lives in a caller-provided arena of [`Node`]s, reset for
 //! every committed edge (unless kept); when it is full the search commits
 //! early (with what it has) instead of failing. Simulations use the
@@ -159,8 +174,17 @@ pub struct MctsConfig {
     pub reuse_completions: bool,
     /// Keep the committed child's subtree as the next root's (module docs:
     /// its statistics count towards the next budget) instead of starting
-    /// from an empty tree. Default false.
+    /// from an empty tree. Default false. Not with `parts` above 1 (each
+    /// part's subtrees may live in another searcher's arena): the tree is
+    /// then reset after every commit.
     pub keep_subtree: bool,
+    /// Parts the root's children are dealt into (module docs, *parts*):
+    /// each part is searched on its own — its children's share of the
+    /// budget, selection at the root among them only, its own generator
+    /// and its own share of the arena — so that parts can run on different
+    /// cores with the graph of one searcher running them in turn. 1 (the
+    /// default): one search over all the children.
+    pub parts: u8,
 }
 
 impl MctsConfig {
@@ -179,6 +203,7 @@ impl MctsConfig {
         edit_margin: 0.0,
         reuse_completions: true,
         keep_subtree: false,
+        parts: 1,
     };
 
     /// The settings for a category's search, shared by host and firmware:
@@ -554,7 +579,15 @@ pub struct Searcher<'a, const N: usize> {
     sampler: SamplerConfig,
     nodes: &'a mut [Node],
     cap: usize,
+    /// The arena's end for the nodes being added now: `cap`, or the end of
+    /// the part being searched's share of it.
+    limit: usize,
     used: usize,
+    /// The root children a part's selection keeps to (arena indices), or
+    /// none: all of them.
+    part: Option<(usize, usize)>,
+    /// The seed every part of this decision derives its generator from.
+    part_seed: u64,
     target: Bitmask<'a>,
     target_count: u32,
     base: Bitmask<'a>,
@@ -625,7 +658,10 @@ impl<'a, const N: usize> Searcher<'a, N> {
             sampler: cfg.sampler(),
             nodes: &mut *buffers.nodes,
             cap,
+            limit: cap,
             used: 0,
+            part: None,
+            part_seed: 0,
             target,
             target_count,
             base: Bitmask::new(&mut *buffers.base, MASK_SIDE).map_err(bad)?,
@@ -716,7 +752,7 @@ impl<'a, const N: usize> Searcher<'a, N> {
         self.stats.copies += u32::from(choice.cursor > self.cursor);
         self.stats.commits += 1;
         self.settle(choice.cursor, decoder, graph);
-        self.kept = own && self.cfg.keep_subtree && self.keep(at);
+        self.kept = own && self.cfg.keep_subtree && self.cfg.parts <= 1 && self.keep(at);
         Ok(true)
     }
 
@@ -936,14 +972,45 @@ impl<'a, const N: usize> Searcher<'a, N> {
     /// Runs one search from the committed prefix; the root child to commit
     /// (its arena index) and the neighbour cursor after it, `Some(None)`
     /// for `<EOS>`, `None` where `stop` said to give up. Its draws come
-    /// from the generator of this prefix's depth (type docs).
+    /// from the generator of this prefix's depth (type docs): the root's
+    /// expansion ([`Searcher::open`]), then every part in turn
+    /// ([`Searcher::search_part`]), then the pick ([`Searcher::conclude`]).
     fn choose<const M: usize>(
         &mut self,
         decoder: &mut Decoder<'_, '_>,
         graph: &mut Graph<N, M>,
         stop: &mut dyn FnMut() -> bool,
     ) -> Result<Option<Option<(usize, u16)>>, ModelError> {
+        let n = self.open(decoder, graph)?;
+        if n > 1 {
+            for part in 0..self.parts() {
+                if !self.search_part(part, decoder, graph, stop)? {
+                    return Ok(None);
+                }
+            }
+        }
+        Ok(Some(self.pick()))
+    }
+
+    /// How many parts a decision's root children are dealt into
+    /// ([`MctsConfig::parts`], at least 1).
+    pub fn parts(&self) -> u8 {
+        self.cfg.parts.max(1)
+    }
+
+    /// Starts a decision at the committed prefix: draws the committed
+    /// silhouette and expands the root (or takes the kept one). Returns the
+    /// root's candidate count: 0, the graph ends; 1, it is committed
+    /// without simulating; more, [`Searcher::search_part`] searches them.
+    /// Two searchers at the same prefix open the same root.
+    pub fn open<const M: usize>(
+        &mut self,
+        decoder: &mut Decoder<'_, '_>,
+        graph: &Graph<N, M>,
+    ) -> Result<u8, ModelError> {
         self.rng = decision_rng(&self.cfg, decoder);
+        self.part = None;
+        self.limit = self.cap;
         self.draw_committed(graph);
         if self.kept && self.nodes[0].expanded && self.nodes[0].children > 0 {
             // The kept root's children stand; those not yet computed are
@@ -961,32 +1028,151 @@ impl<'a, const N: usize> Searcher<'a, N> {
             self.expand(0, decoder, graph)?;
         }
         self.kept = false;
+        // What the parts derive their generators from: the same for every
+        // searcher that opened this root.
+        self.part_seed = self.rng.clone().next_u64();
+        let n = self.nodes[0].children;
+        if n == 1 {
+            self.stats.direct += 1;
+        }
+        Ok(n)
+    }
+
+    /// The root children of `part` (indices among the root's children,
+    /// `0..n`): the parts split them in order into runs as even as they
+    /// go, the neighbour's edge (drawn first) in part 0.
+    pub fn part_children(&self, part: u8) -> core::ops::Range<usize> {
+        let (n, parts, p) = (self.nodes[0].children as usize, self.parts() as usize, part as usize);
+        (p * n / parts).min(n)..((p + 1) * n / parts).min(n)
+    }
+
+    /// Runs `part`'s simulations of the decision [`Searcher::open`]
+    /// started; false where `stop` said to give up. With one part this is
+    /// the whole search: the root's `n × ratio` simulations (less a kept
+    /// root's earlier visits) by UCB over all its children. With more, the
+    /// part's children get their share, `count × ratio`, selection at the
+    /// root keeps to them (its log term counts their visits only), the
+    /// draws come from a generator of the part's own, and the nodes it adds
+    /// from an even share of the arena left after the root's expansion —
+    /// so a part searched in another searcher (which opened the same root)
+    /// gives the same statistics, whatever the other parts did.
+    pub fn search_part<const M: usize>(
+        &mut self,
+        part: u8,
+        decoder: &mut Decoder<'_, '_>,
+        graph: &mut Graph<N, M>,
+        stop: &mut dyn FnMut() -> bool,
+    ) -> Result<bool, ModelError> {
         let root = self.nodes[0];
         let n = root.children as u32;
-        if n == 0 {
-            return Ok(Some(None));
+        if n < 2 || part >= self.parts() {
+            return Ok(true);
         }
-        if n > 1 {
+        let budget = if self.parts() == 1 {
             // A kept root's earlier visits count towards the budget.
-            let budget = (n * self.cfg.ratio as u32).saturating_sub(root.visits);
-            for _ in 0..budget {
-                if stop() {
-                    return Ok(None);
-                }
-                if self.used >= self.cap {
-                    self.stats.early += 1;
-                    break;
-                }
-                self.simulate(decoder, graph)?;
-            }
+            (n * self.cfg.ratio as u32).saturating_sub(root.visits)
         } else {
-            self.stats.direct += 1;
+            let run = self.part_children(part);
+            let first = root.first as usize;
+            let (from, to) = (first + run.start, first + run.end);
+            self.part = Some((from, to));
+            self.rng = Rng::derive(self.part_seed, part as u64 + 1);
+            // The arena left after the root's expansion, shared evenly.
+            let opened = first + n as usize;
+            let share = self.cap.saturating_sub(opened) / self.parts() as usize;
+            self.limit = (self.used + share).min(self.cap);
+            if self.cfg.ratio >= 2 {
+                self.push_children_in_lanes(from, to, decoder);
+            }
+            let visits: u32 = self.nodes[from..to].iter().map(|c| c.visits).sum();
+            ((to - from) as u32 * self.cfg.ratio as u32).saturating_sub(visits)
+        };
+        let mut searched = true;
+        for _ in 0..budget {
+            if stop() {
+                searched = false;
+                break;
+            }
+            if self.used >= self.limit {
+                self.stats.early += 1;
+                break;
+            }
+            if let Err(e) = self.simulate(decoder, graph) {
+                self.part = None;
+                self.limit = self.cap;
+                return Err(e);
+            }
+        }
+        self.part = None;
+        self.limit = self.cap;
+        Ok(searched)
+    }
+
+    /// The part of the root child `choice` was decided at
+    /// ([`Searcher::conclude`]), if it is one of this decision's root
+    /// children: which of the searchers that searched the parts holds its
+    /// subtree (and its kept decoder position).
+    pub fn part_of(&self, choice: &Choice) -> Option<u8> {
+        let root = &self.nodes[0];
+        let (first, at) = (root.first as usize, choice.node as usize);
+        if !root.expanded || at < first || at >= first + root.children as usize {
+            return None;
+        }
+        (0..self.parts()).find(|&p| self.part_children(p).contains(&(at - first)))
+    }
+
+    /// Root child `i`'s statistics (visits, total reward) in this decision,
+    /// if the root has it: what a part searched here tells a searcher that
+    /// searched the others ([`Searcher::set_root_child`]).
+    pub fn root_child(&self, i: usize) -> Option<(u32, f32)> {
+        let root = &self.nodes[0];
+        (i < root.children as usize && root.expanded).then(|| {
+            let c = &self.nodes[root.first as usize + i];
+            (c.visits, c.total)
+        })
+    }
+
+    /// Sets root child `i`'s statistics to those a part searched in
+    /// another searcher found ([`Searcher::root_child`]); false, changing
+    /// nothing, where the root has no such child.
+    pub fn set_root_child(&mut self, i: usize, visits: u32, total: f32) -> bool {
+        let root = self.nodes[0];
+        if i >= root.children as usize || !root.expanded {
+            return false;
+        }
+        let c = &mut self.nodes[root.first as usize + i];
+        c.visits = visits;
+        c.total = total;
+        true
+    }
+
+    /// What the decision comes to once every part is searched (here, or
+    /// elsewhere and set with [`Searcher::set_root_child`]): the edge to
+    /// commit, or the end.
+    pub fn conclude(&self) -> Decided {
+        match self.pick() {
+            Some((node, cursor)) => Decided::Edge(Choice {
+                edge: self.nodes[node].edge,
+                cursor,
+                node: node as u32,
+            }),
+            None => Decided::End,
+        }
+    }
+
+    /// The root child to commit (arena index and cursor after it), `None`
+    /// for `<EOS>` or no child.
+    fn pick(&self) -> Option<(usize, u16)> {
+        let root = self.nodes[0];
+        let n = root.children as usize;
+        if n == 0 {
+            return None;
         }
         // The child with the best mean (ties and the unvisited: the first
         // drawn, i.e. the prior's own choice).
         let first = root.first as usize;
         let mut best = first;
-        for i in first..first + n as usize {
+        for i in first..first + n {
             let (c, b) = (&self.nodes[i], &self.nodes[best]);
             if c.visits > 0 && (b.visits == 0 || c.mean() > b.mean()) {
                 best = i;
@@ -1001,7 +1187,11 @@ impl<'a, const N: usize> Searcher<'a, N> {
             best = first;
         }
         let chosen = self.nodes[best];
-        Ok(Some(if chosen.end { None } else { Some((best, chosen.cursor)) }))
+        if chosen.end {
+            None
+        } else {
+            Some((best, chosen.cursor))
+        }
     }
 
     /// Draws up to `candidates` edges at the decoder's current state and adds
@@ -1019,7 +1209,7 @@ impl<'a, const N: usize> Searcher<'a, N> {
         self.memo.clear();
         let mut count = u8::from(copied.is_some());
         for _ in 0..self.cfg.candidates.max(1) {
-            if self.used >= self.cap {
+            if self.used >= self.limit {
                 break;
             }
             let drawn = sample_edge_memo(decoder, graph, &self.sampler, &mut self.rng, &mut self.memo)?;
@@ -1059,7 +1249,8 @@ impl<'a, const N: usize> Searcher<'a, N> {
         // With two or more simulations per root child the search comes back
         // to most of them and draws from them, which needs their decoder
         // positions; with one, only the committed child's is ever needed.
-        if at == 0 && self.cfg.ratio >= 2 {
+        // In parts, each part computes its own children's (`search_part`).
+        if at == 0 && self.cfg.ratio >= 2 && self.cfg.parts <= 1 {
             self.push_children_in_lanes(first, first + count as usize, decoder);
         }
         Ok(())
@@ -1117,7 +1308,7 @@ impl<'a, const N: usize> Searcher<'a, N> {
         let Some((edge, cursor)) = self.next_copy(self.nodes[at].cursor as usize, graph) else {
             return (false, None);
         };
-        if self.used >= self.cap {
+        if self.used >= self.limit {
             return (true, None);
         }
         self.nodes[self.used] = Node {
@@ -1130,14 +1321,22 @@ impl<'a, const N: usize> Searcher<'a, N> {
         (true, Some(self.used - 1))
     }
 
-    /// The child of `at` that UCB selects (an unvisited one first).
+    /// The child of `at` that UCB selects (an unvisited one first); at the
+    /// root of a part, among the part's children, counting their visits.
     fn select(&self, at: usize) -> usize {
         let node = &self.nodes[at];
-        let first = node.first as usize;
-        let ln_n = libm::logf(node.visits.max(1) as f32);
+        let (first, end, visits) = match self.part {
+            Some((from, to)) if at == 0 => (from, to, self.nodes[from..to].iter().map(|c| c.visits).sum()),
+            _ => (
+                node.first as usize,
+                node.first as usize + node.children as usize,
+                node.visits,
+            ),
+        };
+        let ln_n = libm::logf(visits.max(1) as f32);
         let mut best = first;
         let mut best_score = f32::NEG_INFINITY;
-        for i in first..first + node.children as usize {
+        for i in first..end {
             let c = &self.nodes[i];
             if c.visits == 0 {
                 return i;

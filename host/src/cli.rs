@@ -313,6 +313,10 @@ pub struct MctsArgs {
     /// (`true`/`false`): its visits count towards the next budget.
     #[arg(long = "mcts-keep-subtree")]
     pub keep_subtree: Option<bool>,
+    /// Parts each decision's root children are dealt into, searched one
+    /// after another or, with --threads 2, on both cores (the same graph).
+    #[arg(long = "mcts-parts", value_parser = clap::value_parser!(u8).range(1..))]
+    pub parts: Option<u8>,
 }
 
 impl MctsArgs {
@@ -328,6 +332,7 @@ impl MctsArgs {
             copy: self.copy.unwrap_or(base.copy),
             edit_margin: self.edit_margin.unwrap_or(base.edit_margin),
             keep_subtree: self.keep_subtree.unwrap_or(base.keep_subtree),
+            parts: self.parts.unwrap_or(base.parts),
             ..base
         }
     }

@@ -9,6 +9,7 @@
 
 pub mod ahead;
 pub mod command;
+pub mod parts;
 
 use std::path::{Path, PathBuf};
 
@@ -507,9 +508,11 @@ pub fn run_model_watched(
 }
 
 /// [`run_model_watched`] on `threads` threads: with two or more, a search
-/// runs on two ([`ahead`]: the same graph and decisions as on one; more
-/// threads are not used by one search); the prior path and a search that
-/// keeps subtrees (whose decisions depend on each other) run on one.
+/// runs on two — each decision's parts spread over them where it has two
+/// or more ([`parts`]), else a second searcher running ahead ([`ahead`]);
+/// either way the same graph and decisions as on one, and more threads
+/// are not used by one search. The prior path and a search that keeps
+/// subtrees (whose decisions depend on each other) run on one.
 #[allow(clippy::too_many_arguments)]
 pub fn run_model_on(
     model: &Model<'_>,
@@ -530,7 +533,11 @@ pub fn run_model_on(
     let (mut outcome, mut buffers) = match method {
         Method::Mcts(cfg) if threads >= 2 && !cfg.keep_subtree => {
             let cfg = cfg.with_seed(seed);
-            let (stats, _) = ahead::search_two_threads(model, input, neighbour, &mut graph, &cfg, kernel, watch)?;
+            let stats = if cfg.parts >= 2 {
+                parts::search_parts_two_threads(model, input, neighbour, &mut graph, &cfg, kernel, watch)?
+            } else {
+                ahead::search_two_threads(model, input, neighbour, &mut graph, &cfg, kernel, watch)?.0
+            };
             let mut buffers = OwnedSearch::new(2);
             let overlap = procgen3d_core::mcts::overlap(input, &*graph, &mut buffers.view())?;
             let outcome = Outcome {

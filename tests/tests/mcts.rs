@@ -714,3 +714,54 @@ fn two_threads_give_the_one_thread_graph() {
         assert!(sa.copies > 0 && sa.copies < sa.commits, "{sa:?}");
     }
 }
+
+/// A search whose decisions are dealt into parts gives, with the parts
+/// spread over two threads (`reconstruct::parts`), one thread's graph and
+/// simulations — two parts and three (the second thread then searching
+/// one of three), with edits chosen in more than one part.
+#[test]
+fn parts_on_two_threads_give_the_one_thread_graph() {
+    let bytes = bridge_model();
+    let model = Model::load(&bytes, Some(Category::Bridge)).unwrap();
+    let img = image(Category::Bridge, 9607);
+    let near = procgen3d::generators::sample(Category::Bridge, 47).unwrap();
+    let stream = procgen3d::token_io::tokenize(&near, Category::Bridge.default_order()).unwrap();
+    let whole = MctsConfig {
+        edit_margin: 0.0,
+        ..MctsConfig::for_category(Category::Bridge)
+    };
+    let go = |cfg: MctsConfig, threads: usize| {
+        let mut commits = 0;
+        let got = procgen3d::reconstruct::run_model_on(
+            &model,
+            &img,
+            &stream,
+            Category::Bridge,
+            &Method::Mcts(cfg),
+            5,
+            Kernel::detect(),
+            None,
+            threads,
+            &mut |s| {
+                commits += 1;
+                assert_eq!(s.commits, commits);
+            },
+        )
+        .unwrap();
+        assert_eq!(got.1.search.unwrap().commits, commits);
+        got
+    };
+    for parts in [2, 3] {
+        let cfg = MctsConfig { parts, ..whole };
+        let ((a, ao), (b, bo)) = (go(cfg, 1), go(cfg, 2));
+        assert_eq!(a, b, "parts {parts}");
+        assert_eq!(ao.iou, bo.iou);
+        let (sa, sb) = (ao.search.unwrap(), bo.search.unwrap());
+        assert_eq!(
+            (sa.commits, sa.simulations, sa.copies, sa.repeated, sa.direct, sa.early),
+            (sb.commits, sb.simulations, sb.copies, sb.repeated, sb.direct, sb.early),
+            "parts {parts}"
+        );
+        assert!(sa.copies > 0 && sa.copies < sa.commits, "{sa:?}");
+    }
+}

@@ -129,6 +129,10 @@ fn reconstruction_with_and_without_search_allocates_nothing() {
             Method::Prior(SamplerConfig::GREEDY),
             Method::Prior(SamplerConfig::SEARCH),
             Method::Mcts(MctsConfig::DEFAULT),
+            Method::Mcts(MctsConfig {
+                parts: 2,
+                ..MctsConfig::DEFAULT
+            }),
         ];
         let model = Model::load(&bytes, Some(category)).unwrap();
         let mut dec = Decoder::new(&model, ws.view(), Kernel::detect()).unwrap();

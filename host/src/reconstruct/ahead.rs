@@ -39,14 +39,14 @@ use super::OwnedSearch;
 use crate::nn::OwnedWorkspace;
 
 /// One decoder position saved for the other thread.
-struct Position {
+pub(super) struct Position {
     kv: Vec<i8>,
     scales: Vec<f32>,
     hidden: Vec<f32>,
 }
 
 impl Position {
-    fn new(sizes: &StateSizes) -> Position {
+    pub(super) fn new(sizes: &StateSizes) -> Position {
         Position {
             kv: vec![0; sizes.kv],
             scales: vec![0.0; sizes.scales],
@@ -55,11 +55,11 @@ impl Position {
     }
 
     /// The decoder's last position, saved here.
-    fn save(&mut self, decoder: &Decoder<'_, '_>) -> Result<(), ModelError> {
+    pub(super) fn save(&mut self, decoder: &Decoder<'_, '_>) -> Result<(), ModelError> {
         decoder.save_last(&mut self.kv, &mut self.scales, &mut self.hidden)
     }
 
-    fn saved(&self) -> Saved<'_> {
+    pub(super) fn saved(&self) -> Saved<'_> {
         Saved {
             kv: &self.kv,
             scales: &self.scales,
@@ -99,23 +99,23 @@ enum Ahead {
 
 /// What both threads search: one model, picture, neighbour and setting.
 #[derive(Clone, Copy)]
-struct Job<'a, 'm> {
-    model: &'a Model<'m>,
-    input: &'a [u8],
-    neighbour: &'a [Token],
-    cfg: &'a MctsConfig,
-    kernel: Kernel,
+pub(super) struct Job<'a, 'm> {
+    pub(super) model: &'a Model<'m>,
+    pub(super) input: &'a [u8],
+    pub(super) neighbour: &'a [Token],
+    pub(super) cfg: &'a MctsConfig,
+    pub(super) kernel: Kernel,
 }
 
 /// One thread's own memory for a [`Job`]: its decoder's workspace and its
 /// search buffers.
-struct Memory {
-    ws: OwnedWorkspace,
-    search: OwnedSearch,
+pub(super) struct Memory {
+    pub(super) ws: OwnedWorkspace,
+    pub(super) search: OwnedSearch,
 }
 
 impl Memory {
-    fn new(job: &Job<'_, '_>, category: Category) -> Memory {
+    pub(super) fn new(job: &Job<'_, '_>, category: Category) -> Memory {
         Memory {
             ws: OwnedWorkspace::new(job.model.config(), category),
             search: OwnedSearch::for_method(&Method::Mcts(*job.cfg), job.model.config()),
