@@ -123,6 +123,22 @@ impl Memory {
     }
 }
 
+/// Runs `body` with a searcher of its own for `job` — its own decoder,
+/// search buffers and graph over the shared model, started at the
+/// picture — or says why it could not start.
+pub(super) fn with_own_searcher<R>(
+    job: Job<'_, '_>,
+    category: Category,
+    body: impl FnOnce(&mut Decoder<'_, '_>, &mut Searcher<'_, MAX_NODES>, &mut ProcGraph) -> R,
+) -> Result<R, ModelError> {
+    let mut memory = Memory::new(&job, category);
+    let mut view = memory.search.view();
+    let mut graph = Box::new(ProcGraph::new(category));
+    let mut decoder = Decoder::new(job.model, memory.ws.view(), job.kernel)?;
+    let mut searcher = Searcher::start(&mut decoder, job.input, job.neighbour, &mut graph, job.cfg, &mut view)?;
+    Ok(body(&mut decoder, &mut searcher, &mut graph))
+}
+
 /// The thread that runs ahead: its own decoder and search buffers over the
 /// shared model, obeying `asks` until the asker hangs up or a step fails
 /// (the failure is its last answer).
@@ -133,39 +149,36 @@ fn run_ahead(
     asks: Receiver<Ask>,
     answers: SyncSender<Result<Ahead, ModelError>>,
 ) {
-    let mut memory = Memory::new(&job, category);
-    let mut view = memory.search.view();
-    let mut graph = Box::new(ProcGraph::new(category));
-    let sizes = StateSizes::of(job.model.config());
-    let started = Decoder::new(job.model, memory.ws.view(), job.kernel).and_then(|mut decoder| {
-        Searcher::start(&mut decoder, job.input, job.neighbour, &mut *graph, job.cfg, &mut view).map(|s| (decoder, s))
+    let started = with_own_searcher(job, category, |decoder, searcher, graph| {
+        obey(job, stop, asks, &answers, decoder, searcher, graph)
     });
-    let (mut decoder, mut searcher) = match started {
-        Ok(s) => s,
-        Err(e) => {
-            let _ = answers.send(Err(e));
-            return;
-        }
-    };
+    if let Err(e) = started {
+        let _ = answers.send(Err(e));
+    }
+}
+
+/// [`run_ahead`]'s loop over the asks, with the thread's own searcher.
+fn obey(
+    job: Job<'_, '_>,
+    stop: &AtomicBool,
+    asks: Receiver<Ask>,
+    answers: &SyncSender<Result<Ahead, ModelError>>,
+    decoder: &mut Decoder<'_, '_>,
+    searcher: &mut Searcher<'_, MAX_NODES>,
+    graph: &mut ProcGraph,
+) {
+    let sizes = StateSizes::of(job.model.config());
     let mut spare: Vec<Position> = Vec::new();
     let mut before: Option<Prefix> = None;
     for ask in asks.iter() {
         let answer = match ask {
             Ask::Ahead(guess, buffer) => {
                 spare.extend(buffer);
-                before = Some(searcher.prefix(&decoder, &*graph));
-                ahead(
-                    &mut searcher,
-                    &mut decoder,
-                    &mut graph,
-                    &guess,
-                    &mut spare,
-                    &sizes,
-                    stop,
-                )
+                before = Some(searcher.prefix(decoder, graph));
+                ahead(searcher, decoder, graph, &guess, &mut spare, &sizes, stop)
             }
             Ask::Follow(choice, pos) => {
-                let taken = searcher.follow(&choice, pos.saved(), &mut decoder, &mut *graph);
+                let taken = searcher.follow(&choice, pos.saved(), decoder, graph);
                 spare.push(pos);
                 match taken {
                     Ok(true) => continue,
@@ -175,7 +188,7 @@ fn run_ahead(
             }
             Ask::Rewind(choice, pos) => {
                 let taken = match before.take() {
-                    Some(prefix) => searcher.rewind_follow(&prefix, &choice, pos.saved(), &mut decoder, &mut *graph),
+                    Some(prefix) => searcher.rewind_follow(&prefix, &choice, pos.saved(), decoder, graph),
                     None => Err(ModelError::Diverged),
                 };
                 spare.push(pos);

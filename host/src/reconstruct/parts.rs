@@ -32,7 +32,7 @@ use procgen3d_core::model::{Decoder, Model, ModelError, StateSizes};
 use procgen3d_core::quant::Kernel;
 use procgen3d_core::tokens::Token;
 
-use super::ahead::{Job, Memory, Position};
+use super::ahead::{with_own_searcher, Job, Memory, Position};
 
 /// Most root children a decision has (a node's child count is a `u8`).
 const MAX_CHILDREN: usize = 256;
@@ -113,27 +113,31 @@ fn run_second(
     orders: Receiver<Order>,
     answers: SyncSender<Result<Answer, ModelError>>,
 ) {
-    let mut memory = Memory::new(&job, category);
-    let mut view = memory.search.view();
-    let mut graph = Box::new(ProcGraph::new(category));
-    let sizes = StateSizes::of(job.model.config());
-    let started = Decoder::new(job.model, memory.ws.view(), job.kernel).and_then(|mut decoder| {
-        Searcher::start(&mut decoder, job.input, job.neighbour, &mut *graph, job.cfg, &mut view).map(|s| (decoder, s))
+    let started = with_own_searcher(job, category, |decoder, searcher, graph| {
+        second(job, orders, &answers, decoder, searcher, graph)
     });
-    let (mut decoder, mut searcher) = match started {
-        Ok(s) => s,
-        Err(e) => {
-            let _ = answers.send(Err(e));
-            return;
-        }
-    };
+    if let Err(e) = started {
+        let _ = answers.send(Err(e));
+    }
+}
+
+/// [`run_second`]'s loop, with the thread's own searcher.
+fn second(
+    job: Job<'_, '_>,
+    orders: Receiver<Order>,
+    answers: &SyncSender<Result<Answer, ModelError>>,
+    decoder: &mut Decoder<'_, '_>,
+    searcher: &mut Searcher<'_, MAX_NODES>,
+    graph: &mut ProcGraph,
+) {
+    let sizes = StateSizes::of(job.model.config());
     let mut spare: Vec<Position> = Vec::new();
     let mut report = Box::new(Parts {
         children: [(0, 0.0); MAX_CHILDREN],
         stats: MctsStats::default(),
     });
     loop {
-        let parts = search_own(&mut searcher, &mut decoder, &mut graph, 1, report);
+        let parts = search_own(searcher, decoder, graph, 1, report);
         let (parts, failed) = match parts {
             Ok(p) => (Ok(Answer::Parts(p)), false),
             Err(e) => (Err(e), true),
@@ -150,10 +154,10 @@ fn run_second(
             Ok(Order::Commit(choice, buffer)) => {
                 spare.extend(buffer);
                 let before = searcher.stats();
-                match searcher.commit(&choice, &mut decoder, &mut *graph) {
+                match searcher.commit(&choice, decoder, graph) {
                     Ok(true) => {
                         let mut pos = spare.pop().unwrap_or_else(|| Position::new(&sizes));
-                        pos.save(&decoder)
+                        pos.save(decoder)
                             .map(|()| Answer::Committed(pos, searcher.stats().since(&before)))
                     }
                     Ok(false) => Ok(Answer::Refused),
@@ -161,7 +165,7 @@ fn run_second(
                 }
             }
             Ok(Order::Follow(choice, pos)) => {
-                let taken = searcher.follow(&choice, pos.saved(), &mut decoder, &mut *graph);
+                let taken = searcher.follow(&choice, pos.saved(), decoder, graph);
                 spare.push(pos);
                 match taken {
                     Ok(true) => continue,
