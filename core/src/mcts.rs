@@ -714,15 +714,16 @@ impl<'a, const N: usize> Searcher<'a, N> {
         graph: &mut Graph<N, M>,
         stop: &mut dyn FnMut() -> bool,
     ) -> Result<Decided, ModelError> {
-        Ok(match self.choose(decoder, graph, stop)? {
-            Some(Some((node, cursor))) => Decided::Edge(Choice {
-                edge: self.nodes[node].edge,
-                cursor,
-                node: node as u32,
-            }),
-            Some(None) => Decided::End,
-            None => Decided::Stopped,
-        })
+        // The root's expansion, every part in turn, then the pick; the
+        // draws come from the generator of this prefix's depth (type docs).
+        if self.open(decoder, graph)? > 1 {
+            for part in 0..self.parts() {
+                if !self.search_part(part, decoder, graph, stop)? {
+                    return Ok(Decided::Stopped);
+                }
+            }
+        }
+        Ok(self.conclude())
     }
 
     /// Commits `choice` — this searcher's last decision (its decoder
@@ -969,29 +970,6 @@ impl<'a, const N: usize> Searcher<'a, N> {
         edge_of(self.neighbour, self.p, k)
     }
 
-    /// Runs one search from the committed prefix; the root child to commit
-    /// (its arena index) and the neighbour cursor after it, `Some(None)`
-    /// for `<EOS>`, `None` where `stop` said to give up. Its draws come
-    /// from the generator of this prefix's depth (type docs): the root's
-    /// expansion ([`Searcher::open`]), then every part in turn
-    /// ([`Searcher::search_part`]), then the pick ([`Searcher::conclude`]).
-    fn choose<const M: usize>(
-        &mut self,
-        decoder: &mut Decoder<'_, '_>,
-        graph: &mut Graph<N, M>,
-        stop: &mut dyn FnMut() -> bool,
-    ) -> Result<Option<Option<(usize, u16)>>, ModelError> {
-        let n = self.open(decoder, graph)?;
-        if n > 1 {
-            for part in 0..self.parts() {
-                if !self.search_part(part, decoder, graph, stop)? {
-                    return Ok(None);
-                }
-            }
-        }
-        Ok(Some(self.pick()))
-    }
-
     /// How many parts a decision's root children are dealt into
     /// ([`MctsConfig::parts`], at least 1).
     pub fn parts(&self) -> u8 {
@@ -1087,10 +1065,10 @@ impl<'a, const N: usize> Searcher<'a, N> {
             let visits: u32 = self.nodes[from..to].iter().map(|c| c.visits).sum();
             ((to - from) as u32 * self.cfg.ratio as u32).saturating_sub(visits)
         };
-        let mut searched = true;
+        let mut searched = Ok(true);
         for _ in 0..budget {
             if stop() {
-                searched = false;
+                searched = Ok(false);
                 break;
             }
             if self.used >= self.limit {
@@ -1098,14 +1076,13 @@ impl<'a, const N: usize> Searcher<'a, N> {
                 break;
             }
             if let Err(e) = self.simulate(decoder, graph) {
-                self.part = None;
-                self.limit = self.cap;
-                return Err(e);
+                searched = Err(e);
+                break;
             }
         }
         self.part = None;
         self.limit = self.cap;
-        Ok(searched)
+        searched
     }
 
     /// The part of the root child `choice` was decided at
@@ -1150,23 +1127,10 @@ impl<'a, const N: usize> Searcher<'a, N> {
     /// elsewhere and set with [`Searcher::set_root_child`]): the edge to
     /// commit, or the end.
     pub fn conclude(&self) -> Decided {
-        match self.pick() {
-            Some((node, cursor)) => Decided::Edge(Choice {
-                edge: self.nodes[node].edge,
-                cursor,
-                node: node as u32,
-            }),
-            None => Decided::End,
-        }
-    }
-
-    /// The root child to commit (arena index and cursor after it), `None`
-    /// for `<EOS>` or no child.
-    fn pick(&self) -> Option<(usize, u16)> {
         let root = self.nodes[0];
         let n = root.children as usize;
         if n == 0 {
-            return None;
+            return Decided::End;
         }
         // The child with the best mean (ties and the unvisited: the first
         // drawn, i.e. the prior's own choice).
@@ -1188,9 +1152,13 @@ impl<'a, const N: usize> Searcher<'a, N> {
         }
         let chosen = self.nodes[best];
         if chosen.end {
-            None
+            Decided::End
         } else {
-            Some((best, chosen.cursor))
+            Decided::Edge(Choice {
+                edge: chosen.edge,
+                cursor: chosen.cursor,
+                node: best as u32,
+            })
         }
     }
 

@@ -667,6 +667,34 @@ fn searchers_that_run_ahead_give_one_searchers_graph() {
     }
 }
 
+/// The bridge test picture 9607 reconstructed with `cfg` on `threads`
+/// threads, reading bridge sample 47 as its neighbour; the watcher is
+/// checked to see every commit, in order.
+fn bridge_on_threads(model: &Model<'_>, cfg: MctsConfig, threads: usize) -> (Box<ProcGraph>, Outcome) {
+    let img = image(Category::Bridge, 9607);
+    let near = procgen3d::generators::sample(Category::Bridge, 47).unwrap();
+    let stream = procgen3d::token_io::tokenize(&near, Category::Bridge.default_order()).unwrap();
+    let mut commits = 0;
+    let got = procgen3d::reconstruct::run_model_on(
+        model,
+        &img,
+        &stream,
+        Category::Bridge,
+        &Method::Mcts(cfg),
+        5,
+        Kernel::detect(),
+        None,
+        threads,
+        &mut |s| {
+            commits += 1;
+            assert_eq!(s.commits, commits);
+        },
+    )
+    .unwrap();
+    assert_eq!(got.1.search.unwrap().commits, commits);
+    got
+}
+
 /// `reconstruct --threads 2` (host `reconstruct::ahead`, the searcher
 /// that runs ahead on a second thread) gives the graph, the IoU and the
 /// search's figures of one thread, on a picture with right and
@@ -675,38 +703,13 @@ fn searchers_that_run_ahead_give_one_searchers_graph() {
 fn two_threads_give_the_one_thread_graph() {
     let bytes = bridge_model();
     let model = Model::load(&bytes, Some(Category::Bridge)).unwrap();
-    let img = image(Category::Bridge, 9607);
-    let near = procgen3d::generators::sample(Category::Bridge, 47).unwrap();
-    let stream = procgen3d::token_io::tokenize(&near, Category::Bridge.default_order()).unwrap();
     for keep_subtree in [false, true] {
         let cfg = MctsConfig {
             edit_margin: 0.0,
             keep_subtree,
             ..MctsConfig::for_category(Category::Bridge)
         };
-        let go = |threads: usize| {
-            let mut commits = 0;
-            let got = procgen3d::reconstruct::run_model_on(
-                &model,
-                &img,
-                &stream,
-                Category::Bridge,
-                &Method::Mcts(cfg),
-                5,
-                Kernel::detect(),
-                None,
-                threads,
-                &mut |s| {
-                    // The watcher sees every commit, in order.
-                    commits += 1;
-                    assert_eq!(s.commits, commits);
-                },
-            )
-            .unwrap();
-            assert_eq!(got.1.search.unwrap().commits, commits);
-            got
-        };
-        let ((a, ao), (b, bo)) = (go(1), go(2));
+        let ((a, ao), (b, bo)) = (bridge_on_threads(&model, cfg, 1), bridge_on_threads(&model, cfg, 2));
         assert_eq!(a, b, "keep_subtree {keep_subtree}");
         assert_eq!(ao.iou, bo.iou);
         let (sa, sb) = (ao.search.unwrap(), bo.search.unwrap());
@@ -723,37 +726,13 @@ fn two_threads_give_the_one_thread_graph() {
 fn parts_on_two_threads_give_the_one_thread_graph() {
     let bytes = bridge_model();
     let model = Model::load(&bytes, Some(Category::Bridge)).unwrap();
-    let img = image(Category::Bridge, 9607);
-    let near = procgen3d::generators::sample(Category::Bridge, 47).unwrap();
-    let stream = procgen3d::token_io::tokenize(&near, Category::Bridge.default_order()).unwrap();
     let whole = MctsConfig {
         edit_margin: 0.0,
         ..MctsConfig::for_category(Category::Bridge)
     };
-    let go = |cfg: MctsConfig, threads: usize| {
-        let mut commits = 0;
-        let got = procgen3d::reconstruct::run_model_on(
-            &model,
-            &img,
-            &stream,
-            Category::Bridge,
-            &Method::Mcts(cfg),
-            5,
-            Kernel::detect(),
-            None,
-            threads,
-            &mut |s| {
-                commits += 1;
-                assert_eq!(s.commits, commits);
-            },
-        )
-        .unwrap();
-        assert_eq!(got.1.search.unwrap().commits, commits);
-        got
-    };
     for parts in [2, 3] {
         let cfg = MctsConfig { parts, ..whole };
-        let ((a, ao), (b, bo)) = (go(cfg, 1), go(cfg, 2));
+        let ((a, ao), (b, bo)) = (bridge_on_threads(&model, cfg, 1), bridge_on_threads(&model, cfg, 2));
         assert_eq!(a, b, "parts {parts}");
         assert_eq!(ao.iou, bo.iou);
         let (sa, sb) = (ao.search.unwrap(), bo.search.unwrap());

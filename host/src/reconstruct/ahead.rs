@@ -109,13 +109,13 @@ pub(super) struct Job<'a, 'm> {
 
 /// One thread's own memory for a [`Job`]: its decoder's workspace and its
 /// search buffers.
-pub(super) struct Memory {
-    pub(super) ws: OwnedWorkspace,
-    pub(super) search: OwnedSearch,
+struct Memory {
+    ws: OwnedWorkspace,
+    search: OwnedSearch,
 }
 
 impl Memory {
-    pub(super) fn new(job: &Job<'_, '_>, category: Category) -> Memory {
+    fn new(job: &Job<'_, '_>, category: Category) -> Memory {
         Memory {
             ws: OwnedWorkspace::new(job.model.config(), category),
             search: OwnedSearch::for_method(&Method::Mcts(*job.cfg), job.model.config()),
@@ -123,20 +123,28 @@ impl Memory {
     }
 }
 
-/// Runs `body` with a searcher of its own for `job` — its own decoder,
-/// search buffers and graph over the shared model, started at the
-/// picture — or says why it could not start.
+/// Runs `body` with a searcher for `job` over `graph` — its own decoder
+/// and search buffers over the shared model, started at the picture — or
+/// says why it could not start.
+pub(super) fn with_searcher<R>(
+    job: Job<'_, '_>,
+    graph: &mut ProcGraph,
+    body: impl FnOnce(&mut Decoder<'_, '_>, &mut Searcher<'_, MAX_NODES>, &mut ProcGraph) -> R,
+) -> Result<R, ModelError> {
+    let mut memory = Memory::new(&job, graph.category());
+    let mut view = memory.search.view();
+    let mut decoder = Decoder::new(job.model, memory.ws.view(), job.kernel)?;
+    let mut searcher = Searcher::start(&mut decoder, job.input, job.neighbour, graph, job.cfg, &mut view)?;
+    Ok(body(&mut decoder, &mut searcher, graph))
+}
+
+/// [`with_searcher`] over a graph of its own: a second thread's.
 pub(super) fn with_own_searcher<R>(
     job: Job<'_, '_>,
     category: Category,
     body: impl FnOnce(&mut Decoder<'_, '_>, &mut Searcher<'_, MAX_NODES>, &mut ProcGraph) -> R,
 ) -> Result<R, ModelError> {
-    let mut memory = Memory::new(&job, category);
-    let mut view = memory.search.view();
-    let mut graph = Box::new(ProcGraph::new(category));
-    let mut decoder = Decoder::new(job.model, memory.ws.view(), job.kernel)?;
-    let mut searcher = Searcher::start(&mut decoder, job.input, job.neighbour, &mut graph, job.cfg, &mut view)?;
-    Ok(body(&mut decoder, &mut searcher, &mut graph))
+    with_searcher(job, &mut Box::new(ProcGraph::new(category)), body)
 }
 
 /// The thread that runs ahead: its own decoder and search buffers over the
@@ -348,24 +356,34 @@ fn drive(
     link: Link<'_>,
     watch: &mut dyn FnMut(&MctsStats),
 ) -> Result<(MctsStats, Rounds)> {
-    let mut memory = Memory::new(&job, graph.category());
-    let mut decoder = Decoder::new(job.model, memory.ws.view(), job.kernel)?;
-    let mut view = memory.search.view();
-    let mut searcher = Searcher::start(&mut decoder, job.input, job.neighbour, graph, job.cfg, &mut view)?;
+    with_searcher(job, graph, |decoder, searcher, graph| {
+        lead(job, link, watch, decoder, searcher, graph)
+    })?
+}
+
+/// [`drive`]'s loop, with this thread's searcher.
+fn lead(
+    job: Job<'_, '_>,
+    link: Link<'_>,
+    watch: &mut dyn FnMut(&MctsStats),
+    decoder: &mut Decoder<'_, '_>,
+    searcher: &mut Searcher<'_, MAX_NODES>,
+    graph: &mut ProcGraph,
+) -> Result<(MctsStats, Rounds)> {
     let sizes = StateSizes::of(job.model.config());
     let mut spare: Vec<Position> = Vec::new();
     let mut total = MctsStats::default();
     let mut rounds = Rounds::default();
     loop {
-        let guess = searcher.guess(&mut decoder, &*graph)?;
+        let guess = searcher.guess(decoder, &*graph)?;
         if let Some(g) = guess {
             link.stop.store(false, Ordering::Relaxed);
             link.send(Ask::Ahead(g, spare.pop()))?;
         }
         let start = searcher.stats();
-        let decided = searcher.decide(&mut decoder, graph, &mut || false)?;
+        let decided = searcher.decide(decoder, graph, &mut || false)?;
         let committed = match decided {
-            Decided::Edge(choice) => searcher.commit(&choice, &mut decoder, graph)?.then_some(choice),
+            Decided::Edge(choice) => searcher.commit(&choice, decoder, graph)?.then_some(choice),
             Decided::End | Decided::Stopped => None,
         };
         total.add(&searcher.stats().since(&start));
@@ -380,7 +398,7 @@ fn drive(
         match guess {
             Some(g) if g == choice => match link.receive()? {
                 Ahead::Edge(next, pos, stats) => {
-                    let taken = searcher.follow(&next, pos.saved(), &mut decoder, graph)?;
+                    let taken = searcher.follow(&next, pos.saved(), decoder, graph)?;
                     spare.push(pos);
                     if !taken {
                         return Err(ModelError::Diverged.into());
@@ -401,11 +419,11 @@ fn drive(
             Some(_) => {
                 rounds.misses += 1;
                 spare.extend(link.cancel()?);
-                link.pass_on(Ask::Rewind, choice, &decoder, &mut spare, &sizes)?;
+                link.pass_on(Ask::Rewind, choice, decoder, &mut spare, &sizes)?;
             }
             None => {
                 rounds.alone += 1;
-                link.pass_on(Ask::Follow, choice, &decoder, &mut spare, &sizes)?;
+                link.pass_on(Ask::Follow, choice, decoder, &mut spare, &sizes)?;
             }
         }
     }

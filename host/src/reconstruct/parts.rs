@@ -32,14 +32,15 @@ use procgen3d_core::model::{Decoder, Model, ModelError, StateSizes};
 use procgen3d_core::quant::Kernel;
 use procgen3d_core::tokens::Token;
 
-use super::ahead::{with_own_searcher, Job, Memory, Position};
+use super::ahead::{with_own_searcher, with_searcher, Job, Position};
 
 /// Most root children a decision has (a node's child count is a `u8`).
 const MAX_CHILDREN: usize = 256;
 
 /// The second thread's report on the root both opened: its parts' root
 /// children (visits, total reward; the other entries unused) and the work
-/// searching them took.
+/// searching them took. Sent by value: the channel's one slot holds it, so
+/// a round allocates nothing.
 struct Parts {
     children: [(u32, f32); MAX_CHILDREN],
     stats: MctsStats,
@@ -54,10 +55,13 @@ enum Order {
     Follow(Choice, Position),
 }
 
-/// What the second thread answers.
+/// What the second thread answers. [`Parts`] travels by value on purpose:
+/// the channel's one slot is allocated once, where a box would be
+/// allocated every round.
+#[allow(clippy::large_enum_variant)]
 enum Answer {
     /// Its parts of the decision just opened.
-    Parts(Box<Parts>),
+    Parts(Parts),
     /// It committed the chosen edge: its decoder position and the commit's
     /// work.
     Committed(Position, MctsStats),
@@ -132,23 +136,22 @@ fn second(
 ) {
     let sizes = StateSizes::of(job.model.config());
     let mut spare: Vec<Position> = Vec::new();
-    let mut report = Box::new(Parts {
-        children: [(0, 0.0); MAX_CHILDREN],
-        stats: MctsStats::default(),
-    });
     loop {
-        let parts = search_own(searcher, decoder, graph, 1, report);
-        let (parts, failed) = match parts {
-            Ok(p) => (Ok(Answer::Parts(p)), false),
-            Err(e) => (Err(e), true),
-        };
+        let parts = search_own(searcher, decoder, graph, 1).map(|stats| {
+            let mut children = [(0, 0.0); MAX_CHILDREN];
+            for part in (0..searcher.parts()).filter(|&p| searches(1, p)) {
+                for i in searcher.part_children(part) {
+                    if let (Some(found), Some(slot)) = (searcher.root_child(i), children.get_mut(i)) {
+                        *slot = found;
+                    }
+                }
+            }
+            Answer::Parts(Parts { children, stats })
+        });
+        let failed = parts.is_err();
         if answers.send(parts).is_err() || failed {
             return;
         }
-        report = Box::new(Parts {
-            children: [(0, 0.0); MAX_CHILDREN],
-            stats: MctsStats::default(),
-        });
         let answer = match orders.recv() {
             Err(_) => return,
             Ok(Order::Commit(choice, buffer)) => {
@@ -182,28 +185,21 @@ fn second(
 }
 
 /// Opens the decision at the committed prefix and searches the parts of
-/// thread `thread`; `report` gets their root children and the work.
+/// thread `thread`; the work the parts took (the opening not counted).
 fn search_own(
     searcher: &mut Searcher<'_, MAX_NODES>,
     decoder: &mut Decoder<'_, '_>,
     graph: &mut ProcGraph,
     thread: u8,
-    mut report: Box<Parts>,
-) -> Result<Box<Parts>, ModelError> {
+) -> Result<MctsStats, ModelError> {
     let n = searcher.open(decoder, graph)?;
     let before = searcher.stats();
     if n > 1 {
         for part in (0..searcher.parts()).filter(|&p| searches(thread, p)) {
             searcher.search_part(part, decoder, graph, &mut || false)?;
-            for i in searcher.part_children(part) {
-                if let (Some(stats), Some(slot)) = (searcher.root_child(i), report.children.get_mut(i)) {
-                    *slot = stats;
-                }
-            }
         }
     }
-    report.stats = searcher.stats().since(&before);
-    Ok(report)
+    Ok(searcher.stats().since(&before))
 }
 
 /// This thread's loop: open, search the even parts, take the second
@@ -215,10 +211,21 @@ fn drive(
     answers: Receiver<Result<Answer, ModelError>>,
     watch: &mut dyn FnMut(&MctsStats),
 ) -> Result<MctsStats> {
-    let mut memory = Memory::new(&job, graph.category());
-    let mut decoder = Decoder::new(job.model, memory.ws.view(), job.kernel)?;
-    let mut view = memory.search.view();
-    let mut searcher = Searcher::start(&mut decoder, job.input, job.neighbour, graph, job.cfg, &mut view)?;
+    with_searcher(job, graph, |decoder, searcher, graph| {
+        lead(job, order, answers, watch, decoder, searcher, graph)
+    })?
+}
+
+/// [`drive`]'s loop, with this thread's searcher.
+fn lead(
+    job: Job<'_, '_>,
+    order: SyncSender<Order>,
+    answers: Receiver<Result<Answer, ModelError>>,
+    watch: &mut dyn FnMut(&MctsStats),
+    decoder: &mut Decoder<'_, '_>,
+    searcher: &mut Searcher<'_, MAX_NODES>,
+    graph: &mut ProcGraph,
+) -> Result<MctsStats> {
     let sizes = StateSizes::of(job.model.config());
     let receive = || -> Result<Answer> {
         match answers.recv() {
@@ -229,23 +236,20 @@ fn drive(
     let send = |o: Order| order.send(o).map_err(|_| anyhow!("the second search thread stopped"));
     let mut spare: Vec<Position> = Vec::new();
     let mut total = MctsStats::default();
-    let mut scratch = Box::new(Parts {
-        children: [(0, 0.0); MAX_CHILDREN],
-        stats: MctsStats::default(),
-    });
     loop {
+        // This thread's work counts its opening too (a commit without
+        // simulating is counted there).
         let start = searcher.stats();
-        // This thread's report of its own parts is not needed: its root
-        // holds them.
-        scratch = search_own(&mut searcher, &mut decoder, graph, 0, scratch)?;
+        search_own(searcher, decoder, graph, 0)?;
         total.add(&searcher.stats().since(&start));
         let Answer::Parts(theirs) = receive()? else {
             return Err(ModelError::Diverged.into());
         };
         for part in (0..searcher.parts()).filter(|&p| searches(1, p)) {
             for i in searcher.part_children(part) {
-                let (visits, sum) = theirs.children[i.min(MAX_CHILDREN - 1)];
-                searcher.set_root_child(i, visits, sum);
+                if let Some(&(visits, sum)) = theirs.children.get(i) {
+                    searcher.set_root_child(i, visits, sum);
+                }
             }
         }
         total.add(&theirs.stats);
@@ -258,7 +262,7 @@ fn drive(
             send(Order::Commit(choice, spare.pop()))?;
             match receive()? {
                 Answer::Committed(pos, stats) => {
-                    let taken = searcher.follow(&choice, pos.saved(), &mut decoder, graph)?;
+                    let taken = searcher.follow(&choice, pos.saved(), decoder, graph)?;
                     spare.push(pos);
                     if !taken {
                         return Err(ModelError::Diverged.into());
@@ -270,12 +274,12 @@ fn drive(
             }
         } else {
             let before = searcher.stats();
-            if !searcher.commit(&choice, &mut decoder, graph)? {
+            if !searcher.commit(&choice, decoder, graph)? {
                 return Ok(total);
             }
             total.add(&searcher.stats().since(&before));
             let mut pos = spare.pop().unwrap_or_else(|| Position::new(&sizes));
-            pos.save(&decoder)?;
+            pos.save(decoder)?;
             send(Order::Follow(choice, pos))?;
         }
         watch(&total);

@@ -97,3 +97,37 @@ impl Tally {
         }
     }
 }
+
+/// Each of `picks`' bank samples as a graph, its CD² by `cd`, unfitted
+/// and then fitted to `input` with `fit` (two rows of `picks.len()`): what
+/// the neighbour-choice probes compare.
+pub fn unfitted_then_fitted(
+    bank: &procgen3d_core::retrieval::Bank<'_>,
+    picks: &[procgen3d_core::retrieval::Match],
+    input: &[u8],
+    fit: &procgen3d_core::fit::FitConfig,
+    search: &mut procgen3d::reconstruct::OwnedSearch,
+    cd: impl Fn(&ProcGraph) -> f64,
+) -> Result<Vec<f64>> {
+    let mut cds = Vec::with_capacity(2 * picks.len());
+    for fitted in [false, true] {
+        for m in picks {
+            let mut g = ProcGraph::new(bank.category());
+            bank.graph_into(m.index, &mut g).map_err(|e| anyhow!("{e}"))?;
+            if fitted {
+                procgen3d_core::fit::fit(input, &mut g, fit, &mut search.view()).map_err(|e| anyhow!("{e}"))?;
+            }
+            cds.push(cd(&g));
+        }
+    }
+    Ok(cds)
+}
+
+/// The column names of [`unfitted_then_fitted`]: `names`, then each with
+/// " + fit".
+pub fn unfitted_then_fitted_names<S: AsRef<str>>(names: &[S]) -> Vec<String> {
+    ["", " + fit"]
+        .iter()
+        .flat_map(|suffix| names.iter().map(move |n| format!("{}{suffix}", n.as_ref())))
+        .collect()
+}

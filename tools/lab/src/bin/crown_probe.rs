@@ -22,10 +22,10 @@ use procgen3d::dataset;
 use procgen3d::eval::chamfer;
 use procgen3d::reconstruct::OwnedSearch;
 use procgen3d::silhouette::silhouette;
-use procgen3d_core::fit::{fit, FitConfig};
+use procgen3d_core::fit::FitConfig;
 use procgen3d_core::graph::{Category, ProcGraph};
 use procgen3d_core::retrieval::{reduce_input, words_for, Match};
-use procgen3d_lab::{shipped_bank, surface, Tally};
+use procgen3d_lab::{shipped_bank, surface, unfitted_then_fitted, unfitted_then_fitted_names, Tally};
 
 const CANDIDATES: usize = 16;
 const SIDE: usize = 128;
@@ -105,17 +105,7 @@ fn main() -> Result<()> {
                 .collect();
             picks.push(medoid(&scaled)?);
         }
-        let mut cds = Vec::new();
-        for fitted in [false, true] {
-            for m in &picks {
-                let mut g = ProcGraph::new(category);
-                bank.graph_into(m.index, &mut g).map_err(|e| anyhow::anyhow!("{e}"))?;
-                if fitted {
-                    fit(&input, &mut g, &shipped, &mut search.view()).map_err(|e| anyhow::anyhow!("{e}"))?;
-                }
-                cds.push(cd(&g));
-            }
-        }
+        let cds = unfitted_then_fitted(&bank, &picks, &input, &shipped, &mut search, cd)?;
         let shipped_gap = near
             .iter()
             .zip(&gaps)
@@ -124,10 +114,7 @@ fn main() -> Result<()> {
         print!("crown {want:.2}, the shipped medoid's off by {shipped_gap:.2}; ");
         tally.add(seed, &cds);
     }
-    let labels: Vec<String> = ["", " + fit"]
-        .iter()
-        .flat_map(|suffix| names.iter().map(move |n| format!("{n}{suffix}")))
-        .collect();
+    let labels = unfitted_then_fitted_names(&names);
     let labels: Vec<&str> = labels.iter().map(String::as_str).collect();
     tally.print(&labels, "the shipped medoid + fit");
     Ok(())

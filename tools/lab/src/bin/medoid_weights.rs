@@ -21,7 +21,7 @@ use procgen3d::reconstruct::OwnedSearch;
 use procgen3d_core::fit::{fit, FitConfig};
 use procgen3d_core::graph::{Category, ProcGraph};
 use procgen3d_core::retrieval::{reduce_input, words_for, Match};
-use procgen3d_lab::{shipped_bank, surface, Tally};
+use procgen3d_lab::{shipped_bank, surface, unfitted_then_fitted, unfitted_then_fitted_names, Tally};
 
 const CANDIDATES: usize = 16;
 
@@ -88,23 +88,10 @@ fn main() -> Result<()> {
             bank.medoid(&weighted(32)).context("no candidates")?,
             best,
         ];
-        let mut cds = Vec::new();
-        for fitted in [false, true] {
-            for m in &picks {
-                let mut g = ProcGraph::new(category);
-                bank.graph_into(m.index, &mut g).map_err(|e| anyhow::anyhow!("{e}"))?;
-                if fitted {
-                    fit(&input, &mut g, &shipped, &mut search.view()).map_err(|e| anyhow::anyhow!("{e}"))?;
-                }
-                cds.push(cd(&g));
-            }
-        }
+        let cds = unfitted_then_fitted(&bank, &picks, &input, &shipped, &mut search, cd)?;
         tally.add(seed, &cds);
     }
-    let labels: Vec<String> = ["", " + fit"]
-        .iter()
-        .flat_map(|suffix| names.iter().map(move |n| format!("{n}{suffix}")))
-        .collect();
+    let labels = unfitted_then_fitted_names(&names);
     let labels: Vec<&str> = labels.iter().map(String::as_str).collect();
     tally.print(&labels, "the shipped medoid + fit");
     Ok(())
