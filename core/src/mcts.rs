@@ -114,6 +114,22 @@
 //! search; more change what the search does (fixed shares instead of UCB
 //! across all the children), measured in docs/results.md.
 //!
+//! *Batched simulations* ([`MctsConfig::batch`]; issue 21): a round
+//! gathers up to `batch` leaves one after another, each selected with the
+//! leaves before it in the round counted as visits that scored 0 (virtual
+//! loss: [`Node`]'s pending count, in the UCB mean and both counts), so
+//! the round's leaves spread over the tree; expansions happen as they are
+//! reached, drawing from the decision's generator in the order gathered.
+//! Each leaf's rollout draws from a generator of its own, derived from the
+//! decision's part seed and the simulation's number, so what a leaf scores
+//! depends only on its path. The rewards are added at the round's end in
+//! the order gathered. A host can therefore hand one leaf of each round to
+//! a second searcher at the same committed prefix ([`Helper`],
+//! [`Leaf`], [`Searcher::play`]) while this one plays the rest: the same
+//! statistics and graph as one searcher playing them all. A batch of 1 is
+//! the plain search above, bit for bit; larger ones change what the search
+//! does (measured in docs/results.md).
+//!
 //! Memory: the tree lives in a caller-provided arena of [`Node`]s, reset for
 //! every committed edge (unless kept); when it is full the search commits
 //! early (with what it has) instead of failing. Simulations use the
@@ -185,6 +201,14 @@ pub struct MctsConfig {
     /// cores with the graph of one searcher running them in turn. 1 (the
     /// default): one search over all the children.
     pub parts: u8,
+    /// Simulations gathered per round (module docs, *batched
+    /// simulations*): each leaf selected with the others of its round
+    /// counted as visits with no reward yet (virtual loss), their rewards
+    /// added at the round's end in the order gathered, each rollout drawing
+    /// from a generator of its own — so a host can play one leaf of the
+    /// round on another core with the graph of one searcher playing them
+    /// all. 1 (the default): today's search, one simulation at a time.
+    pub batch: u8,
 }
 
 impl MctsConfig {
@@ -204,6 +228,7 @@ impl MctsConfig {
         reuse_completions: true,
         keep_subtree: false,
         parts: 1,
+        batch: 1,
     };
 
     /// The settings for a category's search, shared by host and firmware:
@@ -278,6 +303,9 @@ pub struct Node {
     first: u32,
     visits: u32,
     total: f32,
+    /// Simulations through this state gathered in the current round and
+    /// not yet added (virtual visits, reward 0 until then).
+    pending: u16,
 }
 
 impl Node {
@@ -294,7 +322,13 @@ impl Node {
         first: NONE,
         visits: 0,
         total: 0.0,
+        pending: 0,
     };
+
+    /// Visits, the round's virtual ones included (selection's count).
+    fn seen(&self) -> u32 {
+        self.visits + self.pending as u32
+    }
 
     fn mean(&self) -> f32 {
         if self.visits == 0 {
@@ -338,6 +372,9 @@ pub struct MctsStats {
     /// Commits of the neighbour's own next edge (copy and edit; the rest
     /// are the prior's edits and its edges past the neighbour's end).
     pub copies: u32,
+    /// Simulations of batched rounds a [`Helper`] played (another core),
+    /// counted among `simulations` too.
+    pub helped: u32,
 }
 
 impl MctsStats {
@@ -355,6 +392,7 @@ impl MctsStats {
             repeated: d(self.repeated, earlier.repeated),
             kept: d(self.kept, earlier.kept),
             copies: d(self.copies, earlier.copies),
+            helped: d(self.helped, earlier.helped),
         }
     }
 
@@ -371,6 +409,7 @@ impl MctsStats {
         a(&mut self.repeated, other.repeated);
         a(&mut self.kept, other.kept);
         a(&mut self.copies, other.copies);
+        a(&mut self.helped, other.helped);
     }
 }
 
@@ -563,6 +602,80 @@ pub struct Saved<'a> {
     pub hidden: &'a [f32],
 }
 
+/// Most edges past the committed prefix a [`Leaf`] carries; a leaf deeper
+/// in the tree is played by the searcher that gathered it.
+pub const LEAF_EDGES: usize = 16;
+
+/// Most simulations a batched round gathers ([`MctsConfig::batch`] is
+/// clamped to it).
+pub const MAX_BATCH: usize = 16;
+
+/// Mixed into a decision's part seed for its batched rollouts' generators,
+/// so they do not repeat a part's own generator.
+const BATCH_SALT: u64 = 0xB47C_4ED5_1A7E_0001;
+
+/// A leaf of a batched round, as another searcher at the same committed
+/// prefix needs it to play it ([`Searcher::play`]): the edges the path
+/// appended past the prefix, the leaf's neighbour cursor, whether it can
+/// be simulated (not `<EOS>`, it fitted) and its rollout's generator.
+/// Plain data, sent between threads by value.
+#[derive(Clone, Debug)]
+pub struct Leaf {
+    edges: [[Token; MAX_TOKENS_PER_EDGE]; LEAF_EDGES],
+    depth: u8,
+    cursor: u16,
+    live: bool,
+    rng: Rng,
+}
+
+/// What playing a leaf gave: its reward, and whether it was a copied
+/// completion of the neighbour.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Played {
+    reward: f32,
+    completed: bool,
+}
+
+/// Somewhere else to play leaves of each batched round while the
+/// searcher plays the others (a host's second core). Whoever plays a leaf,
+/// the result is the same, so the search does not depend on the helper.
+pub trait Helper {
+    /// Starts playing `leaf` elsewhere; false where it cannot (the
+    /// searcher then plays it itself). Asked for every leaf of a round
+    /// that fits a [`Leaf`], in the order gathered.
+    fn send(&mut self, leaf: &Leaf) -> bool;
+    /// The result of the earliest leaf sent and not yet received: asked
+    /// once for each leaf taken, in the order sent, at the round's end.
+    fn receive(&mut self) -> Result<Played, ModelError>;
+}
+
+/// No helper: a searcher plays every leaf itself.
+pub struct Alone;
+
+impl Helper for Alone {
+    fn send(&mut self, _: &Leaf) -> bool {
+        false
+    }
+    fn receive(&mut self) -> Result<Played, ModelError> {
+        Err(ModelError::Diverged)
+    }
+}
+
+/// What a selection reached ([`Searcher::gather`]).
+enum Gathered {
+    /// A leaf to play (`live`: it can be simulated).
+    Leaf { at: usize, live: bool },
+    /// The simulation is added already (a repeated completion).
+    Done,
+}
+
+/// Whether a batched search goes on after a round.
+enum Flow {
+    Go,
+    Stopped,
+    Full,
+}
+
 /// A search in progress over borrowed [`Buffers`], one committed edge at a
 /// time: [`Searcher::decide`] searches from the committed prefix,
 /// [`Searcher::commit`] commits what it decided. Each decision draws from
@@ -588,6 +701,9 @@ pub struct Searcher<'a, const N: usize> {
     part: Option<(usize, usize)>,
     /// The seed every part of this decision derives its generator from.
     part_seed: u64,
+    /// Simulations gathered so far in the part being searched in batched
+    /// rounds (each rollout's generator is derived from its number).
+    gathered: u32,
     target: Bitmask<'a>,
     target_count: u32,
     base: Bitmask<'a>,
@@ -662,6 +778,7 @@ impl<'a, const N: usize> Searcher<'a, N> {
             used: 0,
             part: None,
             part_seed: 0,
+            gathered: 0,
             target,
             target_count,
             base: Bitmask::new(&mut *buffers.base, MASK_SIDE).map_err(bad)?,
@@ -714,11 +831,24 @@ impl<'a, const N: usize> Searcher<'a, N> {
         graph: &mut Graph<N, M>,
         stop: &mut dyn FnMut() -> bool,
     ) -> Result<Decided, ModelError> {
+        self.decide_with(decoder, graph, stop, &mut Alone)
+    }
+
+    /// [`Searcher::decide`] with batched rounds' leaves offered to
+    /// `helper` ([`MctsConfig::batch`], [`Helper`]): the same decision
+    /// whether it plays them or not.
+    pub fn decide_with<const M: usize>(
+        &mut self,
+        decoder: &mut Decoder<'_, '_>,
+        graph: &mut Graph<N, M>,
+        stop: &mut dyn FnMut() -> bool,
+        helper: &mut dyn Helper,
+    ) -> Result<Decided, ModelError> {
         // The root's expansion, every part in turn, then the pick; the
         // draws come from the generator of this prefix's depth (type docs).
         if self.open(decoder, graph)? > 1 {
             for part in 0..self.parts() {
-                if !self.search_part(part, decoder, graph, stop)? {
+                if !self.search_part_with(part, decoder, graph, stop, helper)? {
                     return Ok(Decided::Stopped);
                 }
             }
@@ -1041,6 +1171,20 @@ impl<'a, const N: usize> Searcher<'a, N> {
         graph: &mut Graph<N, M>,
         stop: &mut dyn FnMut() -> bool,
     ) -> Result<bool, ModelError> {
+        self.search_part_with(part, decoder, graph, stop, &mut Alone)
+    }
+
+    /// [`Searcher::search_part`] with batched rounds' leaves offered to
+    /// `helper` ([`MctsConfig::batch`]): the same statistics whether it
+    /// plays them or not.
+    pub fn search_part_with<const M: usize>(
+        &mut self,
+        part: u8,
+        decoder: &mut Decoder<'_, '_>,
+        graph: &mut Graph<N, M>,
+        stop: &mut dyn FnMut() -> bool,
+        helper: &mut dyn Helper,
+    ) -> Result<bool, ModelError> {
         let root = self.nodes[0];
         let n = root.children as u32;
         if n < 2 || part >= self.parts() {
@@ -1066,18 +1210,38 @@ impl<'a, const N: usize> Searcher<'a, N> {
             ((to - from) as u32 * self.cfg.ratio as u32).saturating_sub(visits)
         };
         let mut searched = Ok(true);
-        for _ in 0..budget {
-            if stop() {
-                searched = Ok(false);
-                break;
+        if self.cfg.batch >= 2 {
+            // Each part numbers its simulations apart from the others'.
+            self.gathered = (part as u32) << 24;
+            let mut done = 0;
+            while done < budget {
+                match self.round((budget - done).min(self.cfg.batch as u32), decoder, graph, stop, helper) {
+                    Ok((n, Flow::Go)) => done += n,
+                    Ok((_, Flow::Full)) => break,
+                    Ok((_, Flow::Stopped)) => {
+                        searched = Ok(false);
+                        break;
+                    }
+                    Err(e) => {
+                        searched = Err(e);
+                        break;
+                    }
+                }
             }
-            if self.used >= self.limit {
-                self.stats.early += 1;
-                break;
-            }
-            if let Err(e) = self.simulate(decoder, graph) {
-                searched = Err(e);
-                break;
+        } else {
+            for _ in 0..budget {
+                if stop() {
+                    searched = Ok(false);
+                    break;
+                }
+                if self.used >= self.limit {
+                    self.stats.early += 1;
+                    break;
+                }
+                if let Err(e) = self.simulate(decoder, graph) {
+                    searched = Err(e);
+                    break;
+                }
             }
         }
         self.part = None;
@@ -1294,11 +1458,11 @@ impl<'a, const N: usize> Searcher<'a, N> {
     fn select(&self, at: usize) -> usize {
         let node = &self.nodes[at];
         let (first, end, visits) = match self.part {
-            Some((from, to)) if at == 0 => (from, to, self.nodes[from..to].iter().map(|c| c.visits).sum()),
+            Some((from, to)) if at == 0 => (from, to, self.nodes[from..to].iter().map(Node::seen).sum()),
             _ => (
                 node.first as usize,
                 node.first as usize + node.children as usize,
-                node.visits,
+                node.seen(),
             ),
         };
         let ln_n = libm::logf(visits.max(1) as f32);
@@ -1306,10 +1470,14 @@ impl<'a, const N: usize> Searcher<'a, N> {
         let mut best_score = f32::NEG_INFINITY;
         for i in first..end {
             let c = &self.nodes[i];
-            if c.visits == 0 {
+            // Virtual visits count with no reward (virtual loss); outside
+            // a batched round there are none and this is the plain UCB.
+            let seen = c.seen();
+            if seen == 0 {
                 return i;
             }
-            let score = c.mean() + self.cfg.exploration * libm::sqrtf(ln_n / (1.0 + c.visits as f32));
+            let mean = c.total / seen as f32;
+            let score = mean + self.cfg.exploration * libm::sqrtf(ln_n / (1.0 + seen as f32));
             if score > best_score {
                 best_score = score;
                 best = i;
@@ -1420,7 +1588,27 @@ impl<'a, const N: usize> Searcher<'a, N> {
         decoder: &mut Decoder<'_, '_>,
         graph: &mut Graph<N, M>,
     ) -> Result<(), ModelError> {
-        let p = graph.schema().tokens_per_edge();
+        if let Gathered::Leaf { at, live } = self.gather(decoder, graph)? {
+            let mut rng = self.rng.clone();
+            let played = self.playout(at, live, &mut rng, decoder, graph);
+            self.rng = rng;
+            let played = played?;
+            self.backup(at, played);
+            self.back_to_committed(decoder, graph);
+        }
+        Ok(())
+    }
+
+    /// Selection and expansion: follows UCB from the root to a leaf
+    /// (expanding a leaf seen before and moving to its first child), the
+    /// graph and the decoder left there. A first child that only repeats
+    /// its parent's completion is added at once ([`Searcher::repeats_parent`])
+    /// and the searcher is back at the committed prefix.
+    fn gather<const M: usize>(
+        &mut self,
+        decoder: &mut Decoder<'_, '_>,
+        graph: &mut Graph<N, M>,
+    ) -> Result<Gathered, ModelError> {
         let mut at = 0;
         let mut live = true;
         // Selection.
@@ -1452,13 +1640,27 @@ impl<'a, const N: usize> Searcher<'a, N> {
                     self.stats.repeated += 1;
                     self.propagate(at, reward);
                     self.back_to_committed(decoder, graph);
-                    return Ok(());
+                    return Ok(Gathered::Done);
                 }
                 live = !self.nodes[at].end && self.descend(at, decoder, graph)?;
             }
         }
-        // Simulation: the rest of the neighbour copied (graph only), or
-        // the prior rolled out.
+        Ok(Gathered::Leaf { at, live })
+    }
+
+    /// Simulation from the leaf [`Searcher::gather`] reached (graph and
+    /// decoder there; `live` false where the leaf is `<EOS>` or did not
+    /// fit): the rest of the neighbour copied (graph only), or the prior
+    /// rolled out with `rng`; then the reward.
+    fn playout<const M: usize>(
+        &mut self,
+        at: usize,
+        live: bool,
+        rng: &mut Rng,
+        decoder: &mut Decoder<'_, '_>,
+        graph: &mut Graph<N, M>,
+    ) -> Result<Played, ModelError> {
+        let p = graph.schema().tokens_per_edge();
         let mut k = self.nodes[at].cursor as usize;
         let completed = live && self.neighbour_edge(k).is_some();
         if completed {
@@ -1482,7 +1684,7 @@ impl<'a, const N: usize> Searcher<'a, N> {
         } else if live {
             self.flush(decoder)?;
             for _ in 0..self.cfg.rollout {
-                match sample_edge(decoder, graph, &self.sampler, &mut self.rng)? {
+                match sample_edge(decoder, graph, &self.sampler, rng)? {
                     Drawn::End(_) => break,
                     Drawn::Edge(t) => {
                         if !self.apply(&t[..p], decoder, graph) {
@@ -1492,12 +1694,204 @@ impl<'a, const N: usize> Searcher<'a, N> {
                 }
             }
         }
-        let reward = self.reward(graph, completed);
+        Ok(Played {
+            reward: self.reward(graph, completed),
+            completed,
+        })
+    }
+
+    /// Adds a played leaf's reward to it and every state above it.
+    fn backup(&mut self, at: usize, played: Played) {
         self.stats.simulations += 1;
-        self.nodes[at].copied = completed && self.nodes[at].visits == 0;
-        self.propagate(at, reward);
+        self.nodes[at].copied = played.completed && self.nodes[at].visits == 0;
+        self.propagate(at, played.reward);
+    }
+
+    /// Counts (`hold`) or uncounts a virtual visit of `at` and every
+    /// state above it: a gathered leaf whose reward is not added yet.
+    fn hold(&mut self, at: usize, hold: bool) {
+        let mut i = at as u32;
+        while i != NONE {
+            let node = &mut self.nodes[i as usize];
+            node.pending = if hold {
+                node.pending.saturating_add(1)
+            } else {
+                node.pending.saturating_sub(1)
+            };
+            i = node.parent;
+        }
+    }
+
+    /// The leaf [`Searcher::gather`] left the graph at, for another
+    /// searcher to play ([`Searcher::play`]): the edges the graph holds
+    /// past the committed prefix, the leaf's cursor and liveness and the
+    /// rollout's generator. None where the path is longer than a
+    /// [`Leaf`] holds (the leaf is then played here).
+    fn leaf_of<const M: usize>(&self, at: usize, live: bool, rng: &Rng, graph: &Graph<N, M>) -> Option<Leaf> {
+        let depth = graph.edges().len().checked_sub(self.committed.1)?;
+        if depth > LEAF_EDGES {
+            return None;
+        }
+        let mut leaf = Leaf {
+            edges: [[0; MAX_TOKENS_PER_EDGE]; LEAF_EDGES],
+            depth: depth as u8,
+            cursor: self.nodes[at].cursor,
+            live,
+            rng: rng.clone(),
+        };
+        // The appended edges are the path's, `at` itself only if it went
+        // into the graph (a leaf that did not fit, or `<EOS>`, did not).
+        let mut i = at as u32;
+        if self.nodes[at].end || self.path_len(at) > depth {
+            i = self.nodes[at].parent;
+        }
+        for d in (0..depth).rev() {
+            if i == NONE || i == 0 {
+                return None;
+            }
+            leaf.edges[d] = self.nodes[i as usize].edge;
+            i = self.nodes[i as usize].parent;
+        }
+        (i == 0).then_some(leaf)
+    }
+
+    /// States on the path from the root to `at`, the root not counted.
+    fn path_len(&self, at: usize) -> usize {
+        let (mut n, mut i) = (0, at as u32);
+        while i != NONE && i != 0 {
+            n += 1;
+            i = self.nodes[i as usize].parent;
+        }
+        n
+    }
+
+    /// One batched round of up to `count` simulations (module docs):
+    /// leaves gathered one after another, each with the ones before it
+    /// held as virtual visits; each whose path fits a [`Leaf`] is offered
+    /// to `helper`, and those it does not take are played here as they are
+    /// gathered; then every reward is added in the order gathered. Returns
+    /// the simulations gathered and whether the search goes on.
+    fn round<const M: usize>(
+        &mut self,
+        count: u32,
+        decoder: &mut Decoder<'_, '_>,
+        graph: &mut Graph<N, M>,
+        stop: &mut dyn FnMut() -> bool,
+        helper: &mut dyn Helper,
+    ) -> Result<(u32, Flow), ModelError> {
+        // Each gathered leaf: its node, and its result if played here.
+        let mut leaves = [(0usize, None::<Played>); MAX_BATCH];
+        let (mut gathered, mut held, mut sent) = (0u32, 0usize, 0u32);
+        let mut flow = Flow::Go;
+        let mut failed = None;
+        while gathered < count.min(MAX_BATCH as u32) {
+            if stop() {
+                flow = Flow::Stopped;
+                break;
+            }
+            if self.used >= self.limit {
+                self.stats.early += 1;
+                flow = Flow::Full;
+                break;
+            }
+            let mut rng = Rng::derive(self.part_seed ^ BATCH_SALT, self.gathered as u64);
+            self.gathered += 1;
+            gathered += 1;
+            let (at, live) = match self.gather(decoder, graph) {
+                Ok(Gathered::Leaf { at, live }) => (at, live),
+                Ok(Gathered::Done) => continue,
+                Err(e) => {
+                    failed = Some(e);
+                    break;
+                }
+            };
+            let away = self
+                .leaf_of(at, live, &rng, graph)
+                .is_some_and(|leaf| helper.send(&leaf));
+            sent += u32::from(away);
+            let played = if away {
+                None
+            } else {
+                match self.playout(at, live, &mut rng, decoder, graph) {
+                    Ok(p) => Some(p),
+                    Err(e) => {
+                        failed = Some(e);
+                        break;
+                    }
+                }
+            };
+            self.back_to_committed(decoder, graph);
+            self.hold(at, true);
+            leaves[held] = (at, played);
+            held += 1;
+        }
+        self.stats.helped += sent;
+        if let Some(e) = failed {
+            // The leaves sent away are waited for, so that the helper is
+            // ready for the next round.
+            for _ in 0..sent {
+                helper.receive()?;
+            }
+            self.back_to_committed(decoder, graph);
+            return Err(e);
+        }
+        // The helper answers in the order the leaves were sent.
+        for &(at, played) in &leaves[..held] {
+            self.hold(at, false);
+            let played = match played {
+                Some(p) => p,
+                None => helper.receive()?,
+            };
+            self.backup(at, played);
+        }
+        Ok((gathered, flow))
+    }
+
+    /// Plays a leaf another searcher at the same committed prefix (same
+    /// model, picture, neighbour and setting) gathered in a batched round
+    /// ([`Helper`]): its edges followed, then the copy or the rollout and
+    /// the reward, exactly as that searcher would play it; this searcher's
+    /// arena holds the path meanwhile (its next decision starts afresh).
+    /// The decoder and the graph are back at the committed prefix after.
+    pub fn play<const M: usize>(
+        &mut self,
+        leaf: &Leaf,
+        decoder: &mut Decoder<'_, '_>,
+        graph: &mut Graph<N, M>,
+    ) -> Result<Played, ModelError> {
+        let depth = leaf.depth as usize;
+        if depth > LEAF_EDGES || depth + 1 > self.nodes.len() {
+            return Err(ModelError::WorkspaceTooSmall);
+        }
+        self.draw_committed(graph);
+        self.kept = false;
+        self.nodes[0] = Node {
+            cursor: self.cursor,
+            ..Node::EMPTY
+        };
+        for d in 0..depth {
+            self.nodes[d + 1] = Node {
+                edge: leaf.edges[d],
+                cursor: leaf.cursor,
+                parent: d as u32,
+                ..Node::EMPTY
+            };
+        }
+        self.used = depth + 1;
+        let mut descended = Ok(true);
+        for d in 1..=depth {
+            descended = self.descend(d, decoder, graph);
+            if !matches!(descended, Ok(true)) {
+                break;
+            }
+        }
+        let mut rng = leaf.rng.clone();
+        let played = match descended {
+            Ok(_) => self.playout(depth, leaf.live, &mut rng, decoder, graph),
+            Err(e) => Err(e),
+        };
         self.back_to_committed(decoder, graph);
-        Ok(())
+        played
     }
 
     /// Back to the committed prefix after a simulation: no pending

@@ -317,6 +317,11 @@ pub struct MctsArgs {
     /// after another or, with --threads 2, on both cores (the same graph).
     #[arg(long = "mcts-parts", value_parser = clap::value_parser!(u8).range(1..))]
     pub parts: Option<u8>,
+    /// Simulations gathered per round with virtual loss, their rewards
+    /// added together; with --threads 2 one of each round is played on the
+    /// second core (the same graph).
+    #[arg(long = "mcts-batch", value_parser = clap::value_parser!(u8).range(1..=16))]
+    pub batch: Option<u8>,
 }
 
 impl MctsArgs {
@@ -333,6 +338,7 @@ impl MctsArgs {
             edit_margin: self.edit_margin.unwrap_or(base.edit_margin),
             keep_subtree: self.keep_subtree.unwrap_or(base.keep_subtree),
             parts: self.parts.unwrap_or(base.parts),
+            batch: self.batch.unwrap_or(base.batch),
             ..base
         }
     }

@@ -8,6 +8,7 @@
 //! zeroed, and decoded by the core with the category's model.
 
 pub mod ahead;
+pub mod batch;
 pub mod command;
 pub mod parts;
 
@@ -535,6 +536,8 @@ pub fn run_model_on(
             let cfg = cfg.with_seed(seed);
             let stats = if cfg.parts >= 2 {
                 parts::search_parts_two_threads(model, input, neighbour, &mut graph, &cfg, kernel, watch)?
+            } else if cfg.batch >= 2 {
+                batch::search_batched_two_threads(model, input, neighbour, &mut graph, &cfg, kernel, watch)?
             } else {
                 ahead::search_two_threads(model, input, neighbour, &mut graph, &cfg, kernel, watch)?.0
             };

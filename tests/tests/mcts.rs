@@ -744,3 +744,32 @@ fn parts_on_two_threads_give_the_one_thread_graph() {
         assert!(sa.copies > 0 && sa.copies < sa.commits, "{sa:?}");
     }
 }
+
+/// A search that gathers several simulations a round gives, with one
+/// leaf of each round played on a second thread (`reconstruct::batch`),
+/// one thread's graph and simulations — rounds of 2 and 3, the second
+/// thread playing leaves in every setting and none on one thread.
+#[test]
+fn batches_on_two_threads_give_the_one_thread_graph() {
+    let bytes = bridge_model();
+    let model = Model::load(&bytes, Some(Category::Bridge)).unwrap();
+    let plain = MctsConfig {
+        edit_margin: 0.0,
+        ..MctsConfig::for_category(Category::Bridge)
+    };
+    for batch in [2, 3] {
+        let cfg = MctsConfig { batch, ..plain };
+        let ((a, ao), (b, bo)) = (bridge_on_threads(&model, cfg, 1), bridge_on_threads(&model, cfg, 2));
+        assert_eq!(a, b, "batch {batch}");
+        assert_eq!(ao.iou, bo.iou);
+        let (sa, sb) = (ao.search.unwrap(), bo.search.unwrap());
+        assert_eq!(
+            (sa.commits, sa.simulations, sa.copies, sa.repeated, sa.direct, sa.early),
+            (sb.commits, sb.simulations, sb.copies, sb.repeated, sb.direct, sb.early),
+            "batch {batch}"
+        );
+        assert_eq!(sa.helped, 0);
+        assert!(sb.helped > 0 && sb.helped < sb.simulations, "{sb:?}");
+        assert!(sa.copies > 0 && sa.copies < sa.commits, "{sa:?}");
+    }
+}

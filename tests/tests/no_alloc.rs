@@ -133,6 +133,10 @@ fn reconstruction_with_and_without_search_allocates_nothing() {
                 parts: 2,
                 ..MctsConfig::DEFAULT
             }),
+            Method::Mcts(MctsConfig {
+                batch: 3,
+                ..MctsConfig::DEFAULT
+            }),
         ];
         let model = Model::load(&bytes, Some(category)).unwrap();
         let mut dec = Decoder::new(&model, ws.view(), Kernel::detect()).unwrap();

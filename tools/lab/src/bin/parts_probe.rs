@@ -1,11 +1,12 @@
-//! Probe: a search whose decisions are dealt into parts against the
-//! shipped one, on test pictures, the search alone timed (the neighbour
-//! chosen first, as shipped; no fit): seconds per picture for the shipped
-//! setting on one thread and on two (running ahead), and for `PARTS`
-//! parts on one thread and on two (the parts spread), in turns; whether
-//! the parts' graph is the same on one and two threads; edges and
-//! simulations of each setting.
-//! `cargo run --release --manifest-path tools/lab/Cargo.toml --bin parts_probe -- CATEGORY FIRST_SEED SEEDS PARTS`
+//! Probe: a search whose decisions are dealt into parts (`PARTS` a
+//! number), or that gathers `K` simulations a round (`PARTS` written
+//! `bK`), against the shipped one, on test pictures, the search alone timed
+//! (the neighbour chosen first, as shipped; no fit): seconds per picture
+//! for the shipped setting on one thread and on two (running ahead), and
+//! for the other on one thread and on two (the parts, or each round's
+//! first leaf, on the second core), in turns; whether its graph is the
+//! same on one and two threads; edges and simulations of each setting.
+//! `cargo run --release --manifest-path tools/lab/Cargo.toml --bin parts_probe -- CATEGORY FIRST_SEED SEEDS PARTS|bK`
 use std::time::Instant;
 
 use anyhow::{anyhow, bail, Context, Result};
@@ -22,18 +23,21 @@ use procgen3d_lab::{shipped_bank, shipped_model};
 fn main() -> Result<()> {
     let args: Vec<String> = std::env::args().collect();
     if args.len() != 5 {
-        bail!("usage: parts_probe CATEGORY FIRST_SEED SEEDS PARTS");
+        bail!("usage: parts_probe CATEGORY FIRST_SEED SEEDS PARTS|bK");
     }
     let category = Category::from_name(&args[1]).context("category")?;
     let first: u64 = args[2].parse().context("FIRST_SEED")?;
     let seeds: u64 = args[3].parse().context("SEEDS")?;
-    let parts: u8 = args[4].parse().context("PARTS")?;
+    let (parts, batch): (u8, u8) = match args[4].strip_prefix('b') {
+        Some(k) => (1, k.parse().context("bK")?),
+        None => (args[4].parse().context("PARTS")?, 1),
+    };
     let bank_bytes = shipped_bank(category)?;
     let bank = bank_bytes.parse(category)?;
     let model_bytes = shipped_model(category)?;
     let model = Model::load(&model_bytes, Some(category)).map_err(|e| anyhow!("{e}"))?;
     let shipped = mcts_config(category);
-    let split = MctsConfig { parts, ..shipped };
+    let split = MctsConfig { parts, batch, ..shipped };
     let fit = FitConfig::for_category(category);
     // Seconds: shipped one thread, shipped two, parts one, parts two.
     let mut secs = [0.0f64; 4];
@@ -78,11 +82,12 @@ fn main() -> Result<()> {
         sims[0] += u64::from(got[0].2.simulations);
         sims[1] += u64::from(got[2].2.simulations);
         println!(
-            "{seed}: shipped {:.3} / {:.3} s ({} edges, {} simulations), {parts} parts {:.3} / {:.3} s ({} edges, {} simulations), one / two threads; parts {}",
+            "{seed}: shipped {:.3} / {:.3} s ({} edges, {} simulations), {} {:.3} / {:.3} s ({} edges, {} simulations), one / two threads; {}",
             got[0].0,
             got[1].0,
             got[0].1.edges().len(),
             got[0].2.simulations,
+            args[4],
             got[2].0,
             got[3].0,
             got[2].1.edges().len(),
@@ -92,11 +97,12 @@ fn main() -> Result<()> {
     }
     let n = seeds as f64;
     println!(
-        "{}: s a picture, shipped one thread {:.3}, two {:.3} ({:.2}x); {parts} parts one {:.3}, two {:.3} ({:.2}x; {:.2}x the shipped one thread); edges {:.1} / {:.1}, simulations {:.0} / {:.0}; {same}/{seeds} the same on one and two threads",
+        "{}: s a picture, shipped one thread {:.3}, two {:.3} ({:.2}x); {} one {:.3}, two {:.3} ({:.2}x; {:.2}x the shipped one thread); edges {:.1} / {:.1}, simulations {:.0} / {:.0}; {same}/{seeds} the same on one and two threads",
         category.name(),
         secs[0] / n,
         secs[1] / n,
         secs[0] / secs[1],
+        args[4],
         secs[2] / n,
         secs[3] / n,
         secs[2] / secs[3],
