@@ -11,6 +11,7 @@ pub mod ahead;
 pub mod batch;
 pub mod command;
 pub mod parts;
+mod wait;
 
 use std::path::{Path, PathBuf};
 

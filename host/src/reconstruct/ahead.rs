@@ -35,6 +35,7 @@ use procgen3d_core::quant::Kernel;
 use procgen3d_core::reconstruct::Method;
 use procgen3d_core::tokens::Token;
 
+use super::wait::recv_soon;
 use super::OwnedSearch;
 use crate::nn::OwnedWorkspace;
 
@@ -178,7 +179,7 @@ fn obey(
     let sizes = StateSizes::of(job.model.config());
     let mut spare: Vec<Position> = Vec::new();
     let mut before: Option<Prefix> = None;
-    for ask in asks.iter() {
+    while let Ok(ask) = recv_soon(&asks) {
         let answer = match ask {
             Ask::Ahead(guess, buffer) => {
                 spare.extend(buffer);
@@ -309,7 +310,7 @@ impl Link<'_> {
     }
 
     fn receive(&self) -> Result<Ahead> {
-        match self.answers.recv() {
+        match recv_soon(&self.answers) {
             Ok(answer) => Ok(answer?),
             Err(_) => Err(anyhow!("the second search thread stopped")),
         }

@@ -20,8 +20,7 @@
 //! (bookkeeping of the split, like the positions passed over).
 
 use std::sync::atomic::{AtomicUsize, Ordering};
-use std::sync::mpsc::{sync_channel, Receiver, RecvError, SyncSender, TryRecvError};
-use std::time::{Duration, Instant};
+use std::sync::mpsc::{sync_channel, Receiver, SyncSender};
 
 use anyhow::{anyhow, Result};
 use procgen3d_core::graph::{Category, ProcGraph};
@@ -31,29 +30,7 @@ use procgen3d_core::quant::Kernel;
 use procgen3d_core::tokens::Token;
 
 use super::ahead::{with_own_searcher, with_searcher, Job, Position};
-
-/// How long a thread waiting for the other spins before it sleeps: a
-/// round's handover comes within a simulation's time (tens to hundreds of
-/// microseconds), sooner than a sleeping thread wakes on a virtual
-/// machine.
-const SPIN: Duration = Duration::from_millis(2);
-
-/// `rx.recv()`, spinning for up to [`SPIN`] first (module docs).
-fn recv_soon<T>(rx: &Receiver<T>) -> Result<T, RecvError> {
-    let start = Instant::now();
-    loop {
-        for _ in 0..64 {
-            match rx.try_recv() {
-                Ok(t) => return Ok(t),
-                Err(TryRecvError::Disconnected) => return Err(RecvError),
-                Err(TryRecvError::Empty) => std::hint::spin_loop(),
-            }
-        }
-        if start.elapsed() >= SPIN {
-            return rx.recv();
-        }
-    }
-}
+use super::wait::recv_soon;
 
 /// Position buffers the second thread hands back at most at a time.
 const SPARES: usize = 4;

@@ -33,6 +33,7 @@ use procgen3d_core::quant::Kernel;
 use procgen3d_core::tokens::Token;
 
 use super::ahead::{with_own_searcher, with_searcher, Job, Position};
+use super::wait::recv_soon;
 
 /// Most root children a decision has (a node's child count is a `u8`).
 const MAX_CHILDREN: usize = 256;
@@ -152,7 +153,7 @@ fn second(
         if answers.send(parts).is_err() || failed {
             return;
         }
-        let answer = match orders.recv() {
+        let answer = match recv_soon(&orders) {
             Err(_) => return,
             Ok(Order::Commit(choice, buffer)) => {
                 spare.extend(buffer);
@@ -228,7 +229,7 @@ fn lead(
 ) -> Result<MctsStats> {
     let sizes = StateSizes::of(job.model.config());
     let receive = || -> Result<Answer> {
-        match answers.recv() {
+        match recv_soon(&answers) {
             Ok(answer) => Ok(answer?),
             Err(_) => Err(anyhow!("the second search thread stopped")),
         }
