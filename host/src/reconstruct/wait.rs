@@ -1,16 +1,16 @@
 //! Waiting for the other search thread: the handovers between the two
 //! threads of `reconstruct --threads 2` come within a decision's or a
-//! simulation's time (microseconds to milliseconds), sooner than a
-//! sleeping thread wakes on a virtual machine, so a waiting thread spins
-//! a while before it sleeps.
+//! simulation's time (microseconds to milliseconds), and a sleeping
+//! thread's wake-up on a virtual machine is a fair part of that, so a
+//! waiting thread spins a while before it sleeps (a few percent on two
+//! threads, trees 7%: BENCHMARKS.md, session 24).
 
 use std::sync::mpsc::{Receiver, RecvError, TryRecvError};
 use std::time::{Duration, Instant};
 
-/// How long a thread waiting for the other spins before it sleeps: a
-/// round's handover comes within a simulation's time (tens to hundreds of
-/// microseconds), sooner than a sleeping thread wakes on a virtual
-/// machine.
+/// How long a thread waiting for the other spins before it sleeps: about
+/// the other's whole decision (a pine's is about 1 ms), which is what it
+/// waits for.
 const SPIN: Duration = Duration::from_millis(2);
 
 /// `rx.recv()`, spinning for up to [`SPIN`] first (module docs).
@@ -29,4 +29,3 @@ pub(super) fn recv_soon<T>(rx: &Receiver<T>) -> Result<T, RecvError> {
         }
     }
 }
-

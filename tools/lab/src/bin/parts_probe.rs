@@ -37,7 +37,11 @@ fn main() -> Result<()> {
     let model_bytes = shipped_model(category)?;
     let model = Model::load(&model_bytes, Some(category)).map_err(|e| anyhow!("{e}"))?;
     let shipped = mcts_config(category);
-    let split = MctsConfig { parts, batch, ..shipped };
+    let split = MctsConfig {
+        parts,
+        batch,
+        ..shipped
+    };
     let fit = FitConfig::for_category(category);
     // Seconds: shipped one thread, shipped two, parts one, parts two.
     let mut secs = [0.0f64; 4];
