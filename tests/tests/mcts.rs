@@ -8,7 +8,7 @@ use procgen3d::nn::export::export;
 use procgen3d::nn::{FloatModel, OwnedWorkspace};
 use procgen3d::reconstruct::OwnedSearch;
 use procgen3d_core::graph::{Category, ProcGraph};
-use procgen3d_core::mcts::MctsConfig;
+use procgen3d_core::mcts::{MctsConfig, MctsStats};
 use procgen3d_core::model::{Decoder, Model};
 use procgen3d_core::quant::Kernel;
 use procgen3d_core::reconstruct::{reconstruct, Method, Outcome};
@@ -405,7 +405,7 @@ fn kept_decoder_states_change_only_the_pushes() {
             let mut graph = Box::new(ProcGraph::new(Category::Cactus));
             // The watcher sees every commit, in order.
             let mut seen = 0;
-            let mut watch = |s: &procgen3d_core::mcts::MctsStats| {
+            let mut watch = |s: &MctsStats| {
                 seen += 1;
                 assert_eq!(s.commits, seen);
             };
@@ -519,8 +519,8 @@ fn ahead_in_turns(
     stream: &[procgen3d_core::tokens::Token],
     cfg: &MctsConfig,
     (stop_every, alone_every): (u32, u32),
-) -> (Box<ProcGraph>, procgen3d_core::mcts::MctsStats, Turns) {
-    use procgen3d_core::mcts::{Decided, MctsStats, Saved, Searcher};
+) -> (Box<ProcGraph>, MctsStats, Turns) {
+    use procgen3d_core::mcts::{Decided, Saved, Searcher};
     use procgen3d_core::model::StateSizes;
     let category = model.category();
     let method = Method::Mcts(*cfg);
@@ -718,6 +718,20 @@ fn two_threads_give_the_one_thread_graph() {
     }
 }
 
+/// The bridge searched with `cfg` on one thread and on two: the same
+/// graph, IoU and decisions' figures (pushes and restores count where
+/// each position was computed); both threads' figures.
+fn same_on_one_and_two_threads(model: &Model<'_>, cfg: MctsConfig, what: &str) -> (MctsStats, MctsStats) {
+    let ((a, ao), (b, bo)) = (bridge_on_threads(model, cfg, 1), bridge_on_threads(model, cfg, 2));
+    assert_eq!(a, b, "{what}");
+    assert_eq!(ao.iou, bo.iou, "{what}");
+    let (sa, sb) = (ao.search.unwrap(), bo.search.unwrap());
+    let decisions = |s: &MctsStats| (s.commits, s.simulations, s.copies, s.repeated, s.direct, s.early);
+    assert_eq!(decisions(&sa), decisions(&sb), "{what}");
+    assert!(sa.copies > 0 && sa.copies < sa.commits, "{what}: {sa:?}");
+    (sa, sb)
+}
+
 /// A search whose decisions are dealt into parts gives, with the parts
 /// spread over two threads (`reconstruct::parts`), one thread's graph and
 /// simulations — two parts and three (the second thread then searching
@@ -731,24 +745,14 @@ fn parts_on_two_threads_give_the_one_thread_graph() {
         ..MctsConfig::for_category(Category::Bridge)
     };
     for parts in [2, 3] {
-        let cfg = MctsConfig { parts, ..whole };
-        let ((a, ao), (b, bo)) = (bridge_on_threads(&model, cfg, 1), bridge_on_threads(&model, cfg, 2));
-        assert_eq!(a, b, "parts {parts}");
-        assert_eq!(ao.iou, bo.iou);
-        let (sa, sb) = (ao.search.unwrap(), bo.search.unwrap());
-        assert_eq!(
-            (sa.commits, sa.simulations, sa.copies, sa.repeated, sa.direct, sa.early),
-            (sb.commits, sb.simulations, sb.copies, sb.repeated, sb.direct, sb.early),
-            "parts {parts}"
-        );
-        assert!(sa.copies > 0 && sa.copies < sa.commits, "{sa:?}");
+        same_on_one_and_two_threads(&model, MctsConfig { parts, ..whole }, &format!("parts {parts}"));
     }
 }
 
-/// A search that gathers several simulations a round gives, with one
-/// leaf of each round played on a second thread (`reconstruct::batch`),
-/// one thread's graph and simulations — rounds of 2 and 3, the second
-/// thread playing leaves in every setting and none on one thread.
+/// A search that gathers several simulations a round gives, with leaves
+/// of its rounds played on a second thread (`reconstruct::batch`), one
+/// thread's graph and simulations — rounds of 2 and 3, the second thread
+/// playing leaves in every setting and none on one thread.
 #[test]
 fn batches_on_two_threads_give_the_one_thread_graph() {
     let bytes = bridge_model();
@@ -758,18 +762,8 @@ fn batches_on_two_threads_give_the_one_thread_graph() {
         ..MctsConfig::for_category(Category::Bridge)
     };
     for batch in [2, 3] {
-        let cfg = MctsConfig { batch, ..plain };
-        let ((a, ao), (b, bo)) = (bridge_on_threads(&model, cfg, 1), bridge_on_threads(&model, cfg, 2));
-        assert_eq!(a, b, "batch {batch}");
-        assert_eq!(ao.iou, bo.iou);
-        let (sa, sb) = (ao.search.unwrap(), bo.search.unwrap());
-        assert_eq!(
-            (sa.commits, sa.simulations, sa.copies, sa.repeated, sa.direct, sa.early),
-            (sb.commits, sb.simulations, sb.copies, sb.repeated, sb.direct, sb.early),
-            "batch {batch}"
-        );
+        let (sa, sb) = same_on_one_and_two_threads(&model, MctsConfig { batch, ..plain }, &format!("batch {batch}"));
         assert_eq!(sa.helped, 0);
         assert!(sb.helped > 0 && sb.helped < sb.simulations, "{sb:?}");
-        assert!(sa.copies > 0 && sa.copies < sa.commits, "{sa:?}");
     }
 }

@@ -108,6 +108,24 @@ pub(super) struct Job<'a, 'm> {
     pub(super) kernel: Kernel,
 }
 
+impl<'a, 'm> Job<'a, 'm> {
+    pub(super) fn new(
+        model: &'a Model<'m>,
+        input: &'a [u8],
+        neighbour: &'a [Token],
+        cfg: &'a MctsConfig,
+        kernel: Kernel,
+    ) -> Job<'a, 'm> {
+        Job {
+            model,
+            input,
+            neighbour,
+            cfg,
+            kernel,
+        }
+    }
+}
+
 /// One thread's own memory for a [`Job`]: its decoder's workspace and its
 /// search buffers.
 struct Memory {
@@ -271,13 +289,7 @@ pub fn search_two_threads(
     kernel: Kernel,
     watch: &mut dyn FnMut(&MctsStats),
 ) -> Result<(MctsStats, Rounds)> {
-    let job = Job {
-        model,
-        input,
-        neighbour,
-        cfg,
-        kernel,
-    };
+    let job = Job::new(model, input, neighbour, cfg, kernel);
     let category = graph.category();
     let stop = AtomicBool::new(false);
     let (ask, asks) = sync_channel::<Ask>(1);

@@ -60,13 +60,7 @@ pub fn search_batched_two_threads(
     kernel: Kernel,
     watch: &mut dyn FnMut(&MctsStats),
 ) -> Result<MctsStats> {
-    let job = Job {
-        model,
-        input,
-        neighbour,
-        cfg,
-        kernel,
-    };
+    let job = Job::new(model, input, neighbour, cfg, kernel);
     let category = graph.category();
     let (order, orders) = sync_channel::<Order>(procgen3d_core::mcts::MAX_BATCH);
     let (answer, answers) = sync_channel::<Result<Played, ModelError>>(procgen3d_core::mcts::MAX_BATCH);

@@ -83,13 +83,7 @@ pub fn search_parts_two_threads(
     kernel: Kernel,
     watch: &mut dyn FnMut(&MctsStats),
 ) -> Result<MctsStats> {
-    let job = Job {
-        model,
-        input,
-        neighbour,
-        cfg,
-        kernel,
-    };
+    let job = Job::new(model, input, neighbour, cfg, kernel);
     let category = graph.category();
     let (order, orders) = sync_channel::<Order>(1);
     let (answer, answers) = sync_channel::<Result<Answer, ModelError>>(1);
