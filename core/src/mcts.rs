@@ -123,10 +123,10 @@
 //! Each leaf's rollout draws from a generator of its own, derived from the
 //! decision's part seed and the simulation's number, so what a leaf scores
 //! depends only on its path. The rewards are added at the round's end in
-//! the order gathered. A host can therefore hand one leaf of each round to
-//! a second searcher at the same committed prefix ([`Helper`],
-//! [`Leaf`], [`Searcher::play`]) while this one plays the rest: the same
-//! statistics and graph as one searcher playing them all. A batch of 1 is
+//! the order gathered. A host can therefore hand leaves of a round to a
+//! second searcher at the same committed prefix ([`Helper`], [`Leaf`],
+//! [`Searcher::play`]) while this one plays the rest: the same statistics
+//! and graph as one searcher playing them all, whichever played which. A batch of 1 is
 //! the plain search above, bit for bit; larger ones change what the search
 //! does (measured in docs/results.md).
 //!

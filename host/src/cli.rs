@@ -318,8 +318,8 @@ pub struct MctsArgs {
     #[arg(long = "mcts-parts", value_parser = clap::value_parser!(u8).range(1..))]
     pub parts: Option<u8>,
     /// Simulations gathered per round with virtual loss, their rewards
-    /// added together; with --threads 2 one of each round is played on the
-    /// second core (the same graph).
+    /// added together; with --threads 2 the second core plays them too
+    /// whenever it is free (the same graph).
     #[arg(long = "mcts-batch", value_parser = clap::value_parser!(u8).range(1..=16))]
     pub batch: Option<u8>,
 }

@@ -2,17 +2,19 @@
 //! for a search that gathers several simulations a round
 //! ([`MctsConfig::batch`]).
 //!
-//! This thread owns the tree. In every round it gathers the leaves, hands
-//! the first one that fits a [`Leaf`] to the second thread and plays the
-//! others itself; the second thread, whose searcher holds the same
-//! committed prefix, plays its leaf ([`Searcher::play`]: the path's edges
-//! followed, the copy or rollout from the leaf's own generator, the
-//! reward) and answers what it scored. A leaf's score depends only on
-//! its path and generator and the rewards are added in the order
-//! gathered, so the tree, the decisions and the graph are those of one
-//! searcher playing every leaf — the search core's own single-thread
-//! path. After each commit the second thread takes the committed edge
-//! with its decoder position ([`Searcher::follow`]).
+//! This thread owns the tree and does all the gathering. Each leaf it
+//! gathers goes to the second thread if that one has no leaf left to
+//! play, else this thread plays it at once; the second thread, whose
+//! searcher holds the same committed prefix, plays its leaves
+//! ([`procgen3d_core::mcts::Searcher::play`]: the path's edges followed,
+//! the copy or rollout from the leaf's own generator, the reward) and
+//! answers what they scored. A leaf's score depends only on its path and
+//! generator and the rewards are added in the order gathered, so the
+//! tree, the decisions and the graph are those of one searcher playing
+//! every leaf — the search core's own single-thread path — whichever
+//! thread played which. After each commit the second thread takes the
+//! committed edge with its decoder position
+//! ([`procgen3d_core::mcts::Searcher::follow`]).
 //!
 //! The figures ([`MctsStats`]) are this thread's: the simulations the
 //! second thread played are counted here, where their rewards are added;
@@ -47,8 +49,8 @@ enum Order {
     Follow(Choice, Position),
 }
 
-/// [`procgen3d_core::mcts::search`] of `input` into `graph` with every
-/// batched round's first leaf played on a second thread (module docs):
+/// [`procgen3d_core::mcts::search`] of `input` into `graph` with batched
+/// rounds' leaves played on a second thread too (module docs):
 /// the same graph and simulations as on one, `watch` called after every
 /// committed edge.
 pub fn search_batched_two_threads(
