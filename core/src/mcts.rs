@@ -126,9 +126,9 @@
 //! the order gathered. A host can therefore hand leaves of a round to a
 //! second searcher at the same committed prefix ([`Helper`], [`Leaf`],
 //! [`Searcher::play`]) while this one plays the rest: the same statistics
-//! and graph as one searcher playing them all, whichever played which. A batch of 1 is
-//! the plain search above, bit for bit; larger ones change what the search
-//! does (measured in docs/results.md).
+//! and graph as one searcher playing them all, whichever played which. A
+//! batch of 1 is the plain search above, bit for bit; larger ones change
+//! what the search does (measured in docs/results.md).
 //!
 //! Memory: the tree lives in a caller-provided arena of [`Node`]s, reset for
 //! every committed edge (unless kept); when it is full the search commits
@@ -205,9 +205,10 @@ pub struct MctsConfig {
     /// simulations*): each leaf selected with the others of its round
     /// counted as visits with no reward yet (virtual loss), their rewards
     /// added at the round's end in the order gathered, each rollout drawing
-    /// from a generator of its own — so a host can play one leaf of the
-    /// round on another core with the graph of one searcher playing them
-    /// all. 1 (the default): today's search, one simulation at a time.
+    /// from a generator of its own — so a host can play leaves of a round
+    /// on another core with the graph of one searcher playing them all. 1
+    /// (the default): today's search, one simulation at a time; at most
+    /// [`MAX_BATCH`].
     pub batch: u8,
 }
 
@@ -1740,9 +1741,10 @@ impl<'a, const N: usize> Searcher<'a, N> {
             rng: rng.clone(),
         };
         // The appended edges are the path's, `at` itself only if it went
-        // into the graph (a leaf that did not fit, or `<EOS>`, did not).
+        // into the graph (a leaf that did not fit, or `<EOS>`, did not: the
+        // path is then one longer than the graph's part past the prefix).
         let mut i = at as u32;
-        if self.nodes[at].end || self.path_len(at) > depth {
+        if self.path_len(at) > depth {
             i = self.nodes[at].parent;
         }
         for d in (0..depth).rev() {

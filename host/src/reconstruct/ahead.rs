@@ -35,7 +35,7 @@ use procgen3d_core::quant::Kernel;
 use procgen3d_core::reconstruct::Method;
 use procgen3d_core::tokens::Token;
 
-use super::wait::recv_soon;
+use super::wait::{answer, recv_soon};
 use super::OwnedSearch;
 use crate::nn::OwnedWorkspace;
 
@@ -164,6 +164,20 @@ pub(super) fn with_own_searcher<R>(
     body: impl FnOnce(&mut Decoder<'_, '_>, &mut Searcher<'_, MAX_NODES>, &mut ProcGraph) -> R,
 ) -> Result<R, ModelError> {
     with_searcher(job, &mut Box::new(ProcGraph::new(category)), body)
+}
+
+/// Starts the second search thread of a two-thread driver, named `name`,
+/// running `body` within `scope`.
+pub(super) fn spawn_second<'scope>(
+    scope: &'scope std::thread::Scope<'scope, '_>,
+    name: &str,
+    body: impl FnOnce() + Send + 'scope,
+) -> Result<()> {
+    std::thread::Builder::new()
+        .name(name.into())
+        .spawn_scoped(scope, body)
+        .map(|_| ())
+        .map_err(|e| anyhow!("cannot start the second search thread: {e}"))
 }
 
 /// The thread that runs ahead: its own decoder and search buffers over the
@@ -296,10 +310,9 @@ pub fn search_two_threads(
     let (answer, answers) = sync_channel::<Result<Ahead, ModelError>>(1);
     std::thread::scope(|scope| {
         let stop = &stop;
-        std::thread::Builder::new()
-            .name("search-ahead".into())
-            .spawn_scoped(scope, move || run_ahead(job, category, stop, asks, answer))
-            .map_err(|e| anyhow!("cannot start the second search thread: {e}"))?;
+        spawn_second(scope, "search-ahead", move || {
+            run_ahead(job, category, stop, asks, answer)
+        })?;
         let link = Link { ask, answers, stop };
         let searched = drive(job, graph, link, watch);
         // Whatever happened, the other thread stops searching (and ends once
@@ -322,10 +335,7 @@ impl Link<'_> {
     }
 
     fn receive(&self) -> Result<Ahead> {
-        match recv_soon(&self.answers) {
-            Ok(answer) => Ok(answer?),
-            Err(_) => Err(anyhow!("the second search thread stopped")),
-        }
+        answer(&self.answers)
     }
 
     /// Stops the search running ahead and waits for its answer (the

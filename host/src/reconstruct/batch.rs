@@ -31,7 +31,7 @@ use procgen3d_core::model::{Model, ModelError, StateSizes};
 use procgen3d_core::quant::Kernel;
 use procgen3d_core::tokens::Token;
 
-use super::ahead::{with_own_searcher, with_searcher, Job, Position};
+use super::ahead::{spawn_second, with_own_searcher, with_searcher, Job, Position};
 use super::wait::recv_soon;
 
 /// Position buffers the second thread hands back at most at a time.
@@ -71,10 +71,9 @@ pub fn search_batched_two_threads(
     let queued = AtomicUsize::new(0);
     let queued = &queued;
     std::thread::scope(|scope| {
-        std::thread::Builder::new()
-            .name("search-batch".into())
-            .spawn_scoped(scope, move || run_second(job, category, orders, answer, spare, queued))
-            .map_err(|e| anyhow!("cannot start the second search thread: {e}"))?;
+        spawn_second(scope, "search-batch", move || {
+            run_second(job, category, orders, answer, spare, queued)
+        })?;
         // Returning drops this thread's ends, which ends the second.
         drive(job, graph, order, answers, spares, queued, watch)
     })

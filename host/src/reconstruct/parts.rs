@@ -32,8 +32,8 @@ use procgen3d_core::model::{Decoder, Model, ModelError, StateSizes};
 use procgen3d_core::quant::Kernel;
 use procgen3d_core::tokens::Token;
 
-use super::ahead::{with_own_searcher, with_searcher, Job, Position};
-use super::wait::recv_soon;
+use super::ahead::{spawn_second, with_own_searcher, with_searcher, Job, Position};
+use super::wait::{answer, recv_soon};
 
 /// Most root children a decision has (a node's child count is a `u8`).
 const MAX_CHILDREN: usize = 256;
@@ -88,10 +88,7 @@ pub fn search_parts_two_threads(
     let (order, orders) = sync_channel::<Order>(1);
     let (answer, answers) = sync_channel::<Result<Answer, ModelError>>(1);
     std::thread::scope(|scope| {
-        std::thread::Builder::new()
-            .name("search-parts".into())
-            .spawn_scoped(scope, move || run_second(job, category, orders, answer))
-            .map_err(|e| anyhow!("cannot start the second search thread: {e}"))?;
+        spawn_second(scope, "search-parts", move || run_second(job, category, orders, answer))?;
         // Returning drops this thread's ends, which ends the second.
         drive(job, graph, order, answers, watch)
     })
@@ -222,12 +219,7 @@ fn lead(
     graph: &mut ProcGraph,
 ) -> Result<MctsStats> {
     let sizes = StateSizes::of(job.model.config());
-    let receive = || -> Result<Answer> {
-        match recv_soon(&answers) {
-            Ok(answer) => Ok(answer?),
-            Err(_) => Err(anyhow!("the second search thread stopped")),
-        }
-    };
+    let receive = || answer(&answers);
     let send = |o: Order| order.send(o).map_err(|_| anyhow!("the second search thread stopped"));
     let mut spare: Vec<Position> = Vec::new();
     let mut total = MctsStats::default();

@@ -8,6 +8,9 @@
 use std::sync::mpsc::{Receiver, RecvError, TryRecvError};
 use std::time::{Duration, Instant};
 
+use anyhow::{anyhow, Result};
+use procgen3d_core::model::ModelError;
+
 /// How long a thread waiting for the other spins before it sleeps: about
 /// the other's whole decision (a pine's is about 1 ms), which is what it
 /// waits for.
@@ -27,5 +30,14 @@ pub(super) fn recv_soon<T>(rx: &Receiver<T>) -> Result<T, RecvError> {
         if start.elapsed() >= SPIN {
             return rx.recv();
         }
+    }
+}
+
+/// The other thread's next answer, or its failure; an error too where it
+/// hung up without one.
+pub(super) fn answer<T>(rx: &Receiver<Result<T, ModelError>>) -> Result<T> {
+    match recv_soon(rx) {
+        Ok(answer) => Ok(answer?),
+        Err(_) => Err(anyhow!("the second search thread stopped")),
     }
 }

@@ -2,7 +2,7 @@
 //! the surface samples the Chamfer distances compare, and the tally of
 //! variants' distances over seeds.
 
-use anyhow::{anyhow, Result};
+use anyhow::{anyhow, bail, Context, Result};
 use glam::Vec3;
 use procgen3d::bank::BankBytes;
 use procgen3d::eval::chamfer;
@@ -15,6 +15,20 @@ pub fn surface(g: &ProcGraph, n: usize, seed: u64) -> Vec<Vec3> {
     let mut s = chamfer::surface_samples(&decode(g, &DecodeOptions::auto()), n, seed);
     chamfer::normalise_unit_cube(&mut s);
     s
+}
+
+/// A probe's command line: `CATEGORY FIRST_SEED SEEDS` and then exactly
+/// `extra` more arguments, as given; `usage` (the probe's name and its
+/// arguments) is the error otherwise.
+pub fn seed_args(usage: &str, extra: usize) -> Result<(Category, u64, u64, Vec<String>)> {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    if args.len() != 3 + extra {
+        bail!("usage: {usage}");
+    }
+    let category = Category::from_name(&args[0]).context("unknown category")?;
+    let first: u64 = args[1].parse().context("FIRST_SEED")?;
+    let seeds: u64 = args[2].parse().context("SEEDS")?;
+    Ok((category, first, seeds, args[3..].to_vec()))
 }
 
 /// The folder of `category`'s shipped model and bank (`models/<dir>`, from

@@ -7,26 +7,19 @@
 //! `cargo run --release --manifest-path tools/lab/Cargo.toml --bin ahead_probe -- CATEGORY FIRST_SEED SEEDS`
 use std::time::Instant;
 
-use anyhow::{anyhow, bail, Context, Result};
+use anyhow::{anyhow, Result};
 use procgen3d::dataset;
 use procgen3d::reconstruct::ahead::{search_two_threads, Rounds};
 use procgen3d::reconstruct::{mcts_config, neighbour_of, run_model_on};
 use procgen3d_core::fit::FitConfig;
-use procgen3d_core::graph::Category;
 use procgen3d_core::graph::ProcGraph;
 use procgen3d_core::model::Model;
 use procgen3d_core::quant::Kernel;
 use procgen3d_core::reconstruct::Method;
-use procgen3d_lab::{shipped_bank, shipped_model};
+use procgen3d_lab::{seed_args, shipped_bank, shipped_model};
 
 fn main() -> Result<()> {
-    let args: Vec<String> = std::env::args().collect();
-    if args.len() != 4 {
-        bail!("usage: ahead_probe CATEGORY FIRST_SEED SEEDS");
-    }
-    let category = Category::from_name(&args[1]).context("category")?;
-    let first: u64 = args[2].parse().context("FIRST_SEED")?;
-    let seeds: u64 = args[3].parse().context("SEEDS")?;
+    let (category, first, seeds, _) = seed_args("ahead_probe CATEGORY FIRST_SEED SEEDS", 0)?;
     let bank_bytes = shipped_bank(category)?;
     let bank = bank_bytes.parse(category)?;
     let model_bytes = shipped_model(category)?;

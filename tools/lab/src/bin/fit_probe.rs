@@ -16,22 +16,16 @@
 //! (CD² ×10³ over 4,000 surface samples each side; run from the checkout;
 //! seeds outside the bank: validation 9500–9599, or training seeds past
 //! the bank's samples).
-use anyhow::{bail, Context, Result};
+use anyhow::{Context, Result};
 use procgen3d::dataset;
 use procgen3d::eval::chamfer;
 use procgen3d::reconstruct::{chosen_neighbour, OwnedSearch};
 use procgen3d_core::fit::{fit, FitConfig};
-use procgen3d_core::graph::{Category, ProcGraph};
-use procgen3d_lab::{shipped_bank, surface, Tally};
+use procgen3d_core::graph::ProcGraph;
+use procgen3d_lab::{seed_args, shipped_bank, surface, Tally};
 
 fn main() -> Result<()> {
-    let args: Vec<String> = std::env::args().collect();
-    if args.len() != 4 {
-        bail!("usage: fit_probe CATEGORY FIRST_SEED SEEDS");
-    }
-    let category = Category::from_name(&args[1]).context("unknown category")?;
-    let first: u64 = args[2].parse().context("FIRST_SEED")?;
-    let seeds: u64 = args[3].parse().context("SEEDS")?;
+    let (category, first, seeds, _) = seed_args("fit_probe CATEGORY FIRST_SEED SEEDS", 0)?;
     let bytes = shipped_bank(category)?;
     let bank = bytes.parse(category)?;
     let shipped = FitConfig::for_category(category);

@@ -14,25 +14,19 @@
 //!
 //! `cargo run --release --manifest-path tools/lab/Cargo.toml --bin medoid_weights -- CATEGORY FIRST_SEED SEEDS`
 //! (CD² ×10³ over 4,000 surface samples each side; seeds outside the bank).
-use anyhow::{bail, Context, Result};
+use anyhow::{Context, Result};
 use procgen3d::dataset;
 use procgen3d::eval::chamfer;
 use procgen3d::reconstruct::OwnedSearch;
 use procgen3d_core::fit::{fit, FitConfig};
-use procgen3d_core::graph::{Category, ProcGraph};
+use procgen3d_core::graph::ProcGraph;
 use procgen3d_core::retrieval::{reduce_input, words_for, Match};
-use procgen3d_lab::{shipped_bank, surface, unfitted_then_fitted, unfitted_then_fitted_names, Tally};
+use procgen3d_lab::{seed_args, shipped_bank, surface, unfitted_then_fitted, unfitted_then_fitted_names, Tally};
 
 const CANDIDATES: usize = 16;
 
 fn main() -> Result<()> {
-    let args: Vec<String> = std::env::args().collect();
-    if args.len() != 4 {
-        bail!("usage: medoid_weights CATEGORY FIRST_SEED SEEDS");
-    }
-    let category = Category::from_name(&args[1]).context("unknown category")?;
-    let first: u64 = args[2].parse().context("FIRST_SEED")?;
-    let seeds: u64 = args[3].parse().context("SEEDS")?;
+    let (category, first, seeds, _) = seed_args("medoid_weights CATEGORY FIRST_SEED SEEDS", 0)?;
     let bytes = shipped_bank(category)?;
     let bank = bytes.parse(category)?;
     let shipped = FitConfig::for_category(category);

@@ -9,28 +9,21 @@
 //! `cargo run --release --manifest-path tools/lab/Cargo.toml --bin parts_probe -- CATEGORY FIRST_SEED SEEDS PARTS|bK`
 use std::time::Instant;
 
-use anyhow::{anyhow, bail, Context, Result};
+use anyhow::{anyhow, Context, Result};
 use procgen3d::dataset;
 use procgen3d::reconstruct::{mcts_config, neighbour_of, run_model_on};
 use procgen3d_core::fit::FitConfig;
-use procgen3d_core::graph::Category;
 use procgen3d_core::mcts::MctsConfig;
 use procgen3d_core::model::Model;
 use procgen3d_core::quant::Kernel;
 use procgen3d_core::reconstruct::Method;
-use procgen3d_lab::{shipped_bank, shipped_model};
+use procgen3d_lab::{seed_args, shipped_bank, shipped_model};
 
 fn main() -> Result<()> {
-    let args: Vec<String> = std::env::args().collect();
-    if args.len() != 5 {
-        bail!("usage: parts_probe CATEGORY FIRST_SEED SEEDS PARTS|bK");
-    }
-    let category = Category::from_name(&args[1]).context("category")?;
-    let first: u64 = args[2].parse().context("FIRST_SEED")?;
-    let seeds: u64 = args[3].parse().context("SEEDS")?;
-    let (parts, batch): (u8, u8) = match args[4].strip_prefix('b') {
+    let (category, first, seeds, args) = seed_args("parts_probe CATEGORY FIRST_SEED SEEDS PARTS|bK", 1)?;
+    let (parts, batch): (u8, u8) = match args[0].strip_prefix('b') {
         Some(k) => (1, k.parse().context("bK")?),
-        None => (args[4].parse().context("PARTS")?, 1),
+        None => (args[0].parse().context("PARTS")?, 1),
     };
     let bank_bytes = shipped_bank(category)?;
     let bank = bank_bytes.parse(category)?;
@@ -91,7 +84,7 @@ fn main() -> Result<()> {
             got[1].0,
             got[0].1.edges().len(),
             got[0].2.simulations,
-            args[4],
+            args[0],
             got[2].0,
             got[3].0,
             got[2].1.edges().len(),
@@ -106,7 +99,7 @@ fn main() -> Result<()> {
         secs[0] / n,
         secs[1] / n,
         secs[0] / secs[1],
-        args[4],
+        args[0],
         secs[2] / n,
         secs[3] / n,
         secs[2] / secs[3],

@@ -7,17 +7,17 @@
 //! `cargo run --release --manifest-path tools/lab/Cargo.toml --bin phase_probe -- CATEGORY FIRST_SEED SEEDS`
 use std::time::Instant;
 
-use anyhow::{anyhow, bail, Context, Result};
+use anyhow::{anyhow, Result};
 use procgen3d::dataset;
 use procgen3d::nn::OwnedWorkspace;
 use procgen3d::reconstruct::{mcts_config, neighbour_of, OwnedSearch};
 use procgen3d_core::fit::FitConfig;
-use procgen3d_core::graph::{Category, ProcGraph};
+use procgen3d_core::graph::ProcGraph;
 use procgen3d_core::mcts::{Decided, MctsStats, Searcher};
 use procgen3d_core::model::{Decoder, Model};
 use procgen3d_core::quant::Kernel;
 use procgen3d_core::reconstruct::Method;
-use procgen3d_lab::{shipped_bank, shipped_model};
+use procgen3d_lab::{seed_args, shipped_bank, shipped_model};
 
 /// One phase's totals.
 #[derive(Default, Clone, Copy)]
@@ -38,13 +38,7 @@ impl Phase {
 }
 
 fn main() -> Result<()> {
-    let args: Vec<String> = std::env::args().collect();
-    if args.len() != 4 {
-        bail!("usage: phase_probe CATEGORY FIRST_SEED SEEDS");
-    }
-    let category = Category::from_name(&args[1]).context("category")?;
-    let first: u64 = args[2].parse().context("FIRST_SEED")?;
-    let seeds: u64 = args[3].parse().context("SEEDS")?;
+    let (category, first, seeds, _) = seed_args("phase_probe CATEGORY FIRST_SEED SEEDS", 0)?;
     let bank_bytes = shipped_bank(category)?;
     let bank = bank_bytes.parse(category)?;
     let model_bytes = shipped_model(category)?;
