@@ -29,7 +29,7 @@ use super::file::{ModelError, ModelFile};
 use super::region::{three, two, Region};
 use super::weights::Weights;
 use crate::graph::Category;
-use crate::quant::{code, float, gemm_lanes, gemv, quantize, quantize_range, Code, Kernel, Le32};
+use crate::quant::{code, float, gemm_lanes, gemv, quantize_range_with, quantize_with, Code, Kernel, Le32};
 use crate::tokens::grammar::slot_range;
 use crate::tokens::Token;
 
@@ -341,8 +341,18 @@ fn layer_norm(x: &[f32], g: Le32<'_>, b: Le32<'_>, out: &mut [f32]) {
     let mean = x.iter().sum::<f32>() / n;
     let var = x.iter().map(|v| (v - mean) * (v - mean)).sum::<f32>() / n;
     let inv = 1.0 / libm::sqrtf(var + 1e-5);
-    for (i, (o, v)) in out.iter_mut().zip(x).enumerate() {
-        *o = (v - mean) * inv * g.f32(i) + b.f32(i);
+    let (gs, short_g) = g.words_from(0, x.len());
+    let (bs, short_b) = b.words_from(0, x.len());
+    if short_g + short_b > 0 {
+        for (i, (o, v)) in out.iter_mut().zip(x).enumerate() {
+            *o = (v - mean) * inv * g.f32(i) + b.f32(i);
+        }
+        return;
+    }
+    // One pass over whole words (vectorised), the same arithmetic.
+    let word = |w: &[u8]| f32::from_le_bytes([w[0], w[1], w[2], w[3]]);
+    for (((o, v), gw), bw) in out.iter_mut().zip(x).zip(gs).zip(bs) {
+        *o = (v - mean) * inv * word(gw) + word(bw);
     }
 }
 
@@ -466,7 +476,7 @@ impl<'m, 'w> Decoder<'m, 'w> {
                 let pixels = lay.input.first(c.patch_inputs());
                 super::config::patch_input(image, patch, gx, gy, pixels.of_mut(self.ws.f32s));
                 let (input, out) = two(self.ws.f32s, pixels, lay.prefix_x.row(pi, d));
-                let qv = quantize(input, &mut self.ws.i8s[..pixels.len]);
+                let qv = quantize_with(self.kernel, input, &mut self.ws.i8s[..pixels.len]);
                 gemv(self.kernel, &patch_w, &qv, Some(patch_b), out);
                 for (k, o) in out.iter_mut().enumerate() {
                     *o += row_emb.f32(gy * d + k) + col_emb.f32(gx * d + k);
@@ -660,11 +670,12 @@ impl<'m, 'w> Decoder<'m, 'w> {
             at(k, r.x).of_mut(lanes.f32s).copy_from_slice(lay.x.of(self.ws.f32s));
         }
         // Each lane's normed hidden in `xn`, coded into its int8 region.
+        let kernel = self.kernel;
         let norm_and_code = |lanes: &mut Lanes<'_>, codes: &mut [Code], g: Le32<'_>, b: Le32<'_>| {
             for (k, code) in codes.iter_mut().enumerate().take(count) {
                 let (x, xn) = two(lane(k).of_mut(lanes.f32s), r.x, r.xn);
                 layer_norm(x, g, b, xn);
-                *code = Code::of(&quantize(xn, &mut lanes.i8s[k * iw..k * iw + d]));
+                *code = Code::of(&quantize_with(kernel, xn, &mut lanes.i8s[k * iw..k * iw + d]));
             }
         };
         // x += the lane's projection in `tmp`.
@@ -687,7 +698,6 @@ impl<'m, 'w> Decoder<'m, 'w> {
                 w.q(Role::W2(l8)),
                 w.f(Role::B2(l8)),
             );
-            let kernel = self.kernel;
             norm_and_code(lanes, &mut codes, g1, b1n);
             gemm_lanes(
                 kernel,
@@ -721,7 +731,8 @@ impl<'m, 'w> Decoder<'m, 'w> {
             }
             // Output projection and residual.
             for (k, code) in codes.iter_mut().enumerate().take(count) {
-                *code = Code::of(&quantize(
+                *code = Code::of(&quantize_with(
+                    self.kernel,
                     at(k, r.att).of(lanes.f32s),
                     &mut lanes.i8s[k * iw..k * iw + d],
                 ));
@@ -754,7 +765,11 @@ impl<'m, 'w> Decoder<'m, 'w> {
             for (k, code) in codes.iter_mut().enumerate().take(count) {
                 let hidden = at(k, r.ffn).of_mut(lanes.f32s);
                 float::gelu_all(kernel, hidden);
-                *code = Code::of(&quantize_range(hidden, &mut lanes.i8s[k * iw..k * iw + ffn]));
+                *code = Code::of(&quantize_range_with(
+                    self.kernel,
+                    hidden,
+                    &mut lanes.i8s[k * iw..k * iw + ffn],
+                ));
             }
             gemm_lanes(
                 kernel,
@@ -820,7 +835,7 @@ impl<'m, 'w> Decoder<'m, 'w> {
         );
         {
             let (input, x) = two(self.ws.f32s, lay.input.first(p * sd), lay.x);
-            let qv = quantize(input, &mut self.ws.i8s[..p * sd]);
+            let qv = quantize_with(self.kernel, input, &mut self.ws.i8s[..p * sd]);
             gemv(self.kernel, &edge_w, &qv, Some(edge_b), x);
         }
         let seg = self.w().f(Role::SegEmb);
@@ -870,7 +885,7 @@ impl<'m, 'w> Decoder<'m, 'w> {
         let (wqkv, bqkv) = (self.w().q(Role::Wqkv(l8)), self.w().f(Role::Bqkv(l8)));
         let (x, xn) = two(self.ws.f32s, x, lay.xn);
         layer_norm(x, g, b, xn);
-        let qv = quantize(xn, &mut self.ws.i8s[..lay.xn.len]);
+        let qv = quantize_with(self.kernel, xn, &mut self.ws.i8s[..lay.xn.len]);
         // `gemv` computes as many rows as its output holds, each the same
         // whatever the count (blocks of four from the first row).
         gemv(
@@ -967,19 +982,19 @@ impl<'m, 'w> Decoder<'m, 'w> {
         );
         let f = &mut *self.ws.f32s;
         // x += Wo·att
-        let qv = quantize(lay.att.of(f), &mut self.ws.i8s[..d]);
+        let qv = quantize_with(self.kernel, lay.att.of(f), &mut self.ws.i8s[..d]);
         let (xs, tmp) = two(f, x, lay.tmp);
         gemv(self.kernel, &wo, &qv, Some(bo), tmp);
         add(xs, tmp);
         // ffn = gelu(W1·LN2(x))
         let (xs, xn) = two(f, x, lay.xn);
         layer_norm(xs, g, b, xn);
-        let qv = quantize(xn, &mut self.ws.i8s[..d]);
+        let qv = quantize_with(self.kernel, xn, &mut self.ws.i8s[..d]);
         let hidden = lay.ffn.of_mut(f);
         gemv(self.kernel, &w1, &qv, Some(b1), hidden);
         float::gelu_all(self.kernel, hidden);
         // x += W2·ffn
-        let qv = quantize_range(lay.ffn.of(f), &mut self.ws.i8s[..ffn]);
+        let qv = quantize_range_with(self.kernel, lay.ffn.of(f), &mut self.ws.i8s[..ffn]);
         let (xs, tmp) = two(f, x, lay.tmp);
         gemv(self.kernel, &w2, &qv, Some(b2), tmp);
         add(xs, tmp);
@@ -1018,10 +1033,10 @@ impl<'m, 'w> Decoder<'m, 'w> {
         let (hw, hb) = (self.w().q(Role::HeadW), self.w().f(Role::HeadB));
         let (ow, ob) = (self.w().q(Role::OutW(j as u8)), self.w().f(Role::OutB(j as u8)));
         let (head_x, head_u) = two(self.ws.f32s, lay.head_x, lay.head_u);
-        let qv = quantize(head_x, &mut self.ws.i8s[..d]);
+        let qv = quantize_with(self.kernel, head_x, &mut self.ws.i8s[..d]);
         gemv(self.kernel, &hw, &qv, Some(hb), head_u);
         float::gelu_all(self.kernel, head_u);
-        let qv = quantize_range(head_u, &mut self.ws.i8s[..hh]);
+        let qv = quantize_range_with(self.kernel, head_u, &mut self.ws.i8s[..hh]);
         gemv(self.kernel, &ow, &qv, Some(ob), &mut out[..n]);
         Ok(n)
     }

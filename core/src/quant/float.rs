@@ -79,16 +79,21 @@ pub fn attend_head(
             *score = dot(q, &keys[t * s.hd..(t + 1) * s.hd]) * key_scales[t];
         }
     }
-    let max = scores.iter().fold(f32::NEG_INFINITY, |m, &v| m.max(v));
+    let mut max = f32::NEG_INFINITY;
+    let mut sum = 0.0f32;
     if simd {
         #[cfg(target_arch = "x86_64")]
-        x86::exp_shifted(scores, max);
+        {
+            max = x86::max(scores);
+            sum = x86::exp_shifted(scores, max);
+        }
     } else {
+        max = scores.iter().fold(max, |m, &v| m.max(v));
         for score in scores.iter_mut() {
             *score = libm::expf(*score - max);
         }
+        sum = scores.iter().fold(sum, |a, &e| a + e);
     }
-    let sum = scores.iter().fold(0.0f32, |a, &e| a + e);
     let inv = if sum > 0.0 { 1.0 / sum } else { 0.0 };
     if simd {
         #[cfg(target_arch = "x86_64")]
@@ -222,9 +227,36 @@ mod x86 {
         }
     }
 
-    /// `scores[t] = expf(scores[t] − max)`, eight at a time.
-    pub fn exp_shifted(scores: &mut [f32], max: f32) {
+    /// The largest score (NaN ignored, −∞ for none), as `f32::max` folds
+    /// it: a maximum does not depend on the order it is taken in.
+    pub fn max(scores: &[f32]) -> f32 {
         let whole = scores.len() / 8 * 8;
+        // SAFETY: AVX2 was checked by the caller (`super::simd`); loads of
+        // whole groups of eight inside `scores`.
+        let m = unsafe { max_avx2(&scores[..whole]) };
+        scores[whole..].iter().fold(m, |m, &v| m.max(v))
+    }
+
+    #[target_feature(enable = "avx2")]
+    unsafe fn max_avx2(scores: &[f32]) -> f32 {
+        let mut m = _mm256_set1_ps(f32::NEG_INFINITY);
+        for group in scores.chunks_exact(8) {
+            // SAFETY: the group is eight floats. `max(v, m)` returns m where
+            // v is NaN, as `f32::max` ignores a NaN.
+            m = _mm256_max_ps(unsafe { _mm256_loadu_ps(group.as_ptr()) }, m);
+        }
+        let mut lanes = [0.0f32; 8];
+        // SAFETY: a store of eight floats into eight floats.
+        unsafe { _mm256_storeu_ps(lanes.as_mut_ptr(), m) };
+        lanes.iter().fold(f32::NEG_INFINITY, |m, &v| m.max(v))
+    }
+
+    /// `scores[t] = expf(scores[t] − max)`, eight at a time, and their sum
+    /// in order (each group's values added as soon as they exist, so the
+    /// sum's chain of dependent adds overlaps the next groups' work).
+    pub fn exp_shifted(scores: &mut [f32], max: f32) -> f32 {
+        let whole = scores.len() / 8 * 8;
+        let mut sum = 0.0f32;
         for group in scores[..whole].chunks_exact_mut(8) {
             // SAFETY: AVX2 was checked by the caller (`super::simd`); the
             // group is exactly eight values.
@@ -234,10 +266,13 @@ mod x86 {
                     *v = libm::expf(*v - max);
                 }
             }
+            sum = group.iter().fold(sum, |a, &e| a + e);
         }
         for v in &mut scores[whole..] {
             *v = libm::expf(*v - max);
+            sum += *v;
         }
+        sum
     }
 
     /// `expf(x − max)` of eight values in place, as libm computes it;

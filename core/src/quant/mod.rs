@@ -18,6 +18,7 @@
 //! results; [`Kernel::detect`] picks the fastest the CPU has, at run time and
 //! without `std`.
 
+pub mod codes;
 pub mod cpu;
 pub mod float;
 pub mod simd;
@@ -83,7 +84,7 @@ impl<'a> Le32<'a> {
 
     /// The whole words of values `from..from + n`, and how many of the `n`
     /// lie past the end.
-    fn words_from(&self, from: usize, n: usize) -> (core::slice::ChunksExact<'a, u8>, usize) {
+    pub(crate) fn words_from(&self, from: usize, n: usize) -> (core::slice::ChunksExact<'a, u8>, usize) {
         let bytes = self.0.get(from.saturating_mul(4)..).unwrap_or(&[]);
         let have = (bytes.len() / 4).min(n);
         (bytes[..4 * have].chunks_exact(4), n - have)
@@ -335,16 +336,19 @@ fn constant(values: &mut [i8], offset: f32) -> QVec<'_> {
 /// Quantises `x` into `out` (same length) by absmax: `scale = max|x| / 127`.
 /// Zero or non-finite inputs give scale 0 (and zeros).
 pub fn quantize<'a>(x: &[f32], out: &'a mut [i8]) -> QVec<'a> {
-    let amax = x.iter().fold(0.0f32, |m, v| if v.abs() > m { v.abs() } else { m });
+    quantize_with(Kernel::Scalar, x, out)
+}
+
+/// [`quantize`] through `kernel`'s loops ([`codes`]): the same codes and
+/// scale bit for bit, eight values at a time on an AVX2 kernel.
+pub fn quantize_with<'a>(kernel: Kernel, x: &[f32], out: &'a mut [i8]) -> QVec<'a> {
+    let amax = codes::amax(kernel, x);
     let n = x.len().min(out.len());
     if !(amax > 0.0 && amax.is_finite()) {
         return constant(&mut out[..n], 0.0);
     }
-    let inv = 127.0 / amax;
-    for (o, v) in out.iter_mut().zip(x) {
-        // The product stays within ±127.
-        *o = code(v * inv);
-    }
+    // The products stay within ±127.
+    codes::encode(kernel, &x[..n], 0.0, 127.0 / amax, &mut out[..n]);
     QVec {
         values: &mut out[..n],
         scale: amax / 127.0,
@@ -371,13 +375,14 @@ pub fn code(q: f32) -> i8 {
 /// scale 0; a vector with any non-finite value gives zeros (scale and offset
 /// 0).
 pub fn quantize_range<'a>(x: &[f32], out: &'a mut [i8]) -> QVec<'a> {
+    quantize_range_with(Kernel::Scalar, x, out)
+}
+
+/// [`quantize_range`] through `kernel`'s loops ([`codes`]): the same codes,
+/// scale and offset bit for bit.
+pub fn quantize_range_with<'a>(kernel: Kernel, x: &[f32], out: &'a mut [i8]) -> QVec<'a> {
     let n = x.len().min(out.len());
-    let (mut lo, mut hi, mut finite) = (f32::INFINITY, f32::NEG_INFINITY, true);
-    for &v in &x[..n] {
-        finite &= v.is_finite();
-        lo = lo.min(v);
-        hi = hi.max(v);
-    }
+    let (lo, hi, finite) = codes::extent(kernel, &x[..n]);
     if n == 0 || !finite {
         return constant(&mut out[..n], 0.0);
     }
@@ -386,10 +391,7 @@ pub fn quantize_range<'a>(x: &[f32], out: &'a mut [i8]) -> QVec<'a> {
     if half <= 0.0 {
         return constant(&mut out[..n], offset);
     }
-    let inv = 127.0 / half;
-    for (o, v) in out.iter_mut().zip(&x[..n]) {
-        *o = code((v - offset) * inv);
-    }
+    codes::encode(kernel, &x[..n], offset, 127.0 / half, &mut out[..n]);
     QVec {
         values: &mut out[..n],
         scale: half / 127.0,
@@ -468,20 +470,62 @@ impl Code {
 
 /// Rows `r..r + acc.len()` of `y` from their integer dots `acc`: the one
 /// rescaling both [`gemv`] and [`gemm_lanes`] use, so a lane is a `gemv`
-/// bit for bit (a row past `y` is left out).
+/// bit for bit (a row past `y` is left out). A decoder's rows are short, so
+/// this runs once per 128–768 multiply-adds: one pass over whole words of
+/// the scales, row sums and bias, which the compiler vectorises, instead of
+/// reading each by index (the per-row arithmetic is the same, so the
+/// results are).
 #[inline]
 fn finish_rows(w: &QMatrix<'_>, r: usize, acc: &[i32], x: Code, bias: Option<Le32<'_>>, y: &mut [f32]) {
-    for (k, &a) in acc.iter().enumerate() {
-        let scale = w.scale(r + k);
-        let mut v = a as f32 * (scale * x.scale);
-        if x.offset != 0.0 {
-            v += x.offset * (scale * w.rowsum(r + k) as f32);
-        }
-        if let Some(yk) = y.get_mut(r + k) {
+    let y = y.get_mut(r..).unwrap_or(&mut []);
+    let n = acc.len().min(y.len());
+    let (acc, y) = (&acc[..n], &mut y[..n]);
+    let (scales, short_s) = w.scales.words_from(r, n);
+    let (sums, short_r) = w.rowsum.words_from(r, n);
+    let (bias_words, short_b) = match bias {
+        Some(b) => b.words_from(r, n),
+        None => (Le32(&[]).words_from(0, 0).0, 0),
+    };
+    if short_s + short_r + short_b > 0 {
+        // Not from a checked matrix and bias: value by value, 0 past an end.
+        for (k, (&a, yk)) in acc.iter().zip(y.iter_mut()).enumerate() {
+            let scale = w.scale(r + k);
+            let mut v = a as f32 * (scale * x.scale);
+            if x.offset != 0.0 {
+                v += x.offset * (scale * w.rowsum(r + k) as f32);
+            }
             *yk = match bias {
                 Some(b) => v + b.f32(r + k),
                 None => v,
             };
+        }
+        return;
+    }
+    let word = |b: &[u8]| [b[0], b[1], b[2], b[3]];
+    let rows = acc.iter().zip(y.iter_mut()).zip(scales);
+    match (x.offset != 0.0, bias.is_some()) {
+        (false, false) => {
+            for ((&a, yk), s) in rows {
+                *yk = a as f32 * (f32::from_le_bytes(word(s)) * x.scale);
+            }
+        }
+        (false, true) => {
+            for (((&a, yk), s), b) in rows.zip(bias_words) {
+                *yk = a as f32 * (f32::from_le_bytes(word(s)) * x.scale) + f32::from_le_bytes(word(b));
+            }
+        }
+        (true, false) => {
+            for (((&a, yk), s), m) in rows.zip(sums) {
+                let scale = f32::from_le_bytes(word(s));
+                *yk = a as f32 * (scale * x.scale) + x.offset * (scale * i32::from_le_bytes(word(m)) as f32);
+            }
+        }
+        (true, true) => {
+            for ((((&a, yk), s), m), b) in rows.zip(sums).zip(bias_words) {
+                let scale = f32::from_le_bytes(word(s));
+                let v = a as f32 * (scale * x.scale) + x.offset * (scale * i32::from_le_bytes(word(m)) as f32);
+                *yk = v + f32::from_le_bytes(word(b));
+            }
         }
     }
 }

@@ -165,14 +165,57 @@ mod x86 {
 
     #[target_feature(enable = "avx2")]
     unsafe fn avx2_blocks_impl(w: &QMatrix<'_>, r: usize, blocks: usize, x: &[i8], acc: &mut [i32]) {
-        for (b, out) in acc.chunks_exact_mut(4).take(blocks).enumerate() {
-            let at = r + 4 * b;
-            let rows = [w.row(at), w.row(at + 1), w.row(at + 2), w.row(at + 3)];
-            let mut four = [0i32; 4];
-            if in_bounds(&rows, x, x.len()) {
-                // SAFETY: AVX2 is enabled here and `in_bounds` holds.
-                unsafe { avx2_impl(&rows, x, x.len(), &mut four) };
+        let (cols, rows) = (w.cols(), 4 * blocks);
+        // The rows' bytes, one slice: every load below lies inside it
+        // (checked here, in safe code; the caller's checks make it hold).
+        let Some(data) = r.checked_mul(cols).and_then(|a| w.data.get(a..a + rows * cols)) else {
+            return;
+        };
+        if x.len() > cols || !x.len().is_multiple_of(32) || acc.len() < rows {
+            return;
+        }
+        let mut i = 0;
+        while i + 8 <= rows {
+            // SAFETY: AVX2 is enabled here; rows i..i + 8 lie in `data`, each
+            // `cols ≥ x.len()` bytes, and acc holds i + 8 ≤ rows values.
+            unsafe { avx2_tile::<8>(data, cols, i, x, &mut acc[i..i + 8]) };
+            i += 8;
+        }
+        if i < rows {
+            // SAFETY: as above for the last four rows.
+            unsafe { avx2_tile::<4>(data, cols, i, x, &mut acc[i..i + 4]) };
+        }
+    }
+
+    /// Rows `i..i + N` of `data` (rows `cols` bytes apart) dotted with `x`
+    /// into `out` (N values): each `x` load serves all N rows, and the N
+    /// sums are folded and stored together. `N` is 4 or 8; the caller
+    /// guarantees `(i + N)·cols ≤ data.len()`, `x.len() ≤ cols` and a
+    /// multiple of 32, and AVX2.
+    #[target_feature(enable = "avx2")]
+    #[inline]
+    unsafe fn avx2_tile<const N: usize>(data: &[u8], cols: usize, i: usize, x: &[i8], out: &mut [i32]) {
+        let ones = _mm256_set1_epi16(1);
+        let mut sums = [_mm256_setzero_si256(); N];
+        let base = data.as_ptr();
+        let mut j = 0;
+        while j < x.len() {
+            // SAFETY: j + 32 ≤ x.len(), and (i + k)·cols + j + 32 ≤
+            // (i + k + 1)·cols ≤ data.len() for every k < N (the caller).
+            unsafe {
+                let xv = _mm256_loadu_si256(x.as_ptr().add(j) as *const __m256i);
+                for (k, s) in sums.iter_mut().enumerate() {
+                    let wv = _mm256_loadu_si256(base.add((i + k) * cols + j) as *const __m256i);
+                    let aw = _mm256_sign_epi8(wv, wv); // |w| (−128 stays 0x80 = 128 as u8)
+                    let sx = _mm256_sign_epi8(xv, wv); // x·sign(w)
+                    *s = _mm256_add_epi32(*s, _mm256_madd_epi16(_mm256_maddubs_epi16(aw, sx), ones));
+                }
             }
+            j += 32;
+        }
+        for (sums, out) in sums.chunks_exact(4).zip(out.chunks_exact_mut(4)) {
+            let mut four = [0i32; 4];
+            hsum4(&[sums[0], sums[1], sums[2], sums[3]], &mut four);
             out.copy_from_slice(&four);
         }
     }
