@@ -438,14 +438,59 @@ fn rows_into(
     let mut block = [0i32; BLOCK_ROWS];
     let done = simd::dot_blocks(kernel, w, r, x, &mut block[..span.min(BLOCK_ROWS)]);
     finish_rows(w, r, &block[..done], code, bias, y);
-    let mut q = r + done;
-    while q < r + span {
-        let n = (r + span - q).min(4);
+    rows_left(kernel, w, r + done, r + span, x, code, bias, y);
+}
+
+/// Rows `q..end` of `y` four at a time ([`simd::dot_rows`]): what whole
+/// blocks leave.
+#[allow(clippy::too_many_arguments)]
+fn rows_left(
+    kernel: Kernel,
+    w: &QMatrix<'_>,
+    mut q: usize,
+    end: usize,
+    x: &[i8],
+    code: Code,
+    bias: Option<Le32<'_>>,
+    y: &mut [f32],
+) {
+    while q < end {
+        let n = (end - q).min(4);
         let mut acc = [0i32; 4];
         simd::dot_rows(kernel, w, q, n, x, &mut acc);
         finish_rows(w, q, &acc[..n], code, bias, y);
         q += n;
     }
+}
+
+/// [`rows_into`] for two lanes at once ([`simd::dot_blocks2`]: each weight
+/// read once for both), falling back to one lane at a time where the
+/// kernel has no two-lane form. The same dots and rescaling, so each lane
+/// is its [`rows_into`] bit for bit.
+#[allow(clippy::too_many_arguments)]
+fn rows_into2(
+    kernel: Kernel,
+    w: &QMatrix<'_>,
+    r: usize,
+    span: usize,
+    x: [&[i8]; 2],
+    code: [Code; 2],
+    bias: Option<Le32<'_>>,
+    y: [&mut [f32]; 2],
+) {
+    let [y0, y1] = y;
+    let (mut b0, mut b1) = ([0i32; BLOCK_ROWS], [0i32; BLOCK_ROWS]);
+    let span_b = span.min(BLOCK_ROWS);
+    let done = simd::dot_blocks2(kernel, w, r, x, [&mut b0[..span_b], &mut b1[..span_b]]);
+    if done == 0 {
+        rows_into(kernel, w, r, span, x[0], code[0], bias, y0);
+        rows_into(kernel, w, r, span, x[1], code[1], bias, y1);
+        return;
+    }
+    finish_rows(w, r, &b0[..done], code[0], bias, y0);
+    finish_rows(w, r, &b1[..done], code[1], bias, y1);
+    rows_left(kernel, w, r + done, r + span, x[0], code[0], bias, y0);
+    rows_left(kernel, w, r + done, r + span, x[1], code[1], bias, y1);
 }
 
 /// The scale and offset of a quantised vector whose values lie elsewhere
@@ -561,13 +606,31 @@ pub fn gemm_lanes(
         // Up to 64 rows at a time: they stay in cache while every lane
         // goes over them.
         let span = (rows - r).min(BLOCK_ROWS);
-        for (k, &code) in codes.iter().enumerate() {
-            if !fits(k) {
+        let x = |k: usize| &xs[k * x_stride..k * x_stride + cols];
+        let mut k = 0;
+        while k < codes.len() {
+            let at = y_at + k * y_stride;
+            // Two lanes together where both fit and their outputs do not
+            // overlap (a stride of at least a lane's rows).
+            if k + 1 < codes.len() && fits(k) && fits(k + 1) && y_stride >= rows {
+                let (first, second) = ys[at..].split_at_mut(y_stride);
+                rows_into2(
+                    kernel,
+                    w,
+                    r,
+                    span,
+                    [x(k), x(k + 1)],
+                    [codes[k], codes[k + 1]],
+                    bias,
+                    [&mut first[..rows], &mut second[..rows]],
+                );
+                k += 2;
                 continue;
             }
-            let x = &xs[k * x_stride..k * x_stride + cols];
-            let at = y_at + k * y_stride;
-            rows_into(kernel, w, r, span, x, code, bias, &mut ys[at..at + rows]);
+            if fits(k) {
+                rows_into(kernel, w, r, span, x(k), codes[k], bias, &mut ys[at..at + rows]);
+            }
+            k += 1;
         }
         r += span;
     }

@@ -92,6 +92,20 @@ pub fn dot_blocks(kernel: Kernel, w: &QMatrix<'_>, r: usize, x: &[i8], acc: &mut
     0
 }
 
+/// [`dot_blocks`] for two activation vectors of the same length at once
+/// (two lanes of [`super::gemm_lanes`]): each weight is loaded, and its
+/// magnitude taken, once for both, so a product costs three operations on
+/// the multiply ports instead of four. AVX2 only (0 elsewhere: use
+/// [`dot_blocks`] per lane); the dots are [`dot_blocks`]' exactly.
+pub fn dot_blocks2(kernel: Kernel, w: &QMatrix<'_>, r: usize, x: [&[i8]; 2], acc: [&mut [i32]; 2]) -> usize {
+    #[cfg(target_arch = "x86_64")]
+    if kernel == Kernel::Avx2 {
+        return x86::avx2_blocks2(w, r, x, acc);
+    }
+    let _ = (kernel, w, r, x, acc);
+    0
+}
+
 /// Scalar dots over columns `from..x.len()`, added to `acc`.
 fn tail(w: &QMatrix<'_>, r: usize, n: usize, x: &[i8], from: usize, acc: &mut [i32; 4]) {
     for (k, a) in acc.iter_mut().enumerate().take(n) {
@@ -185,6 +199,63 @@ mod x86 {
             // SAFETY: as above for the last four rows.
             unsafe { avx2_tile::<4>(data, cols, i, x, &mut acc[i..i + 4]) };
         }
+    }
+
+    /// [`super::dot_blocks2`] for AVX2: whole blocks of four rows from `r`
+    /// for both vectors; returns how many rows it did (0: nothing).
+    pub fn avx2_blocks2(w: &QMatrix<'_>, r: usize, x: [&[i8]; 2], acc: [&mut [i32]; 2]) -> usize {
+        let [a0, a1] = acc;
+        let blocks = (a0.len().min(a1.len()) / 4).min(w.rows().saturating_sub(r) / 4);
+        let (cols, n) = (w.cols(), x[0].len());
+        if blocks == 0 || n == 0 || n != x[1].len() || !n.is_multiple_of(32) || n > cols || !Kernel::Avx2.available() {
+            return 0;
+        }
+        let rows = 4 * blocks;
+        // The rows' bytes, one slice, as in `avx2_blocks_impl`.
+        let Some(data) = r.checked_mul(cols).and_then(|at| w.data.get(at..at + rows * cols)) else {
+            return 0;
+        };
+        for i in (0..rows).step_by(4) {
+            // SAFETY: AVX2 was checked just above; rows i..i + 4 lie in
+            // `data`, each `cols ≥ n` bytes, both vectors are n ≤ cols long
+            // with n a multiple of 32, and both outputs hold i + 4 ≤ rows.
+            unsafe { avx2_tile2(data, cols, i, x, [&mut a0[i..i + 4], &mut a1[i..i + 4]]) };
+        }
+        rows
+    }
+
+    /// Rows `i..i + 4` of `data` dotted with both vectors: `|w|` once per
+    /// weight for the two, then `sign(w)·x`, `maddubs` and the widening
+    /// per vector. The caller guarantees what [`avx2_tile`] needs, for both.
+    #[target_feature(enable = "avx2")]
+    unsafe fn avx2_tile2(data: &[u8], cols: usize, i: usize, x: [&[i8]; 2], out: [&mut [i32]; 2]) {
+        let ones = _mm256_set1_epi16(1);
+        let (mut s0, mut s1) = ([_mm256_setzero_si256(); 4], [_mm256_setzero_si256(); 4]);
+        let base = data.as_ptr();
+        let mut j = 0;
+        while j < x[0].len() {
+            // SAFETY: j + 32 ≤ n for both vectors, and (i + k)·cols + j + 32
+            // ≤ (i + k + 1)·cols ≤ data.len() for k < 4 (the caller).
+            unsafe {
+                let x0 = _mm256_loadu_si256(x[0].as_ptr().add(j) as *const __m256i);
+                let x1 = _mm256_loadu_si256(x[1].as_ptr().add(j) as *const __m256i);
+                for k in 0..4 {
+                    let wv = _mm256_loadu_si256(base.add((i + k) * cols + j) as *const __m256i);
+                    let aw = _mm256_sign_epi8(wv, wv);
+                    let p0 = _mm256_maddubs_epi16(aw, _mm256_sign_epi8(x0, wv));
+                    let p1 = _mm256_maddubs_epi16(aw, _mm256_sign_epi8(x1, wv));
+                    s0[k] = _mm256_add_epi32(s0[k], _mm256_madd_epi16(p0, ones));
+                    s1[k] = _mm256_add_epi32(s1[k], _mm256_madd_epi16(p1, ones));
+                }
+            }
+            j += 32;
+        }
+        let [o0, o1] = out;
+        let (mut f0, mut f1) = ([0i32; 4], [0i32; 4]);
+        hsum4(&s0, &mut f0);
+        hsum4(&s1, &mut f1);
+        o0.copy_from_slice(&f0);
+        o1.copy_from_slice(&f1);
     }
 
     /// Rows `i..i + N` of `data` (rows `cols` bytes apart) dotted with `x`

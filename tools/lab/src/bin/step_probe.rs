@@ -1,6 +1,7 @@
 //! Decoder positions one at a time (push, save, roll back) at a shipped
-//! model's shape, for profiling a step: `step_probe CATEGORY [POSITIONS] [K]`
-//! (random weights of the shipped shape; K > 1 pushes K lanes at a time).
+//! model's shape, for profiling a step: `step_probe CATEGORY [POSITIONS] [K] [CONTEXT]`
+//! (random weights of the shipped shape; K > 1 pushes K lanes at a time;
+//! CONTEXT edges, 200 unless given, before the measured positions).
 
 use procgen3d::nn::export::export;
 use procgen3d::nn::{FloatModel, OwnedWorkspace};
@@ -33,7 +34,8 @@ fn main() -> anyhow::Result<()> {
         .map(|j| procgen3d_core::tokens::grammar::slot_range(category.schema(), j).map_or(0, |r| r.start))
         .collect();
     dec.encode(&vec![90u8; 128 * 128 * 4], &[]).map_err(err)?;
-    for _ in 0..200.min(config.max_edges as usize - 1) {
+    let context: usize = args.get(3).and_then(|s| s.parse().ok()).unwrap_or(200);
+    for _ in 0..context.min(config.max_edges as usize - 1) {
         dec.push_edge(&edge).map_err(err)?;
     }
     dec.mark();
