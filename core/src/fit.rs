@@ -76,6 +76,15 @@ pub struct FitConfig {
     /// measured on validation and training pictures, docs/results.md; the
     /// bridge's and the pine's depths, set by their structure, are kept.
     pub depth: f32,
+    /// The share of its moves the fit keeps (1: all): each vertex ends at
+    /// where it stood before the moves plus this share of how far they took
+    /// it across and up, and its radius likewise (the mirror and the depth
+    /// share stay whole). The moves chase the silhouette, which is the
+    /// truth's plus what the picture leaves open (depth, overlap); taking a
+    /// part of each is the shrunken estimate that errs less in 3D on
+    /// average (docs/results.md). The ranking fit of the candidates
+    /// ([`FitConfig::quick`]) keeps its moves whole.
+    pub share: f32,
 }
 
 impl FitConfig {
@@ -102,6 +111,7 @@ impl FitConfig {
         swap_margin: 0.0,
         family: false,
         depth: 1.0,
+        share: 1.0,
     };
 
     /// The shipped settings for `category`, host and firmware alike: cacti
@@ -168,6 +178,7 @@ impl FitConfig {
             steps: [self.steps[0], self.steps[1], 0],
             passes: 1,
             max_trials: self.max_trials / 4,
+            share: 1.0,
             ..*self
         }
     }
@@ -293,6 +304,12 @@ pub fn fit<const N: usize, const M: usize>(
         stats.trials += 1;
         best = score(drawer, graph, &target, target_count, &mut drawn, false);
     }
+    // Where every vertex stands before the moves, across and up, and its
+    // radius, for the share of the moves kept at the end.
+    let mut start = [[0.0f32; 3]; N];
+    for (s, node) in start.iter_mut().zip(graph.nodes()) {
+        *s = [node.pos[0], node.pos[1], node.radius];
+    }
     // The drawer's tree from the root (derived by every draw; the moves keep
     // the edges and the root, so it stays the same).
     let tree = Tree(drawer);
@@ -352,6 +369,16 @@ pub fn fit<const N: usize, const M: usize>(
                 break;
             }
         }
+    }
+    if cfg.share != 1.0 && stats.moves > 0 {
+        let share = cfg.share;
+        for (node, s) in graph.nodes_mut().iter_mut().zip(&start) {
+            node.pos[0] = s[0] + share * (node.pos[0] - s[0]);
+            node.pos[1] = s[1] + share * (node.pos[1] - s[1]);
+            node.radius = s[2] + share * (node.radius - s[2]);
+        }
+        stats.trials += 1;
+        best = score(tree.0, graph, &target, target_count, &mut drawn, false);
     }
     stats.iou_after = best;
     Ok(stats)

@@ -63,8 +63,9 @@
 //! siblings after the same prefix — are computed together with
 //! [`Decoder::push_lanes`], each weight matrix read once for all of them,
 //! and kept. Lanes give the same states as single pushes, so the graph does
-//! not depend on them either. (Lanes gain at most 17% on the CPUs
-//! measured: each lane's attention over the sequence is its own, and the
+//! not depend on them either. (Lanes gain 13–41% of a decoder step on the
+//! AVX2 CPU measured, where two lanes share each weight's load and
+//! magnitude: each lane's attention over the sequence is its own, and the
 //! AVX2 dot products are bound by their arithmetic rather than by reading
 //! the weights; BENCHMARKS.md.)
 //!

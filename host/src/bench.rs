@@ -107,13 +107,70 @@ const BENCH_PROVENANCE: procgen3d_core::model::file::Provenance<'static> = procg
     commit: "bench",
 };
 
+/// The buffers for timing decoder positions one at a time or as K sibling
+/// lanes after the decoder's mark: what the bench's lane figures and the
+/// lab's `step_probe` both push.
+pub struct SiblingPushes {
+    lanes: (Vec<f32>, Vec<i8>),
+    states: (Vec<i8>, Vec<f32>, Vec<f32>),
+}
+
+impl SiblingPushes {
+    /// Room for up to [`procgen3d_core::model::MAX_LANES`] lanes of a
+    /// model of `config`.
+    pub fn new(config: &procgen3d_core::model::config::Config) -> SiblingPushes {
+        use procgen3d_core::model::{LaneSizes, StateSizes, MAX_LANES};
+        let (ss, ls) = (StateSizes::of(config), LaneSizes::of(config));
+        SiblingPushes {
+            lanes: (vec![0f32; MAX_LANES * ls.f32s], vec![0i8; MAX_LANES * ls.i8s]),
+            states: (
+                vec![0i8; MAX_LANES * ss.kv],
+                vec![0f32; MAX_LANES * ss.scales],
+                vec![0f32; MAX_LANES * ss.hidden],
+            ),
+        }
+    }
+
+    /// `k` positions of `edge` after the decoder's sequence: one push,
+    /// saved and rolled back (k = 1), or k siblings in lanes.
+    pub fn push(
+        &mut self,
+        dec: &mut procgen3d_core::model::Decoder<'_, '_>,
+        edge: &[procgen3d_core::tokens::Token],
+        k: usize,
+    ) -> Result<(), procgen3d_core::model::ModelError> {
+        let (kv, sc, hd) = (&mut self.states.0, &mut self.states.1, &mut self.states.2);
+        if k == 1 {
+            dec.push_edge(edge)?;
+            dec.save_last(kv, sc, hd)?;
+            dec.rollback();
+            return Ok(());
+        }
+        use procgen3d_core::model::MAX_LANES;
+        use procgen3d_core::tokens::{Token, MAX_TOKENS_PER_EDGE};
+        let mut edges = [0 as Token; MAX_LANES * MAX_TOKENS_PER_EDGE];
+        let n = k.min(MAX_LANES) * edge.len();
+        if n > edges.len() {
+            return Err(procgen3d_core::model::ModelError::BadToken);
+        }
+        for (slot, &t) in edges[..n].iter_mut().zip(edge.iter().cycle()) {
+            *slot = t;
+        }
+        let mut lanes = procgen3d_core::model::Lanes {
+            f32s: &mut self.lanes.0,
+            i8s: &mut self.lanes.1,
+        };
+        dec.push_lanes(&edges[..n], &mut lanes, kv, sc, hd).map(|_| ())
+    }
+}
+
 /// Decoder positions per second computed one at a time and in K lanes
 /// (`Decoder::push_lanes`, K siblings after the same prefix) at the shipped
 /// cactus, tree and pine shapes, 200 edges into the sequence, one thread;
 /// the ratio to K = 1 is what lanes buy.
 fn lanes_bench() -> Result<()> {
     use procgen3d_core::model::config::Config;
-    use procgen3d_core::model::{Decoder, LaneSizes, Lanes, Model, StateSizes};
+    use procgen3d_core::model::{Decoder, Model};
     use procgen3d_core::quant::Kernel;
 
     let err = |e: procgen3d_core::model::ModelError| anyhow::anyhow!("{e}");
@@ -147,31 +204,13 @@ fn lanes_bench() -> Result<()> {
             dec.push_edge(&edge).map_err(err)?;
         }
         dec.mark();
-        let (ss, ls) = (StateSizes::of(&config), LaneSizes::of(&config));
-        let (mut lf, mut li) = (vec![0f32; 16 * ls.f32s], vec![0i8; 16 * ls.i8s]);
-        let (mut kv, mut sc, mut hd) = (
-            vec![0i8; 16 * ss.kv],
-            vec![0f32; 16 * ss.scales],
-            vec![0f32; 16 * ss.hidden],
-        );
+        let mut pushes = SiblingPushes::new(&config);
         let positions = 960;
         let mut single = 0.0;
         for k in [1usize, 2, 4, 8, 16] {
-            let edges: Vec<_> = (0..k).flat_map(|_| edge.iter().copied()).collect();
             let start = Instant::now();
             for _ in 0..positions / k {
-                if k == 1 {
-                    dec.push_edge(&edge).map_err(err)?;
-                    dec.save_last(&mut kv, &mut sc, &mut hd).map_err(err)?;
-                    dec.rollback();
-                } else {
-                    let mut lanes = Lanes {
-                        f32s: &mut lf,
-                        i8s: &mut li,
-                    };
-                    dec.push_lanes(&edges, &mut lanes, &mut kv, &mut sc, &mut hd)
-                        .map_err(err)?;
-                }
+                pushes.push(&mut dec, &edge, k).map_err(err)?;
             }
             let per_s = (positions / k * k) as f64 / start.elapsed().as_secs_f64();
             if k == 1 {

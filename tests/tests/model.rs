@@ -438,11 +438,14 @@ fn lanes_leave_the_states_single_pushes_leave() {
         })
         .collect();
     let count = siblings.len() / p;
-    for kernel in [Kernel::Scalar].into_iter().chain(procgen3d_tests::simd_kernels()) {
+    // Three and five edges in: shared positions a multiple of eight and
+    // not (the AVX2 lanes attend eight shared positions at a time).
+    let kernels = [Kernel::Scalar].into_iter().chain(procgen3d_tests::simd_kernels());
+    for (kernel, pushed) in kernels.flat_map(|k| [(k, 3usize), (k, 5)]) {
         let mut ws = OwnedWorkspace::new(&config, category);
         let mut dec = Decoder::new(&model, ws.view(), kernel).unwrap();
         dec.encode(&img, &near).unwrap();
-        for e in &truth[..3] {
+        for e in &truth[..pushed] {
             dec.push_edge(e).unwrap();
         }
         dec.mark();
@@ -491,7 +494,7 @@ fn lanes_leave_the_states_single_pushes_leave() {
         let k = count - 1;
         let mut logits = [[0f32; 160]; 2];
         dec.push_edge(&siblings[k * p..]).unwrap();
-        dec.push_edge(truth[3]).unwrap();
+        dec.push_edge(truth[pushed]).unwrap();
         dec.slot_logits(0, &[], &mut logits[0]).unwrap();
         dec.rollback();
         dec.restore_edge(
@@ -500,7 +503,7 @@ fn lanes_leave_the_states_single_pushes_leave() {
             &laned.2[k * ss.hidden..],
         )
         .unwrap();
-        dec.push_edge(truth[3]).unwrap();
+        dec.push_edge(truth[pushed]).unwrap();
         dec.slot_logits(0, &[], &mut logits[1]).unwrap();
         assert_eq!(logits[0].map(f32::to_bits), logits[1].map(f32::to_bits));
         dec.rollback();

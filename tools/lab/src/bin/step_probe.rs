@@ -7,7 +7,7 @@ use procgen3d::nn::export::export;
 use procgen3d::nn::{FloatModel, OwnedWorkspace};
 use procgen3d_core::graph::Category;
 use procgen3d_core::model::file::Provenance;
-use procgen3d_core::model::{Decoder, LaneSizes, Lanes, Model, StateSizes};
+use procgen3d_core::model::{Decoder, Model};
 use procgen3d_core::quant::Kernel;
 use std::time::Instant;
 
@@ -39,43 +39,25 @@ fn main() -> anyhow::Result<()> {
         dec.push_edge(&edge).map_err(err)?;
     }
     dec.mark();
-    let (ss, ls) = (StateSizes::of(&config), LaneSizes::of(&config));
-    let (mut lf, mut li) = (vec![0f32; 16 * ls.f32s], vec![0i8; 16 * ls.i8s]);
-    let (mut kv, mut sc, mut hd) = (
-        vec![0i8; 16 * ss.kv],
-        vec![0f32; 16 * ss.scales],
-        vec![0f32; 16 * ss.hidden],
-    );
-    let edges: Vec<_> = (0..k).flat_map(|_| edge.iter().copied()).collect();
+    let mut pushes = procgen3d::bench::SiblingPushes::new(&config);
     // Ten rounds of POSITIONS / 10: the best and the median round, the best
     // being what interference on a shared machine leaves alone.
     let mut rates = Vec::new();
     for _ in 0..10 {
         let start = Instant::now();
         for _ in 0..positions / 10 / k {
-            if k == 1 {
-                dec.push_edge(&edge).map_err(err)?;
-                dec.save_last(&mut kv, &mut sc, &mut hd).map_err(err)?;
-                dec.rollback();
-            } else {
-                let mut lanes = Lanes {
-                    f32s: &mut lf,
-                    i8s: &mut li,
-                };
-                dec.push_lanes(&edges, &mut lanes, &mut kv, &mut sc, &mut hd)
-                    .map_err(err)?;
-            }
+            pushes.push(&mut dec, &edge, k).map_err(err)?;
         }
         rates.push((positions / 10 / k * k) as f64 / start.elapsed().as_secs_f64());
     }
     rates.sort_by(f64::total_cmp);
     println!(
-        "{} K {k}: best {:.0} median {:.0} positions/s ({}), hidden[0] {}",
+        "{} K {k}: best {:.0} median {:.0} positions/s ({}), {} positions in",
         category.name(),
         rates[9],
         rates[5],
         dec.kernel().name(),
-        hd[0]
+        dec.len()
     );
     Ok(())
 }
