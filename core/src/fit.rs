@@ -122,7 +122,7 @@ impl FitConfig {
     /// medoid of the 16 nearest masks' shapes; bridges try the mirror in
     /// depth, move single vertices and choose their neighbour among the 4
     /// nearest masks by fitted IoU (the nearest unless another's is 0.01
-    /// higher).
+    /// higher); pines keep half of their moves, bridges three quarters.
     pub const fn for_category(category: Category) -> FitConfig {
         // What every category shares; each arm says how it differs.
         let base = FitConfig {
@@ -152,10 +152,14 @@ impl FitConfig {
                 moves: plant,
                 ..base
             },
+            // Pines and bridges keep a part of their moves (`share`): better
+            // on validation and training pictures alike, where cacti and
+            // trees lose (docs/results.md, session 25).
             Category::Pine => FitConfig {
                 moves: plant,
                 candidates: 16,
                 rank: Rank::Medoid,
+                share: 0.5,
                 ..base
             },
             // A bridge's candidates differ most in depth, which their
@@ -166,6 +170,7 @@ impl FitConfig {
                 moves: FitConfig::VERTEX | FitConfig::MIRROR,
                 candidates: 4,
                 swap_margin: 0.01,
+                share: 0.75,
                 ..base
             },
         }
@@ -639,9 +644,11 @@ mod tests {
     #[test]
     fn a_shifted_branch_moves_back() {
         for category in [Category::Tree, Category::Pine, Category::Cactus] {
-            // The moves at the fine steps (trees ship coarser ones, below).
+            // The moves at the fine steps (trees ship coarser ones, below),
+            // all of them kept (pines ship a share, below).
             let cfg = FitConfig {
                 steps: [4, 2, 1],
+                share: 1.0,
                 ..FitConfig::for_category(category)
             };
             let truth = plant(category, 0);
@@ -714,6 +721,48 @@ mod tests {
         for (got, want) in kept.nodes().iter().zip(truth.nodes()) {
             assert_eq!(got.pos[2], want.pos[2]);
         }
+    }
+
+    /// With a share, every vertex ends at its start plus that share of
+    /// what the whole fit moved it across and up (radii likewise), depths
+    /// and edges untouched, and the reported IoU is the kept graph's; the
+    /// shipped shares are the pine's half and the bridge's three quarters.
+    #[test]
+    fn a_share_keeps_that_part_of_each_move() {
+        assert_eq!(FitConfig::for_category(Category::Pine).share, 0.5);
+        assert_eq!(FitConfig::for_category(Category::Bridge).share, 0.75);
+        for category in [Category::Cactus, Category::Tree, Category::LeafyTree] {
+            assert_eq!(FitConfig::for_category(category).share, 1.0, "{category:?}");
+        }
+        let category = Category::Pine;
+        let image = picture_of(&plant(category, 0));
+        let start = plant(category, 5);
+        let cfg = FitConfig::for_category(category);
+        let mut whole = start.clone();
+        let all = fit(
+            &image,
+            &mut whole,
+            &FitConfig { share: 1.0, ..cfg },
+            &mut Owned::new().view(),
+        )
+        .unwrap();
+        let mut half = start.clone();
+        let part = fit(&image, &mut half, &cfg, &mut Owned::new().view()).unwrap();
+        assert!(all.moves > 0 && part.moves == all.moves);
+        for ((h, w), s) in half.nodes().iter().zip(whole.nodes()).zip(start.nodes()) {
+            for k in 0..2 {
+                assert_eq!(h.pos[k], s.pos[k] + 0.5 * (w.pos[k] - s.pos[k]));
+            }
+            assert_eq!(h.pos[2], s.pos[2]);
+            assert_eq!(h.radius, s.radius + 0.5 * (w.radius - s.radius));
+        }
+        assert_ne!(half.nodes()[5].pos[0], whole.nodes()[5].pos[0]);
+        assert_eq!(half.edges(), start.edges());
+        // Half way back, the IoU lies between the start's and the whole fit's.
+        assert!(
+            part.iou_after > part.iou_before && part.iou_after < all.iou_after,
+            "{part:?} {all:?}"
+        );
     }
 
     #[test]
@@ -794,10 +843,14 @@ mod tests {
         let mut truth = g.clone();
         truth.nodes_mut()[1].pos[1] = dequantize_coord(58);
         let image = picture_of(&truth);
+        // The moves whole; with the shipped share the deck vertex stops
+        // three quarters of the way.
+        let cfg = FitConfig::for_category(category);
+        let mut part = g.clone();
         let stats = fit(
             &image,
             &mut g,
-            &FitConfig::for_category(category),
+            &FitConfig { share: 1.0, ..cfg },
             &mut Owned::new().view(),
         )
         .unwrap();
@@ -805,6 +858,11 @@ mod tests {
         assert_eq!(g.nodes()[0], truth.nodes()[0]);
         assert_eq!(g.nodes()[2], truth.nodes()[2]);
         assert_eq!(quantize_coord(g.nodes()[1].pos[1]), 58);
+        fit(&image, &mut part, &cfg, &mut Owned::new().view()).unwrap();
+        assert_eq!(part.nodes()[0], truth.nodes()[0]);
+        assert_eq!(part.nodes()[2], truth.nodes()[2]);
+        let (from, to) = (dequantize_coord(50), g.nodes()[1].pos[1]);
+        assert_eq!(part.nodes()[1].pos[1], from + 0.75 * (to - from));
     }
 
     #[test]

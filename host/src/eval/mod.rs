@@ -446,12 +446,29 @@ pub fn run(o: &EvalOptions) -> Result<Vec<Summary>> {
     bar.finish();
     let means = summarise(&o.methods, &results);
     let fitted = FitConfig::for_category(o.category);
-    let fitted_choice = if !o.methods.iter().any(|m| m.base().is_some()) || !fitted.chooses_neighbour() {
-        ""
-    } else if fitted.family {
-        "; the fitted methods' neighbour is the nearest sample of the family the prior decodes"
+    let any_fitted = o.methods.iter().any(|m| m.base().is_some());
+    let of_family = if fitted.family {
+        " of the family the prior decodes"
     } else {
-        "; the fitted methods' neighbour is the best fitted of the nearest samples"
+        ""
+    };
+    let fitted_choice = if !any_fitted || !fitted.chooses_neighbour() {
+        String::new()
+    } else if fitted.rank == procgen3d_core::fit::Rank::Medoid {
+        format!(
+            "; the fitted methods' neighbour is the medoid of the shapes of the {} nearest samples{of_family}",
+            fitted.candidates
+        )
+    } else {
+        format!(
+            "; the fitted methods' neighbour is the best fitted of the {} nearest samples{of_family}",
+            fitted.candidates
+        )
+    };
+    let fitted_choice = if any_fitted && fitted.share != 1.0 {
+        format!("{fitted_choice}; the fit keeps {} of its moves", fitted.share)
+    } else {
+        fitted_choice
     };
     let bank_note = match (&bank, &bank_bytes) {
         (Some(b), Some(bytes)) => format!(
@@ -464,7 +481,7 @@ pub fn run(o: &EvalOptions) -> Result<Vec<Summary>> {
             } else {
                 "reads no neighbour"
             },
-            if reads { fitted_choice } else { "" }
+            if reads { fitted_choice.as_str() } else { "" }
         ),
         _ => "none".to_string(),
     };

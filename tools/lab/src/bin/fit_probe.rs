@@ -11,6 +11,13 @@
 //!   no gain, docs/results.md; the flag was removed.)
 //! - bridges: the shipped fit; without the mirror in depth; gain
 //!   thresholds of 10⁻³ to 3·10⁻²; no mirror with 3·10⁻³.
+//! - every category: the fit's moves, all kept (`FitConfig::share` 1),
+//!   then taken only part of the way here,
+//!   each vertex across and up (and its radius) at the unfitted value plus
+//!   a share 0.75 / 0.5 / 0.25 of its move (the depths the fit's, with its
+//!   mirror):
+//!   shrinking an estimate towards the prior guess lowers its squared
+//!   error where the moves are partly noise.
 //!
 //! `cargo run --release --manifest-path tools/lab/Cargo.toml --bin fit_probe -- CATEGORY FIRST_SEED SEEDS`
 //! (CD² ×10³ over 4,000 surface samples each side; run from the checkout;
@@ -65,7 +72,8 @@ fn main() -> Result<()> {
             },
         ));
     }
-    let mut tally = Tally::new(variants.len() + 1, 2);
+    let shares = [0.75f32, 0.5, 0.25];
+    let mut tally = Tally::new(variants.len() + 1 + shares.len(), 2);
     let mut search = OwnedSearch::new(2);
     for seed in first..first + seeds {
         let s = dataset::sample(category, seed, 128)?;
@@ -82,10 +90,29 @@ fn main() -> Result<()> {
             fit(&input, &mut g, cfg, &mut search.view()).map_err(|e| anyhow::anyhow!("fit: {e}"))?;
             cds.push(cd(&g));
         }
+        // The fit's whole moves (across and up, and radii) taken part of the
+        // way; the depths are the fit's (its mirror and depth share). Since
+        // session 25 bridges and pines ship a share (`FitConfig::share`):
+        // their "shipped fit" column is that.
+        let whole = FitConfig { share: 1.0, ..shipped };
+        let (_, start) = chosen_neighbour(&bank, &input, &whole)?.context("empty bank")?;
+        let mut fitted = start.clone();
+        fit(&input, &mut fitted, &whole, &mut search.view()).map_err(|e| anyhow::anyhow!("fit: {e}"))?;
+        for &share in &shares {
+            let mut g = fitted.clone();
+            for (v, u) in g.nodes_mut().iter_mut().zip(start.nodes()) {
+                for k in 0..2 {
+                    v.pos[k] = u.pos[k] + share * (v.pos[k] - u.pos[k]);
+                }
+                v.radius = u.radius + share * (v.radius - u.radius);
+            }
+            cds.push(cd(&g));
+        }
         tally.add(seed, &cds);
     }
     let names: Vec<&str> = std::iter::once("retrieval (nearest mask)")
         .chain(variants.iter().map(|v| v.0))
+        .chain(["moves × 0.75", "moves × 0.5", "moves × 0.25"])
         .collect();
     tally.print(&names, "the shipped fit");
     Ok(())
