@@ -66,11 +66,11 @@ pub fn encode(kernel: Kernel, x: &[f32], offset: f32, inv: f32, out: &mut [i8]) 
     }
 }
 
-/// Whether `kernel` is an x86-64 SIMD one on a CPU with AVX2.
+/// Whether `kernel` is an x86-64 SIMD one on a CPU with AVX2 (the twins
+/// exist on x86-64 only).
+#[cfg(target_arch = "x86_64")]
 fn avx2(kernel: Kernel) -> bool {
-    cfg!(target_arch = "x86_64")
-        && matches!(kernel, Kernel::Avx2 | Kernel::VnniVex | Kernel::VnniEvex)
-        && Kernel::Avx2.available()
+    matches!(kernel, Kernel::Avx2 | Kernel::VnniVex | Kernel::VnniEvex) && Kernel::Avx2.available()
 }
 
 #[cfg(target_arch = "x86_64")]
