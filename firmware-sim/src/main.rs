@@ -59,12 +59,28 @@ use out::{Counter, Out};
 
 /// The embedded graphs, in the order their streams are emitted.
 static GRAPHS: [(&str, &[u8]); 5] = [
-    ("cactus", include_bytes!("../assets/cactus.postcard")),
-    ("tree", include_bytes!("../assets/tree.postcard")),
-    ("leafy_tree", include_bytes!("../assets/leafy_tree.postcard")),
-    ("pine", include_bytes!("../assets/pine.postcard")),
-    ("bridge", include_bytes!("../assets/bridge.postcard")),
+    ("cactus", &CACTUS_GRAPH),
+    ("tree", &TREE_GRAPH),
+    ("leafy_tree", &LEAFY_TREE_GRAPH),
+    ("pine", &PINE_GRAPH),
+    ("bridge", &BRIDGE_GRAPH),
 ];
+
+/// An embedded input file as a static of its own length: on the Cortex-M7
+/// in the external flash (`.xflash`, `cortex-m7.ld`) beside the bank and the
+/// picture, which leaves the internal 2 MiB to the model and the code.
+macro_rules! external {
+    ($name:ident, $section:literal, $path:literal) => {
+        #[cfg_attr(target_arch = "arm", link_section = $section)]
+        static $name: [u8; include_bytes!($path).len()] = *include_bytes!($path);
+    };
+}
+
+external!(CACTUS_GRAPH, ".xflash.graphs", "../assets/cactus.postcard");
+external!(TREE_GRAPH, ".xflash.graphs", "../assets/tree.postcard");
+external!(LEAFY_TREE_GRAPH, ".xflash.graphs", "../assets/leafy_tree.postcard");
+external!(PINE_GRAPH, ".xflash.graphs", "../assets/pine.postcard");
+external!(BRIDGE_GRAPH, ".xflash.graphs", "../assets/bridge.postcard");
 
 /// The shipped int8 cactus model: flash.
 static MODEL: &[u8] = include_bytes!("../../models/cactus/model.pg3d");
@@ -74,9 +90,7 @@ static MODEL: &[u8] = include_bytes!("../../models/cactus/model.pg3d");
 /// `cortex-m7.ld`), which the internal 2 MiB cannot hold beside the model.
 static BANK: &[u8] = &BANK_BYTES;
 
-#[cfg_attr(target_arch = "arm", link_section = ".xflash.bank")]
-static BANK_BYTES: [u8; include_bytes!("../../models/cactus/cactus.pgbk").len()] =
-    *include_bytes!("../../models/cactus/cactus.pgbk");
+external!(BANK_BYTES, ".xflash.bank", "../../models/cactus/cactus.pgbk");
 
 /// The model input of cactus test seed 9600 (128×128 RGB with the
 /// background zeroed, and the mask), as `procgen3d generate` renders it: it
@@ -84,8 +98,7 @@ static BANK_BYTES: [u8; include_bytes!("../../models/cactus/cactus.pgbk").len()]
 /// external flash beside the bank.
 static INPUT: &[u8; 128 * 128 * 4] = &INPUT_BYTES;
 
-#[cfg_attr(target_arch = "arm", link_section = ".xflash.input")]
-static INPUT_BYTES: [u8; 128 * 128 * 4] = *include_bytes!("../assets/cactus_9600.rgba");
+external!(INPUT_BYTES, ".xflash.input", "../assets/cactus_9600.rgba");
 
 /// Seed of the search (the host's default).
 const SEED: u64 = 0;
