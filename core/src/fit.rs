@@ -31,11 +31,21 @@
 //!
 //! Nothing allocates: the graph is edited in place; the masks and the
 //! drawer are the search's [`Buffers`] (free once the search is done).
+//!
+//! *Two drawers.* Almost every trial fails (a cactus keeps 66 of 679), so
+//! while the fit draws one trial a [`Helper`] — the host's second core —
+//! draws the trial that comes after it should it fail ([`fit_helped`]).
+//! When it does fail the helper's IoU is the fit's next, two trials for
+//! the time of one; when it stays, the helper's work is dropped and the
+//! walk goes on from the kept move. A trial's IoU depends only on the
+//! graph it moves (coordinates on bin centres, the drawer's derived
+//! radii and tree those of the graph before the moves), so the graph and
+//! every figure are the one-drawer fit's, bit for bit.
 
 use crate::graph::{dequantize, dequantize_coord, quantize, quantize_coord, Category, Graph, BINS};
 use crate::mcts::{mask_from_image, Buffers, MASK_SIDE};
 use crate::model::ModelError;
-use crate::raster::{Bitmask, Overlap, Silhouette};
+use crate::raster::{Bitmask, Overlap, RadiusRules, Silhouette};
 
 /// How hard the fit tries.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -270,13 +280,21 @@ pub fn fit<const N: usize, const M: usize>(
     cfg: &FitConfig,
     buffers: &mut Buffers<'_, N>,
 ) -> Result<FitStats, ModelError> {
-    let bad = ModelError::Mask;
-    let mut target = Bitmask::new(&mut *buffers.target, MASK_SIDE).map_err(bad)?;
-    mask_from_image(image, &mut target);
-    let target_count = target.count();
-    let mut drawn = Bitmask::new(&mut *buffers.scratch, MASK_SIDE).map_err(bad)?;
-    let drawer = &mut *buffers.silhouette;
-    let mut best = score(drawer, graph, &target, target_count, &mut drawn, false);
+    fit_helped(image, graph, cfg, buffers, &mut Alone)
+}
+
+/// [`fit`] with a second drawer (module docs, *Two drawers*): while this
+/// one draws a trial, `helper` draws the trial that comes next should this
+/// one fail. The graph and the figures are [`fit`]'s bit for bit.
+pub fn fit_helped<const N: usize, const M: usize, H: Helper<N, M>>(
+    image: &[u8],
+    graph: &mut Graph<N, M>,
+    cfg: &FitConfig,
+    buffers: &mut Buffers<'_, N>,
+    helper: &mut H,
+) -> Result<FitStats, ModelError> {
+    let mut lane = Lane::new(image, buffers)?;
+    let mut best = lane.draw(graph);
     let mut stats = FitStats {
         trials: 1,
         moves: 0,
@@ -287,13 +305,11 @@ pub fn fit<const N: usize, const M: usize>(
     if cfg.is_off() || n == 0 {
         return Ok(stats);
     }
-    let category = graph.category();
-    let schema = graph.schema();
     let root = lowest(graph);
     if cfg.moves & FitConfig::MIRROR != 0 {
         mirror(graph);
         stats.trials += 1;
-        let s = score(drawer, graph, &target, target_count, &mut drawn, false);
+        let s = lane.draw(graph);
         if s > best + cfg.min_gain {
             best = s;
             stats.moves += 1;
@@ -301,13 +317,13 @@ pub fn fit<const N: usize, const M: usize>(
             mirror(graph);
             // Redraw: the drawer's derived depths must be the kept graph's.
             stats.trials += 1;
-            score(drawer, graph, &target, target_count, &mut drawn, false);
+            lane.draw(graph);
         }
     }
     if cfg.depth != 1.0 {
         shrink_depth(graph, root, cfg.depth);
         stats.trials += 1;
-        best = score(drawer, graph, &target, target_count, &mut drawn, false);
+        best = lane.draw(graph);
     }
     // Where every vertex stands before the moves, across and up, and its
     // radius, for the share of the moves kept at the end.
@@ -315,64 +331,43 @@ pub fn fit<const N: usize, const M: usize>(
     for (s, node) in start.iter_mut().zip(graph.nodes()) {
         *s = [node.pos[0], node.pos[1], node.radius];
     }
-    // The drawer's tree from the root (derived by every draw; the moves keep
-    // the edges and the root, so it stays the same).
-    let tree = Tree(drawer);
-    let mut list = [Move::Radius(0); 10];
-    'steps: for &step in cfg.steps.iter().take_while(|&&s| s > 0) {
-        let count = moves(category, cfg.moves, step as i8, &mut list);
-        for _ in 0..cfg.passes {
-            let mut improved = false;
-            for v in 0..n {
-                if category == Category::Bridge && graph.nodes()[v].is_support() {
-                    continue;
-                }
-                let branch = starts_branch(&tree, n, v);
-                // What a subtree move of `v` moves, found once for all its
-                // moves (each vertex's ancestors walked once, not once per
-                // question of every move).
-                let mut hanging = [false; N];
-                if branch {
-                    for (u, h) in hanging.iter_mut().enumerate().take(n) {
-                        *h = descends(&tree, u, v);
-                    }
-                }
-                // Plants move single vertices only at their tips: an inner
-                // chain vertex moved alone would kink the chain.
-                let single = !category.is_plant() || is_tip(&tree, n, v);
-                for &mv in &list[..count] {
-                    if stats.trials >= cfg.max_trials {
-                        break 'steps;
-                    }
-                    let whole = match mv {
-                        Move::Subtree(..) => branch,
-                        Move::Vertex(..) => single,
-                        Move::Radius(_) => true,
-                    };
-                    if !whole {
-                        continue;
-                    }
-                    if !apply(graph, &hanging, v, mv, 1) {
-                        continue;
-                    }
-                    if lowest(graph) != root || collides(graph, &hanging, v, mv, schema) {
-                        apply(graph, &hanging, v, mv, -1);
-                        continue;
-                    }
-                    stats.trials += 1;
-                    let s = score(tree.0, graph, &target, target_count, &mut drawn, true);
-                    if s > best + cfg.min_gain {
-                        best = s;
-                        stats.moves += 1;
-                        improved = true;
-                    } else {
-                        apply(graph, &hanging, v, mv, -1);
-                    }
-                }
+    let helped = helper.show(graph, lane.drawer.rules);
+    let plan = Plan { cfg, n, root };
+    let mut cursor = Cursor::START;
+    while let Some(first) = cursor.next(&plan, graph, &mut lane, stats.trials) {
+        // The trial after `first`, should `first` fail, to the helper.
+        let mut after = cursor;
+        let second = match helped {
+            true => after
+                .next(&plan, graph, &mut lane, stats.trials + 1)
+                .filter(|&t| helper.start(t)),
+            false => None,
+        };
+        stats.trials += 1;
+        let s = lane.trial(graph, first);
+        // Always collected once started; drawn here if the helper failed.
+        let s2 = second.map(|t| (t, helper.finish().unwrap_or_else(|| lane.trial(graph, t))));
+        let kept = if s > best + cfg.min_gain {
+            best = s;
+            Some(first)
+        } else if let Some((t, s2)) = s2 {
+            // `first` failed, so the helper's trial is the fit's next.
+            stats.trials += 1;
+            cursor = after;
+            (s2 > best + cfg.min_gain).then(|| {
+                best = s2;
+                t
+            })
+        } else {
+            None
+        };
+        if let Some(t) = kept {
+            lane.keep(graph, t);
+            if helped {
+                helper.keep(t);
             }
-            if !improved {
-                break;
-            }
+            stats.moves += 1;
+            cursor.improved = true;
         }
     }
     if cfg.share != 1.0 && stats.moves > 0 {
@@ -383,10 +378,288 @@ pub fn fit<const N: usize, const M: usize>(
             node.radius = s[2] + share * (node.radius - s[2]);
         }
         stats.trials += 1;
-        best = score(tree.0, graph, &target, target_count, &mut drawn, false);
+        best = lane.draw(graph);
     }
     stats.iou_after = best;
     Ok(stats)
+}
+
+/// A move the fit tries: vertex `v` with `mv`. Opaque outside the fit; a
+/// [`Helper`] hands it to its own [`Lane`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Trial {
+    v: u16,
+    mv: Move,
+}
+
+/// A second drawer for [`fit_helped`]: it holds a copy of the graph being
+/// fitted and a [`Lane`] of its own, draws one trial at a time
+/// ([`Lane::trial`]) and takes every kept move ([`Lane::keep`]). The host
+/// runs one on another thread; [`Alone`] is none. Whatever a helper does,
+/// the fit is the same: a trial it cannot draw the fit draws itself.
+pub trait Helper<const N: usize, const M: usize> {
+    /// The graph the moves start from, drawn with `rules`: copy it and draw
+    /// it whole once ([`Lane::draw`]), so that the copy's drawer derives
+    /// what the fit's has. False: this helper takes none of the fit's
+    /// trials.
+    fn show(&mut self, graph: &Graph<N, M>, rules: RadiusRules) -> bool;
+    /// Starts drawing `trial` of the copy; false where it cannot.
+    fn start(&mut self, trial: Trial) -> bool;
+    /// The started trial's IoU ([`Lane::trial`]); `None` where the helper
+    /// failed to draw it.
+    fn finish(&mut self) -> Option<f32>;
+    /// `trial` stays: the copy takes it too.
+    fn keep(&mut self, trial: Trial);
+}
+
+/// No helper: the fit draws every trial itself.
+pub struct Alone;
+
+impl<const N: usize, const M: usize> Helper<N, M> for Alone {
+    fn show(&mut self, _: &Graph<N, M>, _: RadiusRules) -> bool {
+        false
+    }
+    fn start(&mut self, _: Trial) -> bool {
+        false
+    }
+    fn finish(&mut self) -> Option<f32> {
+        None
+    }
+    fn keep(&mut self, _: Trial) {}
+}
+
+/// What draws a fit's silhouettes: the picture's mask, a scratch mask and a
+/// drawer, borrowed from the search's [`Buffers`], and which vertices hang
+/// off the two branch vertices last asked about.
+pub struct Lane<'b, const N: usize> {
+    target: Bitmask<'b>,
+    target_count: u32,
+    drawn: Bitmask<'b>,
+    drawer: &'b mut Silhouette<N>,
+    hanging: [Hanging<N>; 2],
+}
+
+/// The vertices that hang off `v` (itself included), [`hanging_off`].
+#[derive(Clone, Copy)]
+struct Hanging<const N: usize> {
+    v: usize,
+    flags: [bool; N],
+}
+
+impl<'b, const N: usize> Lane<'b, N> {
+    /// A lane for the mask of `image` (channel 3 of a model input) over
+    /// `buffers`' target and scratch masks and drawer.
+    pub fn new(image: &[u8], buffers: &'b mut Buffers<'_, N>) -> Result<Self, ModelError> {
+        let bad = ModelError::Mask;
+        let mut target = Bitmask::new(&mut *buffers.target, MASK_SIDE).map_err(bad)?;
+        mask_from_image(image, &mut target);
+        let target_count = target.count();
+        let drawn = Bitmask::new(&mut *buffers.scratch, MASK_SIDE).map_err(bad)?;
+        let none = Hanging {
+            v: usize::MAX,
+            flags: [false; N],
+        };
+        Ok(Lane {
+            target,
+            target_count,
+            drawn,
+            drawer: &mut *buffers.silhouette,
+            hanging: [none; 2],
+        })
+    }
+
+    /// Draws with `rules` from now on (a helper's lane takes the fit's).
+    pub fn set_rules(&mut self, rules: RadiusRules) {
+        self.drawer.rules = rules;
+    }
+
+    /// The silhouette IoU of `graph` drawn whole, deriving the drawer's
+    /// radii, depths and tree afresh.
+    pub fn draw<const M: usize>(&mut self, graph: &Graph<N, M>) -> f32 {
+        // The tree may be another graph's: what hangs where, asked afresh.
+        for h in &mut self.hanging {
+            h.v = usize::MAX;
+        }
+        self.score(graph, false)
+    }
+
+    /// The silhouette IoU of `graph` with `trial` applied, `graph` as it
+    /// was afterwards (−∞ for a trial that does not apply). Positions
+    /// moved, nothing else (but a cactus's radii, redrawn whole), so the
+    /// drawer keeps what it derived at the last [`Lane::draw`].
+    pub fn trial<const M: usize>(&mut self, graph: &mut Graph<N, M>, trial: Trial) -> f32 {
+        let (v, mv) = (trial.v as usize, trial.mv);
+        let n = graph.nodes().len();
+        if !apply(graph, self.hanging(n, v, mv), v, mv, 1) {
+            return f32::NEG_INFINITY;
+        }
+        let s = self.score(graph, true);
+        apply(graph, self.hanging(n, v, mv), v, mv, -1);
+        s
+    }
+
+    /// Applies `trial` to `graph` for good.
+    pub fn keep<const M: usize>(&mut self, graph: &mut Graph<N, M>, trial: Trial) {
+        let (v, mv) = (trial.v as usize, trial.mv);
+        apply(graph, self.hanging(graph.nodes().len(), v, mv), v, mv, 1);
+    }
+
+    /// What a move `mv` of `v` carries with it (see [`moved`]): for a
+    /// subtree move the vertices hanging off `v`, found once per vertex
+    /// and kept for the last two asked about (the fit asks about the
+    /// vertex it draws and the one its helper draws).
+    fn hanging(&mut self, n: usize, v: usize, mv: Move) -> &[bool] {
+        if !matches!(mv, Move::Subtree(..)) {
+            return &[];
+        }
+        if self.hanging[0].v != v {
+            self.hanging.swap(0, 1);
+            if self.hanging[0].v != v {
+                hanging_off(self.drawer, n, v, &mut self.hanging[0].flags);
+                self.hanging[0].v = v;
+            }
+        }
+        &self.hanging[0].flags
+    }
+
+    /// The silhouette IoU of `graph`, drawn into the scratch mask. With
+    /// `prepared`, the drawer's derived radii and depths are those of the
+    /// last graph it drew: true while only positions moved, for every
+    /// category but the cactus, whose pad planes follow its vertices. Never
+    /// inlined: a draw's cost dwarfs a call's, and each inlined copy of the
+    /// drawer costs the firmware's flash kilobytes.
+    #[inline(never)]
+    fn score<const M: usize>(&mut self, graph: &Graph<N, M>, prepared: bool) -> f32 {
+        self.drawn.clear();
+        if prepared && graph.category() != Category::Cactus {
+            for i in 0..graph.edges().len() {
+                self.drawer.draw_edge(graph, i, &mut self.drawn);
+            }
+        } else {
+            self.drawer.reset();
+            self.drawer.draw_graph(graph, &mut self.drawn);
+        }
+        Overlap::with_target_count(&self.target, self.target_count, &self.drawn).iou()
+    }
+}
+
+/// What every trial of one fit shares: its settings, the vertex count and
+/// the root, which no move may change.
+struct Plan<'c> {
+    cfg: &'c FitConfig,
+    n: usize,
+    root: usize,
+}
+
+/// Where the fit's coordinate descent stands: the step, the pass over the
+/// vertices, the vertex and its next move, and whether the pass has kept a
+/// move. A copy walks on as if the trials before it failed, which is what
+/// the helper's trial is.
+#[derive(Clone, Copy)]
+struct Cursor {
+    step: usize,
+    pass: u8,
+    v: usize,
+    /// The next of the vertex's moves; 0: the vertex not yet looked at.
+    m: usize,
+    improved: bool,
+    /// Whether the vertex starts a branch, and whether it may move alone.
+    branch: bool,
+    single: bool,
+}
+
+impl Cursor {
+    const START: Cursor = Cursor {
+        step: 0,
+        pass: 0,
+        v: 0,
+        m: 0,
+        improved: false,
+        branch: false,
+        single: false,
+    };
+
+    /// The next trial, the coordinate descent's (module docs) from here,
+    /// `trials` silhouettes drawn before it: each vertex in index order
+    /// tries its moves, a move refused without drawing when it would leave
+    /// the bins, move the root or merge two vertices' keys; a step's passes
+    /// repeat while one keeps a move. `None` at the end, or at the budget.
+    /// `graph` is as it was afterwards (the refusals applied and undone).
+    fn next<const N: usize, const M: usize>(
+        &mut self,
+        plan: &Plan<'_>,
+        graph: &mut Graph<N, M>,
+        lane: &mut Lane<'_, N>,
+        trials: u32,
+    ) -> Option<Trial> {
+        let cfg = plan.cfg;
+        let category = graph.category();
+        let schema = graph.schema();
+        let mut list = [Move::Radius(0); 10];
+        loop {
+            let step = *cfg.steps.get(self.step)?;
+            if step == 0 {
+                return None;
+            }
+            if self.pass >= cfg.passes {
+                *self = Cursor {
+                    step: self.step + 1,
+                    ..Cursor::START
+                };
+                continue;
+            }
+            if self.v >= plan.n {
+                // A pass that kept nothing ends its step.
+                *self = match self.improved {
+                    true => Cursor {
+                        step: self.step,
+                        pass: self.pass + 1,
+                        ..Cursor::START
+                    },
+                    false => Cursor {
+                        step: self.step + 1,
+                        ..Cursor::START
+                    },
+                };
+                continue;
+            }
+            let v = self.v;
+            if self.m == 0 {
+                if category == Category::Bridge && graph.nodes()[v].is_support() {
+                    self.v += 1;
+                    continue;
+                }
+                self.branch = starts_branch(lane.drawer, plan.n, v);
+                // Plants move single vertices only at their tips: an inner
+                // chain vertex moved alone would kink the chain.
+                self.single = !category.is_plant() || is_tip(lane.drawer, plan.n, v);
+            }
+            let count = moves(category, cfg.moves, step as i8, &mut list);
+            if self.m >= count {
+                self.v += 1;
+                self.m = 0;
+                continue;
+            }
+            let mv = list[self.m];
+            self.m += 1;
+            if trials >= cfg.max_trials {
+                return None;
+            }
+            let whole = match mv {
+                Move::Subtree(..) => self.branch,
+                Move::Vertex(..) => self.single,
+                Move::Radius(_) => true,
+            };
+            if !whole || !apply(graph, lane.hanging(plan.n, v, mv), v, mv, 1) {
+                continue;
+            }
+            let refused = lowest(graph) != plan.root || collides(graph, lane.hanging(plan.n, v, mv), v, mv, schema);
+            apply(graph, lane.hanging(plan.n, v, mv), v, mv, -1);
+            if !refused {
+                return Some(Trial { v: v as u16, mv });
+            }
+        }
+    }
 }
 
 /// Mirrors `graph` in depth about z = 0. Negation is exact, so this is its
@@ -409,36 +682,6 @@ fn shrink_depth<const N: usize, const M: usize>(graph: &mut Graph<N, M>, root: u
     }
 }
 
-/// The silhouette IoU of `graph` against `target`, drawn into `drawn`.
-/// With `prepared`, the drawer's derived radii and depths are those of the
-/// last graph it drew: true while only positions moved, for every category
-/// but the cactus, whose pad planes follow its vertices. Never inlined: a
-/// draw's cost dwarfs a call's, and each inlined copy of the drawer costs
-/// the firmware's flash kilobytes.
-#[inline(never)]
-fn score<const N: usize, const M: usize>(
-    drawer: &mut Silhouette<N>,
-    graph: &Graph<N, M>,
-    target: &Bitmask<'_>,
-    target_count: u32,
-    drawn: &mut Bitmask<'_>,
-    prepared: bool,
-) -> f32 {
-    drawn.clear();
-    if prepared && graph.category() != Category::Cactus {
-        for i in 0..graph.edges().len() {
-            drawer.draw_edge(graph, i, drawn);
-        }
-    } else {
-        drawer.reset();
-        drawer.draw_graph(graph, drawn);
-    }
-    Overlap::with_target_count(target, target_count, drawn).iou()
-}
-
-/// The parents of the drawer's last drawn graph.
-struct Tree<'a, const N: usize>(&'a mut Silhouette<N>);
-
 /// The lowest vertex (smallest y, then index): the root plants grow from.
 fn lowest<const N: usize, const M: usize>(graph: &Graph<N, M>) -> usize {
     let nodes = graph.nodes();
@@ -450,33 +693,63 @@ fn lowest<const N: usize, const M: usize>(graph: &Graph<N, M>) -> usize {
 /// Whether `v` starts a branch: its parent has another child, so moving `v`
 /// with what hangs off it moves a whole arm rigidly (a chain's inner vertex
 /// would bend the chain instead).
-fn starts_branch<const N: usize>(tree: &Tree<'_, N>, n: usize, v: usize) -> bool {
-    let Some(p) = tree.0.parent(v) else { return false };
-    (0..n).any(|u| u != v && tree.0.parent(u) == Some(p))
+fn starts_branch<const N: usize>(tree: &Silhouette<N>, n: usize, v: usize) -> bool {
+    let Some(p) = tree.parent(v) else { return false };
+    (0..n).any(|u| u != v && tree.parent(u) == Some(p))
 }
 
 /// Whether nothing hangs off `v`.
-fn is_tip<const N: usize>(tree: &Tree<'_, N>, n: usize, v: usize) -> bool {
-    tree.0.parent(v).is_some() && !(0..n).any(|u| tree.0.parent(u) == Some(v))
+fn is_tip<const N: usize>(tree: &Silhouette<N>, n: usize, v: usize) -> bool {
+    tree.parent(v).is_some() && !(0..n).any(|u| tree.parent(u) == Some(v))
 }
 
-/// Whether `u` is `v` or hangs off it.
-fn descends<const N: usize>(tree: &Tree<'_, N>, mut u: usize, v: usize) -> bool {
-    // A tree's depth is below its vertex count; the bound also ends cycles.
-    for _ in 0..=N {
-        if u == v {
-            return true;
+/// Flags in `flags` every vertex of the first `n` that is `v` or hangs off
+/// it in `tree`:
+/// each vertex's way up is walked until it meets `v` (yes), the root (no)
+/// or a vertex already settled (its answer), then every vertex on the way
+/// is settled with that answer — each settled once, where a walk to the
+/// root for each vertex would cost the tree's depth every time.
+fn hanging_off<const N: usize>(tree: &Silhouette<N>, n: usize, v: usize, flags: &mut [bool; N]) {
+    let mut known = [false; N];
+    for u in 0..n.min(N) {
+        // A tree's depth is below its vertex count; the bound also ends
+        // cycles, whose vertices then do not hang off `v`.
+        let mut w = u;
+        let mut answer = false;
+        for _ in 0..=N {
+            if known[w] {
+                answer = flags[w];
+                break;
+            }
+            if w == v {
+                answer = true;
+                break;
+            }
+            match tree.parent(w) {
+                Some(p) if p < N => w = p,
+                _ => break,
+            }
         }
-        match tree.0.parent(u) {
-            Some(p) => u = p,
-            None => return false,
+        let mut w = u;
+        for _ in 0..=N {
+            if known[w] {
+                break;
+            }
+            known[w] = true;
+            flags[w] = answer;
+            if w == v {
+                break;
+            }
+            match tree.parent(w) {
+                Some(p) if p < N => w = p,
+                _ => break,
+            }
         }
     }
-    false
 }
 
 /// Whether vertex `u` moves under `mv` of `v`, `hanging` flagging `v` and
-/// the vertices that hang off it ([`descends`]).
+/// the vertices that hang off it ([`hanging_off`]).
 fn moved(hanging: &[bool], u: usize, v: usize, mv: Move) -> bool {
     match mv {
         Move::Subtree(..) => hanging.get(u).copied().unwrap_or(false),
@@ -893,5 +1166,99 @@ mod tests {
         let mut same = truth.clone();
         let stats = fit(&image, &mut same, &cfg, &mut Owned::new().view()).unwrap();
         assert_eq!(same, truth, "{stats:?}");
+    }
+
+    /// A helper on the fit's own thread: a copy of the graph and a lane of
+    /// its own, drawing each started trial when asked for its IoU.
+    struct Twin {
+        owned: Owned,
+        graph: G,
+        image: Vec<u8>,
+        started: Option<Trial>,
+        drew: u32,
+        kept: u32,
+    }
+
+    impl Helper<64, 64> for Twin {
+        fn show(&mut self, graph: &G, rules: RadiusRules) -> bool {
+            self.graph = graph.clone();
+            let mut buffers = self.owned.view();
+            let mut lane = Lane::new(&self.image, &mut buffers).unwrap();
+            lane.set_rules(rules);
+            lane.draw(&self.graph);
+            true
+        }
+        fn start(&mut self, trial: Trial) -> bool {
+            assert!(self.started.replace(trial).is_none(), "one trial at a time");
+            true
+        }
+        fn finish(&mut self) -> Option<f32> {
+            let trial = self.started.take().expect("a started trial");
+            self.drew += 1;
+            // Every third trial fails to be drawn here: the fit draws it.
+            if self.drew.is_multiple_of(3) {
+                return None;
+            }
+            let mut buffers = self.owned.view();
+            Some(Lane::new(&self.image, &mut buffers).ok()?.trial(&mut self.graph, trial))
+        }
+        fn keep(&mut self, trial: Trial) {
+            let mut buffers = self.owned.view();
+            Lane::new(&self.image, &mut buffers)
+                .unwrap()
+                .keep(&mut self.graph, trial);
+            self.kept += 1;
+        }
+    }
+
+    #[test]
+    fn a_helper_changes_nothing_but_who_draws() {
+        let bridge = span([(20, 50, 64), (64, 50, 64), (108, 50, 64)]);
+        let mut bridge_truth = bridge.clone();
+        bridge_truth.nodes_mut()[1].pos[1] = dequantize_coord(58);
+        for pos in bridge_truth.nodes_mut() {
+            pos.pos[2] = -pos.pos[2];
+        }
+        let mut cases = vec![(bridge, bridge_truth, FitConfig::for_category(Category::Bridge))];
+        for category in [Category::Tree, Category::Pine, Category::Cactus, Category::LeafyTree] {
+            for dx in [5, -9] {
+                cases.push((
+                    plant(category, dx),
+                    plant(category, 0),
+                    FitConfig::for_category(category),
+                ));
+            }
+        }
+        // Budgets that end at the fit's trial and at the helper's.
+        let (g, t, cfg) = cases[1].clone();
+        for max_trials in [11, 12] {
+            cases.push((g.clone(), t.clone(), FitConfig { max_trials, ..cfg }));
+        }
+        for (start, truth, cfg) in cases {
+            let image = picture_of(&truth);
+            let mut alone = start.clone();
+            let want = fit(&image, &mut alone, &cfg, &mut Owned::new().view()).unwrap();
+            let mut twin = Twin {
+                owned: Owned::new(),
+                graph: G::new(start.category()),
+                image: image.clone(),
+                started: None,
+                drew: 0,
+                kept: 0,
+            };
+            let mut helped = start.clone();
+            let got = fit_helped(&image, &mut helped, &cfg, &mut Owned::new().view(), &mut twin).unwrap();
+            let what = (start.category(), cfg.max_trials);
+            assert_eq!(got, want, "{what:?}");
+            assert_eq!(helped, alone, "{what:?}");
+            assert!(twin.drew > 0, "{what:?}");
+            if cfg.max_trials > 100 {
+                assert!(
+                    want.moves > 0 && twin.kept > 0,
+                    "{what:?}: {want:?}, the helper kept {}",
+                    twin.kept
+                );
+            }
+        }
     }
 }

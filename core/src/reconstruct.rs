@@ -6,7 +6,7 @@
 //! Nothing allocates; every failure is a [`ModelError`].
 
 use crate::family::Family;
-use crate::fit::{self, FitConfig, FitStats, Rank};
+use crate::fit::{self, Alone, FitConfig, FitStats, Helper, Rank};
 use crate::graph::Graph;
 use crate::mcts::{self, Buffers, MctsConfig, MctsStats};
 use crate::model::{Decoder, ModelError};
@@ -106,6 +106,23 @@ pub fn retrieve_fitted<const N: usize, const M: usize>(
     buffers: &mut Buffers<'_, N>,
     out: &mut [Token],
 ) -> Result<Option<(Match, usize)>, ModelError> {
+    retrieve_fitted_helped(bank, image, query, graph, cfg, family, buffers, out, &mut Alone)
+}
+
+/// [`retrieve_fitted`] with the candidates' fits helped by `helper`
+/// ([`fit::fit_helped`]): the same choice.
+#[allow(clippy::too_many_arguments)]
+pub fn retrieve_fitted_helped<const N: usize, const M: usize, H: Helper<N, M>>(
+    bank: &Bank<'_>,
+    image: &[u8],
+    query: &mut [u64],
+    graph: &mut Graph<N, M>,
+    cfg: &FitConfig,
+    family: Option<Family>,
+    buffers: &mut Buffers<'_, N>,
+    out: &mut [Token],
+    helper: &mut H,
+) -> Result<Option<(Match, usize)>, ModelError> {
     let k = (cfg.candidates as usize).clamp(1, MAX_CANDIDATES);
     let family = family.filter(|_| !cfg.is_off());
     if (k == 1 || cfg.is_off()) && family.is_none() {
@@ -135,7 +152,7 @@ pub fn retrieve_fitted<const N: usize, const M: usize>(
         if bank.graph_into(m.index, graph).is_err() {
             continue;
         }
-        let iou = fit::fit(image, graph, &rank, buffers)?.iou_after;
+        let iou = fit::fit_helped(image, graph, &rank, buffers, helper)?.iou_after;
         // The nearest mask keeps its place unless beaten by the margin.
         let score = if i == 0 { iou + cfg.swap_margin } else { iou };
         if best.is_none_or(|(b, _)| score > b) {
@@ -226,7 +243,21 @@ pub fn refine<const N: usize, const M: usize>(
     buffers: &mut Buffers<'_, N>,
     outcome: &mut Outcome,
 ) -> Result<(), ModelError> {
-    let stats = fit::fit(image, graph, cfg, buffers)?;
+    refine_helped(image, graph, method, cfg, buffers, outcome, &mut Alone)
+}
+
+/// [`refine`] with the fit helped by `helper` ([`fit::fit_helped`]): the
+/// same graph and figures.
+pub fn refine_helped<const N: usize, const M: usize, H: Helper<N, M>>(
+    image: &[u8],
+    graph: &mut Graph<N, M>,
+    method: &Method,
+    cfg: &FitConfig,
+    buffers: &mut Buffers<'_, N>,
+    outcome: &mut Outcome,
+    helper: &mut H,
+) -> Result<(), ModelError> {
+    let stats = fit::fit_helped(image, graph, cfg, buffers, helper)?;
     let overlap = mcts::overlap(image, graph, buffers)?;
     outcome.reward = overlap.reward(method.lambda());
     outcome.iou = overlap.iou();

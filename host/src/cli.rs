@@ -425,9 +425,10 @@ pub struct ReconstructArgs {
     /// suites) instead of the human summary.
     #[arg(long)]
     pub json: bool,
-    /// Threads the search runs on (default: every core; one search uses at
-    /// most two, the second running ahead on the edge the first is likely
-    /// to commit). The graph does not depend on it.
+    /// Threads the reconstruction runs on (default: every core; it uses at
+    /// most two: the second searches ahead on the edge the first is likely
+    /// to commit, and draws the fit's next trial while the first draws
+    /// one). The graph does not depend on it.
     #[arg(long)]
     pub threads: Option<usize>,
     /// Keep the graph as the prior or the search drew it: no silhouette fit

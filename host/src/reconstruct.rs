@@ -10,6 +10,7 @@
 pub mod ahead;
 pub mod batch;
 pub mod command;
+pub mod drawer;
 pub mod parts;
 mod wait;
 
@@ -18,13 +19,13 @@ use std::path::{Path, PathBuf};
 use anyhow::{anyhow, bail, Context, Result};
 use image::{imageops::FilterType, DynamicImage, GenericImageView, GrayImage, RgbImage};
 use procgen3d_core::family::Family;
-use procgen3d_core::fit::{fit, FitConfig, FitStats};
+use procgen3d_core::fit::{fit, Alone, FitConfig, FitStats, Rank};
 use procgen3d_core::graph::{Category, ProcGraph, MAX_NODES};
 use procgen3d_core::mcts::{Buffers, MctsConfig, MctsStats, Node, States, MASK_WORDS};
 use procgen3d_core::model::{Config, Decoder, LaneSizes, Lanes, Model, StateSizes, MAX_LANES};
 use procgen3d_core::quant::Kernel;
 use procgen3d_core::raster::Silhouette;
-use procgen3d_core::reconstruct::{prior_family, retrieve_fitted, Method, Outcome};
+use procgen3d_core::reconstruct::{prior_family, refine_helped, retrieve_fitted_helped, Method, Outcome};
 use procgen3d_core::retrieval::{words_for, Bank, Match};
 use procgen3d_core::sample::SamplerConfig;
 use procgen3d_core::tokens::Token;
@@ -386,6 +387,19 @@ pub fn neighbour_of(
     method: &Method,
     fit: Option<&FitConfig>,
 ) -> Result<Vec<Token>> {
+    neighbour_on(model, bank, input, method, fit, 1)
+}
+
+/// [`neighbour_of`] on `threads` threads: with two or more, the fits that
+/// rank the candidates draw on two ([`drawer`]); the same neighbour.
+pub fn neighbour_on(
+    model: &Model<'_>,
+    bank: Option<&Bank<'_>>,
+    input: &[u8],
+    method: &Method,
+    fit: Option<&FitConfig>,
+    threads: usize,
+) -> Result<Vec<Token>> {
     if !uses_neighbour(model, method) {
         return Ok(Vec::new());
     }
@@ -406,7 +420,7 @@ pub fn neighbour_of(
             } else {
                 None
             };
-            chosen_sample(bank, input, cfg, family, &mut graph)?.map(|(_, s)| s)
+            chosen_sample(bank, input, cfg, family, &mut graph, threads)?.map(|(_, s)| s)
         }
         None => crate::bank::nearest(bank, input, None).map(|m| crate::bank::stream(bank, m.index)),
     };
@@ -428,7 +442,7 @@ pub fn nearest_fitted(bank: &Bank<'_>, input: &[u8], cfg: &FitConfig) -> Result<
 /// (what a probe of other fits starts from).
 pub fn chosen_neighbour(bank: &Bank<'_>, input: &[u8], cfg: &FitConfig) -> Result<Option<(Match, Box<ProcGraph>)>> {
     let mut graph = Box::new(ProcGraph::new(bank.category()));
-    let Some((m, _)) = chosen_sample(bank, input, cfg, None, &mut graph)? else {
+    let Some((m, _)) = chosen_sample(bank, input, cfg, None, &mut graph, 1)? else {
         return Ok(None);
     };
     // The graph the ranking scored (as the copying search copies it).
@@ -437,29 +451,33 @@ pub fn chosen_neighbour(bank: &Bank<'_>, input: &[u8], cfg: &FitConfig) -> Resul
     Ok(Some((m, graph)))
 }
 
-/// [`retrieve_fitted`] over owned scratch (`graph` among it): the chosen
-/// sample and its stream.
+/// [`procgen3d_core::reconstruct::retrieve_fitted`] over owned scratch
+/// (`graph` among it), its fits on two threads where `threads` allows
+/// and there are fits ([`drawer`]): the chosen sample and its stream.
 fn chosen_sample(
     bank: &Bank<'_>,
     input: &[u8],
     cfg: &FitConfig,
     family: Option<Family>,
     graph: &mut ProcGraph,
+    threads: usize,
 ) -> Result<Option<(Match, Vec<Token>)>> {
     let mut query = vec![0u64; words_for(bank.side())];
     let longest = (0..bank.len()).map(|i| bank.tokens(i).len()).max().unwrap_or(0);
     let mut stream = vec![0 as Token; longest];
-    let chosen = retrieve_fitted(
-        bank,
-        input,
-        &mut query,
-        graph,
-        cfg,
-        family,
-        &mut OwnedSearch::new(2).view(),
-        &mut stream,
-    )
-    .map_err(|e| anyhow!("retrieval: {e}"))?;
+    let mut buffers = OwnedSearch::new(2);
+    let fitted = cfg.candidates > 1 && cfg.rank == Rank::Fitted && !cfg.is_off();
+    let chosen = if threads >= 2 && fitted {
+        drawer::with_second_drawer(input, |second| {
+            let (query, buffers) = (&mut query, &mut buffers.view());
+            retrieve_fitted_helped(bank, input, query, graph, cfg, family, buffers, &mut stream, second)
+                .map_err(|e| anyhow!("retrieval: {e}"))
+        })?
+    } else {
+        let (query, buffers) = (&mut query, &mut buffers.view());
+        retrieve_fitted_helped(bank, input, query, graph, cfg, family, buffers, &mut stream, &mut Alone)
+            .map_err(|e| anyhow!("retrieval: {e}"))?
+    };
     Ok(chosen.map(|(m, n)| {
         stream.truncate(n);
         (m, stream)
@@ -514,7 +532,8 @@ pub fn run_model_watched(
 /// or more ([`parts`]), else a second searcher running ahead ([`ahead`]);
 /// either way the same graph and decisions as on one, and more threads
 /// are not used by one search. The prior path and a search that keeps
-/// subtrees (whose decisions depend on each other) run on one.
+/// subtrees (whose decisions depend on each other) run on one. The fit
+/// after either draws on two ([`drawer`]), again the one-thread graph.
 #[allow(clippy::too_many_arguments)]
 pub fn run_model_on(
     model: &Model<'_>,
@@ -572,7 +591,14 @@ pub fn run_model_on(
         }
     };
     if let Some(cfg) = fit {
-        procgen3d_core::reconstruct::refine(input, &mut graph, method, cfg, &mut buffers.view(), &mut outcome)?;
+        let (graph, buffers, outcome) = (&mut *graph, &mut buffers.view(), &mut outcome);
+        if threads >= 2 && !cfg.is_off() {
+            drawer::with_second_drawer(input, |second| {
+                Ok(refine_helped(input, graph, method, cfg, buffers, outcome, second)?)
+            })?;
+        } else {
+            refine_helped(input, graph, method, cfg, buffers, outcome, &mut Alone)?;
+        }
     }
     Ok((graph, outcome))
 }
@@ -666,8 +692,15 @@ pub fn reconstruct(
         (true, None) => Some(crate::bank::BankBytes::read(&beside)?),
     };
     let bank = bank_bytes.as_ref().map(|b| b.parse(category)).transpose()?;
-    let neighbour = neighbour_of(&model, bank.as_ref(), &input.rgba, &method, options.fit.as_ref())
-        .map_err(|e| anyhow!("{name}: {e}"))?;
+    let neighbour = neighbour_on(
+        &model,
+        bank.as_ref(),
+        &input.rgba,
+        &method,
+        options.fit.as_ref(),
+        options.threads,
+    )
+    .map_err(|e| anyhow!("{name}: {e}"))?;
     let seed = options.seed.unwrap_or(0);
     let (graph, outcome) = run_model_on(
         &model,
