@@ -820,22 +820,42 @@ mod tests {
                             y.iter().map(|v| v.to_bits()).collect::<Vec<u32>>()
                         };
                         let reference = run(Kernel::Scalar);
+                        // Three lanes, the vector and two others (its codes
+                        // reversed, then negated), their outputs one stride
+                        // apart: each is its own `gemv`.
+                        let lanes: [Vec<i8>; 3] = [
+                            v.values.to_vec(),
+                            v.values.iter().rev().copied().collect(),
+                            v.values.iter().map(|&c| c.saturating_neg()).collect(),
+                        ];
+                        let lane_refs: Vec<Vec<u32>> = lanes
+                            .iter()
+                            .map(|values| {
+                                let mut y = std::vec![0f32; rows];
+                                let mut values = values.clone();
+                                let lane = super::QVec {
+                                    values: &mut values,
+                                    scale: v.scale,
+                                    offset: v.offset,
+                                };
+                                gemv(Kernel::Scalar, &w, &lane, Some(Le32(&bias)), &mut y);
+                                y.iter().map(|v| v.to_bits()).collect()
+                            })
+                            .collect();
                         for &k in &kernels {
                             assert_eq!(run(k), reference, "{k:?}, {rows}×{cols}, {len} inputs");
-                            // Three lanes of the same vector, their outputs
-                            // one stride apart: each is the `gemv`.
                             let (stride, mut xs) = (len + 5, Vec::new());
-                            for _ in 0..3 {
-                                xs.extend_from_slice(v.values);
+                            for values in &lanes {
+                                xs.extend_from_slice(values);
                                 xs.extend_from_slice(&[0i8; 5]);
                             }
                             let mut ys = std::vec![0f32; 2 + 3 * (rows + 1)];
                             let codes = [Code::of(&v); 3];
                             gemm_lanes(k, &w, &xs, stride, &codes, Some(Le32(&bias)), &mut ys, 2, rows + 1);
-                            for lane in 0..3 {
+                            for (lane, want) in lane_refs.iter().enumerate() {
                                 let at = 2 + lane * (rows + 1);
                                 let got: Vec<u32> = ys[at..at + rows].iter().map(|v| v.to_bits()).collect();
-                                assert_eq!(got, reference, "{k:?} lane {lane}, {rows}×{cols}, {len} inputs");
+                                assert_eq!(&got, want, "{k:?} lane {lane}, {rows}×{cols}, {len} inputs");
                             }
                         }
                     }

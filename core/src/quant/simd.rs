@@ -93,14 +93,18 @@ pub fn dot_blocks(kernel: Kernel, w: &QMatrix<'_>, r: usize, x: &[i8], acc: &mut
 }
 
 /// [`dot_blocks`] for two activation vectors of the same length at once
-/// (two lanes of [`super::gemm_lanes`]): each weight is loaded, and its
-/// magnitude taken, once for both, so a product costs three operations on
-/// the multiply ports instead of four. AVX2 only (0 elsewhere: use
-/// [`dot_blocks`] per lane); the dots are [`dot_blocks`]' exactly.
+/// (two lanes of [`super::gemm_lanes`]): each weight is loaded once for
+/// both (on AVX2 its magnitude taken once too, so a product costs three
+/// operations on the multiply ports instead of four). The x86-64 SIMD
+/// kernels only (0 elsewhere: use [`dot_blocks`] per lane); the dots are
+/// [`dot_blocks`]' exactly.
 pub fn dot_blocks2(kernel: Kernel, w: &QMatrix<'_>, r: usize, x: [&[i8]; 2], acc: [&mut [i32]; 2]) -> usize {
     #[cfg(target_arch = "x86_64")]
-    if kernel == Kernel::Avx2 {
-        return x86::avx2_blocks2(w, r, x, acc);
+    match kernel {
+        Kernel::Avx2 => return x86::avx2_blocks2(w, r, x, acc),
+        Kernel::VnniVex => return x86::vnni_blocks2(w, r, x, acc, true),
+        Kernel::VnniEvex => return x86::vnni_blocks2(w, r, x, acc, false),
+        Kernel::Scalar | Kernel::Dsp => {}
     }
     let _ = (kernel, w, r, x, acc);
     0
@@ -336,8 +340,8 @@ mod x86 {
         true
     }
 
-    /// [`super::dot_blocks`] for VNNI: every block through [`vnni_vex`] or
-    /// [`vnni_evex`] inside one function with the features enabled, then
+    /// [`super::dot_blocks`] for VNNI: tiles of eight rows (then four)
+    /// over one bounds-checked slice of the rows' bytes, as for AVX2, then
     /// the 128·Σw offset removed with the stored row sums (so `x` must
     /// cover whole rows).
     pub fn vnni_blocks(w: &QMatrix<'_>, r: usize, x: &[i8], acc: &mut [i32], vex: bool) -> usize {
@@ -347,121 +351,156 @@ mod x86 {
         if blocks == 0 || cols == 0 || !cols.is_multiple_of(32) || cols != w.cols() || !kernel.available() {
             return 0;
         }
+        let rows = 4 * blocks;
+        // The rows' bytes, one slice: every load lies inside it.
+        let Some(data) = r.checked_mul(cols).and_then(|at| w.data.get(at..at + rows * cols)) else {
+            return 0;
+        };
         // SAFETY: the encoding's features were checked at run time just
-        // above; rows r..r + 4·blocks exist, each `w.cols() = cols` bytes
-        // long, so `in_bounds` holds for every block (checked again
-        // inside, in safe code).
+        // above; `data` holds `rows` rows of `cols` bytes, `x` is `cols`
+        // long, a multiple of 32, and `acc` holds at least `rows` values.
         unsafe {
             if vex {
-                vnni_vex_blocks(w, r, blocks, x, acc)
+                vnni_vex_tiles(data, cols, rows, x, acc)
             } else {
-                vnni_evex_blocks(w, r, blocks, x, acc)
+                vnni_evex_tiles(data, cols, rows, x, acc)
             }
         }
-        for (k, a) in acc.iter_mut().take(blocks * 4).enumerate() {
+        unbias(w, r, &mut acc[..rows]);
+        rows
+    }
+
+    /// [`super::dot_blocks2`] for VNNI: four rows at a time for both
+    /// vectors (eight accumulator chains, each weight loaded once), then
+    /// both offsets removed.
+    pub fn vnni_blocks2(w: &QMatrix<'_>, r: usize, x: [&[i8]; 2], acc: [&mut [i32]; 2], vex: bool) -> usize {
+        let [a0, a1] = acc;
+        let blocks = (a0.len().min(a1.len()) / 4).min(w.rows().saturating_sub(r) / 4);
+        let (cols, n) = (w.cols(), x[0].len());
+        let kernel = if vex { Kernel::VnniVex } else { Kernel::VnniEvex };
+        if blocks == 0 || n == 0 || n != x[1].len() || !n.is_multiple_of(32) || n != cols || !kernel.available() {
+            return 0;
+        }
+        let rows = 4 * blocks;
+        let Some(data) = r.checked_mul(cols).and_then(|at| w.data.get(at..at + rows * cols)) else {
+            return 0;
+        };
+        // SAFETY: as in `vnni_blocks`, for both vectors and outputs.
+        unsafe {
+            if vex {
+                vnni_vex_tiles2(data, cols, rows, x, [&mut *a0, &mut *a1])
+            } else {
+                vnni_evex_tiles2(data, cols, rows, x, [&mut *a0, &mut *a1])
+            }
+        }
+        unbias(w, r, &mut a0[..rows]);
+        unbias(w, r, &mut a1[..rows]);
+        rows
+    }
+
+    /// Removes the 128·Σw that dotting x + 128 added to each row's sum.
+    fn unbias(w: &QMatrix<'_>, r: usize, acc: &mut [i32]) {
+        for (k, a) in acc.iter_mut().enumerate() {
             *a = a.wrapping_sub(w.rowsum(r + k).wrapping_mul(128));
         }
-        blocks * 4
     }
 
-    /// The blocks of four rows from `r`, two at a time through `eight`
-    /// and the last odd one through `four`, each where `in_bounds` holds
-    /// for its rows (zeros where not, which `vnni_blocks` rules out).
-    #[inline(always)]
-    fn each_block(
-        w: &QMatrix<'_>,
-        r: usize,
-        blocks: usize,
-        x: &[i8],
-        acc: &mut [i32],
-        mut eight: impl FnMut(&Rows<'_>, &Rows<'_>, &mut [i32; 4], &mut [i32; 4]),
-        mut four: impl FnMut(&Rows<'_>, &mut [i32; 4]),
-    ) {
-        let rows_at = |at: usize| [w.row(at), w.row(at + 1), w.row(at + 2), w.row(at + 3)];
-        let mut b = 0;
-        while b + 2 <= blocks {
-            let at = r + 4 * b;
-            let (lo, hi) = (rows_at(at), rows_at(at + 4));
-            let (mut s0, mut s1) = ([0i32; 4], [0i32; 4]);
-            if in_bounds(&lo, x, x.len()) && in_bounds(&hi, x, x.len()) {
-                eight(&lo, &hi, &mut s0, &mut s1);
-            }
-            acc[4 * b..4 * b + 4].copy_from_slice(&s0);
-            acc[4 * b + 4..4 * b + 8].copy_from_slice(&s1);
-            b += 2;
-        }
-        if b < blocks {
-            let rows = rows_at(r + 4 * b);
-            let mut sums = [0i32; 4];
-            if in_bounds(&rows, x, x.len()) {
-                four(&rows, &mut sums);
-            }
-            acc[4 * b..4 * b + 4].copy_from_slice(&sums);
-        }
-    }
-
-    #[target_feature(enable = "avx2,avxvnni")]
-    unsafe fn vnni_vex_blocks(w: &QMatrix<'_>, r: usize, blocks: usize, x: &[i8], acc: &mut [i32]) {
-        // SAFETY: the features are enabled here and `in_bounds` holds for
-        // the rows `each_block` hands over.
-        each_block(
-            w,
-            r,
-            blocks,
-            x,
-            acc,
-            |lo, hi, s0, s1| unsafe { vnni_vex8(lo, hi, x, x.len(), s0, s1) },
-            |rows, sums| unsafe { vnni_vex(rows, x, x.len(), sums) },
-        );
-    }
-
-    #[target_feature(enable = "avx2,avx512f,avx512vl,avx512vnni")]
-    unsafe fn vnni_evex_blocks(w: &QMatrix<'_>, r: usize, blocks: usize, x: &[i8], acc: &mut [i32]) {
-        // SAFETY: as `vnni_vex_blocks`.
-        each_block(
-            w,
-            r,
-            blocks,
-            x,
-            acc,
-            |lo, hi, s0, s1| unsafe { vnni_evex8(lo, hi, x, x.len(), s0, s1) },
-            |rows, sums| unsafe { vnni_evex(rows, x, x.len(), sums) },
-        );
-    }
-
-    /// Eight rows at once (`lo` and `hi`, four each), one function per
-    /// encoding: `vpdpbusd` adds into its accumulator, so four rows give
-    /// four dependent chains, fewer than its latency times its throughput;
-    /// eight keep the units busy, and each `x` load serves all of them.
-    /// Exact integer sums, so the rows' results are the four-row kernel's.
-    macro_rules! vnni8 {
-        ($name:ident, $features:literal, $dpbusd:ident) => {
+    /// The VNNI tiles, one set per encoding: `vpdpbusd` of x + 128 (as u8)
+    /// with the weights (as i8) adds into its accumulator, so a tile keeps
+    /// eight dependent chains going — eight rows, or four rows for two
+    /// vectors — enough to cover its latency, each `x` load serving every
+    /// row and each weight load every vector. Exact integer sums, so every
+    /// row's result is the four-row kernel's. The callers guarantee the
+    /// features, `rows` rows of `cols` bytes in `data` (`rows` a multiple
+    /// of four), `x` of `cols` bytes (a multiple of 32), and room for
+    /// `rows` values in each output.
+    macro_rules! vnni_tiles {
+        ($tiles:ident, $tile:ident, $tiles2:ident, $features:literal, $dpbusd:ident) => {
             #[target_feature(enable = $features)]
-            unsafe fn $name(lo: &Rows<'_>, hi: &Rows<'_>, x: &[i8], cols: usize, s0: &mut [i32; 4], s1: &mut [i32; 4]) {
+            unsafe fn $tiles(data: &[u8], cols: usize, rows: usize, x: &[i8], out: &mut [i32]) {
+                let mut i = 0;
+                while i + 8 <= rows {
+                    // SAFETY: rows i..i + 8 lie in `data` (the caller).
+                    unsafe { $tile::<8>(data, cols, i, x, &mut out[i..i + 8]) };
+                    i += 8;
+                }
+                if i < rows {
+                    // SAFETY: as above for the last four rows.
+                    unsafe { $tile::<4>(data, cols, i, x, &mut out[i..i + 4]) };
+                }
+            }
+
+            #[target_feature(enable = $features)]
+            #[inline]
+            unsafe fn $tile<const N: usize>(data: &[u8], cols: usize, i: usize, x: &[i8], out: &mut [i32]) {
                 let off = _mm256_set1_epi8(-128);
-                let (mut a, mut b) = ([_mm256_setzero_si256(); 4], [_mm256_setzero_si256(); 4]);
+                let mut sums = [_mm256_setzero_si256(); N];
+                let base = data.as_ptr();
                 let mut j = 0;
                 while j < cols {
-                    // SAFETY: j + 32 ≤ cols ≤ x.len() and every row's
-                    // length (`in_bounds` of both halves).
+                    // SAFETY: j + 32 ≤ cols = x.len(), and (i + k)·cols + j +
+                    // 32 ≤ (i + k + 1)·cols ≤ data.len() for k < N.
                     unsafe {
                         let xu = _mm256_xor_si256(_mm256_loadu_si256(x.as_ptr().add(j) as *const __m256i), off);
-                        for k in 0..4 {
-                            let wl = _mm256_loadu_si256(lo[k].as_ptr().add(j) as *const __m256i);
-                            let wh = _mm256_loadu_si256(hi[k].as_ptr().add(j) as *const __m256i);
-                            a[k] = $dpbusd(a[k], xu, wl);
-                            b[k] = $dpbusd(b[k], xu, wh);
+                        for (k, s) in sums.iter_mut().enumerate() {
+                            let wv = _mm256_loadu_si256(base.add((i + k) * cols + j) as *const __m256i);
+                            *s = $dpbusd(*s, xu, wv);
                         }
                     }
                     j += 32;
                 }
-                hsum4(&a, s0);
-                hsum4(&b, s1);
+                for (sums, out) in sums.chunks_exact(4).zip(out.chunks_exact_mut(4)) {
+                    let mut four = [0i32; 4];
+                    hsum4(&[sums[0], sums[1], sums[2], sums[3]], &mut four);
+                    out.copy_from_slice(&four);
+                }
+            }
+
+            #[target_feature(enable = $features)]
+            unsafe fn $tiles2(data: &[u8], cols: usize, rows: usize, x: [&[i8]; 2], out: [&mut [i32]; 2]) {
+                let off = _mm256_set1_epi8(-128);
+                let base = data.as_ptr();
+                let [o0, o1] = out;
+                for i in (0..rows).step_by(4) {
+                    let (mut s0, mut s1) = ([_mm256_setzero_si256(); 4], [_mm256_setzero_si256(); 4]);
+                    let mut j = 0;
+                    while j < cols {
+                        // SAFETY: j + 32 ≤ cols = both vectors' length, and
+                        // (i + k)·cols + j + 32 ≤ data.len() for k < 4.
+                        unsafe {
+                            let x0 = _mm256_xor_si256(_mm256_loadu_si256(x[0].as_ptr().add(j) as *const __m256i), off);
+                            let x1 = _mm256_xor_si256(_mm256_loadu_si256(x[1].as_ptr().add(j) as *const __m256i), off);
+                            for k in 0..4 {
+                                let wv = _mm256_loadu_si256(base.add((i + k) * cols + j) as *const __m256i);
+                                s0[k] = $dpbusd(s0[k], x0, wv);
+                                s1[k] = $dpbusd(s1[k], x1, wv);
+                            }
+                        }
+                        j += 32;
+                    }
+                    let (mut f0, mut f1) = ([0i32; 4], [0i32; 4]);
+                    hsum4(&s0, &mut f0);
+                    hsum4(&s1, &mut f1);
+                    o0[i..i + 4].copy_from_slice(&f0);
+                    o1[i..i + 4].copy_from_slice(&f1);
+                }
             }
         };
     }
-    vnni8!(vnni_vex8, "avx2,avxvnni", _mm256_dpbusd_avx_epi32);
-    vnni8!(vnni_evex8, "avx2,avx512f,avx512vl,avx512vnni", _mm256_dpbusd_epi32);
+    vnni_tiles!(
+        vnni_vex_tiles,
+        vnni_vex_tile,
+        vnni_vex_tiles2,
+        "avx2,avxvnni",
+        _mm256_dpbusd_avx_epi32
+    );
+    vnni_tiles!(
+        vnni_evex_tiles,
+        vnni_evex_tile,
+        vnni_evex_tiles2,
+        "avx2,avx512f,avx512vl,avx512vnni",
+        _mm256_dpbusd_epi32
+    );
 
     #[target_feature(enable = "avx2,avxvnni")]
     unsafe fn vnni_vex(rows: &Rows<'_>, x: &[i8], cols: usize, acc: &mut [i32; 4]) {
