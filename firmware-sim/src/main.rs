@@ -6,8 +6,9 @@
 //! * a **Cortex-M7** (`thumbv7em-none-eabihf`), run by QEMU's `mps2-an500`
 //!   machine (`tools/m7/run`): a real part's memory map (`cortex-m7.ld`:
 //!   2 MiB of internal flash for code and model, 512 KiB of SRAM for
-//!   everything writable, the retrieval bank and the test picture in a
-//!   memory-mapped external flash), output over semihosting;
+//!   everything writable, the inputs — retrieval bank, test picture and
+//!   example graphs — in a memory-mapped external flash), output over
+//!   semihosting;
 //! * an x86-64 Linux static executable, where Linux stands in for a board
 //!   and the output goes through two system calls.
 //!
