@@ -379,7 +379,7 @@ pub fn uses_neighbour(model: &Model<'_>, method: &Method) -> bool {
 /// the nearest sample of `bank` (which fails without a bank) — with a
 /// `fit` that chooses it, of the family `model` decodes for the picture
 /// ([`prior_family`]) and of several candidates the one that fits the mask
-/// best ([`retrieve_fitted`]) — or nothing.
+/// best ([`procgen3d_core::reconstruct::retrieve_fitted`]) — or nothing.
 pub fn neighbour_of(
     model: &Model<'_>,
     bank: Option<&Bank<'_>>,
@@ -427,7 +427,7 @@ pub fn neighbour_on(
     chosen.ok_or_else(|| anyhow!("the retrieval bank is empty"))
 }
 
-/// The bank sample [`retrieve_fitted`] chooses for `input` with `cfg` and
+/// The bank sample [`procgen3d_core::reconstruct::retrieve_fitted`] chooses for `input` with `cfg` and
 /// no model (so of any family), and its graph fitted to the mask (`None`
 /// for an empty bank): the "retrieval + fit" baseline.
 pub fn nearest_fitted(bank: &Bank<'_>, input: &[u8], cfg: &FitConfig) -> Result<Option<(Match, Box<ProcGraph>)>> {
