@@ -337,7 +337,7 @@ pub fn fit_helped<const N: usize, const M: usize, H: Helper<N, M>>(
     while let Some(first) = cursor.next(&plan, graph, &mut lane, stats.trials) {
         // The trial after `first`, should `first` fail, to the helper.
         let mut after = cursor;
-        let second = match helped {
+        let second = match helped && helper.ready() {
             true => after
                 .next(&plan, graph, &mut lane, stats.trials + 1)
                 .filter(|&t| helper.start(t)),
@@ -403,6 +403,9 @@ pub trait Helper<const N: usize, const M: usize> {
     /// what the fit's has. False: this helper takes none of the fit's
     /// trials.
     fn show(&mut self, graph: &Graph<N, M>, rules: RadiusRules) -> bool;
+    /// Whether to offer it the next trial (false: the fit does not look
+    /// for one, and draws alone for now).
+    fn ready(&self) -> bool;
     /// Starts drawing `trial` of the copy; false where it cannot.
     fn start(&mut self, trial: Trial) -> bool;
     /// The started trial's IoU ([`Lane::trial`]); `None` where the helper
@@ -417,6 +420,9 @@ pub struct Alone;
 
 impl<const N: usize, const M: usize> Helper<N, M> for Alone {
     fn show(&mut self, _: &Graph<N, M>, _: RadiusRules) -> bool {
+        false
+    }
+    fn ready(&self) -> bool {
         false
     }
     fn start(&mut self, _: Trial) -> bool {
@@ -1186,6 +1192,9 @@ mod tests {
             let mut lane = Lane::new(&self.image, &mut buffers).unwrap();
             lane.set_rules(rules);
             lane.draw(&self.graph);
+            true
+        }
+        fn ready(&self) -> bool {
             true
         }
         fn start(&mut self, trial: Trial) -> bool {

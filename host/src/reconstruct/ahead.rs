@@ -22,10 +22,13 @@
 //! a few buffers passed back and forth, so a round allocates nothing once
 //! the first ones exist. Where both searches are short (a cactus), the
 //! second thread's start and the handovers eat most of the gain
-//! (BENCHMARKS.md).
+//! (BENCHMARKS.md). Where the second core is busy elsewhere and its
+//! answers keep this thread waiting longer than its own searches take,
+//! this thread goes on alone (`reconstruct::wait::Lateness`).
 
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::mpsc::{sync_channel, Receiver, SyncSender};
+use std::time::Instant;
 
 use anyhow::{anyhow, Result};
 use procgen3d_core::graph::{Category, ProcGraph, MAX_NODES};
@@ -35,7 +38,7 @@ use procgen3d_core::quant::Kernel;
 use procgen3d_core::reconstruct::Method;
 use procgen3d_core::tokens::Token;
 
-use super::wait::{answer, recv_soon};
+use super::wait::{answer, recv_soon, Lateness};
 use super::OwnedSearch;
 use crate::nn::OwnedWorkspace;
 
@@ -285,7 +288,8 @@ pub struct Rounds {
     pub hits: u32,
     /// Rounds whose guess was not.
     pub misses: u32,
-    /// Rounds with no guess (the prior would draw `<EOS>` first).
+    /// Rounds with no guess (the prior would draw `<EOS>` first, or this
+    /// thread went on alone: `reconstruct::wait::Lateness`).
     pub alone: u32,
 }
 
@@ -397,14 +401,23 @@ fn lead(
     let mut spare: Vec<Position> = Vec::new();
     let mut total = MctsStats::default();
     let mut rounds = Rounds::default();
+    // Once waiting for the other thread outweighs this one's own searches
+    // (its core busy elsewhere), this thread searches alone: the same
+    // decisions.
+    let (mut lateness, mut alone) = (Lateness::default(), false);
     loop {
-        let guess = searcher.guess(decoder, &*graph)?;
+        let guess = match alone {
+            true => None,
+            false => searcher.guess(decoder, &*graph)?,
+        };
         if let Some(g) = guess {
             link.stop.store(false, Ordering::Relaxed);
             link.send(Ask::Ahead(g, spare.pop()))?;
         }
         let start = searcher.stats();
+        let began = Instant::now();
         let decided = searcher.decide(decoder, graph, &mut || false)?;
+        let own = began.elapsed();
         let committed = match decided {
             Decided::Edge(choice) => searcher.commit(&choice, decoder, graph)?.then_some(choice),
             Decided::End | Decided::Stopped => None,
@@ -418,9 +431,11 @@ fn lead(
             return Ok((total, rounds));
         };
         watch(&total);
+        let waiting = Instant::now();
         match guess {
             Some(g) if g == choice => match link.receive()? {
                 Ahead::Edge(next, pos, stats) => {
+                    lateness.note(own, waiting.elapsed());
                     let taken = searcher.follow(&next, pos.saved(), decoder, graph)?;
                     spare.push(pos);
                     if !taken {
@@ -442,12 +457,16 @@ fn lead(
             Some(_) => {
                 rounds.misses += 1;
                 spare.extend(link.cancel()?);
+                lateness.note(own, waiting.elapsed());
                 link.pass_on(Ask::Rewind, choice, decoder, &mut spare, &sizes)?;
             }
             None => {
                 rounds.alone += 1;
-                link.pass_on(Ask::Follow, choice, decoder, &mut spare, &sizes)?;
+                if !alone {
+                    link.pass_on(Ask::Follow, choice, decoder, &mut spare, &sizes)?;
+                }
             }
         }
+        alone |= lateness.lagging();
     }
 }

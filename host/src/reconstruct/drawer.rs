@@ -7,9 +7,13 @@
 //! it takes every kept move, so its copy stays the fitted graph. A trial's
 //! IoU depends only on the graph it moves, so the fit — the neighbour's
 //! ranking of its candidates and the fit after the search alike — is the
-//! one-thread fit, bit for bit, whichever thread drew what.
+//! one-thread fit, bit for bit, whichever thread drew what. Where the
+//! second core is busy elsewhere and its answers keep this thread waiting
+//! longer than its own draws take, the fit goes on alone
+//! (`reconstruct::wait::Lateness`).
 
 use std::sync::mpsc::{sync_channel, Receiver, SyncSender};
+use std::time::{Duration, Instant};
 
 use anyhow::Result;
 use procgen3d_core::fit::{Helper, Lane, Trial};
@@ -17,7 +21,7 @@ use procgen3d_core::graph::{ProcGraph, MAX_EDGES, MAX_NODES};
 use procgen3d_core::raster::RadiusRules;
 
 use super::ahead::spawn_second;
-use super::wait::recv_soon;
+use super::wait::{recv_soon, Lateness};
 use super::OwnedSearch;
 
 /// What this thread asks of the second.
@@ -36,6 +40,13 @@ pub struct SecondDrawer {
     orders: SyncSender<Order>,
     answers: Receiver<Option<f32>>,
     drawn: u32,
+    /// When the trial now drawn there was started (the fit's own draw
+    /// runs from then until it asks for the answer).
+    started: Option<Instant>,
+    /// The waits for the answers against the fit's own draws, over every
+    /// fit of this drawer: the fits draw alone once the waits outweigh
+    /// them ([`Lateness`]).
+    lateness: Lateness,
 }
 
 impl SecondDrawer {
@@ -50,13 +61,24 @@ impl Helper<MAX_NODES, MAX_EDGES> for SecondDrawer {
         self.orders.send(Order::Show(Box::new(graph.clone()), rules)).is_ok()
     }
 
+    fn ready(&self) -> bool {
+        !self.lateness.lagging()
+    }
+
     fn start(&mut self, trial: Trial) -> bool {
-        self.orders.send(Order::Draw(trial)).is_ok()
+        if self.orders.send(Order::Draw(trial)).is_err() {
+            return false;
+        }
+        self.started = Some(Instant::now());
+        true
     }
 
     fn finish(&mut self) -> Option<f32> {
+        let own = self.started.take().map_or(Duration::ZERO, |t| t.elapsed());
+        let waiting = Instant::now();
         // A thread that stopped answers nothing: the fit draws it itself.
         let iou = recv_soon(&self.answers).ok().flatten();
+        self.lateness.note(own, waiting.elapsed());
         self.drawn += u32::from(iou.is_some());
         iou
     }
@@ -80,6 +102,8 @@ pub fn with_second_drawer<R>(input: &[u8], body: impl FnOnce(&mut SecondDrawer) 
             orders,
             answers,
             drawn: 0,
+            started: None,
+            lateness: Lateness::default(),
         })
     })
 }
