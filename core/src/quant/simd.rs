@@ -144,6 +144,24 @@ mod x86 {
         unsafe { _mm_storeu_si128(acc.as_mut_ptr() as *mut __m128i, four) };
     }
 
+    /// The bytes of rows `r..r + rows` of `w`, one slice (`None` past its
+    /// end): what a tiled kernel's loads stay inside, checked here in safe
+    /// code.
+    fn rows_bytes<'a>(w: &QMatrix<'a>, r: usize, rows: usize) -> Option<&'a [u8]> {
+        let cols = w.cols();
+        let at = r.checked_mul(cols)?;
+        w.data.get(at..at.checked_add(rows.checked_mul(cols)?)?)
+    }
+
+    /// The VNNI kernel of an encoding.
+    fn vnni(vex: bool) -> Kernel {
+        if vex {
+            Kernel::VnniVex
+        } else {
+            Kernel::VnniEvex
+        }
+    }
+
     /// The bounds every kernel's loads stay within: `cols` is a multiple of
     /// 32 no longer than `x` and than any row. Checked here, in safe code,
     /// so a wrong caller gets no SIMD run (and `dot_rows` the scalar loop)
@@ -186,7 +204,7 @@ mod x86 {
         let (cols, rows) = (w.cols(), 4 * blocks);
         // The rows' bytes, one slice: every load below lies inside it
         // (checked here, in safe code; the caller's checks make it hold).
-        let Some(data) = r.checked_mul(cols).and_then(|a| w.data.get(a..a + rows * cols)) else {
+        let Some(data) = rows_bytes(w, r, rows) else {
             return;
         };
         if x.len() > cols || !x.len().is_multiple_of(32) || acc.len() < rows {
@@ -216,7 +234,7 @@ mod x86 {
         }
         let rows = 4 * blocks;
         // The rows' bytes, one slice, as in `avx2_blocks_impl`.
-        let Some(data) = r.checked_mul(cols).and_then(|at| w.data.get(at..at + rows * cols)) else {
+        let Some(data) = rows_bytes(w, r, rows) else {
             return 0;
         };
         for i in (0..rows).step_by(4) {
@@ -320,11 +338,7 @@ mod x86 {
     /// or EVEX encoding. The caller removes the 128·Σw offset. Returns
     /// whether it ran, as [`avx2_rows4`].
     pub fn vnni_rows4(rows: &Rows<'_>, x: &[i8], cols: usize, acc: &mut [i32; 4], vex: bool) -> bool {
-        let kernel = if vex {
-            super::Kernel::VnniVex
-        } else {
-            super::Kernel::VnniEvex
-        };
+        let kernel = vnni(vex);
         if !(in_bounds(rows, x, cols) && kernel.available()) {
             return false;
         }
@@ -347,13 +361,13 @@ mod x86 {
     pub fn vnni_blocks(w: &QMatrix<'_>, r: usize, x: &[i8], acc: &mut [i32], vex: bool) -> usize {
         let blocks = (acc.len() / 4).min(w.rows().saturating_sub(r) / 4);
         let cols = x.len();
-        let kernel = if vex { Kernel::VnniVex } else { Kernel::VnniEvex };
+        let kernel = vnni(vex);
         if blocks == 0 || cols == 0 || !cols.is_multiple_of(32) || cols != w.cols() || !kernel.available() {
             return 0;
         }
         let rows = 4 * blocks;
         // The rows' bytes, one slice: every load lies inside it.
-        let Some(data) = r.checked_mul(cols).and_then(|at| w.data.get(at..at + rows * cols)) else {
+        let Some(data) = rows_bytes(w, r, rows) else {
             return 0;
         };
         // SAFETY: the encoding's features were checked at run time just
@@ -377,12 +391,12 @@ mod x86 {
         let [a0, a1] = acc;
         let blocks = (a0.len().min(a1.len()) / 4).min(w.rows().saturating_sub(r) / 4);
         let (cols, n) = (w.cols(), x[0].len());
-        let kernel = if vex { Kernel::VnniVex } else { Kernel::VnniEvex };
+        let kernel = vnni(vex);
         if blocks == 0 || n == 0 || n != x[1].len() || !n.is_multiple_of(32) || n != cols || !kernel.available() {
             return 0;
         }
         let rows = 4 * blocks;
-        let Some(data) = r.checked_mul(cols).and_then(|at| w.data.get(at..at + rows * cols)) else {
+        let Some(data) = rows_bytes(w, r, rows) else {
             return 0;
         };
         // SAFETY: as in `vnni_blocks`, for both vectors and outputs.
