@@ -388,7 +388,7 @@ pub fn fit_helped<const N: usize, const M: usize, H: Helper<N, M>>(
 /// [`Helper`] hands it to its own [`Lane`].
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Trial {
-    v: u16,
+    v: usize,
     mv: Move,
 }
 
@@ -494,7 +494,7 @@ impl<'b, const N: usize> Lane<'b, N> {
     /// moved, nothing else (but a cactus's radii, redrawn whole), so the
     /// drawer keeps what it derived at the last [`Lane::draw`].
     pub fn trial<const M: usize>(&mut self, graph: &mut Graph<N, M>, trial: Trial) -> f32 {
-        let (v, mv) = (trial.v as usize, trial.mv);
+        let (v, mv) = (trial.v, trial.mv);
         let n = graph.nodes().len();
         if !apply(graph, self.hanging(n, v, mv), v, mv, 1) {
             return f32::NEG_INFINITY;
@@ -506,7 +506,7 @@ impl<'b, const N: usize> Lane<'b, N> {
 
     /// Applies `trial` to `graph` for good.
     pub fn keep<const M: usize>(&mut self, graph: &mut Graph<N, M>, trial: Trial) {
-        let (v, mv) = (trial.v as usize, trial.mv);
+        let (v, mv) = (trial.v, trial.mv);
         apply(graph, self.hanging(graph.nodes().len(), v, mv), v, mv, 1);
     }
 
@@ -662,7 +662,7 @@ impl Cursor {
             let refused = lowest(graph) != plan.root || collides(graph, lane.hanging(plan.n, v, mv), v, mv, schema);
             apply(graph, lane.hanging(plan.n, v, mv), v, mv, -1);
             if !refused {
-                return Some(Trial { v: v as u16, mv });
+                return Some(Trial { v, mv });
             }
         }
     }
