@@ -144,13 +144,23 @@ mod x86 {
         unsafe { _mm_storeu_si128(acc.as_mut_ptr() as *mut __m128i, four) };
     }
 
-    /// The bytes of rows `r..r + rows` of `w`, one slice (`None` past its
-    /// end): what a tiled kernel's loads stay inside, checked here in safe
-    /// code.
-    fn rows_bytes<'a>(w: &QMatrix<'a>, r: usize, rows: usize) -> Option<&'a [u8]> {
+    /// What a tiled kernel dots from row `r` of `w` with vectors of `n`
+    /// columns into outputs of `out` values: as many whole blocks of four
+    /// rows as both `w` and the outputs hold, and those rows' bytes as one
+    /// slice that every load stays inside — `None` where there is no block
+    /// or `n` is not a non-zero multiple of 32 within a row (`whole`:
+    /// exactly a row, which the VNNI offset correction needs). Checked here,
+    /// in safe code, for every tiled kernel alike.
+    fn tiled<'a>(w: &QMatrix<'a>, r: usize, n: usize, out: usize, whole: bool) -> Option<(usize, &'a [u8])> {
         let cols = w.cols();
+        let rows = 4 * (out / 4).min(w.rows().saturating_sub(r) / 4);
+        let fits = if whole { n == cols } else { n <= cols };
+        if rows == 0 || n == 0 || !n.is_multiple_of(32) || !fits {
+            return None;
+        }
         let at = r.checked_mul(cols)?;
-        w.data.get(at..at.checked_add(rows.checked_mul(cols)?)?)
+        let data = w.data.get(at..at.checked_add(rows.checked_mul(cols)?)?)?;
+        Some((rows, data))
     }
 
     /// The VNNI kernel of an encoding.
@@ -184,32 +194,24 @@ mod x86 {
         true
     }
 
-    /// [`super::dot_blocks`] for AVX2: every block through [`avx2_impl`]
+    /// [`super::dot_blocks`] for AVX2: tiles of eight rows (then four)
     /// inside one function with the feature enabled.
     pub fn avx2_blocks(w: &QMatrix<'_>, r: usize, x: &[i8], acc: &mut [i32]) -> usize {
-        let blocks = (acc.len() / 4).min(w.rows().saturating_sub(r) / 4);
-        let cols = x.len();
-        if blocks == 0 || cols == 0 || !cols.is_multiple_of(32) || cols > w.cols() || !Kernel::Avx2.available() {
+        let Some((rows, data)) = tiled(w, r, x.len(), acc.len(), false) else {
+            return 0;
+        };
+        if !Kernel::Avx2.available() {
             return 0;
         }
-        // SAFETY: AVX2 was checked at run time just above; rows r..r + 4·blocks
-        // exist, each `w.cols() ≥ cols` bytes long, so `in_bounds` holds for
-        // every block (checked again inside, in safe code).
-        unsafe { avx2_blocks_impl(w, r, blocks, x, acc) };
-        blocks * 4
+        // SAFETY: AVX2 was checked at run time just above; `tiled` gave
+        // `rows` rows of `w.cols() ≥ x.len()` bytes in `data`, `x.len()` a
+        // multiple of 32, and `acc` holds at least `rows` values.
+        unsafe { avx2_tiles(data, w.cols(), rows, x, acc) };
+        rows
     }
 
     #[target_feature(enable = "avx2")]
-    unsafe fn avx2_blocks_impl(w: &QMatrix<'_>, r: usize, blocks: usize, x: &[i8], acc: &mut [i32]) {
-        let (cols, rows) = (w.cols(), 4 * blocks);
-        // The rows' bytes, one slice: every load below lies inside it
-        // (checked here, in safe code; the caller's checks make it hold).
-        let Some(data) = rows_bytes(w, r, rows) else {
-            return;
-        };
-        if x.len() > cols || !x.len().is_multiple_of(32) || acc.len() < rows {
-            return;
-        }
+    unsafe fn avx2_tiles(data: &[u8], cols: usize, rows: usize, x: &[i8], acc: &mut [i32]) {
         let mut i = 0;
         while i + 8 <= rows {
             // SAFETY: AVX2 is enabled here; rows i..i + 8 lie in `data`, each
@@ -227,16 +229,13 @@ mod x86 {
     /// for both vectors; returns how many rows it did (0: nothing).
     pub fn avx2_blocks2(w: &QMatrix<'_>, r: usize, x: [&[i8]; 2], acc: [&mut [i32]; 2]) -> usize {
         let [a0, a1] = acc;
-        let blocks = (a0.len().min(a1.len()) / 4).min(w.rows().saturating_sub(r) / 4);
         let (cols, n) = (w.cols(), x[0].len());
-        if blocks == 0 || n == 0 || n != x[1].len() || !n.is_multiple_of(32) || n > cols || !Kernel::Avx2.available() {
-            return 0;
-        }
-        let rows = 4 * blocks;
-        // The rows' bytes, one slice, as in `avx2_blocks_impl`.
-        let Some(data) = rows_bytes(w, r, rows) else {
+        let Some((rows, data)) = tiled(w, r, n, a0.len().min(a1.len()), false) else {
             return 0;
         };
+        if n != x[1].len() || !Kernel::Avx2.available() {
+            return 0;
+        }
         for i in (0..rows).step_by(4) {
             // SAFETY: AVX2 was checked just above; rows i..i + 4 lie in
             // `data`, each `cols ≥ n` bytes, both vectors are n ≤ cols long
@@ -359,20 +358,17 @@ mod x86 {
     /// the 128·Σw offset removed with the stored row sums (so `x` must
     /// cover whole rows).
     pub fn vnni_blocks(w: &QMatrix<'_>, r: usize, x: &[i8], acc: &mut [i32], vex: bool) -> usize {
-        let blocks = (acc.len() / 4).min(w.rows().saturating_sub(r) / 4);
         let cols = x.len();
-        let kernel = vnni(vex);
-        if blocks == 0 || cols == 0 || !cols.is_multiple_of(32) || cols != w.cols() || !kernel.available() {
-            return 0;
-        }
-        let rows = 4 * blocks;
-        // The rows' bytes, one slice: every load lies inside it.
-        let Some(data) = rows_bytes(w, r, rows) else {
+        let Some((rows, data)) = tiled(w, r, cols, acc.len(), true) else {
             return 0;
         };
+        if !vnni(vex).available() {
+            return 0;
+        }
         // SAFETY: the encoding's features were checked at run time just
-        // above; `data` holds `rows` rows of `cols` bytes, `x` is `cols`
-        // long, a multiple of 32, and `acc` holds at least `rows` values.
+        // above; `tiled` gave `rows` rows of `cols` bytes in `data`, `x` is
+        // `cols` long, a multiple of 32, and `acc` holds at least `rows`
+        // values.
         unsafe {
             if vex {
                 vnni_vex_tiles(data, cols, rows, x, acc)
@@ -389,16 +385,13 @@ mod x86 {
     /// both offsets removed.
     pub fn vnni_blocks2(w: &QMatrix<'_>, r: usize, x: [&[i8]; 2], acc: [&mut [i32]; 2], vex: bool) -> usize {
         let [a0, a1] = acc;
-        let blocks = (a0.len().min(a1.len()) / 4).min(w.rows().saturating_sub(r) / 4);
         let (cols, n) = (w.cols(), x[0].len());
-        let kernel = vnni(vex);
-        if blocks == 0 || n == 0 || n != x[1].len() || !n.is_multiple_of(32) || n != cols || !kernel.available() {
-            return 0;
-        }
-        let rows = 4 * blocks;
-        let Some(data) = rows_bytes(w, r, rows) else {
+        let Some((rows, data)) = tiled(w, r, n, a0.len().min(a1.len()), true) else {
             return 0;
         };
+        if n != x[1].len() || !vnni(vex).available() {
+            return 0;
+        }
         // SAFETY: as in `vnni_blocks`, for both vectors and outputs.
         unsafe {
             if vex {
