@@ -286,7 +286,7 @@ pub fn fit<const N: usize, const M: usize>(
 /// [`fit`] with a second drawer (module docs, *Two drawers*): while this
 /// one draws a trial, `helper` draws the trial that comes next should this
 /// one fail. The graph and the figures are [`fit`]'s bit for bit.
-pub fn fit_helped<const N: usize, const M: usize, H: Helper<N, M>>(
+pub fn fit_helped<const N: usize, const M: usize, H: Helper<N, M> + ?Sized>(
     image: &[u8],
     graph: &mut Graph<N, M>,
     cfg: &FitConfig,
@@ -345,13 +345,15 @@ pub fn fit_helped<const N: usize, const M: usize, H: Helper<N, M>>(
         };
         stats.trials += 1;
         let s = lane.trial(graph, first);
-        // Always collected once started; drawn here if the helper failed.
-        let s2 = second.map(|t| (t, helper.finish().unwrap_or_else(|| lane.trial(graph, t))));
+        // A started trial's answer is always collected.
+        let answered = second.map(|t| (t, helper.finish()));
         let kept = if s > best + cfg.min_gain {
             best = s;
             Some(first)
-        } else if let Some((t, s2)) = s2 {
-            // `first` failed, so the helper's trial is the fit's next.
+        } else if let Some((t, iou)) = answered {
+            // `first` failed, so the helper's trial is the fit's next (drawn
+            // here where the helper could not).
+            let s2 = iou.unwrap_or_else(|| lane.trial(graph, t));
             stats.trials += 1;
             cursor = after;
             (s2 > best + cfg.min_gain).then(|| {

@@ -112,7 +112,7 @@ pub fn retrieve_fitted<const N: usize, const M: usize>(
 /// [`retrieve_fitted`] with the candidates' fits helped by `helper`
 /// ([`fit::fit_helped`]): the same choice.
 #[allow(clippy::too_many_arguments)]
-pub fn retrieve_fitted_helped<const N: usize, const M: usize, H: Helper<N, M>>(
+pub fn retrieve_fitted_helped<const N: usize, const M: usize, H: Helper<N, M> + ?Sized>(
     bank: &Bank<'_>,
     image: &[u8],
     query: &mut [u64],
@@ -248,7 +248,7 @@ pub fn refine<const N: usize, const M: usize>(
 
 /// [`refine`] with the fit helped by `helper` ([`fit::fit_helped`]): the
 /// same graph and figures.
-pub fn refine_helped<const N: usize, const M: usize, H: Helper<N, M>>(
+pub fn refine_helped<const N: usize, const M: usize, H: Helper<N, M> + ?Sized>(
     image: &[u8],
     graph: &mut Graph<N, M>,
     method: &Method,

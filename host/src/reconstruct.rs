@@ -19,7 +19,7 @@ use std::path::{Path, PathBuf};
 use anyhow::{anyhow, bail, Context, Result};
 use image::{imageops::FilterType, DynamicImage, GenericImageView, GrayImage, RgbImage};
 use procgen3d_core::family::Family;
-use procgen3d_core::fit::{fit, Alone, FitConfig, FitStats, Rank};
+use procgen3d_core::fit::{fit, FitConfig, FitStats, Rank};
 use procgen3d_core::graph::{Category, ProcGraph, MAX_NODES};
 use procgen3d_core::mcts::{Buffers, MctsConfig, MctsStats, Node, States, MASK_WORDS};
 use procgen3d_core::model::{Config, Decoder, LaneSizes, Lanes, Model, StateSizes, MAX_LANES};
@@ -467,17 +467,11 @@ fn chosen_sample(
     let mut stream = vec![0 as Token; longest];
     let mut buffers = OwnedSearch::new(2);
     let fitted = cfg.candidates > 1 && cfg.rank == Rank::Fitted && !cfg.is_off();
-    let chosen = if threads >= 2 && fitted {
-        drawer::with_second_drawer(input, |second| {
-            let (query, buffers) = (&mut query, &mut buffers.view());
-            retrieve_fitted_helped(bank, input, query, graph, cfg, family, buffers, &mut stream, second)
-                .map_err(|e| anyhow!("retrieval: {e}"))
-        })?
-    } else {
+    let chosen = drawer::with_helper(input, threads >= 2 && fitted, |helper| {
         let (query, buffers) = (&mut query, &mut buffers.view());
-        retrieve_fitted_helped(bank, input, query, graph, cfg, family, buffers, &mut stream, &mut Alone)
-            .map_err(|e| anyhow!("retrieval: {e}"))?
-    };
+        retrieve_fitted_helped(bank, input, query, graph, cfg, family, buffers, &mut stream, helper)
+            .map_err(|e| anyhow!("retrieval: {e}"))
+    })?;
     Ok(chosen.map(|(m, n)| {
         stream.truncate(n);
         (m, stream)
@@ -592,13 +586,9 @@ pub fn run_model_on(
     };
     if let Some(cfg) = fit {
         let (graph, buffers, outcome) = (&mut *graph, &mut buffers.view(), &mut outcome);
-        if threads >= 2 && !cfg.is_off() {
-            drawer::with_second_drawer(input, |second| {
-                Ok(refine_helped(input, graph, method, cfg, buffers, outcome, second)?)
-            })?;
-        } else {
-            refine_helped(input, graph, method, cfg, buffers, outcome, &mut Alone)?;
-        }
+        drawer::with_helper(input, threads >= 2 && !cfg.is_off(), |helper| {
+            Ok(refine_helped(input, graph, method, cfg, buffers, outcome, helper)?)
+        })?;
     }
     Ok((graph, outcome))
 }

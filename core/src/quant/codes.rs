@@ -16,7 +16,7 @@ use super::Kernel;
 pub fn amax(kernel: Kernel, x: &[f32]) -> f32 {
     let mut m = 0.0f32;
     #[cfg(target_arch = "x86_64")]
-    let done = if avx2(kernel) { x86::amax(x, &mut m) } else { 0 };
+    let done = if kernel.with_avx2() { x86::amax(x, &mut m) } else { 0 };
     #[cfg(not(target_arch = "x86_64"))]
     let (done, _) = (0, kernel);
     for v in &x[done..] {
@@ -33,7 +33,7 @@ pub fn amax(kernel: Kernel, x: &[f32]) -> f32 {
 pub fn extent(kernel: Kernel, x: &[f32]) -> (f32, f32, bool) {
     let (mut lo, mut hi, mut finite) = (f32::INFINITY, f32::NEG_INFINITY, true);
     #[cfg(target_arch = "x86_64")]
-    let done = if avx2(kernel) {
+    let done = if kernel.with_avx2() {
         x86::extent(x, &mut lo, &mut hi, &mut finite)
     } else {
         0
@@ -54,7 +54,7 @@ pub fn extent(kernel: Kernel, x: &[f32]) -> (f32, f32, bool) {
 pub fn encode(kernel: Kernel, x: &[f32], offset: f32, inv: f32, out: &mut [i8]) {
     let n = x.len().min(out.len());
     #[cfg(target_arch = "x86_64")]
-    let done = if avx2(kernel) {
+    let done = if kernel.with_avx2() {
         x86::encode(&x[..n], offset, inv, &mut out[..n])
     } else {
         0
@@ -64,13 +64,6 @@ pub fn encode(kernel: Kernel, x: &[f32], offset: f32, inv: f32, out: &mut [i8]) 
     for (o, v) in out[done..n].iter_mut().zip(&x[done..n]) {
         *o = super::code((v - offset) * inv);
     }
-}
-
-/// Whether `kernel` is an x86-64 SIMD one on a CPU with AVX2 (the twins
-/// exist on x86-64 only).
-#[cfg(target_arch = "x86_64")]
-fn avx2(kernel: Kernel) -> bool {
-    matches!(kernel, Kernel::Avx2 | Kernel::VnniVex | Kernel::VnniEvex) && Kernel::Avx2.available()
 }
 
 #[cfg(target_arch = "x86_64")]

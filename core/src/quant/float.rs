@@ -109,18 +109,10 @@ pub fn attend_head(
     }
 }
 
-/// Whether the AVX2 twins of one head's attention run: [`avx2`], and
-/// whole groups of eight columns.
+/// Whether the AVX2 twins of one head's attention run: an AVX2 kernel
+/// ([`Kernel::with_avx2`]), and whole groups of eight columns.
 fn simd(kernel: Kernel, s: Shape) -> bool {
-    avx2(kernel) && s.hd > 0 && s.hd.is_multiple_of(8)
-}
-
-/// Whether `kernel` is an x86-64 SIMD one on a CPU with AVX2 (never off
-/// x86-64).
-fn avx2(kernel: Kernel) -> bool {
-    cfg!(target_arch = "x86_64")
-        && matches!(kernel, Kernel::Avx2 | Kernel::VnniVex | Kernel::VnniEvex)
-        && Kernel::Avx2.available()
+    kernel.with_avx2() && s.hd > 0 && s.hd.is_multiple_of(8)
 }
 
 /// tanh through one `exp`: `1 − 2 / (e^{2x} + 1)`, about twice as fast as
@@ -143,7 +135,7 @@ const GELU_B: f32 = 0.044_715;
 /// kernel with AVX2, bit for bit the scalar function.
 pub fn gelu_all(kernel: Kernel, xs: &mut [f32]) {
     #[cfg(target_arch = "x86_64")]
-    let done = if avx2(kernel) { x86::gelu_groups(xs) } else { 0 };
+    let done = if kernel.with_avx2() { x86::gelu_groups(xs) } else { 0 };
     #[cfg(not(target_arch = "x86_64"))]
     let (done, _) = (0, kernel);
     for v in &mut xs[done..] {

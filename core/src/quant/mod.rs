@@ -271,6 +271,15 @@ impl Kernel {
         }
     }
 
+    /// Whether the kernel is an x86-64 SIMD one on a CPU with AVX2 (never
+    /// off x86-64): where the f32 kernels' and the activation codes' AVX2
+    /// twins run ([`float`], [`codes`]).
+    pub(crate) fn with_avx2(self) -> bool {
+        cfg!(target_arch = "x86_64")
+            && matches!(self, Kernel::Avx2 | Kernel::VnniVex | Kernel::VnniEvex)
+            && Kernel::Avx2.available()
+    }
+
     /// Whether the kernel is one of this architecture's (an x86-64 kernel
     /// cannot run on Arm, whatever the CPU).
     pub fn native(self) -> bool {

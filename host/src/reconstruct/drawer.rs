@@ -16,7 +16,7 @@ use std::sync::mpsc::{sync_channel, Receiver, SyncSender};
 use std::time::{Duration, Instant};
 
 use anyhow::Result;
-use procgen3d_core::fit::{Helper, Lane, Trial};
+use procgen3d_core::fit::{Alone, Helper, Lane, Trial};
 use procgen3d_core::graph::{ProcGraph, MAX_EDGES, MAX_NODES};
 use procgen3d_core::raster::RadiusRules;
 
@@ -86,6 +86,20 @@ impl Helper<MAX_NODES, MAX_EDGES> for SecondDrawer {
     fn keep(&mut self, trial: Trial) {
         // A thread that stopped takes no more trials (`start` fails).
         let _ = self.orders.send(Order::Keep(trial));
+    }
+}
+
+/// Runs `body` with a fit helper for `input` (a model input, its mask in
+/// channel 3): a second thread drawing trials ([`with_second_drawer`])
+/// where `two`, else none ([`Alone`]). The fits are the same either way.
+pub fn with_helper<R>(
+    input: &[u8],
+    two: bool,
+    body: impl FnOnce(&mut dyn Helper<MAX_NODES, MAX_EDGES>) -> Result<R>,
+) -> Result<R> {
+    match two {
+        true => with_second_drawer(input, |second| body(second)),
+        false => body(&mut Alone),
     }
 }
 

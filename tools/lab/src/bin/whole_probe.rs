@@ -9,9 +9,9 @@ use std::time::Instant;
 
 use anyhow::{anyhow, Result};
 use procgen3d::dataset;
-use procgen3d::reconstruct::drawer::with_second_drawer;
+use procgen3d::reconstruct::drawer::with_helper;
 use procgen3d::reconstruct::{mcts_config, neighbour_on, run_model_on, OwnedSearch};
-use procgen3d_core::fit::{Alone, FitConfig};
+use procgen3d_core::fit::FitConfig;
 use procgen3d_core::model::Model;
 use procgen3d_core::quant::Kernel;
 use procgen3d_core::reconstruct::{refine_helped, Method};
@@ -52,13 +52,9 @@ fn main() -> Result<()> {
             let (graph, outcome) = (&mut *g, &mut o);
             let mut owned = OwnedSearch::new(2);
             let buffers = &mut owned.view();
-            if threads >= 2 {
-                with_second_drawer(&input, |second| {
-                    Ok(refine_helped(&input, graph, &method, &fit, buffers, outcome, second)?)
-                })?;
-            } else {
-                refine_helped(&input, graph, &method, &fit, buffers, outcome, &mut Alone)?;
-            }
+            with_helper(&input, threads >= 2, |helper| {
+                Ok(refine_helped(&input, graph, &method, &fit, buffers, outcome, helper)?)
+            })?;
             let whole = t.elapsed().as_secs_f64();
             Ok((
                 [chosen, searched - chosen, whole - searched],
