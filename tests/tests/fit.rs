@@ -13,15 +13,10 @@ use procgen3d_core::reconstruct::{retrieve_fitted, retrieve_fitted_helped};
 use procgen3d_core::retrieval::{reduce_input, words_for, Bank, Match};
 use procgen3d_core::tokens::Token;
 
-/// A bank of the first 24 training samples of `category`, masks 32².
-fn bank_bytes(category: Category) -> Vec<u8> {
-    procgen3d::bank::build(category, 24, 32).unwrap()
-}
-
 #[test]
 fn the_fit_on_two_threads_is_the_fit_on_one() {
     for category in Category::ALL {
-        let bytes = bank_bytes(category);
+        let bytes = common::bank_bytes(category);
         let bank = Bank::parse(&bytes, Some(category)).unwrap();
         let cfg = FitConfig::for_category(category);
         let mut query = vec![0u64; words_for(bank.side())];
@@ -57,7 +52,7 @@ fn the_fit_on_two_threads_is_the_fit_on_one() {
 #[test]
 fn a_bridge_chooses_the_same_neighbour_on_two_threads() {
     let category = Category::Bridge;
-    let bytes = bank_bytes(category);
+    let bytes = common::bank_bytes(category);
     let bank = Bank::parse(&bytes, Some(category)).unwrap();
     let cfg = FitConfig::for_category(category);
     assert!(cfg.candidates > 1);

@@ -12,11 +12,6 @@ use procgen3d_core::reconstruct::{retrieve, retrieve_fitted};
 use procgen3d_core::retrieval::{reduce_input, words_for, Bank, Match};
 use procgen3d_core::tokens::Token;
 
-/// A bank of the first 24 training samples of `category`, masks 32².
-fn bank_bytes(category: Category) -> Vec<u8> {
-    procgen3d::bank::build(category, 24, 32).unwrap()
-}
-
 /// The scratch `retrieve_fitted` works in, owned once per test.
 struct Chooser {
     search: OwnedSearch,
@@ -61,7 +56,7 @@ impl Chooser {
 
 #[test]
 fn nearest_k_ranks_like_nearest_and_sorts_by_iou() {
-    let bytes = bank_bytes(Category::Cactus);
+    let bytes = common::bank_bytes(Category::Cactus);
     let bank = Bank::parse(&bytes, Some(Category::Cactus)).unwrap();
     let input = common::image(Category::Cactus, 9600);
     let mut query = vec![0u64; words_for(bank.side())];
@@ -86,7 +81,7 @@ fn nearest_k_ranks_like_nearest_and_sorts_by_iou() {
 #[test]
 fn the_fitted_choice_is_the_candidate_that_fits_best() {
     let category = Category::Bridge;
-    let bytes = bank_bytes(category);
+    let bytes = common::bank_bytes(category);
     let bank = Bank::parse(&bytes, Some(category)).unwrap();
     let cfg = FitConfig::for_category(category);
     assert!(cfg.candidates > 1);
@@ -143,7 +138,7 @@ fn the_fitted_choice_is_the_candidate_that_fits_best() {
 #[test]
 fn the_medoid_choice_is_the_shape_nearest_the_others() {
     let category = Category::Pine;
-    let bytes = bank_bytes(category);
+    let bytes = common::bank_bytes(category);
     let bank = Bank::parse(&bytes, Some(category)).unwrap();
     let cfg = FitConfig::for_category(category);
     assert_eq!(cfg.rank, Rank::Medoid);
@@ -193,7 +188,7 @@ fn the_medoid_choice_is_the_shape_nearest_the_others() {
 #[test]
 fn the_vertex_distance_is_the_all_pairs_one() {
     for category in Category::ALL {
-        let bytes = bank_bytes(category);
+        let bytes = common::bank_bytes(category);
         let bank = Bank::parse(&bytes, Some(category)).unwrap();
         let endpoints = |i: usize| -> Vec<[i32; 3]> {
             let g = procgen3d::bank::graph(&bank, i).unwrap();
@@ -222,7 +217,7 @@ fn the_vertex_distance_is_the_all_pairs_one() {
 #[test]
 fn a_sample_decoded_in_place_is_the_detokenised_graph() {
     for category in Category::ALL {
-        let bytes = bank_bytes(category);
+        let bytes = common::bank_bytes(category);
         let bank = Bank::parse(&bytes, Some(category)).unwrap();
         let mut graph = Box::new(ProcGraph::new(category));
         for i in 0..bank.len() {

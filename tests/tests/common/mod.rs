@@ -1,6 +1,6 @@
 //! What several test files share: the small random-model shape, a
-//! provenance for test exports, a random model's int8 file, and a sample's
-//! model input.
+//! provenance for test exports, a random model's int8 file, a sample's
+//! model input, and a small retrieval bank.
 //!
 //! Each integration test is its own crate and uses only part of this
 //! module, hence the `dead_code` allowance.
@@ -41,6 +41,11 @@ pub const PROVENANCE: Provenance<'static> = Provenance {
 /// `config` (weights seeded by `seed`): what most model tests load.
 pub fn random_model_bytes(category: Category, config: Config, seed: u64) -> Vec<u8> {
     export(&FloatModel::random(category, config, seed), PROVENANCE).unwrap()
+}
+
+/// A bank of the first 24 training samples of `category`, masks 32².
+pub fn bank_bytes(category: Category) -> Vec<u8> {
+    procgen3d::bank::build(category, 24, 32).unwrap()
 }
 
 /// The model input of a dataset sample: its picture and mask, 128×128×4.
