@@ -128,17 +128,8 @@ pub fn retrieve_fitted_helped<const N: usize, const M: usize, H: Helper<N, M> + 
     if (k == 1 || cfg.is_off()) && family.is_none() {
         return retrieve(bank, image, query, out);
     }
-    let query = reduced_query(bank, image, query)?;
     let mut near = [Match { index: 0, iou: 0.0 }; MAX_CANDIDATES];
-    let mut found = 0;
-    if let Some(f) = family {
-        // A sample that does not decode is of no family.
-        let mut of_family = |i: usize| bank.graph_into(i, graph).is_ok() && Family::of(graph) == f;
-        found = bank.nearest_k_where(query, None, &mut near[..k], &mut of_family);
-    }
-    if found == 0 {
-        found = bank.nearest_k(query, None, &mut near[..k]);
-    }
+    let found = candidates(bank, image, query, graph, cfg, family, &mut near)?;
     if k == 1 || found <= 1 {
         return copied(bank, (found > 0).then_some(near[0]), out);
     }
@@ -160,6 +151,36 @@ pub fn retrieve_fitted_helped<const N: usize, const M: usize, H: Helper<N, M> + 
         }
     }
     copied(bank, best.map(|(_, m)| m), out)
+}
+
+/// The bank samples [`retrieve_fitted`] chooses among, into the front of
+/// `near` (their count): the `cfg.candidates` nearest reduced masks, of
+/// `family` when given and the bank holds any. `graph` is left holding
+/// scratch. A host that weighs a medoid's pairs on several threads
+/// ([`Bank::pair_distances`], [`Bank::medoid_of`]) starts from these.
+#[allow(clippy::too_many_arguments)]
+pub fn candidates<const N: usize, const M: usize>(
+    bank: &Bank<'_>,
+    image: &[u8],
+    query: &mut [u64],
+    graph: &mut Graph<N, M>,
+    cfg: &FitConfig,
+    family: Option<Family>,
+    near: &mut [Match; MAX_CANDIDATES],
+) -> Result<usize, ModelError> {
+    let k = (cfg.candidates as usize).clamp(1, MAX_CANDIDATES);
+    let family = family.filter(|_| !cfg.is_off());
+    let query = reduced_query(bank, image, query)?;
+    let mut found = 0;
+    if let Some(f) = family {
+        // A sample that does not decode is of no family.
+        let mut of_family = |i: usize| bank.graph_into(i, graph).is_ok() && Family::of(graph) == f;
+        found = bank.nearest_k_where(query, None, &mut near[..k], &mut of_family);
+    }
+    if found == 0 {
+        found = bank.nearest_k(query, None, &mut near[..k]);
+    }
+    Ok(found)
 }
 
 /// The [`Family`] of the graph the prior decodes greedily for `image` with

@@ -35,6 +35,15 @@ pub const MAX_WORDS: usize = MAX_SIDE * MAX_SIDE / 64;
 /// The most samples [`Bank::nearest_k`] ranks at once.
 pub const MAX_CANDIDATES: usize = 16;
 
+/// The pairs of [`MAX_CANDIDATES`] candidates a medoid weighs.
+pub const MAX_PAIRS: usize = MAX_CANDIDATES * (MAX_CANDIDATES - 1) / 2;
+
+/// The pairs `(a, b)`, a < b, of `n` candidates, `a` then `b` ascending: the
+/// order of [`Bank::medoid_of`]'s distances.
+fn pairs(n: usize) -> impl Iterator<Item = (usize, usize)> {
+    (0..n).flat_map(move |a| (a + 1..n).map(move |b| (a, b)))
+}
+
 /// The serialised bank (see the module docs).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 pub struct BankFile<'a> {
@@ -378,6 +387,17 @@ impl<'a> Bank<'a> {
     /// risk), where the nearest mask is one draw among them
     /// (docs/results.md).
     pub fn medoid(&self, near: &[Match]) -> Option<Match> {
+        let mut distances = [0.0f32; MAX_PAIRS];
+        self.pair_distances(near, 0, 1, &mut distances);
+        self.medoid_of(near, &distances)
+    }
+
+    /// [`Bank::medoid`] with its pair distances given: `distances[i]` is
+    /// [`Bank::vertex_distance`] of the `i`-th pair `(a, b)`, a < b, in the
+    /// order `a` then `b` ascending ([`Bank::pair_distances`] fills them).
+    /// Whoever computed them, the same sums in the same order: the same
+    /// medoid.
+    pub fn medoid_of(&self, near: &[Match], distances: &[f32; MAX_PAIRS]) -> Option<Match> {
         let near = near.get(..near.len().min(MAX_CANDIDATES))?;
         // IoU⁸ by squaring: exact on every target, unlike `powi`.
         let weight = |m: &Match| {
@@ -387,12 +407,10 @@ impl<'a> Bank<'a> {
         };
         // Each pair's distance once, added to both risks.
         let mut risk = [0.0f32; MAX_CANDIDATES];
-        for a in 0..near.len() {
-            for b in a + 1..near.len() {
-                let d = self.vertex_distance(near[a].index, near[b].index);
-                risk[a] += weight(&near[b]) * d;
-                risk[b] += weight(&near[a]) * d;
-            }
+        for (i, (a, b)) in pairs(near.len()).enumerate() {
+            let d = distances[i];
+            risk[a] += weight(&near[b]) * d;
+            risk[b] += weight(&near[a]) * d;
         }
         let mut best: Option<(f32, Match)> = None;
         for (m, &r) in near.iter().zip(&risk) {
@@ -401,6 +419,20 @@ impl<'a> Bank<'a> {
             }
         }
         best.map(|(_, m)| m)
+    }
+
+    /// The distances of [`Bank::medoid_of`]'s pairs of `near` whose index is
+    /// `part` modulo `parts` (0 of 1: all), into `distances` (the others left
+    /// as they were): a medoid's work dealt out to `parts` threads, the
+    /// pairs interleaved so that each gets samples of every size.
+    pub fn pair_distances(&self, near: &[Match], part: usize, parts: usize, distances: &mut [f32; MAX_PAIRS]) {
+        let near = &near[..near.len().min(MAX_CANDIDATES)];
+        let parts = parts.max(1);
+        for (i, (a, b)) in pairs(near.len()).enumerate() {
+            if i % parts == part {
+                distances[i] = self.vertex_distance(near[a].index, near[b].index);
+            }
+        }
     }
 
     /// The symmetric Chamfer distance between samples `a` and `b`'s

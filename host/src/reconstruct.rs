@@ -11,6 +11,7 @@ pub mod ahead;
 pub mod batch;
 pub mod command;
 pub mod drawer;
+pub mod medoid;
 pub mod parts;
 mod wait;
 
@@ -25,8 +26,8 @@ use procgen3d_core::mcts::{Buffers, MctsConfig, MctsStats, Node, States, MASK_WO
 use procgen3d_core::model::{Config, Decoder, LaneSizes, Lanes, Model, StateSizes, MAX_LANES};
 use procgen3d_core::quant::Kernel;
 use procgen3d_core::raster::Silhouette;
-use procgen3d_core::reconstruct::{prior_family, refine_helped, retrieve_fitted_helped, Method, Outcome};
-use procgen3d_core::retrieval::{words_for, Bank, Match};
+use procgen3d_core::reconstruct::{candidates, prior_family, refine_helped, retrieve_fitted_helped, Method, Outcome};
+use procgen3d_core::retrieval::{words_for, Bank, Match, MAX_CANDIDATES};
 use procgen3d_core::sample::SamplerConfig;
 use procgen3d_core::tokens::Token;
 
@@ -452,8 +453,9 @@ pub fn chosen_neighbour(bank: &Bank<'_>, input: &[u8], cfg: &FitConfig) -> Resul
 }
 
 /// [`procgen3d_core::reconstruct::retrieve_fitted`] over owned scratch
-/// (`graph` among it), its fits on two threads where `threads` allows
-/// and there are fits ([`drawer`]): the chosen sample and its stream.
+/// (`graph` among it), its fits ([`drawer`]) or its medoid's pairs
+/// ([`medoid`]) on two threads where `threads` allows: the chosen sample
+/// and its stream.
 fn chosen_sample(
     bank: &Bank<'_>,
     input: &[u8],
@@ -463,10 +465,20 @@ fn chosen_sample(
     threads: usize,
 ) -> Result<Option<(Match, Vec<Token>)>> {
     let mut query = vec![0u64; words_for(bank.side())];
+    let choosing = cfg.candidates > 1 && !cfg.is_off();
+    if threads >= 2 && choosing && cfg.rank == Rank::Medoid {
+        // The core's choice (`retrieve_fitted`), its pairs weighed on both
+        // cores: the candidates, then their medoid.
+        let mut near = [Match { index: 0, iou: 0.0 }; MAX_CANDIDATES];
+        let found = candidates(bank, input, &mut query, graph, cfg, family, &mut near)
+            .map_err(|e| anyhow!("retrieval: {e}"))?;
+        let chosen = medoid::medoid_on_two_threads(bank, &near[..found])?;
+        return Ok(chosen.map(|m| (m, crate::bank::stream(bank, m.index))));
+    }
     let longest = (0..bank.len()).map(|i| bank.tokens(i).len()).max().unwrap_or(0);
     let mut stream = vec![0 as Token; longest];
     let mut buffers = OwnedSearch::new(2);
-    let fitted = cfg.candidates > 1 && cfg.rank == Rank::Fitted && !cfg.is_off();
+    let fitted = choosing && cfg.rank == Rank::Fitted;
     let chosen = drawer::with_helper(input, threads >= 2 && fitted, |helper| {
         let (query, buffers) = (&mut query, &mut buffers.view());
         retrieve_fitted_helped(bank, input, query, graph, cfg, family, buffers, &mut stream, helper)

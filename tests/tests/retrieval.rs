@@ -4,12 +4,15 @@
 
 mod common;
 
-use procgen3d::reconstruct::OwnedSearch;
+use procgen3d::reconstruct::medoid::medoid_on_two_threads;
+use procgen3d::reconstruct::{neighbour_on, OwnedSearch};
 use procgen3d_core::family::Family;
 use procgen3d_core::fit::{fit, FitConfig, Rank};
 use procgen3d_core::graph::{quantize_coord, Category, ProcGraph};
-use procgen3d_core::reconstruct::{retrieve, retrieve_fitted};
-use procgen3d_core::retrieval::{reduce_input, words_for, Bank, Match};
+use procgen3d_core::mcts::MctsConfig;
+use procgen3d_core::model::Model;
+use procgen3d_core::reconstruct::{retrieve, retrieve_fitted, Method};
+use procgen3d_core::retrieval::{reduce_input, words_for, Bank, Match, MAX_PAIRS};
 use procgen3d_core::tokens::Token;
 
 /// The scratch `retrieve_fitted` works in, owned once per test.
@@ -315,4 +318,49 @@ fn the_neighbour_of_a_family_is_its_nearest_mask() {
         assert_eq!(m, nearest);
     }
     assert!(moved > 0);
+}
+
+#[test]
+fn the_medoid_on_two_threads_is_the_medoid_on_one() {
+    // Pines and cacti choose the medoid (cacti of the prior's family, which
+    // `neighbour_on` asks a model for).
+    for category in [Category::Pine, Category::Cactus] {
+        let bytes = common::bank_bytes(category);
+        let bank = Bank::parse(&bytes, Some(category)).unwrap();
+        let cfg = FitConfig::for_category(category);
+        assert_eq!(cfg.rank, Rank::Medoid, "{category:?}");
+        let model_bytes = common::random_model_bytes(category, common::small(48), 5);
+        let model = Model::load(&model_bytes, Some(category)).unwrap();
+        let method = Method::Mcts(MctsConfig::for_category(category));
+        let mut query = vec![0u64; words_for(bank.side())];
+        let mut chosen = Vec::new();
+        for seed in 9600..9606 {
+            let input = common::image(category, seed);
+            reduce_input(&input, bank.side(), &mut query).unwrap();
+            let mut near = [Match { index: 0, iou: 0.0 }; 16];
+            let found = bank.nearest_k(&query, None, &mut near);
+            for n in [found, 5, 2, 1, 0] {
+                let want = bank.medoid(&near[..n]);
+                assert_eq!(
+                    medoid_on_two_threads(&bank, &near[..n]).unwrap(),
+                    want,
+                    "{category:?} {seed}, {n}"
+                );
+            }
+            // Every pair dealt out to three parts: the distances of one.
+            let (mut one, mut three) = ([0.0f32; MAX_PAIRS], [0.0f32; MAX_PAIRS]);
+            bank.pair_distances(&near[..found], 0, 1, &mut one);
+            for part in 0..3 {
+                bank.pair_distances(&near[..found], part, 3, &mut three);
+            }
+            assert_eq!(one, three, "{category:?} {seed}");
+            // And the whole neighbour, as `reconstruct` chooses it.
+            let alone = neighbour_on(&model, Some(&bank), &input, &method, Some(&cfg), 1).unwrap();
+            let both = neighbour_on(&model, Some(&bank), &input, &method, Some(&cfg), 2).unwrap();
+            assert_eq!(alone, both, "{category:?} {seed}");
+            chosen.push(alone);
+        }
+        // The pictures do not all choose one sample.
+        assert!(chosen.iter().any(|c| *c != chosen[0]), "{category:?}");
+    }
 }
