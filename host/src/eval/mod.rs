@@ -654,8 +654,14 @@ fn write_report(o: &EvalOptions, bank_note: &str, results: &[SeedResult], means:
         }
     );
     md.push_str(&table(means));
+    // The grid's columns are each seed's rows, in their order: every method
+    // followed by its fitted variant (not the order methods were asked in).
     md.push_str("\n`grid.png`: input | ground truth | ");
-    md.push_str(&o.methods.iter().map(|m| m.name()).collect::<Vec<_>>().join(" | "));
+    let columns: Vec<&str> = match results.first() {
+        Some(r) => r.rows.iter().map(|(m, _, _)| m.name()).collect(),
+        None => o.methods.iter().map(|m| m.name()).collect(),
+    };
+    md.push_str(&columns.join(" | "));
     md.push_str("; per-seed figures in `results.csv`");
     // The per-seed plot compares each method with retrieval's.
     let per_seed_plot = o.methods.contains(&Method::Retrieval) && o.methods.len() > 1;
