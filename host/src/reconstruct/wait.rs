@@ -47,30 +47,47 @@ pub(super) fn answer<T>(rx: &Receiver<Result<T, ModelError>>) -> Result<T> {
 
 /// How long this thread waited for the other's answers against how long
 /// its own share of the same work took. Two threads gain while the waits
-/// are shorter than the work (each answer is the other's share, done
+/// are short beside the work (each answer is the other's share, done
 /// meanwhile); on a machine whose other core is busy elsewhere (a build,
 /// another reconstruction) a thread waiting for a descheduled one waits a
 /// time slice at a time, and two threads become slower than one. Once
-/// the waits outweigh the work ([`Lateness::lagging`]) a driver goes on
-/// alone, which changes who computes, not what: the graph is the same.
+/// the waits clearly outweigh the work ([`Lateness::lagging`]) a driver
+/// goes on alone, which changes who computes, not what: the graph is the
+/// same.
+///
+/// On an idle machine a wait is the other's longer share (running ahead,
+/// it also takes the guessed edge) and can match this thread's work where
+/// decisions are short (a cactus's), and the first answer also waits for
+/// the other thread's start: so the first answer is not counted, and the
+/// waits must reach twice the work over at least eight answers. (Counting
+/// the first and tripping at the waits' equal over four sent a cactus or a
+/// pine on an idle machine on alone now and then, for the whole picture:
+/// BENCHMARKS.md, session 27.)
 #[derive(Clone, Copy, Debug, Default)]
 pub(super) struct Lateness {
+    /// Answers seen, the first (not counted) among them.
     answers: u32,
     own: Duration,
     waited: Duration,
 }
 
+/// Answers counted before [`Lateness::lagging`] can tell.
+const EVIDENCE: u32 = 8;
+
 impl Lateness {
     /// An answer waited for `waited` after this thread's own work of `own`.
     pub(super) fn note(&mut self, own: Duration, waited: Duration) {
         self.answers += 1;
-        self.own += own;
-        self.waited += waited;
+        if self.answers > 1 {
+            self.own += own;
+            self.waited += waited;
+        }
     }
 
-    /// Whether, over 4 answers or more, the waits took longer than the work.
+    /// Whether, over [`EVIDENCE`] counted answers or more, the waits took
+    /// more than twice as long as the work.
     pub(super) fn lagging(&self) -> bool {
-        self.answers >= 4 && self.waited > self.own
+        self.answers > EVIDENCE && self.waited > 2 * self.own
     }
 }
 
@@ -86,19 +103,26 @@ mod tests {
             quick.note(ms(2), ms(1));
         }
         assert!(!quick.lagging(), "waits shorter than the work");
+        // Waits as long as the work: the other's longer share on an idle
+        // machine, not a descheduled thread.
+        let mut even = Lateness::default();
+        for _ in 0..100 {
+            even.note(ms(1), ms(1) + ms(1) / 2);
+        }
+        assert!(!even.lagging(), "waits under twice the work");
         let mut slow = Lateness::default();
-        for _ in 0..3 {
+        for _ in 0..8 {
             slow.note(ms(1), ms(5));
         }
         assert!(!slow.lagging(), "too few answers to tell");
         slow.note(ms(1), ms(5));
         assert!(slow.lagging());
-        // A late start that the quick answers after it make up for.
-        let mut mixed = Lateness::default();
-        mixed.note(ms(1), ms(6));
-        for _ in 0..10 {
-            mixed.note(ms(1), Duration::ZERO);
+        // The first answer waits for the other thread's start: not counted.
+        let mut started = Lateness::default();
+        started.note(ms(1), ms(1000));
+        for _ in 0..20 {
+            started.note(ms(1), Duration::ZERO);
         }
-        assert!(!mixed.lagging());
+        assert!(!started.lagging());
     }
 }
