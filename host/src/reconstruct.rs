@@ -535,7 +535,7 @@ pub fn run_model_watched(
 
 /// [`run_model_watched`] on `threads` threads: with two or more, a search
 /// runs on two — each decision's parts spread over them where it has two
-/// or more ([`parts`]), else a second searcher running ahead ([`ahead`]);
+/// or more ([`parts`]), else two searchers leapfrogging ([`ahead`]);
 /// either way the same graph and decisions as on one, and more threads
 /// are not used by one search. The prior path and a search that keeps
 /// subtrees (whose decisions depend on each other) run on one. The fit

@@ -1,34 +1,40 @@
-//! One search on two cores: `reconstruct --threads 2`.
+//! One search on two cores: `reconstruct --threads 2`. The two searchers
+//! leapfrog.
+//!
+//! At any time one thread *leads* — it decides the first edge not yet
+//! committed, from the committed prefix — and the other *runs ahead*: it
+//! takes the edge the leader will most likely commit ([`Searcher::guess`])
+//! as committed and decides the edges after it, one after another, for as
+//! long as the leader is busy. When the leader commits the guessed edge,
+//! every edge the runner has decided is committed with it, the runner's
+//! decision in progress becomes the lead, and the old leader takes the
+//! committed edges (copying their decoder positions) and runs ahead of the
+//! new one. When it commits another edge, the runner is stopped, takes the
+//! committed edges and runs ahead again.
 //!
 //! Most edges a copying search commits are the neighbour's own next edge
 //! (`MctsStats::copies`: every cactus commit, 99.6% of a pine's, about 80%
-//! of a tree's or a bridge's). So while this thread searches edge t from
-//! the committed prefix, a second thread takes that likely edge as
-//! committed ([`Searcher::guess`]) and searches edge t + 1 from there.
-//! When the first search commits the guessed edge, the second's decision
-//! is the one a single searcher would have made next — each decision draws
-//! from its own generator, seeded by the prefix's depth, and depends only
-//! on the prefix ([`Searcher`]) — and two edges are committed for the time
-//! of one. When it commits another edge, the second search is stopped and
-//! rewound to the prefix, and takes the committed edge instead.
-//!
-//! The graph and the search's figures ([`MctsStats`]: the work of each
-//! decision kept and of its commit) are those of
-//! [`procgen3d_core::mcts::search`] on one thread, bit for bit: a thread
-//! that takes the other's edge does so by copying its decoder position
-//! ([`Saved`]), which is bookkeeping, not the search's work, and a search
-//! run ahead on a wrong guess is not counted. The threads share the model;
-//! each has its own decoder, arena and masks. Decoder positions travel in
-//! a few buffers passed back and forth, so a round allocates nothing once
-//! the first ones exist. Where both searches are short (a cactus), the
-//! second thread's start and the handovers eat most of the gain
-//! (BENCHMARKS.md). Where the second core is busy elsewhere and its
-//! answers keep this thread waiting longer than its own searches take,
-//! this thread goes on alone (`reconstruct::wait::Lateness`).
+//! of a tree's or a bridge's), which is the guess. Nobody waits for the
+//! other's decision: sessions 21–26 ran the two in rounds (this thread
+//! deciding edge t while the other took the guess and decided t + 1, then
+//! both waiting for the slower), which lost the difference wherever
+//! decisions vary in length (a cactus's take 0.1 to 1 ms; BENCHMARKS.md,
+//! session 27), and on a busy machine a thread waited for a descheduled
+//! one a time slice at a time. Here a runner whose core is taken elsewhere
+//! only leaves the leader deciding alone, and a leader so delayed leaves
+//! the runner deciding on. Each
+//! decision depends on the committed prefix only, so the committed edges
+//! and every decision's figures ([`MctsStats`]) are those of
+//! [`procgen3d_core::mcts::search`] on one thread, bit for bit, and so is
+//! the graph. A thread takes the other's edge by copying its decoder
+//! position ([`Saved`]), which is bookkeeping, not the search's work, and a
+//! run on a wrong guess is not counted. The threads share the model and
+//! the committed edges (with their positions) and the runner's claim under
+//! one lock, held only to read and write them; each has its own decoder,
+//! arena and masks.
 
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::mpsc::{sync_channel, Receiver, SyncSender};
-use std::time::Instant;
+use std::sync::{Condvar, Mutex, MutexGuard};
 
 use anyhow::{anyhow, Result};
 use procgen3d_core::graph::{Category, ProcGraph, MAX_NODES};
@@ -36,9 +42,9 @@ use procgen3d_core::mcts::{Choice, Decided, MctsConfig, MctsStats, Prefix, Saved
 use procgen3d_core::model::{Decoder, Model, ModelError, StateSizes};
 use procgen3d_core::quant::Kernel;
 use procgen3d_core::reconstruct::Method;
+use procgen3d_core::tokens::builder::append_edge;
 use procgen3d_core::tokens::Token;
 
-use super::wait::{answer, recv_soon, Lateness};
 use super::OwnedSearch;
 use crate::nn::OwnedWorkspace;
 
@@ -70,35 +76,6 @@ impl Position {
             hidden: &self.hidden,
         }
     }
-}
-
-/// What the searching thread asks of the one running ahead.
-enum Ask {
-    /// Commit the guessed edge and search the next, answering [`Ahead`]
-    /// (with a spare position buffer to answer in, if the asker has one).
-    Ahead(Choice, Option<Position>),
-    /// Take this edge, committed at the same prefix (no guess was made);
-    /// no answer.
-    Follow(Choice, Position),
-    /// The guess was wrong: back to the prefix before it, then take this
-    /// edge; no answer.
-    Rewind(Choice, Position),
-}
-
-/// What the thread running ahead answers to [`Ask::Ahead`] (or, after a
-/// follow or a rewind that failed, the failure).
-enum Ahead {
-    /// It decided and committed this edge after the guess, with `stats`
-    /// of work; the position is the edge's.
-    Edge(Choice, Position, MctsStats),
-    /// Its search decided the graph ends after the guess, or its commit
-    /// did not fit (both end the graph there).
-    End(MctsStats),
-    /// Stopped: the guess was not committed.
-    Stopped,
-    /// The guess does not fit (a full graph or decoder): it is not what the
-    /// asker commits either, and nothing changed.
-    Refused,
 }
 
 /// What both threads search: one model, picture, neighbour and setting.
@@ -183,120 +160,91 @@ pub(super) fn spawn_second<'scope>(
         .map_err(|e| anyhow!("cannot start the second search thread: {e}"))
 }
 
-/// The thread that runs ahead: its own decoder and search buffers over the
-/// shared model, obeying `asks` until the asker hangs up or a step fails
-/// (the failure is its last answer).
-fn run_ahead(
-    job: Job<'_, '_>,
-    category: Category,
-    stop: &AtomicBool,
-    asks: Receiver<Ask>,
-    answers: SyncSender<Result<Ahead, ModelError>>,
-) {
-    let started = with_own_searcher(job, category, |decoder, searcher, graph| {
-        obey(job, stop, asks, &answers, decoder, searcher, graph)
-    });
-    if let Err(e) = started {
-        let _ = answers.send(Err(e));
-    }
-}
-
-/// [`run_ahead`]'s loop over the asks, with the thread's own searcher.
-fn obey(
-    job: Job<'_, '_>,
-    stop: &AtomicBool,
-    asks: Receiver<Ask>,
-    answers: &SyncSender<Result<Ahead, ModelError>>,
-    decoder: &mut Decoder<'_, '_>,
-    searcher: &mut Searcher<'_, MAX_NODES>,
-    graph: &mut ProcGraph,
-) {
-    let sizes = StateSizes::of(job.model.config());
-    let mut spare: Vec<Position> = Vec::new();
-    let mut before: Option<Prefix> = None;
-    while let Ok(ask) = recv_soon(&asks) {
-        let answer = match ask {
-            Ask::Ahead(guess, buffer) => {
-                spare.extend(buffer);
-                before = Some(searcher.prefix(decoder, graph));
-                ahead(searcher, decoder, graph, &guess, &mut spare, &sizes, stop)
-            }
-            Ask::Follow(choice, pos) => {
-                let taken = searcher.follow(&choice, pos.saved(), decoder, graph);
-                spare.push(pos);
-                match taken {
-                    Ok(true) => continue,
-                    Ok(false) => Err(ModelError::Diverged),
-                    Err(e) => Err(e),
-                }
-            }
-            Ask::Rewind(choice, pos) => {
-                let taken = match before.take() {
-                    Some(prefix) => searcher.rewind_follow(&prefix, &choice, pos.saved(), decoder, graph),
-                    None => Err(ModelError::Diverged),
-                };
-                spare.push(pos);
-                match taken {
-                    Ok(()) => continue,
-                    Err(e) => Err(e),
-                }
-            }
-        };
-        let failed = answer.is_err();
-        if answers.send(answer).is_err() || failed {
-            return;
-        }
-    }
-}
-
-/// Commits `guess` and searches the next edge from there (see [`Ahead`]).
-fn ahead(
-    searcher: &mut Searcher<'_, MAX_NODES>,
-    decoder: &mut Decoder<'_, '_>,
-    graph: &mut ProcGraph,
-    guess: &Choice,
-    spare: &mut Vec<Position>,
-    sizes: &StateSizes,
-    stop: &AtomicBool,
-) -> Result<Ahead, ModelError> {
-    if !searcher.commit(guess, decoder, graph)? {
-        return Ok(Ahead::Refused);
-    }
-    let start = searcher.stats();
-    let decided = searcher.decide(decoder, graph, &mut || stop.load(Ordering::Relaxed))?;
-    Ok(match decided {
-        Decided::Stopped => Ahead::Stopped,
-        Decided::End => Ahead::End(searcher.stats().since(&start)),
-        Decided::Edge(choice) => {
-            if searcher.commit(&choice, decoder, graph)? {
-                let mut pos = spare.pop().unwrap_or_else(|| Position::new(sizes));
-                pos.save(decoder)?;
-                Ahead::Edge(choice, pos, searcher.stats().since(&start))
-            } else {
-                Ahead::End(searcher.stats().since(&start))
-            }
-        }
-    })
-}
-
-/// How the rounds of a search on two threads went: each round the
-/// searcher running ahead guessed right (two edges committed), wrong
-/// (one), or had no guess (one, that searcher idle).
+/// How the runs of a search on two threads went: each run ahead on a guess
+/// ended with the guess committed (a hit: the run's edges committed with
+/// it) or not (a miss: its work lost), and edges were committed with no
+/// run beside them (the prior would draw `<EOS>` first, so there was no
+/// guess, or the runner was catching up).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct Rounds {
-    /// Rounds whose guess was the committed edge.
+    /// Runs whose guess was the committed edge.
     pub hits: u32,
-    /// Rounds whose guess was not.
+    /// Runs whose guess was not.
     pub misses: u32,
-    /// Rounds with no guess (the prior would draw `<EOS>` first, or this
-    /// thread went on alone: `reconstruct::wait::Lateness`).
+    /// Edges the leader committed with no run beside it.
     pub alone: u32,
 }
 
+/// A committed edge: the choice, the decoder position right after it and
+/// the figures of the decision that chose it.
+struct Entry {
+    choice: Choice,
+    pos: Position,
+    stats: MctsStats,
+}
+
+/// What one decision gave: an edge, or the end of the graph (with the
+/// decision's figures).
+enum Outcome {
+    Edge(Entry),
+    End(MctsStats),
+}
+
+/// The runner's claim: it took `guess` as edge `at` and has decided
+/// `chain` after it (edges `at + 1` on, the last perhaps the end).
+struct Run {
+    at: usize,
+    guess: Choice,
+    chain: Vec<Outcome>,
+}
+
+/// What the two threads share.
+struct State {
+    committed: Vec<Entry>,
+    /// The graph's end, with the figures of the decision that ended it.
+    ended: Option<MctsStats>,
+    /// Which thread leads (0 is the caller's).
+    leader: usize,
+    run: Option<Run>,
+    rounds: Rounds,
+    /// A thread failed (the second thread's failure, for the caller): both
+    /// stop.
+    failed: Option<Option<anyhow::Error>>,
+}
+
+impl State {
+    fn done(&self) -> bool {
+        self.ended.is_some() || self.failed.is_some()
+    }
+}
+
+/// The shared state, the signal for a thread that has nothing to do, and
+/// the flag that stops a runner's decision.
+struct Shared {
+    state: Mutex<State>,
+    changed: Condvar,
+    stop: AtomicBool,
+}
+
+impl Shared {
+    fn lock(&self) -> Result<MutexGuard<'_, State>> {
+        self.state.lock().map_err(|_| anyhow!("the other search thread failed"))
+    }
+}
+
+/// Where one thread's searcher stands against the committed edges.
+struct Local {
+    /// Committed edges its searcher holds (as committed, not as a guess).
+    held: usize,
+    /// Its run: the prefix before the guess, to rewind to when the guess
+    /// proves wrong.
+    run: Option<Prefix>,
+}
+
 /// [`procgen3d_core::mcts::search`] of `input` into `graph` on two threads
-/// (module docs): the same graph and decisions, `watch` called after every
-/// committed edge with the search's figures so far; also how its rounds
-/// went.
+/// that leapfrog (module docs): the same graph and decisions, `watch`
+/// called with the search's figures as edges are committed; also how the
+/// runs went (a hit: the guess committed; a miss: not; alone: no guess).
 #[allow(clippy::too_many_arguments)]
 pub fn search_two_threads(
     model: &Model<'_>,
@@ -309,164 +257,317 @@ pub fn search_two_threads(
 ) -> Result<(MctsStats, Rounds)> {
     let job = Job::new(model, input, neighbour, cfg, kernel);
     let category = graph.category();
-    let stop = AtomicBool::new(false);
-    let (ask, asks) = sync_channel::<Ask>(1);
-    let (answer, answers) = sync_channel::<Result<Ahead, ModelError>>(1);
+    let shared = Shared {
+        state: Mutex::new(State {
+            committed: Vec::new(),
+            ended: None,
+            leader: 0,
+            run: None,
+            rounds: Rounds::default(),
+            failed: None,
+        }),
+        changed: Condvar::new(),
+        stop: AtomicBool::new(false),
+    };
+    let shared = &shared;
     std::thread::scope(|scope| {
-        let stop = &stop;
         spawn_second(scope, "search-ahead", move || {
-            run_ahead(job, category, stop, asks, answer)
+            let ran = with_own_searcher(job, category, |decoder, searcher, graph| {
+                work(1, job, shared, decoder, searcher, graph, &mut |_| {})
+            });
+            if let Err(e) = ran.map_err(anyhow::Error::from).and_then(|r| r) {
+                fail(shared, Some(e));
+            }
         })?;
-        let link = Link { ask, answers, stop };
-        let searched = drive(job, graph, link, watch);
-        // Whatever happened, the other thread stops searching (and ends once
-        // `drive` has hung up).
-        stop.store(true, Ordering::Relaxed);
-        searched
-    })
-}
-
-/// The searching thread's ends of the channels to the one running ahead.
-struct Link<'s> {
-    ask: SyncSender<Ask>,
-    answers: Receiver<Result<Ahead, ModelError>>,
-    stop: &'s AtomicBool,
-}
-
-impl Link<'_> {
-    fn send(&self, ask: Ask) -> Result<()> {
-        self.ask.send(ask).map_err(|_| self.gone())
-    }
-
-    fn receive(&self) -> Result<Ahead> {
-        answer(&self.answers)
-    }
-
-    /// Stops the search running ahead and waits for its answer (the
-    /// position buffer it holds, if it got that far).
-    fn cancel(&self) -> Result<Option<Position>> {
-        self.stop.store(true, Ordering::Relaxed);
-        Ok(match self.receive()? {
-            Ahead::Edge(_, pos, _) => Some(pos),
-            _ => None,
-        })
-    }
-
-    /// Sends the edge just committed, with its decoder position, as `ask`.
-    fn pass_on(
-        &self,
-        ask: fn(Choice, Position) -> Ask,
-        choice: Choice,
-        decoder: &Decoder<'_, '_>,
-        spare: &mut Vec<Position>,
-        sizes: &StateSizes,
-    ) -> Result<()> {
-        let mut pos = spare.pop().unwrap_or_else(|| Position::new(sizes));
-        pos.save(decoder)?;
-        self.send(ask(choice, pos))
-    }
-
-    /// Why the other thread hung up: the failure it sent last, if any.
-    fn gone(&self) -> anyhow::Error {
-        match self.answers.try_recv() {
-            Ok(Err(e)) => e.into(),
-            _ => anyhow!("the second search thread stopped"),
+        let ran = with_searcher(job, graph, |decoder, searcher, graph| {
+            work(0, job, shared, decoder, searcher, graph, watch)
+        });
+        let ran = ran.map_err(anyhow::Error::from).and_then(|r| r);
+        if ran.is_err() {
+            fail(shared, None);
         }
+        ran
+    })?;
+    let mut state = shared.lock()?;
+    if let Some(failed) = state.failed.take() {
+        return Err(failed.unwrap_or_else(|| anyhow!("the second search thread stopped")));
     }
+    let mut total = MctsStats::default();
+    for e in &state.committed {
+        total.add(&e.stats);
+    }
+    if let Some(s) = &state.ended {
+        total.add(s);
+    }
+    Ok((total, state.rounds))
 }
 
-/// The searching thread's loop (module docs); owns its ends of the
-/// channels, so returning hangs up.
-fn drive(
-    job: Job<'_, '_>,
-    graph: &mut ProcGraph,
-    link: Link<'_>,
-    watch: &mut dyn FnMut(&MctsStats),
-) -> Result<(MctsStats, Rounds)> {
-    with_searcher(job, graph, |decoder, searcher, graph| {
-        lead(job, link, watch, decoder, searcher, graph)
-    })?
+/// Marks the search failed, with the second thread's `error`, and stops
+/// and wakes the other thread.
+fn fail(shared: &Shared, error: Option<anyhow::Error>) {
+    if let Ok(mut s) = shared.state.lock() {
+        s.failed.get_or_insert(error);
+    }
+    shared.stop.store(true, Ordering::Relaxed);
+    shared.changed.notify_all();
 }
 
-/// [`drive`]'s loop, with this thread's searcher.
-fn lead(
+/// One thread's part (module docs) until the graph ends; thread 0 leaves
+/// `graph` holding the committed edges.
+fn work(
+    me: usize,
     job: Job<'_, '_>,
-    link: Link<'_>,
-    watch: &mut dyn FnMut(&MctsStats),
+    shared: &Shared,
     decoder: &mut Decoder<'_, '_>,
     searcher: &mut Searcher<'_, MAX_NODES>,
     graph: &mut ProcGraph,
-) -> Result<(MctsStats, Rounds)> {
+    watch: &mut dyn FnMut(&MctsStats),
+) -> Result<()> {
     let sizes = StateSizes::of(job.model.config());
-    let mut spare: Vec<Position> = Vec::new();
-    let mut total = MctsStats::default();
-    let mut rounds = Rounds::default();
-    // Once waiting for the other thread outweighs this one's own searches
-    // (its core busy elsewhere), this thread searches alone: the same
-    // decisions.
-    let (mut lateness, mut alone) = (Lateness::default(), false);
+    let mut local = Local { held: 0, run: None };
+    let mut reported = Reported::default();
     loop {
-        let guess = match alone {
-            true => None,
-            false => searcher.guess(decoder, &*graph)?,
-        };
-        if let Some(g) = guess {
-            link.stop.store(false, Ordering::Relaxed);
-            link.send(Ask::Ahead(g, spare.pop()))?;
+        let state = shared.lock()?;
+        reported.catch_up(&state, me, watch);
+        if state.done() {
+            break;
         }
-        let start = searcher.stats();
-        let began = Instant::now();
-        let decided = searcher.decide(decoder, graph, &mut || false)?;
-        let own = began.elapsed();
-        let committed = match decided {
-            Decided::Edge(choice) => searcher.commit(&choice, decoder, graph)?.then_some(choice),
-            Decided::End | Decided::Stopped => None,
+        if state.leader == me {
+            // Lead: decide the first edge not committed.
+            let k = state.committed.len();
+            drop(state);
+            hold(searcher, decoder, graph, &mut local, shared)?;
+            let outcome = decide(searcher, decoder, graph, &sizes, &|| false)?;
+            let Some(outcome) = outcome else {
+                return Err(ModelError::Diverged.into());
+            };
+            let mut state = shared.lock()?;
+            led(me, k, outcome, &mut state, &mut local, shared)?;
+            reported.catch_up(&state, me, watch);
+            shared.changed.notify_all();
+            continue;
+        }
+        // Run ahead of the leader's edge m, if there is a guess for it.
+        let m = state.committed.len();
+        drop(state);
+        hold(searcher, decoder, graph, &mut local, shared)?;
+        let Some(guess) = searcher.guess(decoder, &*graph)? else {
+            idle(shared, m, me)?;
+            continue;
         };
-        total.add(&searcher.stats().since(&start));
-        let Some(choice) = committed else {
-            // The graph ends here; what ran ahead is not used.
-            if guess.is_some() {
-                link.cancel()?;
+        let prefix = searcher.prefix(decoder, graph);
+        {
+            let mut state = shared.lock()?;
+            if state.done() || state.leader == me || state.committed.len() != m {
+                continue; // stale: the leader moved on meanwhile
             }
-            return Ok((total, rounds));
-        };
-        watch(&total);
-        let waiting = Instant::now();
-        match guess {
-            Some(g) if g == choice => match link.receive()? {
-                Ahead::Edge(next, pos, stats) => {
-                    lateness.note(own, waiting.elapsed());
-                    let taken = searcher.follow(&next, pos.saved(), decoder, graph)?;
-                    spare.push(pos);
-                    if !taken {
-                        return Err(ModelError::Diverged.into());
+            state.run = Some(Run {
+                at: m,
+                guess,
+                chain: Vec::new(),
+            });
+            shared.stop.store(false, Ordering::Relaxed);
+        }
+        if !searcher.commit(&guess, decoder, graph)? {
+            // The guess does not fit: nor can the leader commit it.
+            let mut state = shared.lock()?;
+            state.run = None;
+            drop(state);
+            idle(shared, m, me)?;
+            continue;
+        }
+        local.run = Some(prefix);
+        // Decide edge after edge on the guess until promoted, stopped or
+        // at the graph's end.
+        loop {
+            let stop = || shared.stop.load(Ordering::Relaxed);
+            let outcome = decide(searcher, decoder, graph, &sizes, &stop)?;
+            let mut state = shared.lock()?;
+            if state.done() {
+                break;
+            }
+            if state.leader == me {
+                // Promoted while deciding: the guess and this run's edges
+                // are committed (the searcher holds them), and this was
+                // the lead decision.
+                let Some(outcome) = outcome else {
+                    return Err(ModelError::Diverged.into());
+                };
+                let k = state.committed.len();
+                local.run = None;
+                local.held = k;
+                led(me, k, outcome, &mut state, &mut local, shared)?;
+                reported.catch_up(&state, me, watch);
+                shared.changed.notify_all();
+                break;
+            }
+            let Some(run) = state.run.as_mut() else {
+                break; // the guess proved wrong: resynchronised above
+            };
+            let Some(outcome) = outcome else {
+                break; // stopped, then the run withdrawn: as above
+            };
+            let end = matches!(outcome, Outcome::End(_));
+            run.chain.push(outcome);
+            if end {
+                // Nothing more to decide: wait to be told how it went.
+                while !state.done() && state.leader != me && state.run.is_some() {
+                    state = shared
+                        .changed
+                        .wait(state)
+                        .map_err(|_| anyhow!("the other search thread failed"))?;
+                }
+                break;
+            }
+        }
+    }
+    if me == 0 {
+        // The graph of the committed edges (this searcher may have run
+        // ahead past the end).
+        let state = shared.lock()?;
+        reported.catch_up(&state, me, watch);
+        let p = graph.category().schema().tokens_per_edge();
+        graph.reset(graph.category());
+        for e in &state.committed {
+            append_edge(graph, &e.choice.edge[..p]).map_err(|_| ModelError::Diverged)?;
+        }
+    }
+    Ok(())
+}
+
+/// The leader `me` decided edge `k` as `outcome`: commits it, and the
+/// runner's edges with it where the runner guessed it (then `me` runs
+/// next), or stops the runner.
+fn led(me: usize, k: usize, outcome: Outcome, state: &mut State, local: &mut Local, shared: &Shared) -> Result<()> {
+    if state.committed.len() != k {
+        return Err(ModelError::Diverged.into());
+    }
+    let run = state.run.take().filter(|r| r.at == k);
+    match outcome {
+        Outcome::End(stats) => {
+            if run.is_some() {
+                state.rounds.misses += 1;
+                shared.stop.store(true, Ordering::Relaxed);
+            }
+            state.ended = Some(stats);
+        }
+        Outcome::Edge(entry) => {
+            local.held = k + 1;
+            let hit = run.as_ref().is_some_and(|r| r.guess == entry.choice);
+            state.committed.push(entry);
+            match run {
+                Some(r) if hit => {
+                    state.rounds.hits += 1;
+                    for o in r.chain {
+                        match o {
+                            Outcome::Edge(e) => state.committed.push(e),
+                            Outcome::End(stats) => state.ended = Some(stats),
+                        }
                     }
-                    total.add(&stats);
-                    rounds.hits += 1;
-                    watch(&total);
+                    // The runner's decision in progress is now the lead.
+                    state.leader = 1 - me;
                 }
-                Ahead::End(stats) => {
-                    total.add(&stats);
-                    rounds.hits += 1;
-                    return Ok((total, rounds));
+                Some(_) => {
+                    state.rounds.misses += 1;
+                    shared.stop.store(true, Ordering::Relaxed);
                 }
-                // Stopped unasked, or refusing the edge just committed at
-                // the same prefix: the two searchers differ.
-                Ahead::Stopped | Ahead::Refused => return Err(ModelError::Diverged.into()),
-            },
-            Some(_) => {
-                rounds.misses += 1;
-                spare.extend(link.cancel()?);
-                lateness.note(own, waiting.elapsed());
-                link.pass_on(Ask::Rewind, choice, decoder, &mut spare, &sizes)?;
-            }
-            None => {
-                rounds.alone += 1;
-                if !alone {
-                    link.pass_on(Ask::Follow, choice, decoder, &mut spare, &sizes)?;
-                }
+                None => state.rounds.alone += 1,
             }
         }
-        alone |= lateness.lagging();
+    }
+    Ok(())
+}
+
+/// One decision from where `searcher` stands, its edge committed and its
+/// position saved; `None` where `stop` gave it up.
+fn decide(
+    searcher: &mut Searcher<'_, MAX_NODES>,
+    decoder: &mut Decoder<'_, '_>,
+    graph: &mut ProcGraph,
+    sizes: &StateSizes,
+    stop: &dyn Fn() -> bool,
+) -> Result<Option<Outcome>> {
+    let start = searcher.stats();
+    let decided = searcher.decide(decoder, graph, &mut || stop())?;
+    Ok(Some(match decided {
+        Decided::Stopped => return Ok(None),
+        Decided::End => Outcome::End(searcher.stats().since(&start)),
+        Decided::Edge(choice) => {
+            if searcher.commit(&choice, decoder, graph)? {
+                let mut pos = Position::new(sizes);
+                pos.save(decoder)?;
+                Outcome::Edge(Entry {
+                    choice,
+                    pos,
+                    stats: searcher.stats().since(&start),
+                })
+            } else {
+                Outcome::End(searcher.stats().since(&start))
+            }
+        }
+    }))
+}
+
+/// Brings `searcher` to the committed edges: back from a run whose guess
+/// proved wrong (to the prefix before it, then the edge committed there),
+/// then every committed edge it lacks, taken with its saved position.
+fn hold(
+    searcher: &mut Searcher<'_, MAX_NODES>,
+    decoder: &mut Decoder<'_, '_>,
+    graph: &mut ProcGraph,
+    local: &mut Local,
+    shared: &Shared,
+) -> Result<()> {
+    let state = shared.lock()?;
+    if let Some(prefix) = local.run.take() {
+        let at = local.held;
+        let Some(e) = state.committed.get(at) else {
+            // The leader ended the graph at the guess: nothing more to hold.
+            return Ok(());
+        };
+        searcher.rewind_follow(&prefix, &e.choice, e.pos.saved(), decoder, graph)?;
+        local.held = at + 1;
+    }
+    while let Some(e) = state.committed.get(local.held) {
+        if !searcher.follow(&e.choice, e.pos.saved(), decoder, graph)? {
+            return Err(ModelError::Diverged.into());
+        }
+        local.held += 1;
+    }
+    Ok(())
+}
+
+/// Waits until the committed edges pass `m` or the lead changes: a runner
+/// with no guess has nothing to do.
+fn idle(shared: &Shared, m: usize, me: usize) -> Result<()> {
+    let mut state = shared.lock()?;
+    while !state.done() && state.committed.len() == m && state.leader != me {
+        state = shared
+            .changed
+            .wait(state)
+            .map_err(|_| anyhow!("the other search thread failed"))?;
+    }
+    Ok(())
+}
+
+/// What thread 0 has reported to the caller's watcher: every committed
+/// edge in turn, each with the figures of the decisions up to it.
+#[derive(Default)]
+struct Reported {
+    edges: usize,
+    total: MctsStats,
+}
+
+impl Reported {
+    /// Reports the edges committed since the last call (thread 0 only).
+    fn catch_up(&mut self, state: &State, me: usize, watch: &mut dyn FnMut(&MctsStats)) {
+        if me != 0 {
+            return;
+        }
+        for e in state.committed.iter().skip(self.edges) {
+            self.total.add(&e.stats);
+            self.edges += 1;
+            watch(&self.total);
+        }
     }
 }

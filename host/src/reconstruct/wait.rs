@@ -55,14 +55,15 @@ pub(super) fn answer<T>(rx: &Receiver<Result<T, ModelError>>) -> Result<T> {
 /// goes on alone, which changes who computes, not what: the graph is the
 /// same.
 ///
-/// On an idle machine a wait is the other's longer share (running ahead,
-/// it also takes the guessed edge) and can match this thread's work where
-/// decisions are short (a cactus's), and the first answer also waits for
-/// the other thread's start: so the first answer is not counted, and the
-/// waits must reach twice the work over at least eight answers. (Counting
-/// the first and tripping at the waits' equal over four sent a cactus or a
-/// pine on an idle machine on alone now and then, for the whole picture:
-/// BENCHMARKS.md, session 27.)
+/// The fit's drawer weighs its waits so (`reconstruct::drawer`). On an
+/// idle machine a wait can match this thread's work where the other's
+/// share is the longer and the shares are short, and the first answer also
+/// waits for the other thread's start: so the first answer is not counted,
+/// and the waits must reach twice the work over at least eight answers.
+/// (Counting the first and tripping at the waits' equal over four sent the
+/// search of a cactus or a pine, when it ran in rounds, on alone now and
+/// then on an idle machine, for the whole picture: BENCHMARKS.md, session
+/// 27.)
 #[derive(Clone, Copy, Debug, Default)]
 pub(super) struct Lateness {
     /// Answers seen, the first (not counted) among them.

@@ -2,8 +2,8 @@
 //! host `reconstruct::ahead`), on test pictures, the search alone timed
 //! (the neighbour chosen first, as shipped; no fit): seconds per picture
 //! each way, measured alternately, whether every graph and the search's
-//! figures are the same, and how the two-thread rounds went (guesses right, wrong,
-//! none).
+//! figures are the same, and how the two-thread runs went (guesses right,
+//! wrong; edges committed with no run beside).
 //! `cargo run --release --manifest-path tools/lab/Cargo.toml --bin ahead_probe -- CATEGORY FIRST_SEED SEEDS`
 use std::time::Instant;
 
@@ -74,7 +74,7 @@ fn main() -> Result<()> {
         two += t2;
         add(&mut rounds, &r);
         println!(
-            "{seed}: one {t1:.3} s, two {t2:.3} s ({:.2}x), {} commits, {} copies, rounds {r:?}, {}",
+            "{seed}: one {t1:.3} s, two {t2:.3} s ({:.2}x), {} commits, {} copies, runs {r:?}, {}",
             t1 / t2,
             s1.commits,
             s1.copies,
@@ -83,7 +83,7 @@ fn main() -> Result<()> {
     }
     let n = seeds as f64;
     println!(
-        "{}: one thread {:.3} s, two {:.3} s a picture: {:.2}x; {same}/{seeds} the same; rounds {rounds:?}",
+        "{}: one thread {:.3} s, two {:.3} s a picture: {:.2}x; {same}/{seeds} the same; runs {rounds:?}",
         category.name(),
         one / n,
         two / n,
