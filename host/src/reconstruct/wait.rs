@@ -51,19 +51,19 @@ pub(super) fn answer<T>(rx: &Receiver<Result<T, ModelError>>) -> Result<T> {
 /// meanwhile); on a machine whose other core is busy elsewhere (a build,
 /// another reconstruction) a thread waiting for a descheduled one waits a
 /// time slice at a time, and two threads become slower than one. Once
-/// the waits clearly outweigh the work ([`Lateness::lagging`]) a driver
+/// the waits outweigh the work ([`Lateness::lagging`]) a driver
 /// goes on alone, which changes who computes, not what: the graph is the
 /// same.
 ///
-/// The fit's drawer weighs its waits so (`reconstruct::drawer`). On an
-/// idle machine a wait can match this thread's work where the other's
-/// share is the longer and the shares are short, and the first answer also
-/// waits for the other thread's start: so the first answer is not counted,
-/// and the waits must reach twice the work over at least eight answers.
-/// (Counting the first and tripping at the waits' equal over four sent the
-/// search of a cactus or a pine, when it ran in rounds, on alone now and
-/// then on an idle machine, for the whole picture: BENCHMARKS.md, session
-/// 27.)
+/// The fit's drawer weighs its waits so (`reconstruct::drawer`): its two
+/// threads draw alike trials, so on an idle machine the waits stay well
+/// under the work, but the first answer also waits for the second thread's
+/// start and is not counted. (The search's two threads weighed theirs so
+/// too while they ran in rounds, and there the rule sent a cactus or a
+/// pine on alone now and then on an idle machine, for the whole picture:
+/// a round's wait is the other's longer share, as long as the work where
+/// decisions are short. The searchers now leapfrog and never wait:
+/// BENCHMARKS.md, session 27.)
 #[derive(Clone, Copy, Debug, Default)]
 pub(super) struct Lateness {
     /// Answers seen, the first (not counted) among them.
@@ -73,7 +73,7 @@ pub(super) struct Lateness {
 }
 
 /// Answers counted before [`Lateness::lagging`] can tell.
-const EVIDENCE: u32 = 8;
+const EVIDENCE: u32 = 4;
 
 impl Lateness {
     /// An answer waited for `waited` after this thread's own work of `own`.
@@ -86,9 +86,9 @@ impl Lateness {
     }
 
     /// Whether, over [`EVIDENCE`] counted answers or more, the waits took
-    /// more than twice as long as the work.
+    /// longer than the work.
     pub(super) fn lagging(&self) -> bool {
-        self.answers > EVIDENCE && self.waited > 2 * self.own
+        self.answers > EVIDENCE && self.waited > self.own
     }
 }
 
@@ -104,15 +104,8 @@ mod tests {
             quick.note(ms(2), ms(1));
         }
         assert!(!quick.lagging(), "waits shorter than the work");
-        // Waits as long as the work: the other's longer share on an idle
-        // machine, not a descheduled thread.
-        let mut even = Lateness::default();
-        for _ in 0..100 {
-            even.note(ms(1), ms(1) + ms(1) / 2);
-        }
-        assert!(!even.lagging(), "waits under twice the work");
         let mut slow = Lateness::default();
-        for _ in 0..8 {
+        for _ in 0..4 {
             slow.note(ms(1), ms(5));
         }
         assert!(!slow.lagging(), "too few answers to tell");
