@@ -1275,6 +1275,40 @@ impl<'a, const N: usize> Searcher<'a, N> {
         })
     }
 
+    /// The decision's root child that copies the neighbour's next edge,
+    /// with its decoder position, once [`Searcher::open`] has computed it
+    /// (one part: every root child's with two simulations or more per
+    /// child, the copy's alone with one): a second searcher that takes
+    /// that edge as its guess ([`Searcher::guess`]) follows it
+    /// ([`Searcher::follow`]) instead of computing it. `None` without such
+    /// a child or its position.
+    pub fn copy_child(&self) -> Option<(Choice, Saved<'_>)> {
+        let root = &self.nodes[0];
+        if !root.expanded || root.children == 0 {
+            return None;
+        }
+        let at = root.first as usize;
+        let c = &self.nodes[at];
+        if c.end || !c.cached || c.cursor <= root.cursor || at >= self.slots {
+            return None;
+        }
+        let (kv, sc, hd) = (self.sizes.kv, self.sizes.scales, self.sizes.hidden);
+        let slot = |each: usize| at * each..(at + 1) * each;
+        let choice = Choice {
+            edge: c.edge,
+            cursor: c.cursor,
+            node: at as u32,
+        };
+        Some((
+            choice,
+            Saved {
+                kv: self.states.kv.get(slot(kv))?,
+                scales: self.states.scales.get(slot(sc))?,
+                hidden: self.states.hidden.get(slot(hd))?,
+            },
+        ))
+    }
+
     /// Sets root child `i`'s statistics to those a part searched in
     /// another searcher found ([`Searcher::root_child`]); false, changing
     /// nothing, where the root has no such child.
@@ -1386,6 +1420,12 @@ impl<'a, const N: usize> Searcher<'a, N> {
         // In parts, each part computes its own children's (`search_part`).
         if at == 0 && self.cfg.ratio >= 2 && self.cfg.parts <= 1 {
             self.push_children_in_lanes(first, first + count as usize, decoder);
+        } else if at == 0 && self.cfg.parts <= 1 && copied.is_some() {
+            // With one simulation per child, the copy's position now: its
+            // one simulation needs it anyway, and a second searcher that
+            // takes the copy as its guess follows it from here
+            // ([`Searcher::copy_child`]) instead of computing it again.
+            self.push_children_in_lanes(first, first + 1, decoder);
         }
         Ok(())
     }

@@ -69,6 +69,13 @@ impl Position {
         decoder.save_last(&mut self.kv, &mut self.scales, &mut self.hidden)
     }
 
+    /// A copy of `saved` (another searcher's position).
+    fn copy_from(&mut self, saved: &Saved<'_>) {
+        self.kv.copy_from_slice(saved.kv);
+        self.scales.copy_from_slice(saved.scales);
+        self.hidden.copy_from_slice(saved.hidden);
+    }
+
     pub(super) fn saved(&self) -> Saved<'_> {
         Saved {
             kv: &self.kv,
@@ -198,6 +205,14 @@ struct Run {
     chain: Vec<Outcome>,
 }
 
+/// A decision's copying root child, published when the decision opens: a
+/// thread that runs ahead on that edge follows it instead of pushing it.
+struct Opened {
+    edge: usize,
+    choice: Choice,
+    pos: Position,
+}
+
 /// What the two threads share.
 struct State {
     committed: Vec<Entry>,
@@ -207,6 +222,10 @@ struct State {
     leader: usize,
     run: Option<Run>,
     rounds: Rounds,
+    /// Each thread's decision in progress, as far as a runner can use it:
+    /// its edge, and the root child that copies the neighbour with that
+    /// child's decoder position ([`Searcher::copy_child`]).
+    opened: [Option<Opened>; 2],
     /// A thread failed (the second thread's failure, for the caller): both
     /// stop.
     failed: Option<Option<anyhow::Error>>,
@@ -264,6 +283,7 @@ pub fn search_two_threads(
             leader: 0,
             run: None,
             rounds: Rounds::default(),
+            opened: [None, None],
             failed: None,
         }),
         changed: Condvar::new(),
@@ -326,6 +346,8 @@ fn work(
     let sizes = StateSizes::of(job.model.config());
     let mut local = Local { held: 0, run: None };
     let mut reported = Reported::default();
+    // Where a guess's position given by the leader is copied.
+    let mut spare = Position::new(&sizes);
     loop {
         let state = shared.lock()?;
         reported.catch_up(&state, me, watch);
@@ -337,7 +359,7 @@ fn work(
             let k = state.committed.len();
             drop(state);
             hold(searcher, decoder, graph, &mut local, shared)?;
-            let outcome = decide(searcher, decoder, graph, &sizes, &|| false)?;
+            let outcome = decide(me, k, shared, searcher, decoder, graph, &sizes, &|| false)?;
             let Some(outcome) = outcome else {
                 return Err(ModelError::Diverged.into());
             };
@@ -356,6 +378,9 @@ fn work(
             continue;
         };
         let prefix = searcher.prefix(decoder, graph);
+        // The leader's position for the guess, if its decision has opened
+        // with the guess as its copying child.
+        let mut given = false;
         {
             let mut state = shared.lock()?;
             if state.done() || state.leader == me || state.committed.len() != m {
@@ -366,9 +391,22 @@ fn work(
                 guess,
                 chain: Vec::new(),
             });
+            // What this thread published for an earlier prefix is no use.
+            state.opened[me] = None;
             shared.stop.store(false, Ordering::Relaxed);
+            if let Some(o) = state.opened[1 - me]
+                .as_ref()
+                .filter(|o| o.edge == m && o.choice == guess)
+            {
+                spare.copy_from(&o.pos.saved());
+                given = true;
+            }
         }
-        if !searcher.commit(&guess, decoder, graph)? {
+        let taken = match given {
+            true => searcher.follow(&guess, spare.saved(), decoder, graph)?,
+            false => searcher.commit(&guess, decoder, graph)?,
+        };
+        if !taken {
             // The guess does not fit: nor can the leader commit it.
             let mut state = shared.lock()?;
             state.run = None;
@@ -379,9 +417,11 @@ fn work(
         local.run = Some(prefix);
         // Decide edge after edge on the guess until promoted, stopped or
         // at the graph's end.
+        let mut edge = m + 1;
         loop {
             let stop = || shared.stop.load(Ordering::Relaxed);
-            let outcome = decide(searcher, decoder, graph, &sizes, &stop)?;
+            let outcome = decide(me, edge, shared, searcher, decoder, graph, &sizes, &stop)?;
+            edge += 1;
             let mut state = shared.lock()?;
             if state.done() {
                 break;
@@ -480,7 +520,11 @@ fn led(me: usize, k: usize, outcome: Outcome, state: &mut State, local: &mut Loc
 
 /// One decision from where `searcher` stands, its edge committed and its
 /// position saved; `None` where `stop` gave it up.
+#[allow(clippy::too_many_arguments)]
 fn decide(
+    me: usize,
+    edge: usize,
+    shared: &Shared,
     searcher: &mut Searcher<'_, MAX_NODES>,
     decoder: &mut Decoder<'_, '_>,
     graph: &mut ProcGraph,
@@ -488,7 +532,18 @@ fn decide(
     stop: &dyn Fn() -> bool,
 ) -> Result<Option<Outcome>> {
     let start = searcher.stats();
-    let decided = searcher.decide(decoder, graph, &mut || stop())?;
+    // `Searcher::decide`, with the opened root's copy published between
+    // its expansion and its simulations.
+    let mut stop = || stop();
+    if searcher.open(decoder, graph)? > 1 {
+        publish(me, edge, shared, searcher, sizes)?;
+        for part in 0..searcher.parts() {
+            if !searcher.search_part(part, decoder, graph, &mut stop)? {
+                return Ok(None);
+            }
+        }
+    }
+    let decided = searcher.conclude();
     Ok(Some(match decided {
         Decided::Stopped => return Ok(None),
         Decided::End => Outcome::End(searcher.stats().since(&start)),
@@ -506,6 +561,28 @@ fn decide(
             }
         }
     }))
+}
+
+/// Publishes the copying root child of the decision `me` just opened at
+/// `edge`, or that it has none.
+fn publish(
+    me: usize,
+    edge: usize,
+    shared: &Shared,
+    searcher: &Searcher<'_, MAX_NODES>,
+    sizes: &StateSizes,
+) -> Result<()> {
+    let mut state = shared.lock()?;
+    let mut old = state.opened[me].take();
+    if let Some((choice, saved)) = searcher.copy_child() {
+        let mut pos = match old.take() {
+            Some(o) => o.pos,
+            None => Position::new(sizes),
+        };
+        pos.copy_from(&saved);
+        state.opened[me] = Some(Opened { edge, choice, pos });
+    }
+    Ok(())
 }
 
 /// Brings `searcher` to the committed edges: back from a run whose guess
