@@ -47,48 +47,39 @@ pub(super) fn answer<T>(rx: &Receiver<Result<T, ModelError>>) -> Result<T> {
 
 /// How long this thread waited for the other's answers against how long
 /// its own share of the same work took. Two threads gain while the waits
-/// are short beside the work (each answer is the other's share, done
+/// are shorter than the work (each answer is the other's share, done
 /// meanwhile); on a machine whose other core is busy elsewhere (a build,
 /// another reconstruction) a thread waiting for a descheduled one waits a
 /// time slice at a time, and two threads become slower than one. Once
-/// the waits outweigh the work ([`Lateness::lagging`]) a driver
-/// goes on alone, which changes who computes, not what: the graph is the
-/// same.
+/// the waits outweigh the work ([`Lateness::lagging`]) a driver goes on
+/// alone, which changes who computes, not what: the graph is the same.
 ///
 /// The fit's drawer weighs its waits so (`reconstruct::drawer`): its two
 /// threads draw alike trials, so on an idle machine the waits stay well
-/// under the work, but the first answer also waits for the second thread's
-/// start and is not counted. (The search's two threads weighed theirs so
-/// too while they ran in rounds, and there the rule sent a cactus or a
-/// pine on alone now and then on an idle machine, for the whole picture:
-/// a round's wait is the other's longer share, as long as the work where
-/// decisions are short. The searchers now leapfrog and never wait:
-/// BENCHMARKS.md, session 27.)
+/// under the work. (The search's two threads weighed theirs so too while
+/// they ran in rounds, and there the rule sent a cactus or a pine on alone
+/// now and then on an idle machine, for the whole picture: a round's wait
+/// is the other's longer share, as long as the work where decisions are
+/// short, and the first also waits for the other thread's start. The
+/// searchers now leapfrog and never wait: BENCHMARKS.md, session 27.)
 #[derive(Clone, Copy, Debug, Default)]
 pub(super) struct Lateness {
-    /// Answers seen, the first (not counted) among them.
     answers: u32,
     own: Duration,
     waited: Duration,
 }
 
-/// Answers counted before [`Lateness::lagging`] can tell.
-const EVIDENCE: u32 = 4;
-
 impl Lateness {
     /// An answer waited for `waited` after this thread's own work of `own`.
     pub(super) fn note(&mut self, own: Duration, waited: Duration) {
         self.answers += 1;
-        if self.answers > 1 {
-            self.own += own;
-            self.waited += waited;
-        }
+        self.own += own;
+        self.waited += waited;
     }
 
-    /// Whether, over [`EVIDENCE`] counted answers or more, the waits took
-    /// longer than the work.
+    /// Whether, over 4 answers or more, the waits took longer than the work.
     pub(super) fn lagging(&self) -> bool {
-        self.answers > EVIDENCE && self.waited > self.own
+        self.answers >= 4 && self.waited > self.own
     }
 }
 
@@ -105,18 +96,18 @@ mod tests {
         }
         assert!(!quick.lagging(), "waits shorter than the work");
         let mut slow = Lateness::default();
-        for _ in 0..4 {
+        for _ in 0..3 {
             slow.note(ms(1), ms(5));
         }
         assert!(!slow.lagging(), "too few answers to tell");
         slow.note(ms(1), ms(5));
         assert!(slow.lagging());
-        // The first answer waits for the other thread's start: not counted.
-        let mut started = Lateness::default();
-        started.note(ms(1), ms(1000));
-        for _ in 0..20 {
-            started.note(ms(1), Duration::ZERO);
+        // A late start that the quick answers after it make up for.
+        let mut mixed = Lateness::default();
+        mixed.note(ms(1), ms(6));
+        for _ in 0..10 {
+            mixed.note(ms(1), Duration::ZERO);
         }
-        assert!(!started.lagging());
+        assert!(!mixed.lagging());
     }
 }
