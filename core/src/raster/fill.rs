@@ -143,7 +143,7 @@ fn scan(mask: &mut Bitmask<'_>, top: f32, bottom: f32, mut row: impl FnMut(&mut 
     if top.partial_cmp(&bottom) != Some(core::cmp::Ordering::Less) {
         return;
     }
-    let (y0, y1) = (libm::floorf(top) as i32, libm::ceilf(bottom) as i32);
+    let (y0, y1) = (floor(top) as i32, ceil(bottom) as i32);
     for y in y0..y1 {
         let mut span = Span::EMPTY;
         row(&mut span, y as f32 + 0.5);
@@ -157,9 +157,115 @@ fn fill_row(mask: &mut Bitmask<'_>, y: i32, span: Span) {
         return;
     }
     // Centre x + 0.5 inside [lo, hi]  ⇔  ceil(lo − 0.5) ≤ x ≤ floor(hi − 0.5).
-    let x0 = libm::ceilf(span.lo - 0.5).max(-1.0);
-    let x1 = libm::floorf(span.hi - 0.5).min(mask.size() as f32);
+    let x0 = ceil(span.lo - 0.5).max(-1.0);
+    let x1 = floor(span.hi - 0.5).min(mask.size() as f32);
     if x0 <= x1 {
         mask.fill_span(y, x0 as i32, x1 as i32);
+    }
+}
+
+/// Floats this large are integers already (and floor and ceil keep them).
+const INTEGRAL: f32 = 8_388_608.0;
+
+/// `libm::floorf(x)`, bit for bit, by a conversion to integers: two per
+/// row filled, where libm's bit-level version was 3% of a pine's
+/// reconstruction (BENCHMARKS.md, session 27). Floats of 2²³ or more,
+/// infinities and NaN come back as they are; so does a zero, sign kept.
+#[inline]
+fn floor(x: f32) -> f32 {
+    // NaN too: it is not below.
+    if x.abs().partial_cmp(&INTEGRAL) != Some(core::cmp::Ordering::Less) {
+        return x;
+    }
+    let t = x as i32 as f32;
+    if t > x {
+        t - 1.0
+    } else if t == x {
+        x
+    } else {
+        t
+    }
+}
+
+/// `libm::ceilf(x)`, bit for bit, as [`floor`]: a value in (−1, 0)
+/// rounds up to −0.
+#[inline]
+fn ceil(x: f32) -> f32 {
+    // NaN too: it is not below.
+    if x.abs().partial_cmp(&INTEGRAL) != Some(core::cmp::Ordering::Less) {
+        return x;
+    }
+    let t = x as i32 as f32;
+    if t < x {
+        t + 1.0
+    } else if t == x {
+        x
+    } else {
+        // t is 0 here only for x in (−1, 0): ceil gives −0.
+        f32::from_bits(t.to_bits() | (x.to_bits() & 0x8000_0000))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn floor_and_ceil_are_libms_bit_for_bit() {
+        let check = |x: f32| {
+            assert_eq!(
+                floor(x).to_bits(),
+                libm::floorf(x).to_bits(),
+                "floor {x:e} ({:#x})",
+                x.to_bits()
+            );
+            assert_eq!(
+                ceil(x).to_bits(),
+                libm::ceilf(x).to_bits(),
+                "ceil {x:e} ({:#x})",
+                x.to_bits()
+            );
+        };
+        // Every 997th bit pattern (both signs, every exponent, NaNs and
+        // infinities among them), then the edges around integers and 2²³.
+        let mut bits = 0u32;
+        while let Some(next) = bits.checked_add(997) {
+            let x = f32::from_bits(bits);
+            if !x.is_nan() {
+                check(x);
+            } else {
+                assert!(floor(x).is_nan() && ceil(x).is_nan());
+            }
+            bits = next;
+        }
+        for k in -300i32..300 {
+            let v = k as f32 * 0.5;
+            for x in [
+                v,
+                f32::from_bits(v.to_bits() + 1),
+                f32::from_bits(v.to_bits().wrapping_sub(1)),
+            ] {
+                check(x);
+                check(-x);
+            }
+        }
+        for x in [
+            0.0,
+            -0.0,
+            0.5,
+            -0.5,
+            1e-40,
+            -1e-40,
+            INTEGRAL,
+            -INTEGRAL,
+            INTEGRAL - 0.5,
+            1.0e6 + 0.25,
+            f32::MAX,
+            f32::INFINITY,
+            f32::NEG_INFINITY,
+        ] {
+            check(x);
+            check(-x);
+        }
     }
 }
