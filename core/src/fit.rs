@@ -445,6 +445,57 @@ pub struct Lane<'b, const N: usize> {
     drawn: Bitmask<'b>,
     drawer: &'b mut Silhouette<N>,
     hanging: [Hanging<N>; 2],
+    /// The vertices by their x bin, for the cursor's key checks.
+    index: ByColumn<N>,
+}
+
+/// A graph's vertices sorted by the bin of their x coordinate (a counting
+/// sort), as they stood when last built: a moved vertex's new key can only
+/// equal that of a vertex in its own x bin, so [`collides`] looks there
+/// instead of at every vertex — the same answer, in a bin's few vertices
+/// instead of hundreds (a pine's trunk moved with everything above it).
+#[derive(Clone, Copy)]
+struct ByColumn<const N: usize> {
+    /// Where each bin's vertices start in `order` (and end: the next's).
+    start: [u16; BINS as usize + 1],
+    order: [u16; N],
+    /// Whether it holds the graph as it stands (cleared by every move kept
+    /// and every graph drawn whole).
+    built: bool,
+}
+
+impl<const N: usize> ByColumn<N> {
+    const EMPTY: ByColumn<N> = ByColumn {
+        start: [0; BINS as usize + 1],
+        order: [0; N],
+        built: false,
+    };
+
+    /// Sorts `graph`'s first `N` vertices by x bin.
+    fn build<const M: usize>(&mut self, graph: &Graph<N, M>) {
+        let nodes = &graph.nodes()[..graph.nodes().len().min(N)];
+        self.start = [0; BINS as usize + 1];
+        for node in nodes {
+            self.start[quantize_coord(node.pos[0]) as usize + 1] += 1;
+        }
+        for b in 0..BINS as usize {
+            self.start[b + 1] += self.start[b];
+        }
+        let mut next = [0u16; BINS as usize];
+        next.copy_from_slice(&self.start[..BINS as usize]);
+        for (i, node) in nodes.iter().enumerate() {
+            let b = quantize_coord(node.pos[0]) as usize;
+            self.order[next[b] as usize] = i as u16;
+            next[b] += 1;
+        }
+        self.built = true;
+    }
+
+    /// The vertices in x bin `b`, as built.
+    fn column(&self, b: u8) -> &[u16] {
+        let b = (b as usize).min(BINS as usize - 1);
+        &self.order[self.start[b] as usize..self.start[b + 1] as usize]
+    }
 }
 
 /// The vertices that hang off `v` (itself included), [`hanging_off`].
@@ -473,6 +524,7 @@ impl<'b, const N: usize> Lane<'b, N> {
             drawn,
             drawer: &mut *buffers.silhouette,
             hanging: [none; 2],
+            index: ByColumn::EMPTY,
         })
     }
 
@@ -488,6 +540,7 @@ impl<'b, const N: usize> Lane<'b, N> {
         for h in &mut self.hanging {
             h.v = usize::MAX;
         }
+        self.index.built = false;
         self.score(graph, false)
     }
 
@@ -510,6 +563,19 @@ impl<'b, const N: usize> Lane<'b, N> {
     pub fn keep<const M: usize>(&mut self, graph: &mut Graph<N, M>, trial: Trial) {
         let (v, mv) = (trial.v, trial.mv);
         apply(graph, self.hanging(graph.nodes().len(), v, mv), v, mv, 1);
+        self.index.built = false;
+    }
+
+    /// Whether `mv` of `v`, applied to `graph`, gives a moved vertex the key
+    /// of one that did not move ([`collides`]), looked up by x bin in the
+    /// index of `graph` as it stood before the move.
+    fn collides<const M: usize>(&mut self, graph: &Graph<N, M>, n: usize, v: usize, mv: Move) -> bool {
+        self.hanging(n, v, mv);
+        let hanging: &[bool] = match mv {
+            Move::Subtree(..) => &self.hanging[0].flags,
+            _ => &[],
+        };
+        collides(graph, hanging, v, mv, graph.schema(), &self.index)
     }
 
     /// What a move `mv` of `v` carries with it (see [`moved`]): for a
@@ -602,7 +668,6 @@ impl Cursor {
     ) -> Option<Trial> {
         let cfg = plan.cfg;
         let category = graph.category();
-        let schema = graph.schema();
         let mut list = [Move::Radius(0); 10];
         loop {
             let step = *cfg.steps.get(self.step)?;
@@ -658,10 +723,14 @@ impl Cursor {
                 Move::Vertex(..) => self.single,
                 Move::Radius(_) => true,
             };
+            if !lane.index.built {
+                // The graph as the trials move it from (none applied now).
+                lane.index.build(graph);
+            }
             if !whole || !apply(graph, lane.hanging(plan.n, v, mv), v, mv, 1) {
                 continue;
             }
-            let refused = lowest(graph) != plan.root || collides(graph, lane.hanging(plan.n, v, mv), v, mv, schema);
+            let refused = lowest(graph) != plan.root || lane.collides(graph, plan.n, v, mv);
             apply(graph, lane.hanging(plan.n, v, mv), v, mv, -1);
             if !refused {
                 return Some(Trial { v, mv });
@@ -817,21 +886,25 @@ fn apply<const N: usize, const M: usize>(
 }
 
 /// Whether a vertex moved by `mv` of `v` now has the key of one that did not
-/// move (vertices that moved together kept their distinct keys).
+/// move (vertices that moved together kept their distinct keys). `index`
+/// holds the graph as it stood before the move: a vertex that did not move
+/// is still in its x bin there, and a key names its x bin, so only that
+/// bin's vertices can match.
 fn collides<const N: usize, const M: usize>(
     graph: &Graph<N, M>,
     hanging: &[bool],
     v: usize,
     mv: Move,
     schema: &crate::graph::Schema,
+    index: &ByColumn<N>,
 ) -> bool {
     let nodes = graph.nodes();
     (0..nodes.len()).filter(|&u| moved(hanging, u, v, mv)).any(|u| {
         let key = nodes[u].key(schema);
-        nodes
-            .iter()
-            .enumerate()
-            .any(|(w, other)| !moved(hanging, w, v, mv) && other.has_key(schema, &key))
+        index.column(key[0]).iter().any(|&w| {
+            let w = w as usize;
+            !moved(hanging, w, v, mv) && nodes.get(w).is_some_and(|other| other.has_key(schema, &key))
+        })
     })
 }
 
@@ -920,6 +993,51 @@ mod tests {
             }
         }
         image
+    }
+
+    /// The key check through the x-bin index ([`ByColumn`]) answers as a
+    /// scan of every vertex does, on crowded vertices moved in random sets.
+    #[test]
+    fn the_column_index_finds_the_collisions_a_scan_finds() {
+        let category = Category::Cactus;
+        let schema = category.schema();
+        let mut g = G::new(category);
+        let mut rng = crate::rng::Rng::new(7);
+        while g.nodes().len() < 48 {
+            let n = node(
+                60 + rng.range(0, 12) as u8,
+                60 + rng.range(0, 10) as u8,
+                64,
+                10,
+                category,
+            );
+            if !g.nodes().iter().any(|o| o.has_key(schema, &n.key(schema))) {
+                g.push_node(n).unwrap();
+            }
+        }
+        let mut index = ByColumn::<64>::EMPTY;
+        index.build(&g);
+        let (mut collisions, mut free) = (0, 0);
+        for _ in 0..400 {
+            let mut flags = [false; 64];
+            for f in flags.iter_mut().take(g.nodes().len()) {
+                *f = rng.chance(0.06);
+            }
+            let (axis, d) = (rng.range(0, 2) as u8, [1i8, -1, 2, -2][rng.range(0, 4) as usize]);
+            let mv = Move::Subtree(axis, d);
+            let mut moved = g.clone();
+            if !apply(&mut moved, &flags, 0, mv, 1) {
+                continue;
+            }
+            let scan = (0..moved.nodes().len()).filter(|&u| flags[u]).any(|u| {
+                let key = moved.nodes()[u].key(schema);
+                (0..moved.nodes().len()).any(|w| !flags[w] && moved.nodes()[w].has_key(schema, &key))
+            });
+            assert_eq!(collides(&moved, &flags, 0, mv, schema, &index), scan);
+            collisions += usize::from(scan);
+            free += usize::from(!scan);
+        }
+        assert!(collisions > 20 && free > 20, "{collisions} / {free}");
     }
 
     #[test]
