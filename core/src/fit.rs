@@ -570,11 +570,7 @@ impl<'b, const N: usize> Lane<'b, N> {
     /// of one that did not move ([`collides`]), looked up by x bin in the
     /// index of `graph` as it stood before the move.
     fn collides<const M: usize>(&mut self, graph: &Graph<N, M>, n: usize, v: usize, mv: Move) -> bool {
-        self.hanging(n, v, mv);
-        let hanging: &[bool] = match mv {
-            Move::Subtree(..) => &self.hanging[0].flags,
-            _ => &[],
-        };
+        let hanging = hanging_of(&mut self.hanging, self.drawer, n, v, mv);
         collides(graph, hanging, v, mv, graph.schema(), &self.index)
     }
 
@@ -583,17 +579,7 @@ impl<'b, const N: usize> Lane<'b, N> {
     /// and kept for the last two asked about (the fit asks about the
     /// vertex it draws and the one its helper draws).
     fn hanging(&mut self, n: usize, v: usize, mv: Move) -> &[bool] {
-        if !matches!(mv, Move::Subtree(..)) {
-            return &[];
-        }
-        if self.hanging[0].v != v {
-            self.hanging.swap(0, 1);
-            if self.hanging[0].v != v {
-                hanging_off(self.drawer, n, v, &mut self.hanging[0].flags);
-                self.hanging[0].v = v;
-            }
-        }
-        &self.hanging[0].flags
+        hanging_of(&mut self.hanging, self.drawer, n, v, mv)
     }
 
     /// The silhouette IoU of `graph`, drawn into the scratch mask. With
@@ -615,6 +601,29 @@ impl<'b, const N: usize> Lane<'b, N> {
         }
         Overlap::with_target_count(&self.target, self.target_count, &self.drawn).iou()
     }
+}
+
+/// [`Lane::hanging`] over the lane's two cached vertices and its drawer's
+/// tree (fields apart, so a caller can hold the flags beside the lane's
+/// other parts).
+fn hanging_of<'h, const N: usize>(
+    cache: &'h mut [Hanging<N>; 2],
+    drawer: &Silhouette<N>,
+    n: usize,
+    v: usize,
+    mv: Move,
+) -> &'h [bool] {
+    if !matches!(mv, Move::Subtree(..)) {
+        return &[];
+    }
+    if cache[0].v != v {
+        cache.swap(0, 1);
+        if cache[0].v != v {
+            hanging_off(drawer, n, v, &mut cache[0].flags);
+            cache[0].v = v;
+        }
+    }
+    &cache[0].flags
 }
 
 /// What every trial of one fit shares: its settings, the vertex count and
@@ -669,6 +678,11 @@ impl Cursor {
         let cfg = plan.cfg;
         let category = graph.category();
         let mut list = [Move::Radius(0); 10];
+        if !lane.index.built {
+            // The graph as the trials move it from (none applied now; no
+            // move is kept before this walk returns).
+            lane.index.build(graph);
+        }
         loop {
             let step = *cfg.steps.get(self.step)?;
             if step == 0 {
@@ -723,10 +737,6 @@ impl Cursor {
                 Move::Vertex(..) => self.single,
                 Move::Radius(_) => true,
             };
-            if !lane.index.built {
-                // The graph as the trials move it from (none applied now).
-                lane.index.build(graph);
-            }
             if !whole || !apply(graph, lane.hanging(plan.n, v, mv), v, mv, 1) {
                 continue;
             }

@@ -846,9 +846,26 @@ impl<'a, const N: usize> Searcher<'a, N> {
         stop: &mut dyn FnMut() -> bool,
         helper: &mut dyn Helper,
     ) -> Result<Decided, ModelError> {
+        self.decide_opened(decoder, graph, stop, helper, &mut |_| {})
+    }
+
+    /// [`Searcher::decide_with`], calling `opened` once the root is
+    /// expanded, before its simulations (where there is more than one
+    /// candidate to search): a host's second searcher can take the open
+    /// root's copying child from there ([`Searcher::copy_child`]). The
+    /// same decision whatever `opened` does.
+    pub fn decide_opened<const M: usize>(
+        &mut self,
+        decoder: &mut Decoder<'_, '_>,
+        graph: &mut Graph<N, M>,
+        stop: &mut dyn FnMut() -> bool,
+        helper: &mut dyn Helper,
+        opened: &mut dyn FnMut(&Self),
+    ) -> Result<Decided, ModelError> {
         // The root's expansion, every part in turn, then the pick; the
         // draws come from the generator of this prefix's depth (type docs).
         if self.open(decoder, graph)? > 1 {
+            opened(self);
             for part in 0..self.parts() {
                 if !self.search_part_with(part, decoder, graph, stop, helper)? {
                     return Ok(Decided::Stopped);

@@ -38,7 +38,7 @@ use std::sync::{Condvar, Mutex, MutexGuard};
 
 use anyhow::{anyhow, Result};
 use procgen3d_core::graph::{Category, ProcGraph, MAX_NODES};
-use procgen3d_core::mcts::{Choice, Decided, MctsConfig, MctsStats, Prefix, Saved, Searcher};
+use procgen3d_core::mcts::{Alone, Choice, Decided, MctsConfig, MctsStats, Prefix, Saved, Searcher};
 use procgen3d_core::model::{Decoder, Model, ModelError, StateSizes};
 use procgen3d_core::quant::Kernel;
 use procgen3d_core::reconstruct::Method;
@@ -173,7 +173,7 @@ pub(super) fn spawn_second<'scope>(
 /// run beside them (the prior would draw `<EOS>` first, so there was no
 /// guess, or the runner was catching up).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
-pub struct Rounds {
+pub struct Runs {
     /// Runs whose guess was the committed edge.
     pub hits: u32,
     /// Runs whose guess was not.
@@ -221,7 +221,7 @@ struct State {
     /// Which thread leads (0 is the caller's).
     leader: usize,
     run: Option<Run>,
-    rounds: Rounds,
+    runs: Runs,
     /// Each thread's decision in progress, as far as a runner can use it:
     /// its edge, and the root child that copies the neighbour with that
     /// child's decoder position ([`Searcher::copy_child`]).
@@ -273,7 +273,7 @@ pub fn search_two_threads(
     cfg: &MctsConfig,
     kernel: Kernel,
     watch: &mut dyn FnMut(&MctsStats),
-) -> Result<(MctsStats, Rounds)> {
+) -> Result<(MctsStats, Runs)> {
     let job = Job::new(model, input, neighbour, cfg, kernel);
     let category = graph.category();
     let shared = Shared {
@@ -282,7 +282,7 @@ pub fn search_two_threads(
             ended: None,
             leader: 0,
             run: None,
-            rounds: Rounds::default(),
+            runs: Runs::default(),
             opened: [None, None],
             failed: None,
         }),
@@ -319,7 +319,7 @@ pub fn search_two_threads(
     if let Some(s) = &state.ended {
         total.add(s);
     }
-    Ok((total, state.rounds))
+    Ok((total, state.runs))
 }
 
 /// Marks the search failed, with the second thread's `error`, and stops
@@ -486,7 +486,7 @@ fn led(me: usize, k: usize, outcome: Outcome, state: &mut State, local: &mut Loc
     match outcome {
         Outcome::End(stats) => {
             if run.is_some() {
-                state.rounds.misses += 1;
+                state.runs.misses += 1;
                 shared.stop.store(true, Ordering::Relaxed);
             }
             state.ended = Some(stats);
@@ -497,7 +497,7 @@ fn led(me: usize, k: usize, outcome: Outcome, state: &mut State, local: &mut Loc
             state.committed.push(entry);
             match run {
                 Some(r) if hit => {
-                    state.rounds.hits += 1;
+                    state.runs.hits += 1;
                     for o in r.chain {
                         match o {
                             Outcome::Edge(e) => state.committed.push(e),
@@ -508,10 +508,10 @@ fn led(me: usize, k: usize, outcome: Outcome, state: &mut State, local: &mut Loc
                     state.leader = 1 - me;
                 }
                 Some(_) => {
-                    state.rounds.misses += 1;
+                    state.runs.misses += 1;
                     shared.stop.store(true, Ordering::Relaxed);
                 }
-                None => state.rounds.alone += 1,
+                None => state.runs.alone += 1,
             }
         }
     }
@@ -532,18 +532,13 @@ fn decide(
     stop: &dyn Fn() -> bool,
 ) -> Result<Option<Outcome>> {
     let start = searcher.stats();
-    // `Searcher::decide`, with the opened root's copy published between
-    // its expansion and its simulations.
-    let mut stop = || stop();
-    if searcher.open(decoder, graph)? > 1 {
-        publish(me, edge, shared, searcher, sizes)?;
-        for part in 0..searcher.parts() {
-            if !searcher.search_part(part, decoder, graph, &mut stop)? {
-                return Ok(None);
-            }
-        }
-    }
-    let decided = searcher.conclude();
+    // The open root's copy published between its expansion and its
+    // simulations.
+    let mut published = Ok(());
+    let decided = searcher.decide_opened(decoder, graph, &mut || stop(), &mut Alone, &mut |opened| {
+        published = publish(me, edge, shared, opened, sizes);
+    })?;
+    published?;
     Ok(Some(match decided {
         Decided::Stopped => return Ok(None),
         Decided::End => Outcome::End(searcher.stats().since(&start)),
@@ -573,12 +568,10 @@ fn publish(
     sizes: &StateSizes,
 ) -> Result<()> {
     let mut state = shared.lock()?;
-    let mut old = state.opened[me].take();
+    // The last decision's buffer, reused.
+    let spare = state.opened[me].take().map(|o| o.pos);
     if let Some((choice, saved)) = searcher.copy_child() {
-        let mut pos = match old.take() {
-            Some(o) => o.pos,
-            None => Position::new(sizes),
-        };
+        let mut pos = spare.unwrap_or_else(|| Position::new(sizes));
         pos.copy_from(&saved);
         state.opened[me] = Some(Opened { edge, choice, pos });
     }

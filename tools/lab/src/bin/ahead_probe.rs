@@ -9,7 +9,7 @@ use std::time::Instant;
 
 use anyhow::{anyhow, Result};
 use procgen3d::dataset;
-use procgen3d::reconstruct::ahead::{search_two_threads, Rounds};
+use procgen3d::reconstruct::ahead::{search_two_threads, Runs};
 use procgen3d::reconstruct::{mcts_config, neighbour_of, run_model_on};
 use procgen3d_core::fit::FitConfig;
 use procgen3d_core::graph::ProcGraph;
@@ -27,8 +27,8 @@ fn main() -> Result<()> {
     let method = Method::Mcts(mcts_config(category));
     let fit = FitConfig::for_category(category);
     let (mut one, mut two, mut same) = (0.0f64, 0.0f64, 0);
-    let mut rounds = Rounds::default();
-    let add = |a: &mut Rounds, b: &Rounds| {
+    let mut runs = Runs::default();
+    let add = |a: &mut Runs, b: &Runs| {
         a.hits += b.hits;
         a.misses += b.misses;
         a.alone += b.alone;
@@ -72,7 +72,7 @@ fn main() -> Result<()> {
         same += usize::from(equal);
         one += t1;
         two += t2;
-        add(&mut rounds, &r);
+        add(&mut runs, &r);
         println!(
             "{seed}: one {t1:.3} s, two {t2:.3} s ({:.2}x), {} commits, {} copies, runs {r:?}, {}",
             t1 / t2,
@@ -83,7 +83,7 @@ fn main() -> Result<()> {
     }
     let n = seeds as f64;
     println!(
-        "{}: one thread {:.3} s, two {:.3} s a picture: {:.2}x; {same}/{seeds} the same; runs {rounds:?}",
+        "{}: one thread {:.3} s, two {:.3} s a picture: {:.2}x; {same}/{seeds} the same; runs {runs:?}",
         category.name(),
         one / n,
         two / n,
