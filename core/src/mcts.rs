@@ -760,6 +760,10 @@ impl<'a, const N: usize> Searcher<'a, N> {
         if cap < 2 {
             return Err(ModelError::WorkspaceTooSmall);
         }
+        let c = decoder.config();
+        if c.canvas || c.aligned {
+            return Err(ModelError::NotSearchable);
+        }
         let category: Category = graph.category();
         graph.reset(category);
         decoder.encode(image, neighbour)?;

@@ -9,7 +9,9 @@ use crate::family::Family;
 use crate::fit::{self, Alone, FitConfig, FitStats, Helper, Rank};
 use crate::graph::Graph;
 use crate::mcts::{self, Buffers, MctsConfig, MctsStats};
+use crate::model::canvas::Canvas;
 use crate::model::{Decoder, ModelError};
+use crate::raster::Bitmask;
 use crate::retrieval::{reduce_input, words_for, Bank, Match, MAX_CANDIDATES};
 use crate::rng::Rng;
 use crate::sample::{sample_edge, Drawn, SamplerConfig, Stop};
@@ -232,7 +234,10 @@ pub fn reconstruct_watched<const N: usize, const M: usize>(
     watch: &mut dyn FnMut(&mcts::MctsStats),
 ) -> Result<Outcome, ModelError> {
     let (search, stop) = match method {
-        Method::Prior(cfg) => (None, Some(decode_graph(decoder, image, neighbour, graph, cfg, seed)?)),
+        Method::Prior(cfg) => (
+            None,
+            Some(decode_graph_in(decoder, image, neighbour, graph, cfg, seed, buffers)?),
+        ),
         Method::Mcts(cfg) => {
             let cfg = cfg.with_seed(seed);
             (
@@ -290,7 +295,9 @@ pub fn refine_helped<const N: usize, const M: usize, H: Helper<N, M> + ?Sized>(
 /// [`Decoder::encode`]) from the prior alone into `graph` (cleared first),
 /// drawing each edge with `cfg`, and says why it stopped: at
 /// `<EOS>`, at the model's edge limit or the graph's capacity, or where the
-/// grammar left nothing (see [`Stop`]). The edges are `graph.edges()`.
+/// grammar left nothing (see [`Stop`]). The edges are `graph.edges()`. A
+/// model with canvas feedback needs [`decode_graph_in`], which has masks to
+/// draw it with ([`ModelError::Canvas`] here).
 pub fn decode_graph<const N: usize, const M: usize>(
     decoder: &mut Decoder<'_, '_>,
     image: &[u8],
@@ -299,8 +306,46 @@ pub fn decode_graph<const N: usize, const M: usize>(
     cfg: &SamplerConfig,
     seed: u64,
 ) -> Result<Stop, ModelError> {
+    decode(decoder, image, neighbour, graph, cfg, seed, None)
+}
+
+/// [`decode_graph`] for any model: one with canvas feedback reads, at each
+/// decision, the canvas of what it has drawn ([`crate::model::canvas`]),
+/// kept in the masks and the drawer of `buffers`.
+pub fn decode_graph_in<const N: usize, const M: usize>(
+    decoder: &mut Decoder<'_, '_>,
+    image: &[u8],
+    neighbour: &[Token],
+    graph: &mut Graph<N, M>,
+    cfg: &SamplerConfig,
+    seed: u64,
+    buffers: &mut Buffers<'_, N>,
+) -> Result<Stop, ModelError> {
+    if !decoder.reads_canvas() {
+        return decode(decoder, image, neighbour, graph, cfg, seed, None);
+    }
+    let mut target = Bitmask::new(&mut *buffers.target, mcts::MASK_SIDE).map_err(ModelError::Mask)?;
+    mcts::mask_from_image(image, &mut target);
+    let drawn = Bitmask::new(&mut *buffers.scratch, mcts::MASK_SIDE).map_err(ModelError::Mask)?;
+    let grid = decoder.config().grid();
+    let mut canvas = Canvas::new(&target, drawn, &mut *buffers.silhouette, grid);
+    decode(decoder, image, neighbour, graph, cfg, seed, Some(&mut canvas))
+}
+
+fn decode<const N: usize, const M: usize>(
+    decoder: &mut Decoder<'_, '_>,
+    image: &[u8],
+    neighbour: &[Token],
+    graph: &mut Graph<N, M>,
+    cfg: &SamplerConfig,
+    seed: u64,
+    mut canvas: Option<&mut Canvas<'_, '_, N>>,
+) -> Result<Stop, ModelError> {
     let category = graph.category();
     graph.reset(category);
+    if let Some(c) = canvas.as_deref() {
+        decoder.set_canvas_with(|out| c.features(out));
+    }
     decoder.encode(image, neighbour)?;
     let p = category.schema().tokens_per_edge();
     let mut rng = Rng::new(seed);
@@ -313,7 +358,15 @@ pub fn decode_graph<const N: usize, const M: usize>(
         // vertices that fit, so this does not fail; should it, the graph
         // ends as full, as it was before the edge.
         let (nodes, edges) = (graph.nodes().len(), graph.edges().len());
-        if append_edge(graph, &tokens[..p]).is_err() || decoder.push_edge(&tokens[..p]).is_err() {
+        if append_edge(graph, &tokens[..p]).is_err() {
+            graph.truncate(nodes, edges);
+            return Ok(Stop::Full);
+        }
+        if let Some(c) = canvas.as_deref_mut() {
+            c.draw(graph, edges);
+            decoder.set_canvas_with(|out| c.features(out));
+        }
+        if decoder.set_aligned_from(neighbour).is_err() || decoder.push_edge(&tokens[..p]).is_err() {
             graph.truncate(nodes, edges);
             return Ok(Stop::Full);
         }

@@ -277,6 +277,8 @@ fn model_bench() -> Result<()> {
         max_edges: 512,
         patch: 16,
         neighbours: 0,
+        canvas: false,
+        aligned: false,
     };
     let configs = [
         ("anchor (d256 L4 H4 FFN1024)", Category::Tree, anchor),

@@ -500,6 +500,20 @@ pub struct TrainArgs {
     /// Needs --bank. Ignored when resuming: the checkpoint fixes it.
     #[arg(long, default_value_t = 0)]
     pub neighbours: u16,
+    /// Canvas feedback: every decision position also reads, per patch,
+    /// what the graph drawn so far leaves uncovered of the mask and draws
+    /// outside it (issue 20's lever 2; its projection starts at zero in a
+    /// fine-tune from --init). Ignored when resuming: the checkpoint fixes
+    /// it.
+    #[arg(long)]
+    pub canvas: bool,
+    /// Aligned neighbour inputs (with --neighbours): every decision
+    /// position also reads the neighbour's edge of the index it predicts,
+    /// projected into its input (starting at zero in a fine-tune from
+    /// --init), a copy path that needs no attention. Ignored when
+    /// resuming: the checkpoint fixes it.
+    #[arg(long)]
+    pub aligned: bool,
     /// The bank file (`procgen3d bank`) a --neighbours model trains
     /// with; repeat it for the tree model's bare and leafy banks (each
     /// picture reads the bank of its kind). On --resume, the
@@ -511,6 +525,13 @@ pub struct TrainArgs {
     /// the checkpoint's]
     #[arg(long)]
     pub neighbour_drop: Option<f64>,
+    /// Share of the sequences with a neighbour (0–1) that read their own
+    /// graph, disturbed (half of the vertices moved up to 4 bins, every
+    /// edge in its place), instead of the nearest other bank
+    /// sample: neighbours that fit, for the model to learn to copy.
+    /// [default: 0; on --resume, the checkpoint's]
+    #[arg(long)]
+    pub neighbour_own: Option<f64>,
     /// Start from this checkpoint's weights (sizes too; its optimiser
     /// state is not used): a fine-tune, say a plain prior into a
     /// --neighbours one. Not with --width/--layers or --resume.

@@ -365,6 +365,8 @@ fn tiny_model_reading(dir: &Path, name: &str, category: &str, eos_bias: Option<f
         max_edges: 12,
         patch: 32,
         neighbours,
+        canvas: false,
+        aligned: false,
     };
     let prov = Provenance {
         seed_lo: 0,

@@ -33,6 +33,8 @@ fn options(out: &Path, steps: u64, resume: bool) -> TrainOptions {
             max_edges: 128,
             patch: 32,
             neighbours: 0,
+            canvas: false,
+            aligned: false,
         },
         every: 3,
         stop_after: None,
@@ -74,6 +76,7 @@ fn a_plain_prior_fine_tunes_into_a_retrieval_augmented_one() {
         o.neighbours = Some(Neighbours {
             banks: vec![bank.clone()],
             drop: 0.25,
+            own: 0.0,
         });
         o
     };
@@ -360,9 +363,100 @@ fn a_mask_only_run_reads_no_colour() {
     assert_eq!(hidden(&coloured), hidden(&masked));
     let bytes = std::fs::read(dir.join("model.pg3d")).unwrap();
     let file = procgen3d_core::model::file::parse(&bytes, Some(Category::Cactus)).unwrap();
-    let id = role_id(Role::PatchW, Category::Cactus.schema().tokens_per_edge(), 1);
+    let id = role_id(Role::PatchW, Category::Cactus.schema().tokens_per_edge(), &file.config);
     let patch = file.tensors[id].data;
     assert!(patch.chunks_exact(4).all(|w| w[..3] == [0, 0, 0] && w.len() == 4));
     assert!(patch.chunks_exact(4).any(|w| w[3] != 0));
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// A fine-tune into canvas feedback (issue 20's lever 2): started from a
+/// tiny plain checkpoint with the canvas projection at zero, trained with
+/// rollouts (greedy decodes that read their own canvas), exported and
+/// loaded as an int8 model that reads it. The canvas the trainer computes
+/// for a prefix is the one a core decode reads: a sampled decode that sets
+/// each step's canvas from the trainer's rows of its prefix draws the
+/// graph `decode_graph_in` draws, edge for edge. The decode without masks
+/// to draw a canvas with is refused, with its typed error.
+#[test]
+fn a_prior_fine_tunes_into_canvas_feedback_and_decodes_with_it() {
+    use procgen3d::reconstruct::OwnedSearch;
+    use procgen3d::train::model::{canvas_rows, Sequence};
+    use procgen3d_core::graph::ProcGraph;
+    use procgen3d_core::model::{Decoder, ModelError};
+    use procgen3d_core::quant::Kernel;
+    use procgen3d_core::reconstruct::{decode_graph, decode_graph_in};
+    use procgen3d_core::rng::Rng;
+    use procgen3d_core::sample::{sample_edge, Drawn, SamplerConfig};
+    use procgen3d_core::tokens::builder::append_edge;
+    let base = std::env::temp_dir().join(format!("procgen3d-canvas-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&base);
+    let plain = base.join("plain");
+    let mut o = options(&plain, 2, false);
+    o.rollouts = 0;
+    train(&o).unwrap();
+    let mut c = options(&base.join("canvas"), 3, false);
+    c.config.canvas = true;
+    c.init = Some(plain.join("checkpoint.safetensors"));
+    train(&c).unwrap();
+    let (fm, _) = checkpoint::load(&base.join("canvas/checkpoint.safetensors")).unwrap();
+    assert!(fm.config.canvas);
+    assert!(
+        fm.get(Role::CanvasW).iter().any(|&v| v != 0.0),
+        "the projection trained"
+    );
+    let bytes = std::fs::read(base.join("canvas/model.pg3d")).unwrap();
+    let model = Model::load(&bytes, Some(Category::Cactus)).unwrap();
+    assert!(model.config().canvas);
+    assert_eq!(model.file.version, procgen3d_core::model::file::VERSION);
+    let image = sequence_as(Category::Cactus, 9500, 0, Form::shipped(Category::Cactus))
+        .unwrap()
+        .image;
+    let mut ws = procgen3d::nn::OwnedWorkspace::new(model.config(), Category::Cactus);
+    let mut dec = Decoder::new(&model, ws.view(), Kernel::Scalar).unwrap();
+    let mut graph = Box::new(ProcGraph::new(Category::Cactus));
+    // Sampled: the tiny model's greedy decode ends at once.
+    let greedy = SamplerConfig::SEARCH;
+    assert_eq!(
+        decode_graph(&mut dec, &image, &[], &mut *graph, &greedy, 1).unwrap_err(),
+        ModelError::Canvas
+    );
+    let mut search = OwnedSearch::new(2);
+    // The first seed whose decode has a few edges (the tiny model's
+    // stop is strong).
+    let seed = (1..200)
+        .find(|&seed| {
+            decode_graph_in(&mut dec, &image, &[], &mut *graph, &greedy, seed, &mut search.view()).unwrap();
+            graph.edges().len() >= 4
+        })
+        .expect("a decode of four edges or more");
+    let decoded: Vec<_> = graph.edges().to_vec();
+    // The same decode, each canvas from the trainer.
+    let p = Category::Cactus.schema().tokens_per_edge();
+    let n = model.config().canvas_inputs();
+    let mut mine = Box::new(ProcGraph::new(Category::Cactus));
+    let mut edges: Vec<Vec<u16>> = Vec::new();
+    let rows = |edges: &[Vec<u16>]| {
+        let seq = Sequence::new(image.clone(), edges.to_vec());
+        canvas_rows(&fm, &seq, edges.len() + 1)
+    };
+    dec.set_canvas(&rows(&edges)[..n]).unwrap();
+    dec.encode(&image, &[]).unwrap();
+    let mut rng = Rng::new(seed);
+    while let Drawn::Edge(t) = sample_edge(&mut dec, &*mine, &greedy, &mut rng).unwrap() {
+        append_edge(&mut *mine, &t[..p]).unwrap();
+        edges.push(t[..p].to_vec());
+        let r = rows(&edges);
+        dec.set_canvas(&r[edges.len() * n..]).unwrap();
+        if dec.push_edge(&t[..p]).is_err() {
+            break;
+        }
+    }
+    assert_eq!(mine.edges(), &decoded[..]);
+    assert_eq!(
+        dec.set_canvas(&[0.0; 3]).unwrap_err(),
+        ModelError::Canvas,
+        "a canvas of the wrong length"
+    );
+    let _ = std::fs::remove_dir_all(&base);
 }

@@ -289,6 +289,101 @@ fn a_neighbour_is_read_as_the_float_reference_reads_it() {
     assert_eq!(changed, total, "the neighbour must reach every slot's logits");
 }
 
+/// A model with canvas feedback and aligned neighbour inputs (issue 20's
+/// levers): the int8 decoder reading both agrees with the float reference
+/// reading the same (the plain decoder's bar), both reach the logits, every
+/// kernel reads them bit-identically, and a decision position without its
+/// canvas or aligned edge set is refused, as are lanes.
+#[test]
+fn canvas_and_aligned_inputs_are_read_as_the_float_reference_reads_them() {
+    let cfg = Config {
+        neighbours: 24,
+        canvas: true,
+        aligned: true,
+        ..small(96)
+    };
+    let argmax = |v: &[f32]| v.iter().enumerate().fold(0, |b, (i, x)| if *x > v[b] { i } else { b });
+    let (mut agree, mut total) = (0usize, 0usize);
+    for (k, category) in [Category::Cactus, Category::Bridge].into_iter().enumerate() {
+        let fm = FloatModel::random(category, cfg, 400 + k as u64);
+        let bytes = export(&fm, PROVENANCE).unwrap();
+        let model = Model::load(&bytes, None).unwrap();
+        let (p, n) = (category.schema().tokens_per_edge(), cfg.canvas_inputs());
+        let img = image(category, 2);
+        let g = procgen3d::generators::sample(category, 2).unwrap();
+        let stream = procgen3d::token_io::tokenize(&g, category.default_order()).unwrap();
+        let near = procgen3d::generators::sample(category, 52).unwrap();
+        let near = procgen3d::token_io::tokenize(&near, category.default_order()).unwrap();
+        let edges: Vec<&[Token]> = stream.chunks(p + 1).map(|c| &c[..p]).take(12).collect();
+        let mut rng = Rng::new(9);
+        let canvases: Vec<Vec<f32>> = (0..=edges.len())
+            .map(|_| (0..n).map(|_| (rng.next_u32() % 17) as f32 / 16.0).collect())
+            .collect();
+        let run = |kernel: Kernel, zero_canvas: bool| {
+            let mut ws = OwnedWorkspace::new(model.config(), category);
+            let mut dec = Decoder::new(&model, ws.view(), kernel).unwrap();
+            assert_eq!(dec.encode(&img, &near).unwrap_err(), ModelError::Canvas);
+            let canvas = |t: usize| if zero_canvas { vec![0.0; n] } else { canvases[t].clone() };
+            dec.set_canvas(&canvas(0)).unwrap();
+            dec.encode(&img, &near).unwrap();
+            let mut out = Vec::new();
+            let mut l = [0.0f32; 160];
+            for (t, e) in edges.iter().enumerate() {
+                for j in 0..p {
+                    let m = dec.slot_logits(j, &e[..j], &mut l).unwrap();
+                    out.push(l[..m].to_vec());
+                }
+                assert_eq!(dec.push_edge(e).unwrap_err(), ModelError::Canvas);
+                dec.set_canvas(&canvas(t + 1)).unwrap();
+                assert_eq!(dec.push_edge(e).unwrap_err(), ModelError::Canvas, "no aligned edge set");
+                dec.set_canvas(&canvas(t + 1)).unwrap();
+                dec.set_aligned_from(&near).unwrap();
+                dec.push_edge(e).unwrap();
+            }
+            out
+        };
+        let reference = run(Kernel::Scalar, false);
+        for kernel in procgen3d_tests::simd_kernels() {
+            let got = run(kernel, false);
+            let bits = |v: &Vec<Vec<f32>>| v.iter().flatten().map(|x| x.to_bits()).collect::<Vec<_>>();
+            assert_eq!(bits(&got), bits(&reference), "{}", kernel.name());
+        }
+        assert_ne!(run(Kernel::Scalar, true), reference, "the canvas reaches the logits");
+        // The search supplies neither input: it refuses the model at once.
+        let mut ws = OwnedWorkspace::new(model.config(), category);
+        let mut dec = Decoder::new(&model, ws.view(), Kernel::Scalar).unwrap();
+        let mut graph = Box::new(ProcGraph::new(category));
+        let mut buffers = procgen3d::reconstruct::OwnedSearch::new(64);
+        let cfg = procgen3d_core::mcts::MctsConfig::for_category(category);
+        let searched = procgen3d_core::mcts::search(
+            &mut dec,
+            &img,
+            &near,
+            &mut *graph,
+            &cfg,
+            &mut buffers.view(),
+            &mut |_| {},
+        );
+        assert_eq!(searched.unwrap_err(), ModelError::NotSearchable);
+        let mut fdec = FloatDecoder::new(&fm);
+        fdec.set_canvas(&canvases[0]);
+        fdec.encode(&img, &near);
+        let mut i = 0;
+        for (t, e) in edges.iter().enumerate() {
+            for j in 0..p {
+                agree += (argmax(&reference[i]) == argmax(&fdec.slot_logits(j, &e[..j]))) as usize;
+                total += 1;
+                i += 1;
+            }
+            fdec.set_canvas(&canvases[t + 1]);
+            fdec.push_edge(e);
+        }
+    }
+    let rate = agree as f64 / total as f64;
+    println!("canvas and aligned inputs: int8 vs float argmax agreement {rate:.4} over {total} slots");
+    assert!(rate >= 0.98, "agreement {rate}");
+}
+
 #[test]
 fn every_kernel_decodes_bit_identically() {
     let bytes = random_model_bytes(Category::Pine, small(96), 5);
@@ -395,7 +490,7 @@ fn a_version_1_model_loads_as_a_plain_prior() {
     assert!(!model.config().retrieves());
     let shipped = std::fs::read(format!("{root}/models/cactus/model.pg3d")).unwrap();
     let model = Model::load(&shipped, Some(Category::Cactus)).unwrap();
-    assert_eq!(model.file.version, procgen3d_core::model::file::VERSION);
+    assert_eq!(model.file.version, procgen3d_core::model::file::VERSION_2);
     assert!(model.config().retrieves());
 }
 
@@ -703,6 +798,8 @@ fn shipped_models_have_the_tables_sizes() {
         let model = Model::load(&bytes, Some(category)).unwrap();
         let shipped = Config {
             neighbours: 0,
+            canvas: false,
+            aligned: false,
             ..*model.config()
         };
         assert_eq!(shipped, Config::for_category(category), "{dir}");

@@ -40,6 +40,27 @@ pub struct Config {
     /// Absent (0) in checkpoints' JSON written before it existed.
     #[serde(default)]
     pub neighbours: u16,
+    /// Whether each decision position also reads *canvas feedback*: per
+    /// patch of the image grid, how much of the mask the graph drawn so far
+    /// leaves uncovered and how much it draws outside it
+    /// ([`super::canvas`]), so that where to draw next is an input rather
+    /// than something to infer from the patch tokens (issue 20's lever 2).
+    /// Absent (false) in checkpoints' JSON written before it existed.
+    #[serde(default)]
+    pub canvas: bool,
+    /// Whether each decision position also reads the retrieved neighbour's
+    /// edge of the index it predicts (BOS the neighbour's first edge, the
+    /// position after edge t the neighbour's edge t + 1), its slot
+    /// embeddings projected into the position's input: a copy path that
+    /// needs no attention to find the edge; and a *copy head*
+    /// adds to each slot's logits, at that edge's token and the bins
+    /// beside it ([`COPY_OFFSETS`]), gates computed from the head's hidden
+    /// units, so that copying a token is one learned scalar rather than a
+    /// route through the residual stream. Only with
+    /// [`Config::neighbours`] > 0. Absent (false) in checkpoints' JSON
+    /// written before it existed.
+    #[serde(default)]
+    pub aligned: bool,
 }
 
 /// Why a configuration is unusable.
@@ -66,6 +87,8 @@ impl Config {
             max_edges: 128,
             patch: 16,
             neighbours: 0,
+            canvas: false,
+            aligned: false,
         };
         match category {
             Category::Cactus => base,
@@ -93,6 +116,7 @@ impl Config {
             && self.max_edges > 0
             && self.patch > 0
             && self.neighbours <= self.max_edges
+            && (!self.aligned || self.neighbours > 0)
             && IMAGE_SIDE.is_multiple_of(self.patch as usize)
             && (IMAGE_SIDE / self.patch as usize) <= 32;
         if ok {
@@ -125,6 +149,16 @@ impl Config {
     /// Whether the model reads a retrieved neighbour.
     pub fn retrieves(&self) -> bool {
         self.neighbours > 0
+    }
+
+    /// Inputs of one position's canvas feedback (two per patch of the
+    /// grid; 0 for a model without it).
+    pub fn canvas_inputs(&self) -> usize {
+        if self.canvas {
+            super::canvas::inputs(self.grid())
+        } else {
+            0
+        }
     }
 
     /// Width of one head.
@@ -230,7 +264,23 @@ pub enum Role {
     /// (only in models with `neighbours > 0`; last in the layout, so a plain
     /// model's ids are unchanged).
     SegEmb,
+    /// Canvas feedback projection `[d, 2·grid²]`, added to every decision
+    /// position's input (only in models with [`Config::canvas`]; after
+    /// [`Role::SegEmb`] where there is one).
+    CanvasW,
+    /// Aligned neighbour edge projection `[d, p·slot_dim]` (only in models
+    /// with [`Config::aligned`], as are the copy head's two).
+    AlignW,
+    /// Copy head gates `[p·|COPY_OFFSETS|, head_hidden]`: row `j·3 + k`
+    /// weighs slot j's hidden units for offset k.
+    CopyW,
+    /// Copy head gate biases `[1, p·|COPY_OFFSETS|]`.
+    CopyB,
 }
+
+/// The bins around an aligned neighbour token that the copy head raises
+/// ([`Config::aligned`]): the token itself and one either side.
+pub const COPY_OFFSETS: [i32; 3] = [-1, 0, 1];
 
 /// Calls `f` with every tensor of the layout of `config` for `category`, in
 /// file order.
@@ -287,6 +337,14 @@ pub fn for_each_tensor(config: &Config, category: Category, mut f: impl FnMut(Ro
     }
     if config.retrieves() {
         put(Role::SegEmb, 1, d, F);
+    }
+    if config.canvas {
+        put(Role::CanvasW, d, config.canvas_inputs(), Q);
+    }
+    if config.aligned {
+        put(Role::AlignW, d, p * config.slot_dim as usize, Q);
+        put(Role::CopyW, p * COPY_OFFSETS.len(), hh, F);
+        put(Role::CopyB, 1, p * COPY_OFFSETS.len(), F);
     }
 }
 

@@ -13,6 +13,10 @@
 //! * Position `C = P + N` is BOS; edge `t` sits at `C + 1 + t`, embedded
 //!   as the projection of its p concatenated slot embeddings plus its
 //!   position embedding. Neighbour and edge positions attend causally.
+//! * A model with canvas feedback ([`Config::canvas`]) adds, at BOS and at
+//!   every edge position after it, the projection of the canvas its caller
+//!   set ([`Decoder::set_canvas`], [`super::canvas`]): what the graph drawn
+//!   up to that edge leaves uncovered and overdraws, per patch.
 //! * The KV cache is int8 with one scale per (position, head), head-major:
 //!   `[layer][k|v][head][position][head_dim]`. [`Decoder::mark`] records the
 //!   committed length and [`Decoder::rollback`] returns to it, so a search
@@ -24,7 +28,7 @@
 //! Matrix products are int8 ([`crate::quant`]); LayerNorm, softmax, GELU and
 //! residuals are f32 in a fixed order. Nothing allocates.
 
-use super::config::{slot_outputs, slot_size, Config, Role, IMAGE_SIDE};
+use super::config::{slot_outputs, slot_size, Config, Role, COPY_OFFSETS, IMAGE_SIDE};
 use super::file::{ModelError, ModelFile};
 use super::region::{three, two, Region};
 use super::weights::Weights;
@@ -267,6 +271,12 @@ struct Layout {
     last: Region,
     /// `last` as it was at the committed length (restored by rollback).
     marked: Region,
+    /// The canvas for the next decision position (empty without canvas
+    /// feedback).
+    canvas: Region,
+    /// The aligned neighbour edge's slot embeddings for the next decision
+    /// position (empty without [`Config::aligned`]).
+    aligned: Region,
     /// f32s used in all.
     total: usize,
     /// Widest activation (patch, edge input, d, ffn, head hidden).
@@ -278,7 +288,12 @@ impl Layout {
         let (d, ffn, hh) = (c.d as usize, c.ffn as usize, c.head_hidden as usize);
         let p = category.schema().tokens_per_edge();
         let prefix = c.prefix_len();
-        let widest = d.max(ffn).max(hh).max(c.patch_inputs()).max(p * c.slot_dim as usize);
+        let widest = d
+            .max(ffn)
+            .max(hh)
+            .max(c.patch_inputs())
+            .max(p * c.slot_dim as usize)
+            .max(c.canvas_inputs());
         let mut at = 0;
         let mut take = |n: usize| {
             let r = Region::new(at, n);
@@ -299,6 +314,8 @@ impl Layout {
             input: take(widest),
             last: take(d),
             marked: take(d),
+            canvas: take(c.canvas_inputs()),
+            aligned: take(if c.aligned { p * c.slot_dim as usize } else { 0 }),
             total: 0,
             widest,
         };
@@ -318,6 +335,25 @@ pub struct Decoder<'m, 'w> {
     /// Position of BOS (prefix + neighbour edges read).
     bos: usize,
     committed: usize,
+    /// Whether a canvas was set since the last decision position read one.
+    canvas_set: bool,
+    /// Whether the aligned neighbour edge was set since the last decision
+    /// position read it, and whether there is one (past the neighbour's
+    /// end there is none).
+    aligned_set: bool,
+    aligned_some: bool,
+    /// The aligned edge's tokens (valid where `aligned_some`): the copy
+    /// head reads them at the decision the edge was set for.
+    aligned_tokens: [Token; MAX_TOKENS_PER_EDGE],
+}
+
+/// Most tokens of one edge in any category's schema.
+const MAX_TOKENS_PER_EDGE: usize = 16;
+
+/// Edge `k` (p tokens) of a token stream whose edges are each followed by
+/// a separator, if the stream has it.
+fn edge_of(stream: &[Token], p: usize, k: usize) -> Option<&[Token]> {
+    stream.get(k * (p + 1)..)?.get(..p)
 }
 
 /// `x += y`, element by element (a residual). Not inlined: the firmware's
@@ -378,6 +414,10 @@ impl<'m, 'w> Decoder<'m, 'w> {
             len: 0,
             bos: model.config().prefix_len(),
             committed: 0,
+            canvas_set: false,
+            aligned_set: false,
+            aligned_some: false,
+            aligned_tokens: [0; MAX_TOKENS_PER_EDGE],
         })
     }
 
@@ -508,15 +548,138 @@ impl<'m, 'w> Decoder<'m, 'w> {
             self.run_position(lay.x)?;
         }
         self.bos = self.len;
+        if c.aligned {
+            self.set_aligned(edge_of(neighbour, p, 0))?;
+        }
         // BOS.
         let bos = self.w().f(Role::Bos);
         let pos = self.w().f(Role::PosEmb);
         let x = lay.x.of_mut(self.ws.f32s);
         bos.copy_f32(0, x);
         add_le(x, pos, 0);
+        self.add_canvas()?;
+        self.add_aligned()?;
         self.run_position(lay.x)?;
         self.mark();
         Ok(())
+    }
+
+    /// Whether the model reads canvas feedback ([`Config::canvas`]): then
+    /// [`Decoder::set_canvas`] must come before [`Decoder::encode`] (the
+    /// canvas with nothing drawn) and before every [`Decoder::push_edge`]
+    /// (with the pushed edge drawn).
+    pub fn reads_canvas(&self) -> bool {
+        self.model.config().canvas
+    }
+
+    /// Sets the canvas the next decision position reads
+    /// ([`super::canvas::features`]; [`Config::canvas_inputs`] values). A
+    /// model without canvas feedback ignores it; a canvas of another
+    /// length is [`ModelError::Canvas`].
+    pub fn set_canvas(&mut self, canvas: &[f32]) -> Result<(), ModelError> {
+        if self.reads_canvas() && canvas.len() != self.layout.canvas.len {
+            return Err(ModelError::Canvas);
+        }
+        self.set_canvas_with(|out| out.copy_from_slice(canvas));
+        Ok(())
+    }
+
+    /// Sets the canvas the next decision position reads by letting `fill`
+    /// write it in place (its [`Config::canvas_inputs`] values; a
+    /// [`super::canvas::Canvas`]'s features, say), with no copy on the
+    /// stack. A model without canvas feedback does not call `fill`.
+    pub fn set_canvas_with(&mut self, fill: impl FnOnce(&mut [f32])) {
+        if self.reads_canvas() {
+            fill(self.layout.canvas.of_mut(self.ws.f32s));
+            self.canvas_set = true;
+        }
+    }
+
+    /// Sets the neighbour edge the next [`Decoder::push_edge`] reads as its
+    /// aligned input ([`Config::aligned`]): edge `edges() + 1` of the
+    /// neighbour stream `neighbour` (the one [`Decoder::encode`] read,
+    /// edges of p tokens each followed by a separator), or none past its
+    /// end. A model without aligned inputs ignores it.
+    pub fn set_aligned_from(&mut self, neighbour: &[Token]) -> Result<(), ModelError> {
+        if !self.model.config().aligned {
+            return Ok(());
+        }
+        let p = self.model.category().schema().tokens_per_edge();
+        self.set_aligned(edge_of(neighbour, p, self.edges() + 1))
+    }
+
+    /// Writes the slot embeddings of the aligned edge (none: a zero input).
+    fn set_aligned(&mut self, edge: Option<&[Token]>) -> Result<(), ModelError> {
+        let c = *self.model.config();
+        let schema = self.model.category().schema();
+        let sd = c.slot_dim as usize;
+        let region = self.layout.aligned;
+        self.aligned_some = false;
+        if let Some(e) = edge {
+            if e.len() > MAX_TOKENS_PER_EDGE {
+                return Err(ModelError::BadToken);
+            }
+            for (j, &tok) in e.iter().enumerate() {
+                let range = slot_range(schema, j).ok_or(ModelError::BadToken)?;
+                if !range.contains(&tok) {
+                    return Err(ModelError::BadToken);
+                }
+                let emb = self.w().f(Role::TokEmb(j as u8));
+                let out = Region::new(region.at + j * sd, sd);
+                emb.copy_f32((tok - range.start) as usize * sd, out.of_mut(self.ws.f32s));
+                self.aligned_tokens[j] = tok;
+            }
+            self.aligned_some = true;
+        }
+        self.aligned_set = true;
+        Ok(())
+    }
+
+    /// Adds the projection of the aligned edge set to the position input in
+    /// `x` (a model with aligned inputs; nothing otherwise, nor past the
+    /// neighbour's end). None set is [`ModelError::Canvas`].
+    fn add_aligned(&mut self) -> Result<(), ModelError> {
+        if !self.model.config().aligned {
+            return Ok(());
+        }
+        if !self.aligned_set {
+            return Err(ModelError::Canvas);
+        }
+        self.aligned_set = false;
+        if !self.aligned_some {
+            return Ok(());
+        }
+        self.add_projection(Role::AlignW, self.layout.aligned);
+        Ok(())
+    }
+
+    /// Adds the projection of the canvas set to the position input in `x`
+    /// (a model with canvas feedback; nothing otherwise), which then needs
+    /// a new one. No canvas set is [`ModelError::Canvas`].
+    fn add_canvas(&mut self) -> Result<(), ModelError> {
+        if !self.reads_canvas() {
+            return Ok(());
+        }
+        if !self.canvas_set {
+            return Err(ModelError::Canvas);
+        }
+        self.canvas_set = false;
+        self.add_projection(Role::CanvasW, self.layout.canvas);
+        Ok(())
+    }
+
+    /// `x += W·input` for the int8 matrix of `role` and the f32 `input`
+    /// (the canvas, or the aligned edge's slot embeddings), through `tmp`.
+    /// One copy of the product for both: the firmware's flash is tight.
+    #[inline(never)]
+    fn add_projection(&mut self, role: Role, input: Region) {
+        let lay = self.layout;
+        let w = self.w().q(role);
+        let (v, out) = two(self.ws.f32s, input, lay.tmp);
+        let qv = quantize_with(self.kernel, v, &mut self.ws.i8s[..input.len]);
+        gemv(self.kernel, &w, &qv, None, out);
+        let (x, tmp) = two(self.ws.f32s, lay.x, lay.tmp);
+        add(x, tmp);
     }
 
     /// Whether another edge position fits: a picture encoded
@@ -638,6 +801,11 @@ impl<'m, 'w> Decoder<'m, 'w> {
         let p = category.schema().tokens_per_edge();
         if p == 0 || !edges.len().is_multiple_of(p) {
             return Err(ModelError::BadToken);
+        }
+        if c.canvas || c.aligned {
+            // Each lane's edge would need its own canvas; aligned inputs
+            // are not computed in lanes.
+            return Err(ModelError::Canvas);
         }
         let count = edges.len() / p;
         let (ls, ss) = (LaneSizes::of(&c), StateSizes::of(&c));
@@ -807,6 +975,8 @@ impl<'m, 'w> Decoder<'m, 'w> {
         self.edge_room()?;
         let t = self.edges();
         self.embed_edge(tokens, t + 1, false)?;
+        self.add_canvas()?;
+        self.add_aligned()?;
         self.run_position(self.layout.x)
     }
 
@@ -1038,6 +1208,38 @@ impl<'m, 'w> Decoder<'m, 'w> {
         float::gelu_all(self.kernel, head_u);
         let qv = quantize_range_with(self.kernel, head_u, &mut self.ws.i8s[..hh]);
         gemv(self.kernel, &ow, &qv, Some(ob), &mut out[..n]);
+        if c.aligned && self.aligned_some {
+            self.add_copy_gates(j, &mut out[..n]);
+        }
         Ok(n)
+    }
+
+    /// The copy head ([`Config::aligned`]): adds to slot `j`'s logits, at
+    /// the aligned edge's token and the bins beside it, gates from the
+    /// head's hidden units (f32, in one order on every kernel).
+    fn add_copy_gates(&self, j: usize, out: &mut [f32]) {
+        let category = self.model.category();
+        let Some(range) = slot_range(category.schema(), j) else {
+            return;
+        };
+        let size = slot_size(category, j) as i32;
+        let hh = self.model.config().head_hidden as usize;
+        let (cw, cb) = (self.w().f(Role::CopyW), self.w().f(Role::CopyB));
+        let u = self.layout.head_u.of(self.ws.f32s);
+        let at = i32::from(self.aligned_tokens[j]) - i32::from(range.start);
+        for (k, off) in COPY_OFFSETS.iter().enumerate() {
+            let idx = at + off;
+            if !(0..size).contains(&idx) {
+                continue;
+            }
+            let row = j * COPY_OFFSETS.len() + k;
+            let mut g = cb.f32(row);
+            for (i, &v) in u.iter().enumerate() {
+                g += cw.f32(row * hh + i) * v;
+            }
+            if let Some(o) = out.get_mut(idx as usize) {
+                *o += g;
+            }
+        }
     }
 }

@@ -19,8 +19,13 @@ use crate::graph::Category;
 /// First bytes of every model file.
 pub const MAGIC: [u8; 4] = *b"PG3D";
 /// Format version this build writes (version 2 added
-/// [`Config::neighbours`]); [`VERSION_1`] files still load, as plain priors.
-pub const VERSION: u16 = 2;
+/// [`Config::neighbours`], version 3 [`Config::canvas`] and
+/// [`Config::aligned`]); [`VERSION_2`]
+/// and [`VERSION_1`] files still load, as models without canvas feedback
+/// (and, for version 1, plain priors).
+pub const VERSION: u16 = 3;
+/// The format of the retrieval-augmented models, before canvas feedback.
+pub const VERSION_2: u16 = 2;
 /// The first format, whose configuration has no neighbour capacity.
 pub const VERSION_1: u16 = 1;
 /// Most tensors a file may hold.
@@ -131,6 +136,25 @@ impl ConfigV1 {
             max_edges: self.max_edges,
             patch: self.patch,
             neighbours: 0,
+            canvas: false,
+            aligned: false,
+        }
+    }
+}
+
+/// [`Config`] as format version 2 stored it (no canvas feedback).
+#[derive(Clone, Copy, Debug, Serialize, Deserialize)]
+struct ConfigV2 {
+    v1: ConfigV1,
+    neighbours: u16,
+}
+
+impl ConfigV2 {
+    /// The same configuration in the current form, reading no canvas.
+    fn upgrade(self) -> Config {
+        Config {
+            neighbours: self.neighbours,
+            ..self.v1.upgrade()
         }
     }
 }
@@ -151,6 +175,8 @@ impl ModelFile<'_> {
             max_edges: 0,
             patch: 0,
             neighbours: 0,
+            canvas: false,
+            aligned: false,
         },
         quant: Quantization::Int8PerRow,
         provenance: Provenance {
@@ -168,7 +194,8 @@ impl ModelFile<'_> {
 /// one tensor at a time — so that no copy of the table passes through the
 /// stack (a microcontroller's stack is a few tens of KiB; the table of 192
 /// tensors is 7–10 KB, and decoding it by value moves it several times).
-/// Format version 1 stores a [`ConfigV1`], upgraded here.
+/// Format versions 1 and 2 store a [`ConfigV1`] and a [`ConfigV2`],
+/// upgraded here.
 struct FileSeed<'f, 'a> {
     file: &'f mut ModelFile<'a>,
 }
@@ -197,10 +224,10 @@ impl<'a> Visitor<'a> for FileSeed<'_, 'a> {
         f.magic = next(&mut seq, 0)?;
         f.version = next(&mut seq, 1)?;
         f.category = next(&mut seq, 2)?;
-        f.config = if f.version == VERSION_1 {
-            next::<ConfigV1, _>(&mut seq, 3)?.upgrade()
-        } else {
-            next(&mut seq, 3)?
+        f.config = match f.version {
+            VERSION_1 => next::<ConfigV1, _>(&mut seq, 3)?.upgrade(),
+            VERSION_2 => next::<ConfigV2, _>(&mut seq, 3)?.upgrade(),
+            _ => next(&mut seq, 3)?,
         };
         f.quant = next(&mut seq, 4)?;
         f.provenance = next(&mut seq, 5)?;
@@ -295,6 +322,15 @@ pub enum ModelError {
     /// what should be the same prefix, and its own prefix does not allow it
     /// (`mcts::Searcher::rewind_follow`): the two searches differ.
     Diverged,
+    /// The model reads canvas feedback ([`Config::canvas`]) or the
+    /// neighbour's aligned edge ([`Config::aligned`]) at every decision and
+    /// it was not set for this one, or a canvas of the wrong length was, or
+    /// the path (lanes) does not supply them.
+    Canvas,
+    /// The search supplies neither canvas feedback nor aligned neighbour
+    /// inputs ([`Config::canvas`], [`Config::aligned`]: levers measured
+    /// without search, not shipped), so it refuses such a model.
+    NotSearchable,
     /// A mask buffer of the search or the reward is the wrong size.
     Mask(crate::Error),
 }
@@ -333,6 +369,14 @@ impl core::fmt::Display for ModelError {
                 write!(f, "cannot rewind to edge {edges}: the sequence holds {held}")
             }
             ModelError::Diverged => write!(f, "two searches that should hold the same prefix differ"),
+            ModelError::Canvas => write!(
+                f,
+                "the model reads canvas feedback or an aligned neighbour edge at every decision, and this one has none (or a canvas of the wrong length)"
+            ),
+            ModelError::NotSearchable => write!(
+                f,
+                "the search does not supply canvas feedback or aligned neighbour inputs: decode this model without MCTS"
+            ),
             ModelError::Mask(e) => write!(f, "mask buffer: {e}"),
         }
     }
@@ -372,7 +416,7 @@ pub fn parse_into<'a>(bytes: &'a [u8], expected: Option<Category>, file: &mut Mo
     if magic != MAGIC {
         return Err(ModelError::BadMagic);
     }
-    if version != VERSION && version != VERSION_1 {
+    if !(VERSION_1..=VERSION).contains(&version) {
         return Err(ModelError::BadVersion(version));
     }
     let mut de = postcard::Deserializer::from_bytes(bytes);

@@ -4,7 +4,9 @@
 //!   consumer of a model.
 //! * [`mod@file`] — the postcard model file, zero-copy, CRC-checked.
 //! * [`decoder`] — the int8 forward pass with its KV cache.
+//! * [`canvas`] — the canvas feedback a model may read at each decision.
 
+pub mod canvas;
 pub mod config;
 pub mod decoder;
 pub mod file;

@@ -1,7 +1,7 @@
 //! Tensors of a parsed model file by role (ids are positions in the layout
 //! of [`super::config::for_each_tensor`]).
 
-use super::config::Role;
+use super::config::{Config, Role};
 use super::file::{ModelFile, Tensor};
 use crate::quant::{Le32, QMatrix};
 
@@ -11,13 +11,16 @@ use crate::quant::{Le32, QMatrix};
 pub struct Weights<'t, 'a> {
     tensors: &'t [Tensor<'a>],
     p: usize,
-    layers: usize,
+    config: Config,
 }
 
-/// The layout id of `role` for `p` tokens per edge and `layers` blocks.
-pub fn role_id(role: Role, p: usize, layers: usize) -> usize {
+/// The layout id of `role` for `p` tokens per edge in a model of `config`
+/// (its blocks, and which of the optional tensors it has).
+pub fn role_id(role: Role, p: usize, config: &Config) -> usize {
+    let layers = config.layers as usize;
     let layer = |l: u8, k: usize| 8 + p + 12 * l as usize + k;
     let after = 8 + p + 12 * layers;
+    let canvas = after + 5 + 3 * p + usize::from(config.retrieves());
     match role {
         Role::PatchW => 0,
         Role::PatchB => 1,
@@ -49,6 +52,10 @@ pub fn role_id(role: Role, p: usize, layers: usize) -> usize {
         Role::OutW(j) => after + 5 + p + 2 * j as usize,
         Role::OutB(j) => after + 6 + p + 2 * j as usize,
         Role::SegEmb => after + 5 + 3 * p,
+        Role::CanvasW => canvas,
+        Role::AlignW => canvas + usize::from(config.canvas),
+        Role::CopyW => canvas + usize::from(config.canvas) + 1,
+        Role::CopyB => canvas + usize::from(config.canvas) + 2,
     }
 }
 
@@ -58,12 +65,12 @@ impl<'t, 'a> Weights<'t, 'a> {
         Weights {
             tensors: &file.tensors,
             p: file.category.schema().tokens_per_edge(),
-            layers: file.config.layers as usize,
+            config: file.config,
         }
     }
 
     fn get(&self, role: Role) -> Option<&'t Tensor<'a>> {
-        self.tensors.get(role_id(role, self.p, self.layers))
+        self.tensors.get(role_id(role, self.p, &self.config))
     }
 
     /// An int8 matrix (empty if the role is missing or its bytes do not fit
@@ -96,16 +103,38 @@ mod tests {
             max_edges: 10,
             patch: 16,
             neighbours: 0,
+            canvas: false,
+            aligned: false,
         };
-        for c in [c, Config { neighbours: 10, ..c }] {
+        let both = Config { canvas: true, ..c };
+        let aligned = Config {
+            neighbours: 10,
+            aligned: true,
+            ..c
+        };
+        for c in [
+            c,
+            Config { neighbours: 10, ..c },
+            both,
+            Config { neighbours: 10, ..both },
+            aligned,
+            Config {
+                canvas: true,
+                ..aligned
+            },
+        ] {
             for category in Category::ALL {
                 let p = category.schema().tokens_per_edge();
-                let mut seen = 0;
+                let (mut seen, mut canvas, mut aligned) = (0, 0, 0);
                 for_each_tensor(&c, category, |role, spec| {
-                    assert_eq!(role_id(role, p, 3), spec.id as usize, "{role:?}");
+                    assert_eq!(role_id(role, p, &c), spec.id as usize, "{role:?}");
                     seen += usize::from(role == Role::SegEmb);
+                    canvas += usize::from(role == Role::CanvasW);
+                    aligned += usize::from(role == Role::AlignW);
                 });
+                assert_eq!(aligned, usize::from(c.aligned));
                 assert_eq!(seen, usize::from(c.retrieves()));
+                assert_eq!(canvas, usize::from(c.canvas));
             }
         }
     }

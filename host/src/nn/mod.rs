@@ -75,21 +75,13 @@ impl FloatModel {
 
     /// The values of `role`.
     pub fn get(&self, role: Role) -> &[f32] {
-        let id = role_id(
-            role,
-            self.category.schema().tokens_per_edge(),
-            self.config.layers as usize,
-        );
+        let id = role_id(role, self.category.schema().tokens_per_edge(), &self.config);
         self.tensors.get(id).map_or(&[][..], |t| t.as_slice())
     }
 
     /// The values of `role`, to change (a test pinning one bias, say).
     pub fn get_mut(&mut self, role: Role) -> &mut [f32] {
-        let id = role_id(
-            role,
-            self.category.schema().tokens_per_edge(),
-            self.config.layers as usize,
-        );
+        let id = role_id(role, self.category.schema().tokens_per_edge(), &self.config);
         self.tensors.get_mut(id).map_or(&mut [][..], |t| t.as_mut_slice())
     }
 

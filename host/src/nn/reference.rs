@@ -2,7 +2,7 @@
 //! without quantisation. It checks the int8 decoder and is the forward pass
 //! the trainer differentiates.
 
-use procgen3d_core::model::config::{patch_input, slot_outputs, Config, Role};
+use procgen3d_core::model::config::{patch_input, slot_outputs, Config, Role, COPY_OFFSETS};
 use procgen3d_core::model::decoder::gelu;
 use procgen3d_core::tokens::grammar::slot_range;
 use procgen3d_core::tokens::Token;
@@ -43,6 +43,12 @@ pub struct FloatDecoder<'m> {
     len: usize,
     /// Position of BOS (prefix + neighbour edges).
     bos: usize,
+    /// The canvas the next decision position reads (a model with canvas
+    /// feedback; see the core decoder's `set_canvas`).
+    canvas: Vec<f32>,
+    /// The neighbour stream the last `encode` read (a model with aligned
+    /// inputs reads its edges at each decision).
+    neighbour: Vec<Token>,
 }
 
 impl<'m> FloatDecoder<'m> {
@@ -57,6 +63,53 @@ impl<'m> FloatDecoder<'m> {
             last: vec![0.0; c.d as usize],
             len: 0,
             bos: c.prefix_len(),
+            canvas: vec![0.0; c.canvas_inputs()],
+            neighbour: Vec::new(),
+        }
+    }
+
+    /// Adds the projection of neighbour edge `r`'s slot embeddings (a
+    /// model with aligned inputs; nothing past the neighbour's end).
+    fn add_aligned(&self, r: usize, x: &mut [f32]) {
+        let c = self.c();
+        if !c.aligned {
+            return;
+        }
+        let schema = self.model.category.schema();
+        let p = schema.tokens_per_edge();
+        let sd = c.slot_dim as usize;
+        let Some(e) = self.neighbour.get(r * (p + 1)..).and_then(|s| s.get(..p)) else {
+            return;
+        };
+        let mut input = vec![0.0f32; p * sd];
+        for (j, &tok) in e.iter().enumerate() {
+            let idx = (tok - slot_range(schema, j).map_or(0, |r| r.start)) as usize;
+            input[j * sd..(j + 1) * sd]
+                .copy_from_slice(&self.model.get(Role::TokEmb(j as u8))[idx * sd..(idx + 1) * sd]);
+        }
+        let mut out = vec![0.0f32; x.len()];
+        linear(self.model.get(Role::AlignW), &[], &input, &mut out);
+        for (a, b) in x.iter_mut().zip(&out) {
+            *a += b;
+        }
+    }
+
+    /// Sets the canvas the next decision position reads (ignored by a
+    /// model without canvas feedback; the length is the caller's to get
+    /// right, as the core decoder checks it).
+    pub fn set_canvas(&mut self, canvas: &[f32]) {
+        let n = self.canvas.len().min(canvas.len());
+        self.canvas[..n].copy_from_slice(&canvas[..n]);
+    }
+
+    /// Adds the canvas projection to a decision position's input.
+    fn add_canvas(&self, x: &mut [f32]) {
+        if self.c().canvas {
+            let mut out = vec![0.0f32; x.len()];
+            linear(self.model.get(Role::CanvasW), &[], &self.canvas, &mut out);
+            for (a, b) in x.iter_mut().zip(&out) {
+                *a += b;
+            }
         }
     }
 
@@ -117,6 +170,9 @@ impl<'m> FloatDecoder<'m> {
         self.bos = self.len;
         let (bos, pos) = (self.model.get(Role::Bos), self.model.get(Role::PosEmb));
         let mut x: Vec<f32> = (0..d).map(|k| bos[k] + pos[k]).collect();
+        self.add_canvas(&mut x);
+        self.neighbour = neighbour.to_vec();
+        self.add_aligned(0, &mut x);
         self.run(&mut x);
     }
 
@@ -124,6 +180,8 @@ impl<'m> FloatDecoder<'m> {
     pub fn push_edge(&mut self, tokens: &[Token]) {
         let t = self.len - self.bos - 1;
         let mut x = self.embed_edge(tokens, t + 1);
+        self.add_canvas(&mut x);
+        self.add_aligned(t + 1, &mut x);
         self.run(&mut x);
     }
 
@@ -272,6 +330,40 @@ impl<'m> FloatDecoder<'m> {
             &u,
             &mut out,
         );
+        self.add_copy_gates(j, &u, &mut out);
         out
+    }
+
+    /// The copy head of a model with aligned inputs: slot `j`'s gates from
+    /// the head's hidden units `u`, added at the aligned edge's token of
+    /// the decision the decoder stands at (and the bins beside it).
+    fn add_copy_gates(&self, j: usize, u: &[f32], out: &mut [f32]) {
+        let c = self.c();
+        if !c.aligned {
+            return;
+        }
+        let category = self.model.category;
+        let schema = category.schema();
+        let p = schema.tokens_per_edge();
+        let r = self.len.saturating_sub(self.bos + 1);
+        let Some(e) = self.neighbour.get(r * (p + 1)..).and_then(|s| s.get(..p)) else {
+            return;
+        };
+        let start = slot_range(schema, j).map_or(0, |r| r.start);
+        let size = procgen3d_core::model::config::slot_size(category, j) as i32;
+        let hh = c.head_hidden as usize;
+        let (cw, cb) = (self.model.get(Role::CopyW), self.model.get(Role::CopyB));
+        for (k, off) in COPY_OFFSETS.iter().enumerate() {
+            let idx = i32::from(e[j]) - i32::from(start) + off;
+            if !(0..size).contains(&idx) {
+                continue;
+            }
+            let row = j * COPY_OFFSETS.len() + k;
+            let mut g = cb[row];
+            for (i, &v) in u.iter().enumerate() {
+                g += cw[row * hh + i] * v;
+            }
+            out[idx as usize] += g;
+        }
     }
 }

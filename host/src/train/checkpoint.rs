@@ -58,6 +58,10 @@ pub struct RunOptions {
     pub banks: Vec<std::path::PathBuf>,
     /// Share of sequences trained without their neighbour.
     pub neighbour_drop: f64,
+    /// Share of the neighbours that are the sequence's own graph,
+    /// disturbed; absent (0) in checkpoints written before it existed.
+    #[serde(default)]
+    pub neighbour_own: f64,
     /// Edge order of the sequences ([`Order::name`]); absent in checkpoints
     /// written before it was stored, whose runs used the category's.
     ///
@@ -79,6 +83,7 @@ impl RunOptions {
         rollouts: 0,
         banks: Vec::new(),
         neighbour_drop: 0.2,
+        neighbour_own: 0.0,
         order: None,
         picture: None,
     };

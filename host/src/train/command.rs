@@ -28,8 +28,11 @@ pub fn command(args: TrainArgs) -> Result<()> {
         input_noise,
         rollouts,
         neighbours,
+        canvas,
+        aligned,
         bank,
         neighbour_drop,
+        neighbour_own,
         init,
         order,
         picture,
@@ -56,6 +59,10 @@ pub fn command(args: TrainArgs) -> Result<()> {
     let input_noise = input_noise.unwrap_or(s.input_noise);
     let rollouts = rollouts.unwrap_or(s.rollouts);
     let neighbour_drop = neighbour_drop.unwrap_or(s.neighbour_drop);
+    let neighbour_own = neighbour_own.unwrap_or(s.neighbour_own);
+    if !(0.0..=1.0).contains(&neighbour_own) {
+        return Err(anyhow!("--neighbour-own {neighbour_own}: must be a share from 0 to 1"));
+    }
     let bank = if bank.is_empty() { s.banks } else { bank };
     if !(0.0..=1.0).contains(&input_noise) {
         return Err(anyhow!("--input-noise {input_noise}: must be a share from 0 to 1"));
@@ -81,6 +88,8 @@ pub fn command(args: TrainArgs) -> Result<()> {
         ffn: width.map_or(Some(base.ffn), |d| d.checked_mul(4)).unwrap_or(0),
         layers: layers.unwrap_or(base.layers),
         neighbours,
+        canvas,
+        aligned,
         ..base
     };
     if neighbours > config.max_edges {
@@ -99,10 +108,14 @@ pub fn command(args: TrainArgs) -> Result<()> {
         let nb = crate::train::data::Neighbours {
             banks,
             drop: neighbour_drop,
+            own: neighbour_own,
         };
         nb.parsed(category)?;
         Some(nb)
     };
+    if config.aligned && !config.retrieves() {
+        return Err(anyhow!("--aligned: reads a neighbour's edges, so needs --neighbours N"));
+    }
     config.validate().map_err(|_| {
         anyhow!(
             "--width {d} --layers {} make no model: the width must be a positive multiple of the {} heads \

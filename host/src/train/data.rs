@@ -141,12 +141,22 @@ pub struct Neighbours {
     /// Share of sequences (0–1) trained with no neighbour, so the model also
     /// decodes without a bank.
     pub drop: f64,
+    /// Share of the sequences with a neighbour (0–1) whose neighbour is
+    /// their own graph, disturbed ([`disturbed`]) instead of the nearest
+    /// other bank sample: the model then sees neighbours that fit the
+    /// picture closely and learns to copy them, correcting what the
+    /// picture contradicts.
+    pub own: f64,
 }
 
 impl std::fmt::Debug for Neighbours {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         let sources: Vec<&str> = self.banks.iter().map(|b| b.source.as_str()).collect();
-        write!(f, "Neighbours {{ banks: {sources:?}, drop: {} }}", self.drop)
+        write!(
+            f,
+            "Neighbours {{ banks: {sources:?}, drop: {}, own: {} }}",
+            self.drop, self.own
+        )
     }
 }
 
@@ -174,13 +184,13 @@ impl Neighbours {
     /// Gives each of `seqs` (of training seeds `seeds`) its neighbour, but
     /// for a `drop` share drawn from the step and the sequence's place.
     pub fn attach(&self, category: Category, seqs: &mut [Sequence], seeds: &[u64], step: u64) -> anyhow::Result<()> {
-        self.attach_dropping(category, seqs, seeds, step, self.drop)
+        self.attach_dropping(category, seqs, seeds, step, self.drop, self.own)
     }
 
     /// [`Neighbours::attach`] with no sequence left without its neighbour
     /// (validation).
     pub fn attach_all(&self, category: Category, seqs: &mut [Sequence], seeds: &[u64]) -> anyhow::Result<()> {
-        self.attach_dropping(category, seqs, seeds, 0, 0.0)
+        self.attach_dropping(category, seqs, seeds, 0, 0.0, 0.0)
     }
 
     fn attach_dropping(
@@ -190,11 +200,17 @@ impl Neighbours {
         seeds: &[u64],
         step: u64,
         drop: f64,
+        own: f64,
     ) -> anyhow::Result<()> {
         let banks = self.parsed(category)?;
         for (i, (s, &seed)) in seqs.iter_mut().zip(seeds).enumerate() {
             let mut rng = Rng::derive(NEIGHBOUR_DROP ^ step, i as u64);
             if rng.chance(drop) {
+                continue;
+            }
+            // Drawn only where asked, so that runs without it draw as before.
+            if own > 0.0 && rng.chance(own) {
+                s.neighbour = disturbed(category, &s.edges, &mut rng);
                 continue;
             }
             let kind = s.rendered.unwrap_or(category);
@@ -225,6 +241,58 @@ impl Neighbours {
             .collect()
     }
 }
+
+/// A graph's edges (p tokens each) disturbed as a near neighbour: half of
+/// the vertices moved, each coordinate by up to [`OWN_SHIFT`] bins
+/// (clamped to the grid), every edge kept in its place (so that edge t of
+/// the neighbour is the graph's edge t, as an aligned input reads it). A
+/// vertex moves the same in every edge it ends, so the neighbour's
+/// vertices still meet.
+pub fn disturbed(category: Category, edges: &[Vec<Token>], rng: &mut Rng) -> Vec<Vec<Token>> {
+    use procgen3d_core::graph::{Attr, BINS};
+    use std::collections::HashMap;
+    let schema = category.schema();
+    let n = schema.node_attrs.len();
+    let is_coord = |j: usize| matches!(schema.node_attrs[j % n], Attr::X | Attr::Y | Attr::Z);
+    let mut shifts: HashMap<Vec<Token>, Vec<i32>> = HashMap::new();
+    let mut out = Vec::with_capacity(edges.len());
+    for e in edges {
+        if e.len() < 2 * n {
+            continue;
+        }
+        let mut d = e.clone();
+        for end in 0..2 {
+            let key = e[end * n..(end + 1) * n].to_vec();
+            let shift = shifts
+                .entry(key)
+                .or_insert_with(|| {
+                    let moves = rng.chance(0.5);
+                    (0..n)
+                        .map(|_| {
+                            let k = rng.range(0, 2 * OWN_SHIFT + 1) as i32 - OWN_SHIFT as i32;
+                            if moves {
+                                k
+                            } else {
+                                0
+                            }
+                        })
+                        .collect()
+                })
+                .clone();
+            for (k, &sh) in shift.iter().enumerate() {
+                let j = end * n + k;
+                if is_coord(j) {
+                    d[j] = (i32::from(d[j]) + sh).clamp(0, BINS as i32 - 1) as Token;
+                }
+            }
+        }
+        out.push(d);
+    }
+    out
+}
+
+/// Most bins a disturbed neighbour's vertex coordinate moves ([`disturbed`]).
+pub const OWN_SHIFT: u32 = 4;
 
 #[cfg(test)]
 mod tests {
@@ -287,6 +355,7 @@ mod tests {
         let nb = Neighbours {
             banks: vec![build(Category::Tree), build(Category::LeafyTree)],
             drop: 0.0,
+            own: 0.0,
         };
         let banks = nb.parsed(Category::Tree).unwrap();
         let (mut bare, mut leafy) = (0, 0);
@@ -310,7 +379,45 @@ mod tests {
         let cactus = Neighbours {
             banks: vec![build(Category::Cactus)],
             drop: 0.0,
+            own: 0.0,
         };
         assert!(cactus.parsed(Category::Tree).is_err());
+    }
+
+    /// A disturbed neighbour keeps every edge in place and every slot but
+    /// vertex coordinates; it moves a vertex the same wherever it ends an
+    /// edge, by at most OWN_SHIFT bins, and moves some.
+    #[test]
+    fn a_disturbed_neighbour_moves_vertices_and_keeps_edges() {
+        use procgen3d_core::graph::Attr;
+        for category in Category::ALL {
+            let seq = sequence(category, 11, 0).unwrap();
+            let d = disturbed(category, &seq.edges, &mut Rng::new(3));
+            assert_eq!(d.len(), seq.edges.len());
+            let schema = category.schema();
+            let n = schema.node_attrs.len();
+            let mut moved = std::collections::HashMap::new();
+            let mut changed = 0;
+            for (e, f) in seq.edges.iter().zip(&d) {
+                for j in 0..e.len() {
+                    let coord = j < 2 * n && matches!(schema.node_attrs[j % n], Attr::X | Attr::Y | Attr::Z);
+                    let delta = i32::from(f[j]) - i32::from(e[j]);
+                    if !coord {
+                        assert_eq!(delta, 0, "{} slot {j}", category.name());
+                        continue;
+                    }
+                    assert!(delta.unsigned_abs() <= OWN_SHIFT);
+                    changed += usize::from(delta != 0);
+                    let key = (e[(j / n) * n..(j / n + 1) * n].to_vec(), j % n);
+                    let new = f[j];
+                    assert_eq!(
+                        *moved.entry(key).or_insert(new),
+                        new,
+                        "a vertex moves alike in every edge"
+                    );
+                }
+            }
+            assert!(changed > 0, "{}", category.name());
+        }
     }
 }

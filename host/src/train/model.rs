@@ -19,7 +19,7 @@
 #![allow(clippy::needless_range_loop)]
 
 use procgen3d_core::graph::{Attr, Category, BINS};
-use procgen3d_core::model::config::{patch_input, slot_outputs, Role};
+use procgen3d_core::model::config::{patch_input, slot_outputs, slot_size, Role, COPY_OFFSETS};
 use procgen3d_core::model::weights::role_id;
 use procgen3d_core::rng::Rng;
 use procgen3d_core::tokens::grammar::slot_range;
@@ -162,11 +162,7 @@ struct LayerCache {
 
 /// Index of `role`'s tensor (and its gradient) in `model`.
 fn tensor_id(model: &FloatModel, role: Role) -> usize {
-    role_id(
-        role,
-        model.category.schema().tokens_per_edge(),
-        model.config.layers as usize,
-    )
+    role_id(role, model.category.schema().tokens_per_edge(), &model.config)
 }
 
 /// Block `l` forward over `t_len` positions (the prefix attends within
@@ -318,10 +314,54 @@ impl<'s> Positions<'s> {
 }
 
 /// What the embeddings' backward needs of their forward: the patches'
-/// pixels and the edge rows' concatenated slot embeddings.
+/// pixels, the edge rows' concatenated slot embeddings and, for a model
+/// with canvas feedback, every decision position's canvas.
 struct EmbedCache {
     patches: Buf,
     edge_in: Buf,
+    canvas: Buf,
+    aligned: Buf,
+}
+
+/// The aligned neighbour edge each decision position reads
+/// ([`Config::aligned`]): for position r (BOS, then each edge read) the
+/// neighbour's edge r, if it has one.
+///
+/// [`Config::aligned`]: procgen3d_core::model::config::Config::aligned
+fn aligned_edges(seq: &Sequence, dec: usize) -> impl Iterator<Item = (usize, &[Token])> {
+    seq.neighbour.iter().take(dec).enumerate().map(|(r, e)| (r, &e[..]))
+}
+
+/// The canvas every decision position of `seq` reads (`dec` of them: BOS,
+/// then each edge read), row after row: what the graph of the edges read
+/// up to it leaves uncovered and overdraws against the picture's mask,
+/// drawn as the core draws it for a decode ([`procgen3d_core::model::canvas`]).
+/// An edge that does not build (input noise can make one) is not drawn.
+pub fn canvas_rows(model: &FloatModel, seq: &Sequence, dec: usize) -> Buf {
+    use procgen3d_core::graph::{ProcGraph, MAX_NODES};
+    use procgen3d_core::mcts::{mask_from_image, MASK_SIDE, MASK_WORDS};
+    use procgen3d_core::model::canvas::Canvas;
+    use procgen3d_core::raster::{Bitmask, Silhouette};
+    use procgen3d_core::tokens::builder::append_edge;
+    let n = model.config.canvas_inputs();
+    let mut rows = zeros(dec * n);
+    let (mut tw, mut dw) = (vec![0u64; MASK_WORDS], vec![0u64; MASK_WORDS]);
+    let (Ok(mut target), Ok(drawn)) = (Bitmask::new(&mut tw, MASK_SIDE), Bitmask::new(&mut dw, MASK_SIDE)) else {
+        return rows;
+    };
+    mask_from_image(&seq.image, &mut target);
+    let mut drawer = Box::new(Silhouette::<MAX_NODES>::new());
+    let mut canvas = Canvas::new(&target, drawn, &mut *drawer, model.config.grid());
+    let mut graph = Box::new(ProcGraph::new(model.category));
+    canvas.features(&mut rows[..n]);
+    for t in 1..dec {
+        let edges = graph.edges().len();
+        if append_edge(&mut *graph, seq.input(t - 1)).is_ok() {
+            canvas.draw(&*graph, edges);
+        }
+        canvas.features(&mut rows[t * n..(t + 1) * n]);
+    }
+    rows
 }
 
 /// The embeddings into `h` (`t_len × d`): each patch projected plus its row
@@ -380,14 +420,57 @@ fn embed_forward(model: &FloatModel, seq: &Sequence, at: &Positions<'_>, h: &mut
             }
         }
     }
-    EmbedCache { patches, edge_in }
+    let dec = at.e + 1;
+    let canvas = if c.canvas {
+        let rows = canvas_rows(model, seq, dec);
+        let mut proj = scratch(dec * d);
+        linear_fwd(&rows, w(Role::CanvasW), &[], dec, c.canvas_inputs(), d, &mut proj);
+        for (hv, v) in h[at.ctx * d..(at.ctx + dec) * d].iter_mut().zip(proj.iter()) {
+            *hv += v;
+        }
+        rows
+    } else {
+        scratch(0)
+    };
+    let aligned = if c.aligned {
+        let width = p * sd;
+        let mut rows = zeros(dec * width);
+        for (r, tokens) in aligned_edges(seq, dec) {
+            for j in 0..p {
+                let idx = slot_index(model, j, tokens[j]);
+                rows[r * width + j * sd..r * width + (j + 1) * sd]
+                    .copy_from_slice(&w(Role::TokEmb(j as u8))[idx * sd..(idx + 1) * sd]);
+            }
+        }
+        let mut proj = scratch(dec * d);
+        linear_fwd(&rows, w(Role::AlignW), &[], dec, width, d, &mut proj);
+        for (hv, v) in h[at.ctx * d..(at.ctx + dec) * d].iter_mut().zip(proj.iter()) {
+            *hv += v;
+        }
+        rows
+    } else {
+        scratch(0)
+    };
+    EmbedCache {
+        patches,
+        edge_in,
+        canvas,
+        aligned,
+    }
 }
 
 /// The embeddings' backward from the gradient `dh` at the first block's
 /// input: adds the patch projection's, the prefix and position
 /// embeddings', BOS's, the segment's, the edge projection's and the slot
 /// embeddings' gradients into `grads` (none for the pixels themselves).
-fn embed_backward(model: &FloatModel, at: &Positions<'_>, cache: &EmbedCache, dh: &[f32], grads: &mut Grads) {
+fn embed_backward(
+    model: &FloatModel,
+    seq: &Sequence,
+    at: &Positions<'_>,
+    cache: &EmbedCache,
+    dh: &[f32],
+    grads: &mut Grads,
+) {
     let c = model.config;
     let (d, grid, pin) = (c.d as usize, c.grid(), c.patch_inputs());
     let prefix = c.prefix_len();
@@ -421,6 +504,44 @@ fn embed_backward(model: &FloatModel, at: &Positions<'_>, cache: &EmbedCache, dh
     for k in 0..d {
         grads[id(Role::Bos)][k] += dh[at.ctx * d + k];
         grads[id(Role::PosEmb)][k] += dh[at.ctx * d + k];
+    }
+    if c.canvas {
+        let dec = at.e + 1;
+        linear_bwd(
+            &cache.canvas,
+            w(Role::CanvasW),
+            &dh[at.ctx * d..(at.ctx + dec) * d],
+            dec,
+            c.canvas_inputs(),
+            d,
+            &mut [],
+            &mut grads[id(Role::CanvasW)],
+            &mut [],
+        );
+    }
+    if c.aligned {
+        let (dec, width) = (at.e + 1, p * sd);
+        let mut din = zeros(dec * width);
+        linear_bwd(
+            &cache.aligned,
+            w(Role::AlignW),
+            &dh[at.ctx * d..(at.ctx + dec) * d],
+            dec,
+            width,
+            d,
+            &mut din,
+            &mut grads[id(Role::AlignW)],
+            &mut [],
+        );
+        for (r, tokens) in aligned_edges(seq, dec) {
+            for j in 0..p {
+                let idx = slot_index(model, j, tokens[j]);
+                let g = &mut grads[id(Role::TokEmb(j as u8))][idx * sd..(idx + 1) * sd];
+                for k in 0..sd {
+                    g[k] += din[r * width + j * sd + k];
+                }
+            }
+        }
     }
     let rows_in = at.embedded.len();
     if rows_in == 0 {
@@ -556,6 +677,32 @@ fn head_loss(
             v,
             &mut logits,
         );
+        // The copy head: each row's gates at its aligned neighbour token
+        // and the bins beside it (`gates[q]`: logit index and gate row).
+        let mut gates: Vec<Vec<(usize, usize)>> = vec![Vec::new(); m];
+        if c.aligned {
+            let start = slot_range(model.category.schema(), j).map_or(0, |r| r.start);
+            let size = slot_size(model.category, j) as i32;
+            let (cw, cb) = (w(Role::CopyW), w(Role::CopyB));
+            for (q, &n) in members.iter().enumerate() {
+                let Some(e) = seq.neighbour.get(rows[n].0) else {
+                    continue;
+                };
+                for (k, off) in COPY_OFFSETS.iter().enumerate() {
+                    let idx = i32::from(e[j]) - i32::from(start) + off;
+                    if !(0..size).contains(&idx) {
+                        continue;
+                    }
+                    let row = j * COPY_OFFSETS.len() + k;
+                    let mut g = cb[row];
+                    for i in 0..hh {
+                        g += cw[row * hh + i] * u[n * hh + i];
+                    }
+                    logits[q * v + idx as usize] += g;
+                    gates[q].push((idx as usize, row));
+                }
+            }
+        }
         let targets: Vec<(Target, f32)> = members.iter().map(|&n| (rows[n].2, 1.0)).collect();
         let group = m as f32;
         let mut dl = zeros(m * v);
@@ -572,6 +719,16 @@ fn head_loss(
         for (q, &n) in members.iter().enumerate() {
             for k in 0..hh {
                 du[n * hh + k] += duj[q * hh + k];
+            }
+        }
+        for (q, &n) in members.iter().enumerate() {
+            for &(idx, row) in &gates[q] {
+                let g = dl[q * v + idx];
+                grads[id(Role::CopyB)][row] += g;
+                for i in 0..hh {
+                    grads[id(Role::CopyW)][row * hh + i] += g * u[n * hh + i];
+                    du[n * hh + i] += g * w(Role::CopyW)[row * hh + i];
+                }
             }
         }
     }
@@ -619,7 +776,7 @@ pub fn loss_and_grads(model: &FloatModel, seq: &Sequence, grads: &mut Grads) -> 
     for l in (0..caches.len()).rev() {
         dh = block_backward(model, l, &caches[l], &dh, at.t_len, grads);
     }
-    embed_backward(model, &at, &embedded, &dh, grads);
+    embed_backward(model, seq, &at, &embedded, &dh, grads);
     (loss, count)
 }
 
@@ -648,6 +805,8 @@ mod tests {
             max_edges: 8,
             patch: 32,
             neighbours: 0,
+            canvas: false,
+            aligned: false,
         }
     }
 
@@ -676,18 +835,31 @@ mod tests {
     /// jittered, so the inputs differ from the targets; the tree as a stop
     /// sequence, whose rows are "go on" twice, then `<EOS>` twice; cactus
     /// and bridge again as retrieval-augmented models reading a neighbour
-    /// of 4 edges, 3 of them within capacity).
+    /// of 4 edges, 3 of them within capacity; the tree and the bridge once
+    /// more reading canvas feedback; every retrieval-augmented case once
+    /// more with aligned neighbour inputs).
     #[test]
     fn whole_model_gradients_match_finite_differences() {
         let cases = [
-            (Category::Cactus, 0),
-            (Category::Bridge, 0),
-            (Category::Tree, 0),
-            (Category::Cactus, 3),
-            (Category::Bridge, 3),
+            (Category::Cactus, 0, false),
+            (Category::Bridge, 0, false),
+            (Category::Tree, 0, false),
+            (Category::Cactus, 3, false),
+            (Category::Bridge, 3, false),
+            (Category::Tree, 0, true),
+            (Category::Bridge, 3, true),
         ];
-        for (category, neighbours) in cases {
-            let mut model = FloatModel::random(category, Config { neighbours, ..tiny() }, 4);
+        // The retrieval-augmented cases again with aligned neighbour inputs.
+        let aligned = cases.iter().filter(|c| c.1 > 0).map(|&(c, n, v)| (c, n, v, true));
+        let cases = cases.iter().map(|&(c, n, v)| (c, n, v, false)).chain(aligned);
+        for (category, neighbours, canvas, aligned) in cases {
+            let config = Config {
+                neighbours,
+                canvas,
+                aligned,
+                ..tiny()
+            };
+            let mut model = FloatModel::random(category, config, 4);
             let mut seq = short_sequence(category);
             if neighbours > 0 {
                 seq.neighbour = neighbour(category, 4);
@@ -748,17 +920,30 @@ mod tests {
     /// A stop sequence's loss is the mean over its positions of −log(1 − p)
     /// before `stop_at` and −log p from it on, p the `<EOS>` probability
     /// that the float reference decoder gives on the same inputs.
-    /// With a neighbour too (a retrieval-augmented model): the trainer's
-    /// forward is the reference decoder's.
+    /// With a neighbour too (a retrieval-augmented model), and with canvas
+    /// feedback: the trainer's forward is the reference decoder's.
     #[test]
     fn a_stop_sequence_trains_the_stop_on_the_inputs_it_reads() {
-        for neighbours in [0, 4] {
-            stop_sequence_matches_the_reference(neighbours);
+        for (neighbours, canvas) in [(0, false), (4, false), (0, true), (4, true)] {
+            stop_sequence_matches_the_reference(neighbours, canvas, false);
         }
+        stop_sequence_matches_the_reference(4, false, true);
+        stop_sequence_matches_the_reference(4, true, true);
     }
 
-    fn stop_sequence_matches_the_reference(neighbours: u16) {
-        let model = FloatModel::random(Category::Pine, Config { neighbours, ..tiny() }, 4);
+    fn stop_sequence_matches_the_reference(neighbours: u16, canvas: bool, aligned: bool) {
+        let config = Config {
+            neighbours,
+            canvas,
+            aligned,
+            ..tiny()
+        };
+        let mut model = FloatModel::random(Category::Pine, config, 4);
+        // Random weights of the usual 0.1 would drown the rest in a canvas
+        // of up to 32 ones; what matters is that it is read.
+        for w in model.get_mut(Role::CanvasW) {
+            *w *= 0.3;
+        }
         let seq = short_sequence(Category::Pine);
         let inputs = seq.edges.clone();
         let near = if neighbours > 0 {
@@ -766,7 +951,13 @@ mod tests {
         } else {
             Vec::new()
         };
+        let rows = canvas_rows(&model, &seq, inputs.len() + 1);
+        let n = model.config.canvas_inputs();
+        if canvas {
+            assert!(rows.iter().any(|&v| v > 0.0) && rows[..n] != rows[n..2 * n]);
+        }
         let mut dec = crate::nn::reference::FloatDecoder::new(&model);
+        dec.set_canvas(&rows[..n]);
         dec.encode(&seq.image, &super::super::rollout::stream_of(&near, Category::Pine));
         let mut p_eos = Vec::new();
         for t in 0..=inputs.len() {
@@ -775,6 +966,7 @@ mod tests {
             let sum: f64 = logits.iter().map(|&x| (x as f64 - max).exp()).sum();
             p_eos.push((logits[logits.len() - 1] as f64 - max).exp() / sum);
             if t < inputs.len() {
+                dec.set_canvas(&rows[(t + 1) * n..(t + 2) * n]);
                 dec.push_edge(&inputs[t]);
             }
         }

@@ -27,6 +27,7 @@
 
 use procgen3d_core::graph::{Category, ProcGraph, MAX_NODES};
 use procgen3d_core::mcts::{mask_from_image, MASK_SIDE, MASK_WORDS};
+use procgen3d_core::model::canvas::Canvas;
 use procgen3d_core::model::{Decoder, Model, ModelError};
 use procgen3d_core::quant::Kernel;
 use procgen3d_core::raster::{Bitmask, Overlap, Silhouette};
@@ -60,7 +61,8 @@ pub struct Decode {
 
 /// Decodes `image` greedily with `model` (the int8 decoder, as the
 /// evaluation decodes), reading `neighbour` (edges of p tokens; a
-/// retrieval-augmented model only), until the model ends the stream or
+/// retrieval-augmented model only) and, for a model with canvas feedback,
+/// the canvas of what it has drawn, until the model ends the stream or
 /// `cap` edges.
 pub fn greedy_decode(
     model: &Model,
@@ -71,9 +73,18 @@ pub fn greedy_decode(
 ) -> anyhow::Result<Decode> {
     let p = category.schema().tokens_per_edge();
     let err = |e: ModelError| anyhow::anyhow!("greedy decode of a training picture: {e}");
+    let bad = |e| anyhow::anyhow!("greedy decode of a training picture: {e}");
     let mut ws = OwnedWorkspace::new(model.config(), category);
     let mut dec = Decoder::new(model, ws.view(), Kernel::detect()).map_err(err)?;
-    dec.encode(image, &stream_of(neighbour, category)).map_err(err)?;
+    let (mut tw, mut dw) = (vec![0u64; MASK_WORDS], vec![0u64; MASK_WORDS]);
+    let mut target = Bitmask::new(&mut tw, MASK_SIDE).map_err(bad)?;
+    mask_from_image(image, &mut target);
+    let drawn = Bitmask::new(&mut dw, MASK_SIDE).map_err(bad)?;
+    let mut drawer = Box::new(Silhouette::<MAX_NODES>::new());
+    let mut canvas = Canvas::new(&target, drawn, &mut *drawer, model.config().grid());
+    dec.set_canvas_with(|out| canvas.features(out));
+    let stream = stream_of(neighbour, category);
+    dec.encode(image, &stream).map_err(err)?;
     let mut graph = Box::new(ProcGraph::new(category));
     // Greedy draws no random numbers; the generator only fills the slot.
     let mut rng = Rng::new(0);
@@ -88,7 +99,13 @@ pub fn greedy_decode(
             }
         };
         let (nodes, n_edges) = (graph.nodes().len(), graph.edges().len());
-        if append_edge(&mut *graph, &tokens).is_err() || dec.push_edge(&tokens).is_err() {
+        if append_edge(&mut *graph, &tokens).is_err() {
+            graph.truncate(nodes, n_edges);
+            break;
+        }
+        canvas.draw(&*graph, n_edges);
+        dec.set_canvas_with(|out| canvas.features(out));
+        if dec.set_aligned_from(&stream).is_err() || dec.push_edge(&tokens).is_err() {
             graph.truncate(nodes, n_edges);
             break;
         }

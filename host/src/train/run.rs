@@ -92,6 +92,7 @@ impl TrainOptions {
                 .neighbours
                 .as_ref()
                 .map_or(checkpoint::RunOptions::DEFAULT.neighbour_drop, |n| n.drop),
+            neighbour_own: self.neighbours.as_ref().map_or(0.0, |n| n.own),
             order: Some(self.form.order.name().to_string()),
             picture: Some(self.form.picture.name().to_string()),
         }
@@ -339,8 +340,9 @@ pub fn train(o: &TrainOptions) -> Result<()> {
 
 /// Copies into `model` every tensor of the checkpoint at `path` that has a
 /// role of the same name and size (a plain prior's weights into a
-/// retrieval-augmented layout, say); the segment vector, new, starts at
-/// zero. Fails if the categories differ or nothing matches.
+/// retrieval-augmented layout, say); the segment vector and the canvas
+/// projection, where new, start at zero, so the fine-tune starts as the
+/// checkpoint's model. Fails if the categories differ or nothing matches.
 pub fn warm_start(model: &mut FloatModel, path: &Path) -> Result<()> {
     let (from, _) = checkpoint::load(path)?;
     if from.category != model.category {
@@ -354,15 +356,19 @@ pub fn warm_start(model: &mut FloatModel, path: &Path) -> Result<()> {
     let mut copied = 0;
     for (i, (role, _)) in model.specs.clone().iter().enumerate() {
         let src = from.get(*role);
-        if src.len() == model.tensors[i].len() {
+        if !src.is_empty() && src.len() == model.tensors[i].len() {
             model.tensors[i].copy_from_slice(src);
             copied += 1;
+        } else if matches!(
+            role,
+            Role::SegEmb | Role::CanvasW | Role::AlignW | Role::CopyW | Role::CopyB
+        ) {
+            model.tensors[i].fill(0.0);
         }
     }
     if copied == 0 {
         anyhow::bail!("{}: no tensor of the checkpoint fits the model", path.display());
     }
-    model.get_mut(Role::SegEmb).fill(0.0);
     Ok(())
 }
 

@@ -26,6 +26,8 @@ pub fn small(max_edges: u16) -> Config {
         max_edges,
         patch: 16,
         neighbours: 0,
+        canvas: false,
+        aligned: false,
     }
 }
 

@@ -29,6 +29,8 @@ fn main() -> anyhow::Result<()> {
         max_edges: 16,
         patch: 32,
         neighbours,
+        canvas: false,
+        aligned: false,
     };
     let bytes = export(
         &FloatModel::random(category, config, 1),
