@@ -338,32 +338,43 @@ impl<'m> FloatDecoder<'m> {
     /// the head's hidden units `u`, added at the aligned edge's token of
     /// the decision the decoder stands at (and the bins beside it).
     fn add_copy_gates(&self, j: usize, u: &[f32], out: &mut [f32]) {
-        let c = self.c();
-        if !c.aligned {
+        if !self.c().aligned {
             return;
         }
-        let category = self.model.category;
-        let schema = category.schema();
-        let p = schema.tokens_per_edge();
+        let p = self.model.category.schema().tokens_per_edge();
         let r = self.len.saturating_sub(self.bos + 1);
         let Some(e) = self.neighbour.get(r * (p + 1)..).and_then(|s| s.get(..p)) else {
             return;
         };
-        let start = slot_range(schema, j).map_or(0, |r| r.start);
-        let size = procgen3d_core::model::config::slot_size(category, j) as i32;
-        let hh = c.head_hidden as usize;
-        let (cw, cb) = (self.model.get(Role::CopyW), self.model.get(Role::CopyB));
-        for (k, off) in COPY_OFFSETS.iter().enumerate() {
-            let idx = i32::from(e[j]) - i32::from(start) + off;
-            if !(0..size).contains(&idx) {
-                continue;
-            }
-            let row = j * COPY_OFFSETS.len() + k;
-            let mut g = cb[row];
-            for (i, &v) in u.iter().enumerate() {
-                g += cw[row * hh + i] * v;
-            }
-            out[idx as usize] += g;
+        for (idx, _, g) in copy_gates(self.model, j, e[j], u) {
+            out[idx] += g;
         }
     }
+}
+
+/// The copy head's gates for slot `j` of `model` (a model with aligned
+/// inputs) when the aligned edge's token there is `token` and the head's
+/// hidden units are `u`: for each of [`COPY_OFFSETS`] that stays in the
+/// slot's range, the logit index it raises, its gate row and the gate —
+/// the one computation the reference decoder and the trainer share.
+pub fn copy_gates(model: &FloatModel, j: usize, token: Token, u: &[f32]) -> Vec<(usize, usize, f32)> {
+    let category = model.category;
+    let start = slot_range(category.schema(), j).map_or(0, |r| r.start);
+    let size = procgen3d_core::model::config::slot_size(category, j) as i32;
+    let hh = model.config.head_hidden as usize;
+    let (cw, cb) = (model.get(Role::CopyW), model.get(Role::CopyB));
+    let mut gates = Vec::with_capacity(COPY_OFFSETS.len());
+    for (k, off) in COPY_OFFSETS.iter().enumerate() {
+        let idx = i32::from(token) - i32::from(start) + off;
+        if !(0..size).contains(&idx) {
+            continue;
+        }
+        let row = j * COPY_OFFSETS.len() + k;
+        let mut g = cb[row];
+        for (i, &v) in u.iter().enumerate().take(hh) {
+            g += cw[row * hh + i] * v;
+        }
+        gates.push((idx as usize, row, g));
+    }
+    gates
 }

@@ -19,7 +19,7 @@
 #![allow(clippy::needless_range_loop)]
 
 use procgen3d_core::graph::{Attr, Category, BINS};
-use procgen3d_core::model::config::{patch_input, slot_outputs, slot_size, Role, COPY_OFFSETS};
+use procgen3d_core::model::config::{patch_input, slot_outputs, Role};
 use procgen3d_core::model::weights::role_id;
 use procgen3d_core::rng::Rng;
 use procgen3d_core::tokens::grammar::slot_range;
@@ -681,25 +681,13 @@ fn head_loss(
         // and the bins beside it (`gates[q]`: logit index and gate row).
         let mut gates: Vec<Vec<(usize, usize)>> = vec![Vec::new(); m];
         if c.aligned {
-            let start = slot_range(model.category.schema(), j).map_or(0, |r| r.start);
-            let size = slot_size(model.category, j) as i32;
-            let (cw, cb) = (w(Role::CopyW), w(Role::CopyB));
             for (q, &n) in members.iter().enumerate() {
                 let Some(e) = seq.neighbour.get(rows[n].0) else {
                     continue;
                 };
-                for (k, off) in COPY_OFFSETS.iter().enumerate() {
-                    let idx = i32::from(e[j]) - i32::from(start) + off;
-                    if !(0..size).contains(&idx) {
-                        continue;
-                    }
-                    let row = j * COPY_OFFSETS.len() + k;
-                    let mut g = cb[row];
-                    for i in 0..hh {
-                        g += cw[row * hh + i] * u[n * hh + i];
-                    }
-                    logits[q * v + idx as usize] += g;
-                    gates[q].push((idx as usize, row));
+                for (idx, row, g) in crate::nn::reference::copy_gates(model, j, e[j], &u[n * hh..(n + 1) * hh]) {
+                    logits[q * v + idx] += g;
+                    gates[q].push((idx, row));
                 }
             }
         }
