@@ -9,7 +9,7 @@
 //!
 //! What "drawn so far" means is fixed here so that the trainer, the
 //! decoder's callers and the firmware agree: a fresh
-//! [`Silhouette`](crate::raster::Silhouette) drawer (nothing prepared)
+//! [`Silhouette`] drawer (nothing prepared)
 //! draws each edge once, when the decoder reads it, into one mask; BOS
 //! reads the canvas with nothing drawn. [`Canvas`] holds that state.
 
