@@ -144,6 +144,7 @@
 //! allocates; everything is deterministic for a seed.
 
 use crate::graph::{Category, Graph};
+use crate::model::decoder::edge_of;
 use crate::model::{Decoder, LaneSizes, Lanes, ModelError, StateSizes, MAX_LANES};
 use crate::raster::{Bitmask, Overlap, Silhouette};
 use crate::rng::Rng;
@@ -485,12 +486,6 @@ pub const MASK_WORDS: usize = Bitmask::words_for(MASK_SIDE);
 /// prefix ([`Searcher`]).
 fn decision_rng(cfg: &MctsConfig, decoder: &Decoder<'_, '_>) -> Rng {
     Rng::derive(cfg.seed, decoder.committed_edges() as u64)
-}
-
-/// Edge `k` (p tokens) of a token stream whose edges are each followed by
-/// a separator, if the stream has it.
-fn edge_of(stream: &[Token], p: usize, k: usize) -> Option<&[Token]> {
-    stream.get(k * (p + 1)..)?.get(..p)
 }
 
 /// Most path states waiting for their decoder positions; a longer path

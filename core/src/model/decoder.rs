@@ -351,8 +351,8 @@ pub struct Decoder<'m, 'w> {
 const MAX_TOKENS_PER_EDGE: usize = 16;
 
 /// Edge `k` (p tokens) of a token stream whose edges are each followed by
-/// a separator, if the stream has it.
-fn edge_of(stream: &[Token], p: usize, k: usize) -> Option<&[Token]> {
+/// a separator, if the stream has it (the search's copy reads it too).
+pub(crate) fn edge_of(stream: &[Token], p: usize, k: usize) -> Option<&[Token]> {
     stream.get(k * (p + 1)..)?.get(..p)
 }
 
