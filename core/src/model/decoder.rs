@@ -610,28 +610,32 @@ impl<'m, 'w> Decoder<'m, 'w> {
 
     /// Writes the slot embeddings of the aligned edge (none: a zero input).
     fn set_aligned(&mut self, edge: Option<&[Token]>) -> Result<(), ModelError> {
-        let c = *self.model.config();
-        let schema = self.model.category().schema();
-        let sd = c.slot_dim as usize;
-        let region = self.layout.aligned;
         self.aligned_some = false;
         if let Some(e) = edge {
-            if e.len() > MAX_TOKENS_PER_EDGE {
-                return Err(ModelError::BadToken);
-            }
-            for (j, &tok) in e.iter().enumerate() {
-                let range = slot_range(schema, j).ok_or(ModelError::BadToken)?;
-                if !range.contains(&tok) {
-                    return Err(ModelError::BadToken);
-                }
-                let emb = self.w().f(Role::TokEmb(j as u8));
-                let out = Region::new(region.at + j * sd, sd);
-                emb.copy_f32((tok - range.start) as usize * sd, out.of_mut(self.ws.f32s));
-                self.aligned_tokens[j] = tok;
-            }
+            let kept = self.aligned_tokens.get_mut(..e.len()).ok_or(ModelError::BadToken)?;
+            kept.copy_from_slice(e);
+            self.slot_embeddings(e, self.layout.aligned)?;
             self.aligned_some = true;
         }
         self.aligned_set = true;
+        Ok(())
+    }
+
+    /// Writes the p slot embeddings of `tokens` (each in its slot's range,
+    /// else [`ModelError::BadToken`]) one after another into `into`: an
+    /// edge's input before its projection, whether the edge is read or
+    /// aligned.
+    fn slot_embeddings(&mut self, tokens: &[Token], into: Region) -> Result<(), ModelError> {
+        let schema = self.model.category().schema();
+        let sd = self.model.config().slot_dim as usize;
+        for (j, &tok) in tokens.iter().enumerate() {
+            let range = slot_range(schema, j).ok_or(ModelError::BadToken)?;
+            if !range.contains(&tok) {
+                return Err(ModelError::BadToken);
+            }
+            let emb = self.w().f(Role::TokEmb(j as u8));
+            emb.copy_f32((tok - range.start) as usize * sd, into.row(j, sd).of_mut(self.ws.f32s));
+        }
         Ok(())
     }
 
@@ -989,15 +993,7 @@ impl<'m, 'w> Decoder<'m, 'w> {
         let p = schema.tokens_per_edge();
         let (d, sd) = (c.d as usize, c.slot_dim as usize);
         let lay = self.layout;
-        for (j, &tok) in tokens.iter().enumerate() {
-            let range = slot_range(schema, j).ok_or(ModelError::BadToken)?;
-            if !range.contains(&tok) {
-                return Err(ModelError::BadToken);
-            }
-            let idx = (tok - range.start) as usize;
-            let emb = self.w().f(Role::TokEmb(j as u8));
-            emb.copy_f32(idx * sd, lay.input.row(j, sd).of_mut(self.ws.f32s));
-        }
+        self.slot_embeddings(tokens, lay.input)?;
         let (edge_w, edge_b, pos) = (
             self.w().q(Role::EdgeW),
             self.w().f(Role::EdgeB),

@@ -6,12 +6,12 @@ use super::file::{ModelFile, Tensor};
 use crate::quant::{Le32, QMatrix};
 
 /// The tensors of one model by role: a view of its file's table (made on
-/// every use; three words).
+/// every use; four words).
 #[derive(Clone, Copy)]
 pub struct Weights<'t, 'a> {
     tensors: &'t [Tensor<'a>],
     p: usize,
-    config: Config,
+    config: &'t Config,
 }
 
 /// The layout id of `role` for `p` tokens per edge in a model of `config`
@@ -65,12 +65,12 @@ impl<'t, 'a> Weights<'t, 'a> {
         Weights {
             tensors: &file.tensors,
             p: file.category.schema().tokens_per_edge(),
-            config: file.config,
+            config: &file.config,
         }
     }
 
     fn get(&self, role: Role) -> Option<&'t Tensor<'a>> {
-        self.tensors.get(role_id(role, self.p, &self.config))
+        self.tensors.get(role_id(role, self.p, self.config))
     }
 
     /// An int8 matrix (empty if the role is missing or its bytes do not fit

@@ -71,22 +71,13 @@ impl<'m> FloatDecoder<'m> {
     /// Adds the projection of neighbour edge `r`'s slot embeddings (a
     /// model with aligned inputs; nothing past the neighbour's end).
     fn add_aligned(&self, r: usize, x: &mut [f32]) {
-        let c = self.c();
-        if !c.aligned {
+        if !self.c().aligned {
             return;
         }
-        let schema = self.model.category.schema();
-        let p = schema.tokens_per_edge();
-        let sd = c.slot_dim as usize;
-        let Some(e) = self.neighbour.get(r * (p + 1)..).and_then(|s| s.get(..p)) else {
+        let Some(e) = self.aligned_edge(r) else {
             return;
         };
-        let mut input = vec![0.0f32; p * sd];
-        for (j, &tok) in e.iter().enumerate() {
-            let idx = (tok - slot_range(schema, j).map_or(0, |r| r.start)) as usize;
-            input[j * sd..(j + 1) * sd]
-                .copy_from_slice(&self.model.get(Role::TokEmb(j as u8))[idx * sd..(idx + 1) * sd]);
-        }
+        let input = self.slot_embeddings(e);
         let mut out = vec![0.0f32; x.len()];
         linear(self.model.get(Role::AlignW), &[], &input, &mut out);
         for (a, b) in x.iter_mut().zip(&out) {
@@ -188,16 +179,8 @@ impl<'m> FloatDecoder<'m> {
     /// An edge's input: its slot embeddings projected, plus position
     /// embedding `pos_index`.
     fn embed_edge(&self, tokens: &[Token], pos_index: usize) -> Vec<f32> {
-        let c = self.c();
-        let schema = self.model.category.schema();
-        let (d, sd) = (c.d as usize, c.slot_dim as usize);
-        let mut input = vec![0.0f32; tokens.len() * sd];
-        for (j, &tok) in tokens.iter().enumerate() {
-            let start = slot_range(schema, j).map_or(0, |r| r.start);
-            let idx = (tok - start) as usize;
-            input[j * sd..(j + 1) * sd]
-                .copy_from_slice(&self.model.get(Role::TokEmb(j as u8))[idx * sd..(idx + 1) * sd]);
-        }
+        let d = self.c().d as usize;
+        let input = self.slot_embeddings(tokens);
         let mut x = vec![0.0f32; d];
         linear(self.model.get(Role::EdgeW), self.model.get(Role::EdgeB), &input, &mut x);
         let pos = self.model.get(Role::PosEmb);
@@ -205,6 +188,28 @@ impl<'m> FloatDecoder<'m> {
             x[k] += pos[pos_index * d + k];
         }
         x
+    }
+
+    /// The slot embeddings of `tokens`, one after another: an edge's input
+    /// before its projection, whether the edge is read or aligned.
+    fn slot_embeddings(&self, tokens: &[Token]) -> Vec<f32> {
+        let schema = self.model.category.schema();
+        let sd = self.c().slot_dim as usize;
+        let mut input = vec![0.0f32; tokens.len() * sd];
+        for (j, &tok) in tokens.iter().enumerate() {
+            let start = slot_range(schema, j).map_or(0, |r| r.start);
+            let idx = (tok - start) as usize;
+            input[j * sd..(j + 1) * sd]
+                .copy_from_slice(&self.model.get(Role::TokEmb(j as u8))[idx * sd..(idx + 1) * sd]);
+        }
+        input
+    }
+
+    /// Edge `r` of the neighbour stream the last `encode` read, if it has
+    /// one: the aligned edge of decision `r`.
+    fn aligned_edge(&self, r: usize) -> Option<&[Token]> {
+        let p = self.model.category.schema().tokens_per_edge();
+        self.neighbour.get(r * (p + 1)..).and_then(|s| s.get(..p))
     }
 
     fn run(&mut self, x: &mut [f32]) {
@@ -341,9 +346,7 @@ impl<'m> FloatDecoder<'m> {
         if !self.c().aligned {
             return;
         }
-        let p = self.model.category.schema().tokens_per_edge();
-        let r = self.len.saturating_sub(self.bos + 1);
-        let Some(e) = self.neighbour.get(r * (p + 1)..).and_then(|s| s.get(..p)) else {
+        let Some(e) = self.aligned_edge(self.len.saturating_sub(self.bos + 1)) else {
             return;
         };
         for (idx, _, g) in copy_gates(self.model, j, e[j], u) {

@@ -276,6 +276,30 @@ fn slot_index(model: &FloatModel, j: usize, t: Token) -> usize {
     t.saturating_sub(start) as usize
 }
 
+/// Writes the p slot embeddings of `tokens` one after another into `out`
+/// (`p · slot_dim` values): an edge's input before its projection, read or
+/// aligned.
+fn slot_embeddings(model: &FloatModel, tokens: &[Token], out: &mut [f32]) {
+    let sd = model.config.slot_dim as usize;
+    for (j, &tok) in tokens.iter().enumerate() {
+        let idx = slot_index(model, j, tok);
+        out[j * sd..(j + 1) * sd].copy_from_slice(&model.get(Role::TokEmb(j as u8))[idx * sd..(idx + 1) * sd]);
+    }
+}
+
+/// The backward of [`slot_embeddings`]: adds `g` (`p · slot_dim` values)
+/// into the gradients of the slot embeddings `tokens` read.
+fn slot_embeddings_backward(model: &FloatModel, tokens: &[Token], g: &[f32], grads: &mut Grads) {
+    let sd = model.config.slot_dim as usize;
+    for (j, &tok) in tokens.iter().enumerate() {
+        let idx = slot_index(model, j, tok);
+        let row = &mut grads[tensor_id(model, Role::TokEmb(j as u8))][idx * sd..(idx + 1) * sd];
+        for (a, b) in row.iter_mut().zip(&g[j * sd..(j + 1) * sd]) {
+            *a += b;
+        }
+    }
+}
+
 /// Where a sequence's rows sit: the image prefix, the neighbour edges a
 /// retrieval-augmented model reads, BOS, then the edges the backbone reads.
 struct Positions<'s> {
@@ -404,11 +428,7 @@ fn embed_forward(model: &FloatModel, seq: &Sequence, at: &Positions<'_>, h: &mut
     let rows_in = at.embedded.len();
     let mut edge_in = scratch(rows_in * p * sd);
     for (r, &(tokens, _, _)) in at.embedded.iter().enumerate() {
-        for j in 0..p {
-            let idx = slot_index(model, j, tokens[j]);
-            edge_in[(r * p + j) * sd..(r * p + j + 1) * sd]
-                .copy_from_slice(&w(Role::TokEmb(j as u8))[idx * sd..(idx + 1) * sd]);
-        }
+        slot_embeddings(model, &tokens[..p], &mut edge_in[r * p * sd..(r + 1) * p * sd]);
     }
     if rows_in > 0 {
         let mut emb = scratch(rows_in * d);
@@ -436,11 +456,7 @@ fn embed_forward(model: &FloatModel, seq: &Sequence, at: &Positions<'_>, h: &mut
         let width = p * sd;
         let mut rows = zeros(dec * width);
         for (r, tokens) in aligned_edges(seq, dec) {
-            for j in 0..p {
-                let idx = slot_index(model, j, tokens[j]);
-                rows[r * width + j * sd..r * width + (j + 1) * sd]
-                    .copy_from_slice(&w(Role::TokEmb(j as u8))[idx * sd..(idx + 1) * sd]);
-            }
+            slot_embeddings(model, &tokens[..p], &mut rows[r * width..(r + 1) * width]);
         }
         let mut proj = scratch(dec * d);
         linear_fwd(&rows, w(Role::AlignW), &[], dec, width, d, &mut proj);
@@ -534,13 +550,7 @@ fn embed_backward(
             &mut [],
         );
         for (r, tokens) in aligned_edges(seq, dec) {
-            for j in 0..p {
-                let idx = slot_index(model, j, tokens[j]);
-                let g = &mut grads[id(Role::TokEmb(j as u8))][idx * sd..(idx + 1) * sd];
-                for k in 0..sd {
-                    g[k] += din[r * width + j * sd + k];
-                }
-            }
+            slot_embeddings_backward(model, &tokens[..p], &din[r * width..(r + 1) * width], grads);
         }
     }
     let rows_in = at.embedded.len();
@@ -576,13 +586,7 @@ fn embed_backward(
         );
     }
     for (t, &(tokens, _, _)) in at.embedded.iter().enumerate() {
-        for j in 0..p {
-            let idx = slot_index(model, j, tokens[j]);
-            let g = &mut grads[id(Role::TokEmb(j as u8))][idx * sd..(idx + 1) * sd];
-            for k in 0..sd {
-                g[k] += dedge[(t * p + j) * sd + k];
-            }
-        }
+        slot_embeddings_backward(model, &tokens[..p], &dedge[t * p * sd..(t + 1) * p * sd], grads);
     }
 }
 

@@ -31,9 +31,9 @@ use procgen3d_core::model::canvas::Canvas;
 use procgen3d_core::model::{Decoder, Model, ModelError};
 use procgen3d_core::quant::Kernel;
 use procgen3d_core::raster::{Bitmask, Overlap, Silhouette};
+use procgen3d_core::reconstruct::take_edge;
 use procgen3d_core::rng::Rng;
 use procgen3d_core::sample::{sample_edge, Drawn, SamplerConfig, Stop};
-use procgen3d_core::tokens::builder::append_edge;
 use procgen3d_core::tokens::Token;
 
 use super::model::Sequence;
@@ -80,9 +80,13 @@ pub fn greedy_decode(
     let mut target = Bitmask::new(&mut tw, MASK_SIDE).map_err(bad)?;
     mask_from_image(image, &mut target);
     let drawn = Bitmask::new(&mut dw, MASK_SIDE).map_err(bad)?;
-    let mut drawer = Box::new(Silhouette::<MAX_NODES>::new());
-    let mut canvas = Canvas::new(&target, drawn, &mut *drawer, model.config().grid());
-    dec.set_canvas_with(|out| canvas.features(out));
+    // A drawer only for a model with canvas feedback.
+    let mut drawer = dec.reads_canvas().then(|| Box::new(Silhouette::<MAX_NODES>::new()));
+    let grid = model.config().grid();
+    let mut canvas = drawer.as_deref_mut().map(|d| Canvas::new(&target, drawn, d, grid));
+    if let Some(c) = &canvas {
+        dec.set_canvas_with(|out| c.features(out));
+    }
     let stream = stream_of(neighbour, category);
     dec.encode(image, &stream).map_err(err)?;
     let mut graph = Box::new(ProcGraph::new(category));
@@ -98,15 +102,7 @@ pub fn greedy_decode(
                 break;
             }
         };
-        let (nodes, n_edges) = (graph.nodes().len(), graph.edges().len());
-        if append_edge(&mut *graph, &tokens).is_err() {
-            graph.truncate(nodes, n_edges);
-            break;
-        }
-        canvas.draw(&*graph, n_edges);
-        dec.set_canvas_with(|out| canvas.features(out));
-        if dec.set_aligned_from(&stream).is_err() || dec.push_edge(&tokens).is_err() {
-            graph.truncate(nodes, n_edges);
+        if !take_edge(&mut dec, &mut *graph, &tokens, &stream, canvas.as_mut()) {
             break;
         }
         edges.push(tokens);
