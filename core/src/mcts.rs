@@ -755,8 +755,9 @@ impl<'a, const N: usize> Searcher<'a, N> {
         if cap < 2 {
             return Err(ModelError::WorkspaceTooSmall);
         }
-        let c = decoder.config();
-        if c.canvas || c.aligned {
+        // A model with aligned neighbour inputs needs nothing from the
+        // search: its decoder reads them from the neighbour it encoded.
+        if decoder.config().canvas {
             return Err(ModelError::NotSearchable);
         }
         let category: Category = graph.category();

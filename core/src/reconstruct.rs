@@ -357,23 +357,22 @@ fn decode<const N: usize, const M: usize>(
         // `sample_edge` checked the room of both and the grammar offers only
         // vertices that fit, so this does not fail; should it, the graph
         // ends as full, as it was before the edge.
-        if !take_edge(decoder, graph, &tokens[..p], neighbour, canvas.as_deref_mut()) {
+        if !take_edge(decoder, graph, &tokens[..p], canvas.as_deref_mut()) {
             return Ok(Stop::Full);
         }
     }
 }
 
 /// Appends a decoded edge (`tokens`, p of them) to `graph` and pushes it
-/// through `decoder` with what the model reads beside its tokens: the
-/// canvas with the edge drawn (`canvas`, for a model with canvas feedback)
-/// and the neighbour stream's aligned edge (`neighbour`, for a model with
-/// aligned inputs). False, and `graph` as it was, where the graph or the
-/// decoder has no room for it — one step of every prior decode.
+/// through `decoder` with the canvas it reads beside its tokens, the edge
+/// drawn (`canvas`, for a model with canvas feedback; a model with aligned
+/// neighbour inputs reads them from the neighbour it encoded). False, and
+/// `graph` as it was, where the graph or the decoder has no room for it —
+/// one step of every prior decode.
 pub fn take_edge<const N: usize, const M: usize>(
     decoder: &mut Decoder<'_, '_>,
     graph: &mut Graph<N, M>,
     tokens: &[Token],
-    neighbour: &[Token],
     canvas: Option<&mut Canvas<'_, '_, N>>,
 ) -> bool {
     let (nodes, edges) = (graph.nodes().len(), graph.edges().len());
@@ -385,7 +384,7 @@ pub fn take_edge<const N: usize, const M: usize>(
         c.draw(graph, edges);
         decoder.set_canvas_with(|out| c.features(out));
     }
-    if decoder.set_aligned_from(neighbour).is_err() || decoder.push_edge(tokens).is_err() {
+    if decoder.push_edge(tokens).is_err() {
         graph.truncate(nodes, edges);
         return false;
     }

@@ -9,6 +9,7 @@ use procgen3d::nn::{FloatModel, OwnedWorkspace};
 use procgen3d::reconstruct::OwnedSearch;
 use procgen3d_core::graph::{Category, ProcGraph};
 use procgen3d_core::mcts::{MctsConfig, MctsStats};
+use procgen3d_core::model::config::Config;
 use procgen3d_core::model::{Decoder, Model};
 use procgen3d_core::quant::Kernel;
 use procgen3d_core::reconstruct::{reconstruct, Method, Outcome};
@@ -319,11 +320,16 @@ fn the_copying_search_keeps_the_neighbour_unless_an_edit_scores_better() {
 /// run and on every kernel.
 #[test]
 fn the_copying_search_is_deterministic_across_kernels() {
-    use procgen3d_core::model::config::Config;
-    let config = Config {
-        neighbours: 48,
-        ..small(48)
-    };
+    for aligned in [false, true] {
+        copying_search_across_kernels(Config {
+            neighbours: 48,
+            aligned,
+            ..small(48)
+        });
+    }
+}
+
+fn copying_search_across_kernels(config: Config) {
     let bytes = random_model_bytes(Category::Tree, config, 13);
     let model = Model::load(&bytes, Some(Category::Tree)).unwrap();
     let img = image(Category::Tree, 9601);
@@ -348,14 +354,25 @@ fn the_copying_search_is_deterministic_across_kernels() {
 /// with and without lanes for the root's children, the search
 /// (plain, and copying a neighbour) returns the same graph after the same
 /// simulations, every kernel alike, each followed edge either recomputed
-/// or restored (and some restored wherever there are slots).
+/// or restored (and some restored wherever there are slots). The same for
+/// a model with aligned neighbour inputs and the copy head, whose decoder
+/// reads the aligned edge of whatever position it is restored to.
 #[test]
 fn kept_decoder_states_change_only_the_pushes() {
+    kept_states_change_only_the_pushes(&cactus_model());
+    let aligned = Config {
+        neighbours: 48,
+        aligned: true,
+        ..small(48)
+    };
+    kept_states_change_only_the_pushes(&random_model_bytes(Category::Cactus, aligned, 17));
+}
+
+fn kept_states_change_only_the_pushes(bytes: &[u8]) {
     use procgen3d_core::mcts::{search, Buffers, Node, States, MASK_WORDS};
     use procgen3d_core::model::{LaneSizes, Lanes, StateSizes, MAX_LANES};
     use procgen3d_core::raster::Silhouette;
-    let bytes = cactus_model();
-    let model = Model::load(&bytes, Some(Category::Cactus)).unwrap();
+    let model = Model::load(bytes, Some(Category::Cactus)).unwrap();
     let sizes = StateSizes::of(model.config());
     let img = image(Category::Cactus, 9603);
     let near = procgen3d::generators::sample(Category::Cactus, 41).unwrap();

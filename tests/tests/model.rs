@@ -293,7 +293,8 @@ fn a_neighbour_is_read_as_the_float_reference_reads_it() {
 /// levers): the int8 decoder reading both agrees with the float reference
 /// reading the same (the plain decoder's bar), both reach the logits, every
 /// kernel reads them bit-identically, and a decision position without its
-/// canvas or aligned edge set is refused, as are lanes.
+/// canvas set is refused, as are lanes and the search (the decoder finds
+/// the aligned edge itself, in the neighbour it encoded).
 #[test]
 fn canvas_and_aligned_inputs_are_read_as_the_float_reference_reads_them() {
     let cfg = Config {
@@ -335,9 +336,6 @@ fn canvas_and_aligned_inputs_are_read_as_the_float_reference_reads_them() {
                 }
                 assert_eq!(dec.push_edge(e).unwrap_err(), ModelError::Canvas);
                 dec.set_canvas(&canvas(t + 1)).unwrap();
-                assert_eq!(dec.push_edge(e).unwrap_err(), ModelError::Canvas, "no aligned edge set");
-                dec.set_canvas(&canvas(t + 1)).unwrap();
-                dec.set_aligned_from(&near).unwrap();
                 dec.push_edge(e).unwrap();
             }
             out
@@ -349,7 +347,7 @@ fn canvas_and_aligned_inputs_are_read_as_the_float_reference_reads_them() {
             assert_eq!(bits(&got), bits(&reference), "{}", kernel.name());
         }
         assert_ne!(run(Kernel::Scalar, true), reference, "the canvas reaches the logits");
-        // The search supplies neither input: it refuses the model at once.
+        // The search supplies no canvas: it refuses the model at once.
         let mut ws = OwnedWorkspace::new(model.config(), category);
         let mut dec = Decoder::new(&model, ws.view(), Kernel::Scalar).unwrap();
         let mut graph = Box::new(ProcGraph::new(category));
@@ -498,15 +496,23 @@ fn a_version_1_model_loads_as_a_plain_prior() {
 /// leave (keys, values, scales and hidden state, every kernel), after an
 /// image, a neighbour and a few edges, and the sequence where it was;
 /// a restored lane then decodes as the pushed edge does. Lanes refuse, and
-/// change nothing, where a single push would fail.
+/// change nothing, where a single push would fail. The same for a model
+/// with aligned neighbour inputs and the copy head, which every sibling
+/// reads at its shared decision.
 #[test]
 fn lanes_leave_the_states_single_pushes_leave() {
+    for aligned in [false, true] {
+        lanes_leave_single_push_states(Config {
+            neighbours: 12,
+            aligned,
+            ..small(24)
+        });
+    }
+}
+
+fn lanes_leave_single_push_states(config: Config) {
     use procgen3d_core::model::{LaneSizes, Lanes, StateSizes, MAX_LANES};
     let category = Category::Bridge;
-    let config = Config {
-        neighbours: 12,
-        ..small(24)
-    };
     let bytes = random_model_bytes(category, config, 21);
     let model = Model::load(&bytes, Some(category)).unwrap();
     let img = image(category, 9604);
@@ -536,7 +542,8 @@ fn lanes_leave_the_states_single_pushes_leave() {
     // Three and five edges in: shared positions a multiple of eight and
     // not (the AVX2 lanes attend eight shared positions at a time).
     let kernels = [Kernel::Scalar].into_iter().chain(procgen3d_tests::simd_kernels());
-    for (kernel, pushed) in kernels.flat_map(|k| [(k, 3usize), (k, 5)]) {
+    // Twelve in: past the neighbour's end, where an aligned model reads none.
+    for (kernel, pushed) in kernels.flat_map(|k| [(k, 3usize), (k, 5), (k, 12)]) {
         let mut ws = OwnedWorkspace::new(&config, category);
         let mut dec = Decoder::new(&model, ws.view(), kernel).unwrap();
         dec.encode(&img, &near).unwrap();

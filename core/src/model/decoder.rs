@@ -277,6 +277,11 @@ struct Layout {
     /// The aligned neighbour edge's slot embeddings for the next decision
     /// position (empty without [`Config::aligned`]).
     aligned: Region,
+    /// The tokens of the neighbour edges read (p values each, exact as f32;
+    /// empty without [`Config::aligned`]): the decoder reads the aligned
+    /// edge of any position it is at, pushed, restored or rolled back to,
+    /// from here, so a search supplies nothing beside the edges it pushes.
+    neighbour: Region,
     /// f32s used in all.
     total: usize,
     /// Widest activation (patch, edge input, d, ffn, head hidden).
@@ -316,6 +321,7 @@ impl Layout {
             marked: take(d),
             canvas: take(c.canvas_inputs()),
             aligned: take(if c.aligned { p * c.slot_dim as usize } else { 0 }),
+            neighbour: take(if c.aligned { p * c.neighbours as usize } else { 0 }),
             total: 0,
             widest,
         };
@@ -337,14 +343,6 @@ pub struct Decoder<'m, 'w> {
     committed: usize,
     /// Whether a canvas was set since the last decision position read one.
     canvas_set: bool,
-    /// Whether the aligned neighbour edge was set since the last decision
-    /// position read it, and whether there is one (past the neighbour's
-    /// end there is none).
-    aligned_set: bool,
-    aligned_some: bool,
-    /// The aligned edge's tokens (valid where `aligned_some`): the copy
-    /// head reads them at the decision the edge was set for.
-    aligned_tokens: [Token; MAX_TOKENS_PER_EDGE],
 }
 
 /// Most tokens of one edge in any category's schema.
@@ -415,9 +413,6 @@ impl<'m, 'w> Decoder<'m, 'w> {
             bos: model.config().prefix_len(),
             committed: 0,
             canvas_set: false,
-            aligned_set: false,
-            aligned_some: false,
-            aligned_tokens: [0; MAX_TOKENS_PER_EDGE],
         })
     }
 
@@ -546,11 +541,14 @@ impl<'m, 'w> Decoder<'m, 'w> {
         for (i, e) in edges.take(c.neighbours as usize).enumerate() {
             self.embed_edge(&e[..p], i + 1, true)?;
             self.run_position(lay.x)?;
+            if c.aligned {
+                let kept = lay.neighbour.row(i, p).of_mut(self.ws.f32s);
+                for (k, &t) in kept.iter_mut().zip(&e[..p]) {
+                    *k = f32::from(t);
+                }
+            }
         }
         self.bos = self.len;
-        if c.aligned {
-            self.set_aligned(edge_of(neighbour, p, 0))?;
-        }
         // BOS.
         let bos = self.w().f(Role::Bos);
         let pos = self.w().f(Role::PosEmb);
@@ -558,7 +556,7 @@ impl<'m, 'w> Decoder<'m, 'w> {
         bos.copy_f32(0, x);
         add_le(x, pos, 0);
         self.add_canvas()?;
-        self.add_aligned()?;
+        self.add_aligned(0)?;
         self.run_position(lay.x)?;
         self.mark();
         Ok(())
@@ -595,30 +593,22 @@ impl<'m, 'w> Decoder<'m, 'w> {
         }
     }
 
-    /// Sets the neighbour edge the next [`Decoder::push_edge`] reads as its
-    /// aligned input ([`Config::aligned`]): edge `edges() + 1` of the
-    /// neighbour stream `neighbour` (the one [`Decoder::encode`] read,
-    /// edges of p tokens each followed by a separator), or none past its
-    /// end. A model without aligned inputs ignores it.
-    pub fn set_aligned_from(&mut self, neighbour: &[Token]) -> Result<(), ModelError> {
-        if !self.model.config().aligned {
-            return Ok(());
+    /// The aligned edge of decision `r` ([`Config::aligned`]): neighbour
+    /// edge `r` of those [`Decoder::encode`] read (the decision at BOS
+    /// reads edge 0, the one after edge t edge t + 1), none past their end
+    /// or for a model without aligned inputs. Its first p tokens are the
+    /// edge's.
+    fn aligned_edge(&self, r: usize) -> Option<[Token; MAX_TOKENS_PER_EDGE]> {
+        if !self.model.config().aligned || r >= self.neighbour_edges() {
+            return None;
         }
         let p = self.model.category().schema().tokens_per_edge();
-        self.set_aligned(edge_of(neighbour, p, self.edges() + 1))
-    }
-
-    /// Writes the slot embeddings of the aligned edge (none: a zero input).
-    fn set_aligned(&mut self, edge: Option<&[Token]>) -> Result<(), ModelError> {
-        self.aligned_some = false;
-        if let Some(e) = edge {
-            let kept = self.aligned_tokens.get_mut(..e.len()).ok_or(ModelError::BadToken)?;
-            kept.copy_from_slice(e);
-            self.slot_embeddings(e, self.layout.aligned)?;
-            self.aligned_some = true;
+        let mut edge = [0; MAX_TOKENS_PER_EDGE];
+        for (t, &k) in edge.iter_mut().zip(self.layout.neighbour.row(r, p).of(self.ws.f32s)) {
+            // Exact: written from a token by `encode`.
+            *t = k as Token;
         }
-        self.aligned_set = true;
-        Ok(())
+        Some(edge)
     }
 
     /// Writes the p slot embeddings of `tokens` (each in its slot's range,
@@ -639,20 +629,15 @@ impl<'m, 'w> Decoder<'m, 'w> {
         Ok(())
     }
 
-    /// Adds the projection of the aligned edge set to the position input in
-    /// `x` (a model with aligned inputs; nothing otherwise, nor past the
-    /// neighbour's end). None set is [`ModelError::Canvas`].
-    fn add_aligned(&mut self) -> Result<(), ModelError> {
-        if !self.model.config().aligned {
+    /// Adds the projection of decision `r`'s aligned edge
+    /// ([`Decoder::aligned_edge`]) to the position input in `x` (nothing
+    /// for a model without aligned inputs, nor past the neighbour's end).
+    fn add_aligned(&mut self, r: usize) -> Result<(), ModelError> {
+        let Some(edge) = self.aligned_edge(r) else {
             return Ok(());
-        }
-        if !self.aligned_set {
-            return Err(ModelError::Canvas);
-        }
-        self.aligned_set = false;
-        if !self.aligned_some {
-            return Ok(());
-        }
+        };
+        let p = self.model.category().schema().tokens_per_edge();
+        self.slot_embeddings(&edge[..p], self.layout.aligned)?;
         self.add_projection(Role::AlignW, self.layout.aligned);
         Ok(())
     }
@@ -806,9 +791,8 @@ impl<'m, 'w> Decoder<'m, 'w> {
         if p == 0 || !edges.len().is_multiple_of(p) {
             return Err(ModelError::BadToken);
         }
-        if c.canvas || c.aligned {
-            // Each lane's edge would need its own canvas; aligned inputs
-            // are not computed in lanes.
+        if c.canvas {
+            // Each lane's edge would need its own canvas.
             return Err(ModelError::Canvas);
         }
         let count = edges.len() / p;
@@ -838,7 +822,9 @@ impl<'m, 'w> Decoder<'m, 'w> {
         let at = move |k: usize, at: Region| Region::new(k * fw + at.at, at.len);
         let mut codes = [Code::default(); MAX_LANES];
         for (k, e) in edges.chunks_exact(p).enumerate() {
+            // Siblings share their decision, so their aligned edge.
             self.embed_edge(e, t + 1, false)?;
+            self.add_aligned(t + 1)?;
             at(k, r.x).of_mut(lanes.f32s).copy_from_slice(lay.x.of(self.ws.f32s));
         }
         // Each lane's normed hidden in `xn`, coded into its int8 region.
@@ -980,7 +966,7 @@ impl<'m, 'w> Decoder<'m, 'w> {
         let t = self.edges();
         self.embed_edge(tokens, t + 1, false)?;
         self.add_canvas()?;
-        self.add_aligned()?;
+        self.add_aligned(t + 1)?;
         self.run_position(self.layout.x)
     }
 
@@ -1204,16 +1190,17 @@ impl<'m, 'w> Decoder<'m, 'w> {
         float::gelu_all(self.kernel, head_u);
         let qv = quantize_range_with(self.kernel, head_u, &mut self.ws.i8s[..hh]);
         gemv(self.kernel, &ow, &qv, Some(ob), &mut out[..n]);
-        if c.aligned && self.aligned_some {
-            self.add_copy_gates(j, &mut out[..n]);
+        if let Some(edge) = self.aligned_edge(self.edges()) {
+            self.add_copy_gates(j, edge[j], &mut out[..n]);
         }
         Ok(n)
     }
 
     /// The copy head ([`Config::aligned`]): adds to slot `j`'s logits, at
-    /// the aligned edge's token and the bins beside it, gates from the
-    /// head's hidden units (f32, in one order on every kernel).
-    fn add_copy_gates(&self, j: usize, out: &mut [f32]) {
+    /// the aligned edge's token there (`token`) and the bins beside it,
+    /// gates from the head's hidden units (f32, in one order on every
+    /// kernel).
+    fn add_copy_gates(&self, j: usize, token: Token, out: &mut [f32]) {
         let category = self.model.category();
         let Some(range) = slot_range(category.schema(), j) else {
             return;
@@ -1222,7 +1209,7 @@ impl<'m, 'w> Decoder<'m, 'w> {
         let hh = self.model.config().head_hidden as usize;
         let (cw, cb) = (self.w().f(Role::CopyW), self.w().f(Role::CopyB));
         let u = self.layout.head_u.of(self.ws.f32s);
-        let at = i32::from(self.aligned_tokens[j]) - i32::from(range.start);
+        let at = i32::from(token) - i32::from(range.start);
         for (k, off) in COPY_OFFSETS.iter().enumerate() {
             let idx = at + off;
             if !(0..size).contains(&idx) {

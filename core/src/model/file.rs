@@ -322,14 +322,13 @@ pub enum ModelError {
     /// what should be the same prefix, and its own prefix does not allow it
     /// (`mcts::Searcher::rewind_follow`): the two searches differ.
     Diverged,
-    /// The model reads canvas feedback ([`Config::canvas`]) or the
-    /// neighbour's aligned edge ([`Config::aligned`]) at every decision and
-    /// it was not set for this one, or a canvas of the wrong length was, or
-    /// the path (lanes) does not supply them.
+    /// The model reads canvas feedback ([`Config::canvas`]) at every
+    /// decision and none was set for this one, or a canvas of the wrong
+    /// length was, or the path (lanes) does not supply it.
     Canvas,
-    /// The search supplies neither canvas feedback nor aligned neighbour
-    /// inputs ([`Config::canvas`], [`Config::aligned`]: levers measured
-    /// without search, not shipped), so it refuses such a model.
+    /// The search does not supply canvas feedback ([`Config::canvas`]: a
+    /// lever measured without search, not shipped), so it refuses such a
+    /// model.
     NotSearchable,
     /// A mask buffer of the search or the reward is the wrong size.
     Mask(crate::Error),
@@ -371,11 +370,11 @@ impl core::fmt::Display for ModelError {
             ModelError::Diverged => write!(f, "two searches that should hold the same prefix differ"),
             ModelError::Canvas => write!(
                 f,
-                "the model reads canvas feedback or an aligned neighbour edge at every decision, and this one has none (or a canvas of the wrong length)"
+                "the model reads canvas feedback at every decision, and this one has none (or a canvas of the wrong length)"
             ),
             ModelError::NotSearchable => write!(
                 f,
-                "the search does not supply canvas feedback or aligned neighbour inputs: decode this model without MCTS"
+                "the search does not supply canvas feedback: decode this model without MCTS"
             ),
             ModelError::Mask(e) => write!(f, "mask buffer: {e}"),
         }

@@ -205,10 +205,14 @@ impl<'m> FloatDecoder<'m> {
         input
     }
 
-    /// Edge `r` of the neighbour stream the last `encode` read, if it has
-    /// one: the aligned edge of decision `r`.
+    /// Edge `r` of the neighbour edges the last `encode` read (the first
+    /// [`Config::neighbours`] of its stream), if it has one: the aligned
+    /// edge of decision `r`.
     fn aligned_edge(&self, r: usize) -> Option<&[Token]> {
         let p = self.model.category.schema().tokens_per_edge();
+        if r >= self.c().neighbours as usize {
+            return None;
+        }
         self.neighbour.get(r * (p + 1)..).and_then(|s| s.get(..p))
     }
 

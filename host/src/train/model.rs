@@ -349,11 +349,12 @@ struct EmbedCache {
 
 /// The aligned neighbour edge each decision position reads
 /// ([`Config::aligned`]): for position r (BOS, then each edge read) the
-/// neighbour's edge r, if it has one.
+/// neighbour's edge r, if the prefix reads one (`neighbours` of them).
 ///
 /// [`Config::aligned`]: procgen3d_core::model::config::Config::aligned
-fn aligned_edges(seq: &Sequence, dec: usize) -> impl Iterator<Item = (usize, &[Token])> {
-    seq.neighbour.iter().take(dec).enumerate().map(|(r, e)| (r, &e[..]))
+fn aligned_edges(seq: &Sequence, dec: usize, neighbours: u16) -> impl Iterator<Item = (usize, &[Token])> {
+    let n = dec.min(neighbours as usize);
+    seq.neighbour.iter().take(n).enumerate().map(|(r, e)| (r, &e[..]))
 }
 
 /// The canvas every decision position of `seq` reads (`dec` of them: BOS,
@@ -455,7 +456,7 @@ fn embed_forward(model: &FloatModel, seq: &Sequence, at: &Positions<'_>, h: &mut
     let aligned = if c.aligned {
         let width = p * sd;
         let mut rows = zeros(dec * width);
-        for (r, tokens) in aligned_edges(seq, dec) {
+        for (r, tokens) in aligned_edges(seq, dec, c.neighbours) {
             slot_embeddings(model, &tokens[..p], &mut rows[r * width..(r + 1) * width]);
         }
         let mut proj = scratch(dec * d);
@@ -549,7 +550,7 @@ fn embed_backward(
             &mut grads[id(Role::AlignW)],
             &mut [],
         );
-        for (r, tokens) in aligned_edges(seq, dec) {
+        for (r, tokens) in aligned_edges(seq, dec, c.neighbours) {
             slot_embeddings_backward(model, &tokens[..p], &din[r * width..(r + 1) * width], grads);
         }
     }
@@ -686,7 +687,8 @@ fn head_loss(
         let mut gates: Vec<Vec<(usize, usize)>> = vec![Vec::new(); m];
         if c.aligned {
             for (q, &n) in members.iter().enumerate() {
-                let Some(e) = seq.neighbour.get(rows[n].0) else {
+                let r = rows[n].0;
+                let Some(e) = seq.neighbour.get(r).filter(|_| r < c.neighbours as usize) else {
                     continue;
                 };
                 for (idx, row, g) in crate::nn::reference::copy_gates(model, j, e[j], &u[n * hh..(n + 1) * hh]) {

@@ -102,7 +102,7 @@ pub fn greedy_decode(
                 break;
             }
         };
-        if !take_edge(&mut dec, &mut *graph, &tokens, &stream, canvas.as_mut()) {
+        if !take_edge(&mut dec, &mut *graph, &tokens, canvas.as_mut()) {
             break;
         }
         edges.push(tokens);
