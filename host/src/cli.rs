@@ -532,6 +532,13 @@ pub struct TrainArgs {
     /// [default: 0; on --resume, the checkpoint's]
     #[arg(long)]
     pub neighbour_own: Option<f64>,
+    /// How far an own neighbour (--neighbour-own) is also warped as a
+    /// whole: each axis scaled about the centre by a factor within 1 ± W
+    /// and shifted by up to W·64 bins, before its local moves — neighbours
+    /// that differ as retrieved ones do, in span, height and place.
+    /// [default: 0; on --resume, the checkpoint's]
+    #[arg(long)]
+    pub neighbour_warp: Option<f64>,
     /// Start from this checkpoint's weights (sizes too; its optimiser
     /// state is not used): a fine-tune, say a plain prior into a
     /// --neighbours one. Not with --width/--layers or --resume.

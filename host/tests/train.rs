@@ -77,6 +77,7 @@ fn a_plain_prior_fine_tunes_into_a_retrieval_augmented_one() {
             banks: vec![bank.clone()],
             drop: 0.25,
             own: 0.0,
+            warp: 0.0,
         });
         o
     };

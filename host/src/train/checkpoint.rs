@@ -62,6 +62,10 @@ pub struct RunOptions {
     /// disturbed; absent (0) in checkpoints written before it existed.
     #[serde(default)]
     pub neighbour_own: f64,
+    /// How far own neighbours are warped as a whole; absent (0) in
+    /// checkpoints written before it existed.
+    #[serde(default)]
+    pub neighbour_warp: f64,
     /// Edge order of the sequences ([`Order::name`]); absent in checkpoints
     /// written before it was stored, whose runs used the category's.
     ///
@@ -84,6 +88,7 @@ impl RunOptions {
         banks: Vec::new(),
         neighbour_drop: 0.2,
         neighbour_own: 0.0,
+        neighbour_warp: 0.0,
         order: None,
         picture: None,
     };

@@ -33,6 +33,7 @@ pub fn command(args: TrainArgs) -> Result<()> {
         bank,
         neighbour_drop,
         neighbour_own,
+        neighbour_warp,
         init,
         order,
         picture,
@@ -60,6 +61,10 @@ pub fn command(args: TrainArgs) -> Result<()> {
     let rollouts = rollouts.unwrap_or(s.rollouts);
     let neighbour_drop = neighbour_drop.unwrap_or(s.neighbour_drop);
     let neighbour_own = neighbour_own.unwrap_or(s.neighbour_own);
+    let neighbour_warp = neighbour_warp.unwrap_or(s.neighbour_warp);
+    if !(0.0..=0.5).contains(&neighbour_warp) {
+        return Err(anyhow!("--neighbour-warp {neighbour_warp}: must be from 0 to 0.5"));
+    }
     if !(0.0..=1.0).contains(&neighbour_own) {
         return Err(anyhow!("--neighbour-own {neighbour_own}: must be a share from 0 to 1"));
     }
@@ -109,6 +114,7 @@ pub fn command(args: TrainArgs) -> Result<()> {
             banks,
             drop: neighbour_drop,
             own: neighbour_own,
+            warp: neighbour_warp,
         };
         nb.parsed(category)?;
         Some(nb)

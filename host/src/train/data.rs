@@ -147,6 +147,11 @@ pub struct Neighbours {
     /// picture closely and learns to copy them, correcting what the
     /// picture contradicts.
     pub own: f64,
+    /// How far an own neighbour is also warped as a whole ([`disturbed`]:
+    /// each axis scaled by up to this share and shifted), so that it
+    /// differs from the picture's graph as retrieved neighbours do — in
+    /// span, height and place — rather than by a few bins here and there.
+    pub warp: f64,
 }
 
 impl std::fmt::Debug for Neighbours {
@@ -154,8 +159,8 @@ impl std::fmt::Debug for Neighbours {
         let sources: Vec<&str> = self.banks.iter().map(|b| b.source.as_str()).collect();
         write!(
             f,
-            "Neighbours {{ banks: {sources:?}, drop: {}, own: {} }}",
-            self.drop, self.own
+            "Neighbours {{ banks: {sources:?}, drop: {}, own: {}, warp: {} }}",
+            self.drop, self.own, self.warp
         )
     }
 }
@@ -210,7 +215,7 @@ impl Neighbours {
             }
             // Drawn only where asked, so that runs without it draw as before.
             if own > 0.0 && rng.chance(own) {
-                s.neighbour = disturbed(category, &s.edges, &mut rng);
+                s.neighbour = disturbed(category, &s.edges, self.warp, &mut rng);
                 continue;
             }
             let kind = s.rendered.unwrap_or(category);
@@ -242,18 +247,47 @@ impl Neighbours {
     }
 }
 
-/// A graph's edges (p tokens each) disturbed as a near neighbour: half of
-/// the vertices moved, each coordinate by up to [`OWN_SHIFT`] bins
-/// (clamped to the grid), every edge kept in its place (so that edge t of
-/// the neighbour is the graph's edge t, as an aligned input reads it). A
-/// vertex moves the same in every edge it ends, so the neighbour's
-/// vertices still meet.
-pub fn disturbed(category: Category, edges: &[Vec<Token>], rng: &mut Rng) -> Vec<Vec<Token>> {
+/// A graph's edges (p tokens each) disturbed as a near neighbour: with
+/// `warp` > 0 first warped as a whole — each coordinate axis scaled about
+/// the grid's centre by a factor drawn from [1 − warp, 1 + warp] and
+/// shifted by up to `warp` · BINS / 4 bins — then half of the vertices
+/// moved, each coordinate by up to [`OWN_SHIFT`] bins (clamped to the
+/// grid), every edge kept in its place (so that edge t of the neighbour is
+/// the graph's edge t, as an aligned input reads it). A vertex moves the
+/// same in every edge it ends, so the neighbour's vertices still meet.
+/// With `warp` 0 nothing is drawn for it (runs without it draw as before).
+pub fn disturbed(category: Category, edges: &[Vec<Token>], warp: f64, rng: &mut Rng) -> Vec<Vec<Token>> {
     use procgen3d_core::graph::{Attr, BINS};
     use std::collections::HashMap;
     let schema = category.schema();
     let n = schema.node_attrs.len();
-    let is_coord = |j: usize| matches!(schema.node_attrs[j % n], Attr::X | Attr::Y | Attr::Z);
+    let axis = |j: usize| match schema.node_attrs[j % n] {
+        Attr::X => Some(0),
+        Attr::Y => Some(1),
+        Attr::Z => Some(2),
+        _ => None,
+    };
+    let is_coord = |j: usize| axis(j).is_some();
+    // Per axis: (scale, shift in bins); the identity without a warp.
+    let mut affine = [(1.0f64, 0.0f64); 3];
+    if warp > 0.0 {
+        for a in &mut affine {
+            *a = (
+                rng.uniform(1.0 - warp, 1.0 + warp),
+                rng.uniform(-warp, warp) * BINS as f64 / 4.0,
+            );
+        }
+    }
+    let centre = (BINS as f64 - 1.0) / 2.0;
+    let warped = |j: usize, t: Token| -> i32 {
+        match axis(j) {
+            Some(a) if warp > 0.0 => {
+                let (s, sh) = affine[a];
+                ((f64::from(t) - centre) * s + centre + sh).round() as i32
+            }
+            _ => i32::from(t),
+        }
+    };
     let mut shifts: HashMap<Vec<Token>, Vec<i32>> = HashMap::new();
     let mut out = Vec::with_capacity(edges.len());
     for e in edges {
@@ -282,7 +316,7 @@ pub fn disturbed(category: Category, edges: &[Vec<Token>], rng: &mut Rng) -> Vec
             for (k, &sh) in shift.iter().enumerate() {
                 let j = end * n + k;
                 if is_coord(j) {
-                    d[j] = (i32::from(d[j]) + sh).clamp(0, BINS as i32 - 1) as Token;
+                    d[j] = (warped(j, d[j]) + sh).clamp(0, BINS as i32 - 1) as Token;
                 }
             }
         }
@@ -356,6 +390,7 @@ mod tests {
             banks: vec![build(Category::Tree), build(Category::LeafyTree)],
             drop: 0.0,
             own: 0.0,
+            warp: 0.0,
         };
         let banks = nb.parsed(Category::Tree).unwrap();
         let (mut bare, mut leafy) = (0, 0);
@@ -380,19 +415,22 @@ mod tests {
             banks: vec![build(Category::Cactus)],
             drop: 0.0,
             own: 0.0,
+            warp: 0.0,
         };
         assert!(cactus.parsed(Category::Tree).is_err());
     }
 
     /// A disturbed neighbour keeps every edge in place and every slot but
     /// vertex coordinates; it moves a vertex the same wherever it ends an
-    /// edge, by at most OWN_SHIFT bins, and moves some.
+    /// edge, by at most OWN_SHIFT bins, and moves some; warped, it moves
+    /// vertices alike too, and some farther than the local moves reach.
     #[test]
     fn a_disturbed_neighbour_moves_vertices_and_keeps_edges() {
         use procgen3d_core::graph::Attr;
-        for category in Category::ALL {
+        for (category, warp) in Category::ALL.into_iter().flat_map(|c| [(c, 0.0), (c, 0.15)]) {
             let seq = sequence(category, 11, 0).unwrap();
-            let d = disturbed(category, &seq.edges, &mut Rng::new(3));
+            let d = disturbed(category, &seq.edges, warp, &mut Rng::new(3));
+            let mut far = 0;
             assert_eq!(d.len(), seq.edges.len());
             let schema = category.schema();
             let n = schema.node_attrs.len();
@@ -406,7 +444,10 @@ mod tests {
                         assert_eq!(delta, 0, "{} slot {j}", category.name());
                         continue;
                     }
-                    assert!(delta.unsigned_abs() <= OWN_SHIFT);
+                    if warp == 0.0 {
+                        assert!(delta.unsigned_abs() <= OWN_SHIFT);
+                    }
+                    far += usize::from(delta.unsigned_abs() > OWN_SHIFT);
                     changed += usize::from(delta != 0);
                     let key = (e[(j / n) * n..(j / n + 1) * n].to_vec(), j % n);
                     let new = f[j];
@@ -418,6 +459,7 @@ mod tests {
                 }
             }
             assert!(changed > 0, "{}", category.name());
+            assert_eq!(far > 0, warp > 0.0, "{} warp {warp}", category.name());
         }
     }
 }

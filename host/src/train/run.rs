@@ -93,6 +93,7 @@ impl TrainOptions {
                 .as_ref()
                 .map_or(checkpoint::RunOptions::DEFAULT.neighbour_drop, |n| n.drop),
             neighbour_own: self.neighbours.as_ref().map_or(0.0, |n| n.own),
+            neighbour_warp: self.neighbours.as_ref().map_or(0.0, |n| n.warp),
             order: Some(self.form.order.name().to_string()),
             picture: Some(self.form.picture.name().to_string()),
         }

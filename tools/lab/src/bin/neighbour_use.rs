@@ -29,7 +29,7 @@ fn main() -> Result<()> {
     for seed in first..first + n {
         let seq = sequence(model.category, seed, 0)?;
         let near = Neighbours::nearest(&bank, &seq.image, Some(seed));
-        let own = disturbed(model.category, &seq.edges, &mut Rng::new(seed));
+        let own = disturbed(model.category, &seq.edges, 0.0, &mut Rng::new(seed));
         let cases = [Vec::new(), near, own, seq.edges.clone()];
         for (k, nb) in cases.into_iter().enumerate() {
             let s = seq.clone().with_neighbour(nb);
