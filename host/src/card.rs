@@ -7,7 +7,9 @@
 //! agreement with its float weights is printed as well), and the share of
 //! greedy int8 decodes that end in `<EOS>` and detokenise, with their
 //! silhouette IoU (each decode that does not end is named on standard
-//! error with its edge count).
+//! error with its edge count). A retrieval-augmented model reads, for each
+//! picture, its nearest sample of the bank beside the model
+//! (`DIR/<category>.pgbk`), as `eval` gives its greedy decode one.
 
 use std::path::Path;
 
@@ -22,8 +24,9 @@ use crate::nn::reference::FloatDecoder;
 use crate::nn::OwnedWorkspace;
 use crate::silhouette::{iou, silhouette};
 use crate::train::checkpoint;
-use crate::train::data::sequence;
+use crate::train::data::{sequence, Neighbours};
 use crate::train::model::{loss_and_grads, zero_grads};
+use crate::train::rollout::stream_of;
 
 /// Measures and prints the card's figures for the model in `dir`
 /// (`checkpoint.safetensors` and `model.pg3d`) on the first `n` validation
@@ -40,6 +43,15 @@ pub fn model_card(dir: &Path, n: u64, category: Option<Category>) -> Result<()> 
     let model = Model::load(&bytes, Some(fm.category)).map_err(|e| anyhow::anyhow!("{}: {e}", model_path.display()))?;
     let category = category.unwrap_or(fm.category);
     let p = category.schema().tokens_per_edge();
+    // The bank a retrieval-augmented model reads its neighbour from.
+    let bank_bytes = if model.config().retrieves() {
+        Some(crate::bank::BankBytes::read(
+            &dir.join(format!("{}.pgbk", category.name())),
+        )?)
+    } else {
+        None
+    };
+    let bank = bank_bytes.as_ref().map(|b| b.parse(category)).transpose()?;
     let (mut loss, mut slots, mut correct, mut agree) = (0.0f64, 0usize, 0usize, 0usize);
     // Teacher-forced cross-entropy over every slot and the final `<EOS>`,
     // from the float decoder and from the int8 one, mean per sequence.
@@ -59,15 +71,20 @@ pub fn model_card(dir: &Path, n: u64, category: Option<Category>) -> Result<()> 
     // agree_w: rounded vs float weights; agree_s: int8 vs float weights.
     let (mut agree_w, mut agree_s) = (0usize, 0usize);
     for seed in crate::dataset::Split::Val.seeds().take(n as usize) {
-        let seq = sequence(category, seed, 0)?;
+        let mut seq = sequence(category, seed, 0)?;
+        if let Some(bank) = &bank {
+            let near = Neighbours::nearest(bank, &seq.image, None);
+            seq = seq.with_neighbour(near);
+        }
+        let stream = stream_of(&seq.neighbour, category);
         loss += loss_and_grads(reference, &seq, &mut zero_grads(&fm)).0 as f64;
         let mut sdec = FloatDecoder::new(&fm);
-        sdec.encode_image(&seq.image);
+        sdec.encode(&seq.image, &stream);
         let mut wdec = FloatDecoder::new(&fm_w);
-        wdec.encode_image(&seq.image);
+        wdec.encode(&seq.image, &stream);
         let mut ws = OwnedWorkspace::new(model.config(), category);
         let mut dec = Decoder::new(&model, ws.view(), Kernel::detect()).map_err(|e| anyhow::anyhow!("{e}"))?;
-        dec.encode_image(&seq.image).map_err(|e| anyhow::anyhow!("{e}"))?;
+        dec.encode(&seq.image, &stream).map_err(|e| anyhow::anyhow!("{e}"))?;
         let argmax = |v: &[f32]| v.iter().enumerate().fold(0, |b, (i, x)| if *x > v[b] { i } else { b });
         let mut logits = [0.0f32; 160];
         let (mut seq_f, mut seq_q, mut rows) = (0.0f64, 0.0f64, 0usize);
@@ -112,7 +129,7 @@ pub fn model_card(dir: &Path, n: u64, category: Option<Category>) -> Result<()> 
         // Greedy int8 decode from the image alone (the core's own prior
         // decode): it ended in `<EOS>` unless it ran to the edge limit.
         let mut g = Box::new(ProcGraph::new(category));
-        let stop = decode_graph(&mut dec, &seq.image, &[], &mut *g, &SamplerConfig::GREEDY, seed)
+        let stop = decode_graph(&mut dec, &seq.image, &stream, &mut *g, &SamplerConfig::GREEDY, seed)
             .map_err(|e| anyhow::anyhow!("{e}"))?;
         if stop != Stop::Eos {
             eprintln!("seed {seed}: {stop:?}, no <EOS> after {} edges", g.edges().len());
@@ -129,6 +146,9 @@ pub fn model_card(dir: &Path, n: u64, category: Option<Category>) -> Result<()> 
         fm.parameter_count(),
         model.weight_bytes()
     );
+    if let Some(b) = &bank_bytes {
+        println!("neighbours: each picture's nearest sample of {}", b.source);
+    }
     println!("val loss {:.4} over {n} seeds ({})", loss / n as f64, category.name());
     let (lf, lq) = (ce_float / n as f64, ce_int8 / n as f64);
     println!(

@@ -1081,15 +1081,23 @@ fn train_keeps_its_picture_and_order_on_resume() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
-/// `model-card` measures a shipped model's card figures; a folder without
-/// a model is an error naming it.
+/// `model-card` measures a shipped model's card figures, a
+/// retrieval-augmented model's (the cactus's; the bridge's with aligned
+/// inputs too) with the neighbour of its bank; a folder without a model,
+/// or without the bank its model reads, is an error naming what is
+/// missing.
 #[test]
 fn model_card_prints_the_cards_figures() {
+    let out = procgen3d(&["model-card", "models/bridge", "--seeds", "1"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(String::from_utf8_lossy(&out.stdout).contains("bridge.pgbk"));
     let out = procgen3d(&["model-card", "models/cactus", "--seeds", "2"]);
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let text = String::from_utf8(out.stdout).unwrap();
     for line in [
         "category cactus",
+        "neighbours: each picture's nearest sample of",
+        "cactus.pgbk",
         "val loss",
         "slot accuracy",
         "argmax agreement",
@@ -1101,5 +1109,11 @@ fn model_card_prints_the_cards_figures() {
     let bad = procgen3d(&["model-card", dir.to_str().unwrap()]);
     assert!(!bad.status.success());
     assert!(String::from_utf8_lossy(&bad.stderr).contains("checkpoint.safetensors"));
+    for file in ["checkpoint.safetensors", "model.pg3d"] {
+        std::fs::copy(root().join("models/cactus").join(file), dir.join(file)).unwrap();
+    }
+    let bad = procgen3d(&["model-card", dir.to_str().unwrap(), "--seeds", "1"]);
+    assert!(!bad.status.success());
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("cactus.pgbk"));
     let _ = std::fs::remove_dir_all(&dir);
 }
