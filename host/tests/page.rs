@@ -11,10 +11,11 @@ use std::process::Command;
 
 use common::root;
 
-/// Runs headless Chromium on `page` with `args` (a fresh profile, no
-/// network chatter, software WebGL), waiting up to 30 s of virtual time.
-fn chromium(page: &Path, args: &[&str]) -> std::process::Output {
-    let profile = std::env::temp_dir().join(format!("procgen3d-chromium-{}-{}", std::process::id(), args.len()));
+/// Runs headless Chromium on `page` with `args` (a fresh profile named by
+/// `run`, no network chatter, software WebGL), waiting up to 60 s of
+/// virtual time.
+fn chromium(page: &Path, args: &[&str], run: &str) -> std::process::Output {
+    let profile = std::env::temp_dir().join(format!("procgen3d-chromium-{}-{run}", std::process::id()));
     Command::new("chromium")
         .args([
             "--headless",
@@ -26,7 +27,7 @@ fn chromium(page: &Path, args: &[&str]) -> std::process::Output {
             "--disable-sync",
             "--no-first-run",
             "--disable-quic",
-            "--virtual-time-budget=30000",
+            "--virtual-time-budget=60000",
             "--window-size=1400,1100",
         ])
         .arg(format!("--user-data-dir={}", profile.display()))
@@ -70,18 +71,30 @@ fn the_results_page_draws_every_3d_view_offline() {
         "the page must open offline"
     );
 
-    let dom = chromium(&page, &["--dump-dom"]);
-    let dom = String::from_utf8_lossy(&dom.stdout);
-    assert!(
-        dom.contains(&format!("data-drawn=\"{views}\"")),
-        "not every view drew: {}",
-        dom.lines()
+    // SwiftShader on a busy two-core machine can leave views unloaded when
+    // the virtual-time budget runs out (CI saw 1 of 8 once, every view the
+    // run before): a page that draws them all in one of three fresh
+    // browsers passes; a page that cannot draw them fails all three.
+    let drawn = format!("data-drawn=\"{views}\"");
+    let mut status = String::new();
+    let ok = (0..3).any(|attempt| {
+        let dom = chromium(&page, &["--dump-dom"], &format!("dom{attempt}"));
+        let dom = String::from_utf8_lossy(&dom.stdout);
+        status = dom
+            .lines()
             .find(|l| l.contains("id=\"status\""))
             .unwrap_or("no status line")
-    );
+            .to_string();
+        let ok = dom.contains(&drawn);
+        if !ok {
+            eprintln!("try {attempt}: {status}");
+        }
+        ok
+    });
+    assert!(ok, "not every view drew in three tries: {status}");
 
     let shot = dir.join("shot.png");
-    let run = chromium(&page, &[&format!("--screenshot={}", shot.display())]);
+    let run = chromium(&page, &[&format!("--screenshot={}", shot.display())], "shot");
     assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
     let img = image::open(&shot).unwrap().to_rgb8();
     // The views' green cacti: many pixels well off grey.
