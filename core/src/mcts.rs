@@ -144,7 +144,6 @@
 //! allocates; everything is deterministic for a seed.
 
 use crate::graph::{Category, Graph};
-use crate::model::decoder::edge_of;
 use crate::model::{Decoder, LaneSizes, Lanes, ModelError, StateSizes, MAX_LANES};
 use crate::raster::{Bitmask, Overlap, Silhouette};
 use crate::rng::Rng;
@@ -152,6 +151,12 @@ use crate::sample::{sample_edge, sample_edge_memo, Drawn, SamplerConfig, SlotMem
 use crate::tokens::builder::{append_edge, append_if_allowed, append_if_allowed_in, edge_allowed};
 use crate::tokens::table::KeyTable;
 use crate::tokens::{Token, MAX_TOKENS_PER_EDGE};
+
+/// Edge `k` (p tokens) of a token stream whose edges are each followed by
+/// a separator, if the stream has it: the neighbour edge the copy reads.
+fn edge_of(stream: &[Token], p: usize, k: usize) -> Option<&[Token]> {
+    stream.get(k * (p + 1)..)?.get(..p)
+}
 
 /// Every knob of the search, with the defaults of [`MctsConfig::DEFAULT`].
 #[derive(Clone, Copy, Debug, PartialEq)]

@@ -35,7 +35,7 @@ use super::weights::Weights;
 use crate::graph::Category;
 use crate::quant::{code, float, gemm_lanes, gemv, quantize_range_with, quantize_with, Code, Kernel, Le32};
 use crate::tokens::grammar::slot_range;
-use crate::tokens::Token;
+use crate::tokens::{Token, MAX_TOKENS_PER_EDGE};
 
 /// Buffer sizes a [`Workspace`] needs for a configuration.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -345,15 +345,6 @@ pub struct Decoder<'m, 'w> {
     canvas_set: bool,
 }
 
-/// Most tokens of one edge in any category's schema.
-const MAX_TOKENS_PER_EDGE: usize = 16;
-
-/// Edge `k` (p tokens) of a token stream whose edges are each followed by
-/// a separator, if the stream has it (the search's copy reads it too).
-pub(crate) fn edge_of(stream: &[Token], p: usize, k: usize) -> Option<&[Token]> {
-    stream.get(k * (p + 1)..)?.get(..p)
-}
-
 /// `x += y`, element by element (a residual). Not inlined: the firmware's
 /// flash holds one copy of the loop for every residual of the decoder.
 #[inline(never)]
@@ -629,16 +620,26 @@ impl<'m, 'w> Decoder<'m, 'w> {
         Ok(())
     }
 
-    /// Adds the projection of decision `r`'s aligned edge
-    /// ([`Decoder::aligned_edge`]) to the position input in `x` (nothing
-    /// for a model without aligned inputs, nor past the neighbour's end).
-    fn add_aligned(&mut self, r: usize) -> Result<(), ModelError> {
+    /// Writes the projection of decision `r`'s aligned edge
+    /// ([`Decoder::aligned_edge`]) into `tmp`; false, writing nothing, for
+    /// a model without aligned inputs or past the neighbour's end.
+    fn aligned_projection(&mut self, r: usize) -> Result<bool, ModelError> {
         let Some(edge) = self.aligned_edge(r) else {
-            return Ok(());
+            return Ok(false);
         };
         let p = self.model.category().schema().tokens_per_edge();
         self.slot_embeddings(&edge[..p], self.layout.aligned)?;
-        self.add_projection(Role::AlignW, self.layout.aligned);
+        self.project_input(Role::AlignW, self.layout.aligned);
+        Ok(true)
+    }
+
+    /// Adds the projection of decision `r`'s aligned edge to the position
+    /// input in `x` (nothing where [`Decoder::aligned_projection`] has
+    /// none).
+    fn add_aligned(&mut self, r: usize) -> Result<(), ModelError> {
+        if self.aligned_projection(r)? {
+            self.add_tmp_to_x();
+        }
         Ok(())
     }
 
@@ -653,20 +654,28 @@ impl<'m, 'w> Decoder<'m, 'w> {
             return Err(ModelError::Canvas);
         }
         self.canvas_set = false;
-        self.add_projection(Role::CanvasW, self.layout.canvas);
+        self.project_input(Role::CanvasW, self.layout.canvas);
+        self.add_tmp_to_x();
         Ok(())
     }
 
-    /// `x += W·input` for the int8 matrix of `role` and the f32 `input`
-    /// (the canvas, or the aligned edge's slot embeddings), through `tmp`.
-    /// One copy of the product for both: the firmware's flash is tight.
+    /// `tmp = W·input` for the int8 matrix of `role` and the f32 `input`
+    /// (the canvas, or the aligned edge's slot embeddings). One copy of the
+    /// product for both: the firmware's flash is tight.
     #[inline(never)]
-    fn add_projection(&mut self, role: Role, input: Region) {
+    fn project_input(&mut self, role: Role, input: Region) {
         let lay = self.layout;
         let w = self.w().q(role);
         let (v, out) = two(self.ws.f32s, input, lay.tmp);
         let qv = quantize_with(self.kernel, v, &mut self.ws.i8s[..input.len]);
         gemv(self.kernel, &w, &qv, None, out);
+    }
+
+    /// `x += tmp`: a projection [`Decoder::project_input`] wrote, added to the
+    /// position input (one copy in the firmware's flash).
+    #[inline(never)]
+    fn add_tmp_to_x(&mut self) {
+        let lay = self.layout;
         let (x, tmp) = two(self.ws.f32s, lay.x, lay.tmp);
         add(x, tmp);
     }
@@ -821,10 +830,15 @@ impl<'m, 'w> Decoder<'m, 'w> {
         let lane = move |k: usize| Region::new(k * fw, fw);
         let at = move |k: usize, at: Region| Region::new(k * fw + at.at, at.len);
         let mut codes = [Code::default(); MAX_LANES];
+        // Siblings share their decision, so their aligned edge: its
+        // projection is computed once, kept in `tmp` (which `embed_edge`
+        // leaves alone) and added to each lane's input as a push adds it.
+        let aligned = self.aligned_projection(t + 1)?;
         for (k, e) in edges.chunks_exact(p).enumerate() {
-            // Siblings share their decision, so their aligned edge.
             self.embed_edge(e, t + 1, false)?;
-            self.add_aligned(t + 1)?;
+            if aligned {
+                self.add_tmp_to_x();
+            }
             at(k, r.x).of_mut(lanes.f32s).copy_from_slice(lay.x.of(self.ws.f32s));
         }
         // Each lane's normed hidden in `xn`, coded into its int8 region.

@@ -347,14 +347,19 @@ struct EmbedCache {
     aligned: Buf,
 }
 
-/// The aligned neighbour edge each decision position reads
-/// ([`Config::aligned`]): for position r (BOS, then each edge read) the
-/// neighbour's edge r, if the prefix reads one (`neighbours` of them).
+/// The aligned neighbour edge decision position `r` reads
+/// ([`Config::aligned`]; BOS is 0, then each edge read): the neighbour's
+/// edge r, if the prefix reads one (`neighbours` of them).
 ///
 /// [`Config::aligned`]: procgen3d_core::model::config::Config::aligned
+fn aligned_edge(seq: &Sequence, r: usize, neighbours: u16) -> Option<&[Token]> {
+    seq.neighbour.get(r).filter(|_| r < neighbours as usize).map(|e| &e[..])
+}
+
+/// Every decision position's aligned edge, of the first `dec`
+/// ([`aligned_edge`]).
 fn aligned_edges(seq: &Sequence, dec: usize, neighbours: u16) -> impl Iterator<Item = (usize, &[Token])> {
-    let n = dec.min(neighbours as usize);
-    seq.neighbour.iter().take(n).enumerate().map(|(r, e)| (r, &e[..]))
+    (0..dec).filter_map(move |r| aligned_edge(seq, r, neighbours).map(|e| (r, e)))
 }
 
 /// The canvas every decision position of `seq` reads (`dec` of them: BOS,
@@ -442,13 +447,18 @@ fn embed_forward(model: &FloatModel, seq: &Sequence, at: &Positions<'_>, h: &mut
         }
     }
     let dec = at.e + 1;
-    let canvas = if c.canvas {
-        let rows = canvas_rows(model, seq, dec);
+    // Each decision position's input += `role`'s projection of its row of
+    // `rows` (`width` values a row).
+    let mut add_rows = |rows: &[f32], role: Role, width: usize| {
         let mut proj = scratch(dec * d);
-        linear_fwd(&rows, w(Role::CanvasW), &[], dec, c.canvas_inputs(), d, &mut proj);
+        linear_fwd(rows, w(role), &[], dec, width, d, &mut proj);
         for (hv, v) in h[at.ctx * d..(at.ctx + dec) * d].iter_mut().zip(proj.iter()) {
             *hv += v;
         }
+    };
+    let canvas = if c.canvas {
+        let rows = canvas_rows(model, seq, dec);
+        add_rows(&rows, Role::CanvasW, c.canvas_inputs());
         rows
     } else {
         scratch(0)
@@ -459,11 +469,7 @@ fn embed_forward(model: &FloatModel, seq: &Sequence, at: &Positions<'_>, h: &mut
         for (r, tokens) in aligned_edges(seq, dec, c.neighbours) {
             slot_embeddings(model, &tokens[..p], &mut rows[r * width..(r + 1) * width]);
         }
-        let mut proj = scratch(dec * d);
-        linear_fwd(&rows, w(Role::AlignW), &[], dec, width, d, &mut proj);
-        for (hv, v) in h[at.ctx * d..(at.ctx + dec) * d].iter_mut().zip(proj.iter()) {
-            *hv += v;
-        }
+        add_rows(&rows, Role::AlignW, width);
         rows
     } else {
         scratch(0)
@@ -687,8 +693,7 @@ fn head_loss(
         let mut gates: Vec<Vec<(usize, usize)>> = vec![Vec::new(); m];
         if c.aligned {
             for (q, &n) in members.iter().enumerate() {
-                let r = rows[n].0;
-                let Some(e) = seq.neighbour.get(r).filter(|_| r < c.neighbours as usize) else {
+                let Some(e) = aligned_edge(seq, rows[n].0, c.neighbours) else {
                     continue;
                 };
                 for (idx, row, g) in crate::nn::reference::copy_gates(model, j, e[j], &u[n * hh..(n + 1) * hh]) {

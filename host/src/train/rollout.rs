@@ -87,8 +87,7 @@ pub fn greedy_decode(
     if let Some(c) = &canvas {
         dec.set_canvas_with(|out| c.features(out));
     }
-    let stream = stream_of(neighbour, category);
-    dec.encode(image, &stream).map_err(err)?;
+    dec.encode(image, &stream_of(neighbour, category)).map_err(err)?;
     let mut graph = Box::new(ProcGraph::new(category));
     // Greedy draws no random numbers; the generator only fills the slot.
     let mut rng = Rng::new(0);
