@@ -474,6 +474,13 @@ pub struct TrainArgs {
     /// Decoder blocks (default: the category's size; ignored when resuming).
     #[arg(long)]
     pub layers: Option<u8>,
+    /// Patch side in pixels of the picture encoder (default: the
+    /// category's, 16; 8 reads the 128² picture as 256 patches instead of
+    /// 64, issue 20's lever 3). With --init from another patch size the
+    /// patch projection and the grid embeddings are resampled from the
+    /// checkpoint's (`train::run::warm_start`). Ignored when resuming.
+    #[arg(long)]
+    pub patch: Option<u8>,
     /// Quantisation-aware training: take each step's gradients at the
     /// int8 rounding of the weights (straight-through), so the export
     /// is the network trained and validated; a checkpoint keeps it on

@@ -662,7 +662,12 @@ fn train_takes_sizes_and_qat_and_refuses_impossible_ones() {
         (
             "--width",
             "30",
-            "--width 30 --layers 4 make no model: the width must be a positive multiple of the 4 heads",
+            "--width 30 --layers 4 --patch 16 make no model: the width must be a positive multiple of the 4 heads",
+        ),
+        (
+            "--patch",
+            "12",
+            "the layers 1–12 and the patch a power of two from 4 to 128",
         ),
         ("--input-noise", "2", "--input-noise 2: must be a share from 0 to 1"),
     ] {
@@ -673,11 +678,19 @@ fn train_takes_sizes_and_qat_and_refuses_impossible_ones() {
         assert!(!out.exists(), "{flag}: a refused run leaves nothing behind");
     }
     let run = train(&[
-        "--steps", "1", "--batch", "1", "--width", "16", "--layers", "1", "--qat",
+        "--steps", "1", "--batch", "1", "--width", "16", "--layers", "1", "--patch", "32", "--qat",
     ]);
     assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
     let (model, opt) = procgen3d::train::checkpoint::load(&out.join("checkpoint.safetensors")).unwrap();
-    assert_eq!((model.config.d, model.config.ffn, model.config.layers), (16, 64, 1));
+    assert_eq!(
+        (
+            model.config.d,
+            model.config.ffn,
+            model.config.layers,
+            model.config.patch
+        ),
+        (16, 64, 1, 32)
+    );
     assert_eq!(opt.step, 1);
     assert!(opt.quant_aware, "--qat is recorded in the checkpoint");
     assert!(out.join("model.pg3d").exists());

@@ -24,6 +24,7 @@ pub fn command(args: TrainArgs) -> Result<()> {
         stop_after,
         width,
         layers,
+        patch,
         qat,
         input_noise,
         rollouts,
@@ -92,6 +93,7 @@ pub fn command(args: TrainArgs) -> Result<()> {
         d,
         ffn: width.map_or(Some(base.ffn), |d| d.checked_mul(4)).unwrap_or(0),
         layers: layers.unwrap_or(base.layers),
+        patch: patch.unwrap_or(base.patch),
         neighbours,
         canvas,
         aligned,
@@ -124,9 +126,10 @@ pub fn command(args: TrainArgs) -> Result<()> {
     }
     config.validate().map_err(|_| {
         anyhow!(
-            "--width {d} --layers {} make no model: the width must be a positive multiple of the {} heads \
-                 (at most 16383) and the layers 1–{}",
+            "--width {d} --layers {} --patch {} make no model: the width must be a positive multiple of the {} heads \
+                 (at most 16383), the layers 1–{} and the patch a power of two from 4 to 128",
             config.layers,
+            config.patch,
             config.heads,
             procgen3d_core::model::config::MAX_LAYERS
         )

@@ -370,7 +370,64 @@ pub fn warm_start(model: &mut FloatModel, path: &Path) -> Result<()> {
     if copied == 0 {
         anyhow::bail!("{}: no tensor of the checkpoint fits the model", path.display());
     }
+    if from.config.patch != model.config.patch && from.config.d == model.config.d {
+        resample_patches(model, &from);
+    }
     Ok(())
+}
+
+/// A warm start across patch sizes (issue 20's lever 3), so that the
+/// transformer starts from the embeddings it was trained on instead of
+/// random ones: each new grid row's and column's embedding is that of the
+/// checkpoint's cell holding its centre, and the patch projection is
+/// folded so that a picture made of one small tile repeated embeds every
+/// new patch as the checkpoint embedded its patches — for a finer grid a
+/// new pixel's weight is the sum of the old weights at its offset in
+/// every sub-patch of an old patch; for a coarser one the old weight at
+/// its offset in the old patch, divided by the old patches a new one
+/// holds.
+fn resample_patches(model: &mut FloatModel, from: &FloatModel) {
+    let (d, ch) = (model.config.d as usize, procgen3d_core::model::config::CHANNELS);
+    let (np, op) = (model.config.patch as usize, from.config.patch as usize);
+    let (ng, og) = (model.config.grid(), from.config.grid());
+    for role in [Role::RowEmb, Role::ColEmb] {
+        let old = from.get(role).to_vec();
+        let new = model.get_mut(role);
+        for r in 0..ng {
+            let o = ((r * np + np / 2) / op).min(og - 1);
+            new[r * d..(r + 1) * d].copy_from_slice(&old[o * d..(o + 1) * d]);
+        }
+    }
+    let old = from.get(Role::PatchW).to_vec();
+    let (oin, nin) = (op * op * ch, np * np * ch);
+    let new = model.get_mut(Role::PatchW);
+    for k in 0..d {
+        for ny in 0..np {
+            for nx in 0..np {
+                let mut sum = [0.0f32; procgen3d_core::model::config::CHANNELS];
+                let n = if np <= op {
+                    for oy in (ny..op).step_by(np) {
+                        for ox in (nx..op).step_by(np) {
+                            for (c, v) in sum.iter_mut().enumerate() {
+                                *v += old[k * oin + (oy * op + ox) * ch + c];
+                            }
+                        }
+                    }
+                    1
+                } else {
+                    let (oy, ox) = (ny % op, nx % op);
+                    for (c, v) in sum.iter_mut().enumerate() {
+                        *v += old[k * oin + (oy * op + ox) * ch + c];
+                    }
+                    (np / op) * (np / op)
+                };
+                for (c, v) in sum.iter().enumerate() {
+                    new[k * nin + (ny * np + nx) * ch + c] = v / n as f32;
+                }
+            }
+        }
+    }
+    model.get_mut(Role::PatchB).copy_from_slice(from.get(Role::PatchB));
 }
 
 /// Exports a checkpoint to an int8 model file.
@@ -388,4 +445,63 @@ pub fn export_checkpoint(checkpoint_path: &Path, out: &Path) -> Result<()> {
         },
     )?;
     crate::fsio::write_atomic(out, &bytes)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use procgen3d_core::model::config::{patch_input, CHANNELS, IMAGE_SIDE};
+
+    /// The token of patch (`gx`, `gy`): its projection plus bias.
+    fn token(m: &FloatModel, image: &[u8], gx: usize, gy: usize) -> Vec<f32> {
+        let (d, patch, pin) = (m.config.d as usize, m.config.patch as usize, m.config.patch_inputs());
+        let mut x = vec![0.0; pin];
+        patch_input(image, patch, gx, gy, &mut x);
+        let (w, b) = (m.get(Role::PatchW), m.get(Role::PatchB));
+        (0..d)
+            .map(|k| b[k] + (0..pin).map(|i| w[k * pin + i] * x[i]).sum::<f32>())
+            .collect()
+    }
+
+    /// A picture made of one `tile`-sided tile repeated.
+    fn tiled(tile: usize) -> Vec<u8> {
+        let mut image = vec![0u8; IMAGE_SIDE * IMAGE_SIDE * CHANNELS];
+        for y in 0..IMAGE_SIDE {
+            for x in 0..IMAGE_SIDE {
+                for c in 0..CHANNELS {
+                    let (ty, tx) = (y % tile, x % tile);
+                    image[(y * IMAGE_SIDE + x) * CHANNELS + c] = ((ty * 37 + tx * 11 + c * 53) % 251) as u8;
+                }
+            }
+        }
+        image
+    }
+
+    fn close(a: &[f32], b: &[f32]) -> bool {
+        a.iter().zip(b).all(|(x, y)| (x - y).abs() <= 1e-3 * (1.0 + x.abs()))
+    }
+
+    #[test]
+    fn resampled_patches_embed_a_tiled_picture_as_before() {
+        let base = Config::for_category(Category::Bridge);
+        let coarse = FloatModel::random(Category::Bridge, base, 1);
+        let mut fine = FloatModel::random(Category::Bridge, Config { patch: 8, ..base }, 2);
+        resample_patches(&mut fine, &coarse);
+        let image = tiled(8);
+        assert!(close(&token(&coarse, &image, 3, 5), &token(&fine, &image, 6, 11)));
+        let d = base.d as usize;
+        assert_eq!(
+            fine.get(Role::RowEmb)[13 * d..14 * d],
+            coarse.get(Role::RowEmb)[6 * d..7 * d]
+        );
+        assert_eq!(fine.get(Role::ColEmb)[0..d], coarse.get(Role::ColEmb)[0..d]);
+        // And back to the coarse grid: a picture of one 16-pixel tile.
+        let mut back = FloatModel::random(Category::Bridge, base, 3);
+        resample_patches(&mut back, &coarse);
+        let image = tiled(16);
+        let mut wide = FloatModel::random(Category::Bridge, Config { patch: 32, ..base }, 4);
+        resample_patches(&mut wide, &coarse);
+        assert!(close(&token(&coarse, &image, 1, 1), &token(&wide, &image, 0, 0)));
+        assert!(close(&token(&back, &image, 2, 7), &token(&coarse, &image, 2, 7)));
+    }
 }
