@@ -571,6 +571,18 @@ impl PartialEq for Choice {
 
 impl Eq for Choice {}
 
+/// Where a decision stands when [`Searcher::decide_watched`] calls its
+/// watcher.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Moment {
+    /// The root is expanded and its children's positions computed; the
+    /// simulations are to come ([`Searcher::copy_child`]).
+    Opened,
+    /// One more of the decision's simulations is done, another to come
+    /// ([`Searcher::favourite`]).
+    Simulated,
+}
+
 /// What one search from the committed prefix decided ([`Searcher::decide`]).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Decided {
@@ -851,28 +863,30 @@ impl<'a, const N: usize> Searcher<'a, N> {
         stop: &mut dyn FnMut() -> bool,
         helper: &mut dyn Helper,
     ) -> Result<Decided, ModelError> {
-        self.decide_opened(decoder, graph, stop, helper, &mut |_| {})
+        self.decide_watched(decoder, graph, stop, helper, &mut |_, _| {})
     }
 
-    /// [`Searcher::decide_with`], calling `opened` once the root is
-    /// expanded, before its simulations (where there is more than one
-    /// candidate to search): a host's second searcher can take the open
-    /// root's copying child from there ([`Searcher::copy_child`]). The
-    /// same decision whatever `opened` does.
-    pub fn decide_opened<const M: usize>(
+    /// [`Searcher::decide_with`], calling `watch` at the decision's
+    /// [`Moment`]s — once the root is expanded, before its simulations
+    /// (where there is more than one candidate to search), and after each
+    /// of them: a host's second searcher can take the open root's copying
+    /// child from there ([`Searcher::copy_child`]), and then the edge the
+    /// decision favours as it goes ([`Searcher::favourite`]). The same
+    /// decision whatever `watch` does.
+    pub fn decide_watched<const M: usize>(
         &mut self,
         decoder: &mut Decoder<'_, '_>,
         graph: &mut Graph<N, M>,
         stop: &mut dyn FnMut() -> bool,
         helper: &mut dyn Helper,
-        opened: &mut dyn FnMut(&Self),
+        watch: &mut dyn FnMut(&Self, Moment),
     ) -> Result<Decided, ModelError> {
         // The root's expansion, every part in turn, then the pick; the
         // draws come from the generator of this prefix's depth (type docs).
         if self.open(decoder, graph)? > 1 {
-            opened(self);
+            watch(self, Moment::Opened);
             for part in 0..self.parts() {
-                if !self.search_part_with(part, decoder, graph, stop, helper)? {
+                if !self.search_part_watched(part, decoder, graph, stop, helper, watch)? {
                     return Ok(Decided::Stopped);
                 }
             }
@@ -1209,6 +1223,21 @@ impl<'a, const N: usize> Searcher<'a, N> {
         stop: &mut dyn FnMut() -> bool,
         helper: &mut dyn Helper,
     ) -> Result<bool, ModelError> {
+        self.search_part_watched(part, decoder, graph, stop, helper, &mut |_, _| {})
+    }
+
+    /// [`Searcher::search_part_with`], calling `watch` after each
+    /// simulation of a decision searched as one part
+    /// ([`Moment::Simulated`]; not with parts or batches).
+    fn search_part_watched<const M: usize>(
+        &mut self,
+        part: u8,
+        decoder: &mut Decoder<'_, '_>,
+        graph: &mut Graph<N, M>,
+        stop: &mut dyn FnMut() -> bool,
+        helper: &mut dyn Helper,
+        watch: &mut dyn FnMut(&Self, Moment),
+    ) -> Result<bool, ModelError> {
         let root = self.nodes[0];
         let n = root.children as u32;
         if n < 2 || part >= self.parts() {
@@ -1253,7 +1282,11 @@ impl<'a, const N: usize> Searcher<'a, N> {
                 }
             }
         } else {
-            for _ in 0..budget {
+            let watched = self.parts() == 1;
+            for i in 0..budget {
+                if i > 0 && watched {
+                    watch(self, Moment::Simulated);
+                }
                 if stop() {
                     searched = Ok(false);
                     break;
@@ -1311,24 +1344,47 @@ impl<'a, const N: usize> Searcher<'a, N> {
         }
         let at = root.first as usize;
         let c = &self.nodes[at];
-        if c.end || !c.cached || c.cursor <= root.cursor || at >= self.slots {
+        if c.end || c.cursor <= root.cursor {
             return None;
         }
-        let (kv, sc, hd) = (self.sizes.kv, self.sizes.scales, self.sizes.hidden);
-        let slot = |each: usize| at * each..(at + 1) * each;
         let choice = Choice {
             edge: c.edge,
             cursor: c.cursor,
             node: at as u32,
         };
-        Some((
-            choice,
-            Saved {
-                kv: self.states.kv.get(slot(kv))?,
-                scales: self.states.scales.get(slot(sc))?,
-                hidden: self.states.hidden.get(slot(hd))?,
-            },
-        ))
+        Some((choice, self.kept_state(at)?))
+    }
+
+    /// The edge this decision would commit were its simulations to stop
+    /// now ([`Searcher::conclude`]), with its decoder position where the
+    /// root kept it: as a decision goes on ([`Moment::Simulated`]) a
+    /// better and better guess of its commit — past the neighbour's end
+    /// half way through already right five times in ten where
+    /// [`Searcher::guess`] is one in eight (BENCHMARKS.md, issue 21,
+    /// session 31). `None` for the end or a child without a kept
+    /// position.
+    pub fn favourite(&self) -> Option<(Choice, Saved<'_>)> {
+        let Decided::Edge(choice) = self.conclude() else {
+            return None;
+        };
+        let saved = self.kept_state(choice.node as usize)?;
+        // Another searcher takes it as a guess: no node of its arena.
+        Some((Choice { node: NONE, ..choice }, saved))
+    }
+
+    /// Arena node `at`'s kept decoder position (the position right after
+    /// its edge), where it has one.
+    fn kept_state(&self, at: usize) -> Option<Saved<'_>> {
+        if !self.nodes.get(at)?.cached || at >= self.slots {
+            return None;
+        }
+        let (kv, sc, hd) = (self.sizes.kv, self.sizes.scales, self.sizes.hidden);
+        let slot = |each: usize| at * each..(at + 1) * each;
+        Some(Saved {
+            kv: self.states.kv.get(slot(kv))?,
+            scales: self.states.scales.get(slot(sc))?,
+            hidden: self.states.hidden.get(slot(hd))?,
+        })
     }
 
     /// Sets root child `i`'s statistics to those a part searched in

@@ -735,6 +735,42 @@ fn two_threads_give_the_one_thread_graph() {
     }
 }
 
+/// A runner that follows the leader's favourite as the leader's decision
+/// goes (host `reconstruct::ahead`: its run withdrawn when the favourite
+/// moves off its guess) still gives one thread's graph and decisions —
+/// on a picture where the favourite does move, and almost every run then
+/// guesses right.
+#[test]
+fn runs_redirected_to_the_leaders_favourite_give_the_one_thread_graph() {
+    let bytes = bridge_model();
+    let model = Model::load(&bytes, Some(Category::Bridge)).unwrap();
+    let cfg = MctsConfig {
+        edit_margin: 0.0,
+        ..MctsConfig::for_category(Category::Bridge)
+    }
+    .with_seed(5);
+    let (one, one_outcome) = bridge_on_threads(&model, cfg, 1);
+    let img = image(Category::Bridge, 9607);
+    let near = procgen3d::generators::sample(Category::Bridge, 47).unwrap();
+    let stream = procgen3d::token_io::tokenize(&near, Category::Bridge.default_order()).unwrap();
+    let mut two = Box::new(ProcGraph::new(Category::Bridge));
+    let (stats, runs) = procgen3d::reconstruct::ahead::search_two_threads(
+        &model,
+        &img,
+        &stream,
+        &mut two,
+        &cfg,
+        Kernel::detect(),
+        &mut |_| {},
+    )
+    .unwrap();
+    assert_eq!(one, two);
+    let decisions = |s: &MctsStats| (s.commits, s.simulations, s.copies, s.repeated, s.direct, s.early);
+    assert_eq!(decisions(&one_outcome.search.unwrap()), decisions(&stats));
+    assert!(runs.redirects > 0, "{runs:?}");
+    assert!(runs.hits > 4 * runs.misses, "{runs:?}");
+}
+
 /// The bridge searched with `cfg` on one thread and on two: the same
 /// graph, IoU and decisions' figures (pushes and restores count where
 /// each position was computed); both threads' figures.

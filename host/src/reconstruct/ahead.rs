@@ -14,7 +14,16 @@
 //!
 //! Most edges a copying search commits are the neighbour's own next edge
 //! (`MctsStats::copies`: every cactus commit, 99.6% of a pine's, about 80%
-//! of a tree's or a bridge's), which is the guess. Nobody waits for the
+//! of a tree's or a bridge's), which is the first guess. Past the
+//! neighbour's end, where a tree spends three quarters of its search, the
+//! prior's first draw is the commit only one time in eight, so the runner
+//! follows the leader's decision as it goes: after each simulation the
+//! leader publishes the edge it favours then ([`Searcher::favourite`],
+//! with its decoder position) where that changed, and a run on another
+//! guess is withdrawn and goes onto the favourite. The last favourite is
+//! the commit, so a run all but never guesses wrong; what it gains is the
+//! time since the favourite last changed (a tree's search on two threads
+//! 1.2× → 1.8× one; BENCHMARKS.md, session 31). Nobody waits for the
 //! other's decision: sessions 21–26 ran the two in rounds (this thread
 //! deciding edge t while the other took the guess and decided t + 1, then
 //! both waiting for the slower), which lost the difference wherever
@@ -38,7 +47,7 @@ use std::sync::{Condvar, Mutex, MutexGuard};
 
 use anyhow::{anyhow, Result};
 use procgen3d_core::graph::{Category, ProcGraph, MAX_NODES};
-use procgen3d_core::mcts::{Alone, Choice, Decided, MctsConfig, MctsStats, Prefix, Saved, Searcher};
+use procgen3d_core::mcts::{Alone, Choice, Decided, MctsConfig, MctsStats, Moment, Prefix, Saved, Searcher};
 use procgen3d_core::model::{Decoder, Model, ModelError, StateSizes};
 use procgen3d_core::quant::Kernel;
 use procgen3d_core::reconstruct::Method;
@@ -180,6 +189,10 @@ pub struct Runs {
     pub misses: u32,
     /// Edges the leader committed with no run beside it.
     pub alone: u32,
+    /// Runs withdrawn during the leader's decision, whose favourite became
+    /// another edge than their guess (the runner then runs on the
+    /// favourite).
+    pub redirects: u32,
 }
 
 /// A committed edge: the choice, the decoder position right after it and
@@ -226,6 +239,11 @@ struct State {
     /// its edge, and the root child that copies the neighbour with that
     /// child's decoder position ([`Searcher::copy_child`]).
     opened: [Option<Opened>; 2],
+    /// Each thread's decision in progress as it goes: the edge it favours
+    /// after its simulations so far ([`Searcher::favourite`]), with its
+    /// decoder position — past the neighbour's end a far better guess of
+    /// the commit than the first draw (BENCHMARKS.md, session 31).
+    favourite: [Option<Opened>; 2],
     /// A thread failed (the second thread's failure, for the caller): both
     /// stop.
     failed: Option<Option<anyhow::Error>>,
@@ -238,11 +256,13 @@ impl State {
 }
 
 /// The shared state, the signal for a thread that has nothing to do, and
-/// the flag that stops a runner's decision.
+/// each thread's flag that stops its decision as a runner (one for each:
+/// a runner promoted mid-decision decides on as the leader, whatever is
+/// done to the other's run).
 struct Shared {
     state: Mutex<State>,
     changed: Condvar,
-    stop: AtomicBool,
+    stop: [AtomicBool; 2],
 }
 
 impl Shared {
@@ -284,10 +304,11 @@ pub fn search_two_threads(
             run: None,
             runs: Runs::default(),
             opened: [None, None],
+            favourite: [None, None],
             failed: None,
         }),
         changed: Condvar::new(),
-        stop: AtomicBool::new(false),
+        stop: [AtomicBool::new(false), AtomicBool::new(false)],
     };
     let shared = &shared;
     std::thread::scope(|scope| {
@@ -328,7 +349,9 @@ fn fail(shared: &Shared, error: Option<anyhow::Error>) {
     if let Ok(mut s) = shared.state.lock() {
         s.failed.get_or_insert(error);
     }
-    shared.stop.store(true, Ordering::Relaxed);
+    for stop in &shared.stop {
+        stop.store(true, Ordering::Relaxed);
+    }
     shared.changed.notify_all();
 }
 
@@ -349,7 +372,7 @@ fn work(
     // Where a guess's position given by the leader is copied.
     let mut spare = Position::new(&sizes);
     loop {
-        let state = shared.lock()?;
+        let mut state = shared.lock()?;
         reported.catch_up(&state, me, watch);
         if state.done() {
             break;
@@ -357,8 +380,11 @@ fn work(
         if state.leader == me {
             // Lead: decide the first edge not committed.
             let k = state.committed.len();
+            state.favourite[me] = None;
             drop(state);
-            hold(searcher, decoder, graph, &mut local, shared)?;
+            if hold(searcher, decoder, graph, &mut local, shared)?.is_some() {
+                return Err(ModelError::Diverged.into());
+            }
             let outcome = decide(me, k, shared, searcher, decoder, graph, &sizes, &|| false)?;
             let Some(outcome) = outcome else {
                 return Err(ModelError::Diverged.into());
@@ -372,20 +398,43 @@ fn work(
         // Run ahead of the leader's edge m, if there is a guess for it.
         let m = state.committed.len();
         drop(state);
-        hold(searcher, decoder, graph, &mut local, shared)?;
-        let Some(guess) = searcher.guess(decoder, &*graph)? else {
-            idle(shared, m, me)?;
-            continue;
+        // Where the leader withdrew this thread's run for its favourite,
+        // `hold` has put the searcher on that (the run's prefix kept).
+        let redirected = hold(searcher, decoder, graph, &mut local, shared)?;
+        let own = match redirected {
+            Some(_) => None,
+            None => searcher.guess(decoder, &*graph)?,
         };
         let prefix = searcher.prefix(decoder, graph);
-        // The leader's position for the guess, if its decision has opened
-        // with the guess as its copying child.
+        // The leader's position for the guess, if its decision favours
+        // it now or has opened with it as its copying child.
         let mut given = false;
-        {
+        let guess = {
             let mut state = shared.lock()?;
             if state.done() || state.leader == me || state.committed.len() != m {
                 continue; // stale: the leader moved on meanwhile
             }
+            let favoured = state.favourite[state.leader].as_ref().filter(|f| f.edge == m);
+            let guess = match (redirected, favoured, own) {
+                (Some(g), _, _) => g,
+                (None, Some(f), _) => {
+                    spare.copy_from(&f.pos.saved());
+                    given = true;
+                    f.choice
+                }
+                (None, None, Some(g)) => {
+                    if let Some(o) = state.opened[1 - me].as_ref().filter(|o| o.edge == m && o.choice == g) {
+                        spare.copy_from(&o.pos.saved());
+                        given = true;
+                    }
+                    g
+                }
+                (None, None, None) => {
+                    drop(state);
+                    idle(shared, m, me)?;
+                    continue;
+                }
+            };
             state.run = Some(Run {
                 at: m,
                 guess,
@@ -393,33 +442,30 @@ fn work(
             });
             // What this thread published for an earlier prefix is no use.
             state.opened[me] = None;
-            shared.stop.store(false, Ordering::Relaxed);
-            if let Some(o) = state.opened[1 - me]
-                .as_ref()
-                .filter(|o| o.edge == m && o.choice == guess)
-            {
-                spare.copy_from(&o.pos.saved());
-                given = true;
-            }
-        }
-        let taken = match given {
-            true => searcher.follow(&guess, spare.saved(), decoder, graph)?,
-            false => searcher.commit(&guess, decoder, graph)?,
+            state.favourite[me] = None;
+            shared.stop[me].store(false, Ordering::Relaxed);
+            guess
         };
-        if !taken {
-            // The guess does not fit: nor can the leader commit it.
-            let mut state = shared.lock()?;
-            state.run = None;
-            drop(state);
-            idle(shared, m, me)?;
-            continue;
+        if redirected.is_none() {
+            let taken = match given {
+                true => searcher.follow(&guess, spare.saved(), decoder, graph)?,
+                false => searcher.commit(&guess, decoder, graph)?,
+            };
+            if !taken {
+                // The guess does not fit: nor can the leader commit it.
+                let mut state = shared.lock()?;
+                state.run = None;
+                drop(state);
+                idle(shared, m, me)?;
+                continue;
+            }
+            local.run = Some(prefix);
         }
-        local.run = Some(prefix);
         // Decide edge after edge on the guess until promoted, stopped or
         // at the graph's end.
         let mut edge = m + 1;
         loop {
-            let stop = || shared.stop.load(Ordering::Relaxed);
+            let stop = || shared.stop[me].load(Ordering::Relaxed);
             let outcome = decide(me, edge, shared, searcher, decoder, graph, &sizes, &stop)?;
             edge += 1;
             let mut state = shared.lock()?;
@@ -449,6 +495,8 @@ fn work(
             };
             let end = matches!(outcome, Outcome::End(_));
             run.chain.push(outcome);
+            // The next decision's favourite is yet to come.
+            state.favourite[me] = None;
             if end {
                 // Nothing more to decide: wait to be told how it went.
                 while !state.done() && state.leader != me && state.run.is_some() {
@@ -487,7 +535,7 @@ fn led(me: usize, k: usize, outcome: Outcome, state: &mut State, local: &mut Loc
         Outcome::End(stats) => {
             if run.is_some() {
                 state.runs.misses += 1;
-                shared.stop.store(true, Ordering::Relaxed);
+                shared.stop[1 - me].store(true, Ordering::Relaxed);
             }
             state.ended = Some(stats);
         }
@@ -509,7 +557,7 @@ fn led(me: usize, k: usize, outcome: Outcome, state: &mut State, local: &mut Loc
                 }
                 Some(_) => {
                     state.runs.misses += 1;
-                    shared.stop.store(true, Ordering::Relaxed);
+                    shared.stop[1 - me].store(true, Ordering::Relaxed);
                 }
                 None => state.runs.alone += 1,
             }
@@ -535,8 +583,16 @@ fn decide(
     // The open root's copy published between its expansion and its
     // simulations.
     let mut published = Ok(());
-    let decided = searcher.decide_opened(decoder, graph, &mut || stop(), &mut Alone, &mut |opened| {
-        published = publish(me, edge, shared, opened, sizes);
+    // The favourite last published: a change is published again.
+    let mut favoured = None;
+    let decided = searcher.decide_watched(decoder, graph, &mut || stop(), &mut Alone, &mut |s, moment| {
+        let told = match moment {
+            Moment::Opened => publish(me, edge, shared, s, sizes),
+            Moment::Simulated => favour(me, edge, shared, s, sizes, &mut favoured),
+        };
+        if published.is_ok() {
+            published = told;
+        }
     })?;
     published?;
     Ok(Some(match decided {
@@ -578,25 +634,77 @@ fn publish(
     Ok(())
 }
 
+/// Publishes what the decision `me` is making at `edge` favours now, where
+/// that is not `last` (what it published before, then updated); where
+/// `me` leads there, a run on another guess is withdrawn (its runner goes
+/// onto the favourite), and a runner with no guess is woken to take it.
+fn favour(
+    me: usize,
+    edge: usize,
+    shared: &Shared,
+    searcher: &Searcher<'_, MAX_NODES>,
+    sizes: &StateSizes,
+    last: &mut Option<Choice>,
+) -> Result<()> {
+    let Some((choice, saved)) = searcher.favourite() else {
+        return Ok(());
+    };
+    if *last == Some(choice) {
+        return Ok(());
+    }
+    *last = Some(choice);
+    let mut state = shared.lock()?;
+    // The last decision's buffer, reused.
+    let spare = state.favourite[me].take().map(|o| o.pos);
+    let mut pos = spare.unwrap_or_else(|| Position::new(sizes));
+    pos.copy_from(&saved);
+    state.favourite[me] = Some(Opened { edge, choice, pos });
+    if state.leader == me && state.committed.len() == edge {
+        if state.run.as_ref().is_some_and(|r| r.at == edge && r.guess != choice) {
+            state.run = None;
+            state.runs.redirects += 1;
+            shared.stop[1 - me].store(true, Ordering::Relaxed);
+        }
+        shared.changed.notify_all();
+    }
+    Ok(())
+}
+
 /// Brings `searcher` to the committed edges: back from a run whose guess
 /// proved wrong (to the prefix before it, then the edge committed there),
-/// then every committed edge it lacks, taken with its saved position.
+/// then every committed edge it lacks, taken with its saved position. A
+/// run the leader withdrew for its favourite before committing anything
+/// there goes back to its prefix and onto that favourite instead: then
+/// the favourite, on which the searcher stands as on a guess (its prefix
+/// kept in `local` for the next rewind).
 fn hold(
     searcher: &mut Searcher<'_, MAX_NODES>,
     decoder: &mut Decoder<'_, '_>,
     graph: &mut ProcGraph,
     local: &mut Local,
     shared: &Shared,
-) -> Result<()> {
+) -> Result<Option<Choice>> {
     let state = shared.lock()?;
     if let Some(prefix) = local.run.take() {
         let at = local.held;
-        let Some(e) = state.committed.get(at) else {
+        match state.committed.get(at) {
+            Some(e) => {
+                searcher.rewind_follow(&prefix, &e.choice, e.pos.saved(), decoder, graph)?;
+                local.held = at + 1;
+            }
             // The leader ended the graph at the guess: nothing more to hold.
-            return Ok(());
-        };
-        searcher.rewind_follow(&prefix, &e.choice, e.pos.saved(), decoder, graph)?;
-        local.held = at + 1;
+            None if state.done() => return Ok(None),
+            None => {
+                // Withdrawn during the leader's decision for its
+                // favourite, which stands until it commits or changes.
+                let Some(f) = state.favourite[state.leader].as_ref().filter(|f| f.edge == at) else {
+                    return Err(ModelError::Diverged.into());
+                };
+                searcher.rewind_follow(&prefix, &f.choice, f.pos.saved(), decoder, graph)?;
+                local.run = Some(prefix);
+                return Ok(Some(f.choice));
+            }
+        }
     }
     while let Some(e) = state.committed.get(local.held) {
         if !searcher.follow(&e.choice, e.pos.saved(), decoder, graph)? {
@@ -604,14 +712,18 @@ fn hold(
         }
         local.held += 1;
     }
-    Ok(())
+    Ok(None)
 }
 
-/// Waits until the committed edges pass `m` or the lead changes: a runner
-/// with no guess has nothing to do.
+/// Waits until the committed edges pass `m`, the lead changes or the
+/// leader favours an edge `m`: a runner with no guess has nothing to do.
 fn idle(shared: &Shared, m: usize, me: usize) -> Result<()> {
     let mut state = shared.lock()?;
-    while !state.done() && state.committed.len() == m && state.leader != me {
+    while !state.done()
+        && state.committed.len() == m
+        && state.leader != me
+        && state.favourite[state.leader].as_ref().is_none_or(|f| f.edge != m)
+    {
         state = shared
             .changed
             .wait(state)

@@ -32,6 +32,7 @@ fn main() -> Result<()> {
         a.hits += b.hits;
         a.misses += b.misses;
         a.alone += b.alone;
+        a.redirects += b.redirects;
     };
     for seed in first..first + seeds {
         let sample = dataset::sample(category, seed, 128)?;
