@@ -23,7 +23,7 @@
 //! guess is withdrawn and goes onto the favourite. The last favourite is
 //! the commit, so a run all but never guesses wrong; what it gains is the
 //! time since the favourite last changed (a tree's search on two threads
-//! 1.2× → 1.8× one; BENCHMARKS.md, session 31). Nobody waits for the
+//! 1.2× one → 1.4–1.8×; BENCHMARKS.md, session 31). Nobody waits for the
 //! other's decision: sessions 21–26 ran the two in rounds (this thread
 //! deciding edge t while the other took the guess and decided t + 1, then
 //! both waiting for the slower), which lost the difference wherever
@@ -624,14 +624,19 @@ fn publish(
     sizes: &StateSizes,
 ) -> Result<()> {
     let mut state = shared.lock()?;
-    // The last decision's buffer, reused.
-    let spare = state.opened[me].take().map(|o| o.pos);
-    if let Some((choice, saved)) = searcher.copy_child() {
-        let mut pos = spare.unwrap_or_else(|| Position::new(sizes));
-        pos.copy_from(&saved);
-        state.opened[me] = Some(Opened { edge, choice, pos });
+    match searcher.copy_child() {
+        Some((choice, saved)) => stash(&mut state.opened[me], edge, choice, saved, sizes),
+        None => state.opened[me] = None,
     }
     Ok(())
+}
+
+/// Puts `choice` at `edge` with its position `saved` into `slot`, reusing
+/// the buffer of what the slot held.
+fn stash(slot: &mut Option<Opened>, edge: usize, choice: Choice, saved: Saved<'_>, sizes: &StateSizes) {
+    let mut pos = slot.take().map_or_else(|| Position::new(sizes), |o| o.pos);
+    pos.copy_from(&saved);
+    *slot = Some(Opened { edge, choice, pos });
 }
 
 /// Publishes what the decision `me` is making at `edge` favours now, where
@@ -654,11 +659,7 @@ fn favour(
     }
     *last = Some(choice);
     let mut state = shared.lock()?;
-    // The last decision's buffer, reused.
-    let spare = state.favourite[me].take().map(|o| o.pos);
-    let mut pos = spare.unwrap_or_else(|| Position::new(sizes));
-    pos.copy_from(&saved);
-    state.favourite[me] = Some(Opened { edge, choice, pos });
+    stash(&mut state.favourite[me], edge, choice, saved, sizes);
     if state.leader == me && state.committed.len() == edge {
         if state.run.as_ref().is_some_and(|r| r.at == edge && r.guess != choice) {
             state.run = None;
